@@ -1,0 +1,81 @@
+"""vpec-skills: visual pressure estimation and control for soft robotic grippers."""
+
+from vpec_skills.errors import (
+    CameraError,
+    CheckpointError,
+    DriverError,
+    DriverFault,
+    EffortLimitError,
+    InvalidInputError,
+    PluginError,
+    PluginInterfaceError,
+    PluginLoadError,
+    PluginNotFoundError,
+    SafetyStop,
+    VpecError,
+)
+from vpec_skills.interfaces import (
+    Camera,
+    GroundTruthSource,
+    ObjectDetector,
+    PressureEstimator,
+    PressureSensor,
+    RobotDriver,
+)
+from vpec_skills.registry import (
+    list_plugins,
+    load_camera,
+    load_detector,
+    load_driver,
+    load_estimator,
+    load_sensor,
+)
+from vpec_skills.types import (
+    CameraIntrinsics,
+    Detection,
+    Frame,
+    GroundTruth,
+    PressureImage,
+    PressureState,
+    RobotState,
+    SensorFrame,
+    Track,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Camera",
+    "CameraError",
+    "CameraIntrinsics",
+    "CheckpointError",
+    "Detection",
+    "DriverError",
+    "DriverFault",
+    "EffortLimitError",
+    "Frame",
+    "GroundTruth",
+    "GroundTruthSource",
+    "InvalidInputError",
+    "ObjectDetector",
+    "PluginError",
+    "PluginInterfaceError",
+    "PluginLoadError",
+    "PluginNotFoundError",
+    "PressureEstimator",
+    "PressureImage",
+    "PressureSensor",
+    "PressureState",
+    "RobotDriver",
+    "RobotState",
+    "SafetyStop",
+    "SensorFrame",
+    "Track",
+    "VpecError",
+    "list_plugins",
+    "load_camera",
+    "load_detector",
+    "load_driver",
+    "load_estimator",
+    "load_sensor",
+]

@@ -1,0 +1,1 @@
+"""The ``vpec`` command line; subcommands are entry points in ``vpec_skills.commands``."""

@@ -1,0 +1,63 @@
+"""What a ``vpec`` subcommand implements, and the helpers they share."""
+
+from __future__ import annotations
+
+import abc
+import argparse
+import json
+import sys
+from typing import Any
+
+
+class Command(abc.ABC):
+    """A ``vpec`` subcommand, registered in the ``vpec_skills.commands`` entry-point namespace.
+
+    The first line of the subclass's docstring is its one-line help.
+    """
+
+    @abc.abstractmethod
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        """Declare this command's arguments (it may add its own subparsers)."""
+
+    @abc.abstractmethod
+    def run(self, args: argparse.Namespace) -> int:
+        """Do the work; return the exit code. Raise VpecError for a clear, one-line failure."""
+
+
+def add_json_flag(parser: argparse.ArgumentParser) -> None:
+    """Add ``--json``: print one machine-readable JSON document on stdout."""
+    parser.add_argument(
+        "--json", action="store_true", help="print one machine-readable JSON document on stdout"
+    )
+
+
+def emit_json(doc: Any) -> None:
+    """Print ``doc`` as the single JSON document on stdout."""
+    json.dump(doc, sys.stdout, indent=2, default=_jsonable)
+    sys.stdout.write("\n")
+
+
+def _jsonable(obj: Any) -> Any:
+    import numpy as np
+
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if hasattr(obj, "__dataclass_fields__"):
+        import dataclasses
+
+        return dataclasses.asdict(obj)
+    if isinstance(obj, (set, frozenset)):
+        return sorted(obj)
+    return str(obj)
+
+
+def progress(iterable: Any = None, **kwargs: Any) -> Any:
+    """A tqdm progress bar on stderr, hidden when stderr is not a terminal or under --json."""
+    from tqdm import tqdm
+
+    kwargs.setdefault("file", sys.stderr)
+    kwargs.setdefault("dynamic_ncols", True)
+    kwargs.setdefault("disable", None)
+    return tqdm(iterable, **kwargs)

@@ -1,0 +1,76 @@
+"""Entry point of the ``vpec`` command: builds the parser from the commands namespace."""
+
+from __future__ import annotations
+
+import argparse
+import inspect
+import os
+import sys
+from collections.abc import Sequence
+
+from vpec_skills.errors import VpecError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 2 and one clear line, as argparse does, but names the command."""
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
+    """The top-level parser and the command objects by name."""
+    from stevedore import _cache
+
+    from vpec_skills import __version__
+    from vpec_skills.registry import COMMANDS_NAMESPACE
+
+    parser = _Parser(
+        prog="vpec",
+        description="Visual pressure estimation and control for soft robotic grippers.",
+    )
+    parser.add_argument("--version", action="version", version=f"vpec-skills {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    commands: dict[str, object] = {}
+    for ep in sorted(_cache.get_group_all(COMMANDS_NAMESPACE), key=lambda e: e.name):
+        if ep.name in commands:
+            continue
+        try:
+            cls = ep.load()
+        except Exception as exc:  # noqa: BLE001 - shown to the user as a broken command
+            p = sub.add_parser(ep.name, help=f"(broken: {type(exc).__name__}: {exc})")
+            commands[ep.name] = exc
+            continue
+        doc = (inspect.getdoc(cls) or "").strip().splitlines()
+        first = doc[0] if doc else ""
+        p = sub.add_parser(ep.name, help=first, description=" ".join(doc) or None)
+        cmd = cls()
+        cmd.add_arguments(p)
+        commands[ep.name] = cmd
+    return parser, commands
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``vpec``; errors print one line on stderr and give a non-zero exit code."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    parser, commands = build_parser()
+    args = parser.parse_args(argv)
+    if not args.command:
+        parser.print_help(sys.stderr)
+        return 2
+    cmd = commands[args.command]
+    if isinstance(cmd, Exception):
+        print(f"vpec {args.command}: this command failed to load: {cmd}", file=sys.stderr)
+        return 1
+    try:
+        return int(cmd.run(args) or 0)  # type: ignore[attr-defined]
+    except VpecError as exc:
+        print(f"vpec {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"vpec {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (OSError, ValueError) as exc:
+        print(f"vpec {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

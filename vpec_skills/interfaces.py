@@ -1,0 +1,155 @@
+"""The abstract plugins: what a camera, estimator, driver, detector or pressure sensor must do.
+
+A plugin subclasses one of these and is registered under the matching entry-point namespace
+(see :mod:`vpec_skills.registry`). Every resource is a context manager: ``with`` opens or
+connects it and always closes it, stopping the robot first for drivers.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+from types import TracebackType
+from typing import Protocol, Self, runtime_checkable
+
+from vpec_skills.errors import UnsupportedCommandError
+from vpec_skills.types import (
+    Detection,
+    Frame,
+    GroundTruth,
+    Joint,
+    PressureImage,
+    RobotState,
+    SensorFrame,
+)
+
+
+class _Resource(abc.ABC):
+    """Open/close lifecycle shared by every plugin that holds a resource."""
+
+    def open(self) -> None:  # noqa: B027 - optional hook
+        """Acquire the resource. Idempotent."""
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the resource. Idempotent and safe to call after a failure."""
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+class Camera(_Resource):
+    """A source of RGB frames. ``read()`` blocks until the next frame (the control clock)."""
+
+    name: str = "camera"
+
+    @abc.abstractmethod
+    def read(self) -> Frame:
+        """Return the next frame; raise :class:`~vpec_skills.errors.CameraError` if none comes."""
+
+
+class PressureEstimator(_Resource):
+    """Turns a frame into a :class:`PressureImage` aligned with it."""
+
+    gripper: str = "tendon"
+
+    @abc.abstractmethod
+    def estimate(self, frame: Frame) -> PressureImage:
+        """Estimate per-pixel pressure (Pa) for one frame."""
+
+    def estimate_batch(self, frames: Sequence[Frame]) -> list[PressureImage]:
+        """Estimate several frames; override to batch on an accelerator."""
+        return [self.estimate(f) for f in frames]
+
+
+class ObjectDetector(_Resource):
+    """Finds objects in a frame."""
+
+    @abc.abstractmethod
+    def detect(self, frame: Frame) -> list[Detection]:
+        """Return detections, best first; an empty list when nothing is found."""
+
+
+class PressureSensor(_Resource):
+    """A planar pressure sensor lying on the surface (ground truth for data collection)."""
+
+    @abc.abstractmethod
+    def read(self) -> SensorFrame:
+        """Return the latest sensor frame."""
+
+
+class RobotDriver(_Resource):
+    """A robot with a soft gripper, commanded in SI units.
+
+    Joints: ``lift`` (m), ``arm`` (m), ``base`` (m, translation along its heading),
+    ``wrist_yaw`` (rad), ``gripper`` (fingertip aperture, m). Position commands do not block;
+    they queue a motion the robot carries out while the caller keeps reading frames.
+    Faults raise :class:`~vpec_skills.errors.DriverFault` subclasses.
+    """
+
+    def open(self) -> None:
+        self.connect()
+
+    def close(self) -> None:
+        """Stop the robot and disconnect. Idempotent."""
+
+    @abc.abstractmethod
+    def connect(self) -> None:
+        """Connect to the robot; raise a clear error when it is absent, not homed or run-stopped."""
+
+    @abc.abstractmethod
+    def state(self) -> RobotState:
+        """The latest joint positions, efforts and faults."""
+
+    @abc.abstractmethod
+    def move_to(self, joint: Joint, value: float) -> None:
+        """Command an absolute position for ``joint``."""
+
+    @abc.abstractmethod
+    def move_by(self, joint: Joint, delta: float) -> None:
+        """Command a relative motion of ``joint``."""
+
+    @abc.abstractmethod
+    def stop(self) -> None:
+        """Stop every joint now. Must never raise for a connected or disconnected robot."""
+
+    @abc.abstractmethod
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        """Position limits per joint, in SI units."""
+
+    @abc.abstractmethod
+    def set_effort_limit(self, joint: Joint, fraction: float) -> None:
+        """Trip a fault when ``joint``'s effort passes ``fraction`` (0..1] of its maximum."""
+
+    @abc.abstractmethod
+    def effort_limits(self) -> dict[str, float]:
+        """The active effort limits, as fractions of each joint's maximum."""
+
+    def supports_velocity(self, joint: Joint) -> bool:
+        """Whether :meth:`set_velocity` works on ``joint``."""
+        return False
+
+    def set_velocity(self, joint: Joint, velocity: float) -> None:
+        """Command a velocity (m/s or rad/s) for ``joint``, where supported."""
+        raise UnsupportedCommandError(f"{type(self).__name__} has no velocity mode for {joint!r}")
+
+    @abc.abstractmethod
+    def wait_until_idle(self, timeout: float) -> bool:
+        """Block until queued motions finish; False if ``timeout`` (s) passed first."""
+
+
+@runtime_checkable
+class GroundTruthSource(Protocol):
+    """Implemented by simulated drivers that know the true force, contacts and objects."""
+
+    def ground_truth(self) -> GroundTruth:
+        """The world's true state now."""
+        ...

@@ -1,0 +1,174 @@
+"""Find and load plugins by name through stevedore entry points.
+
+Namespaces: ``vpec_skills.cameras``, ``vpec_skills.estimators``, ``vpec_skills.drivers``,
+``vpec_skills.detectors``, ``vpec_skills.sensors`` (and ``vpec_skills.commands`` for CLI
+subcommands). Unlike stevedore's default, a plugin that fails to import is an error carrying the
+original exception, never a silent "not found".
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+import stevedore
+from stevedore.exception import NoMatches
+
+from vpec_skills.errors import PluginInterfaceError, PluginLoadError, PluginNotFoundError
+from vpec_skills.interfaces import (
+    Camera,
+    ObjectDetector,
+    PressureEstimator,
+    PressureSensor,
+    RobotDriver,
+)
+
+NAMESPACES: dict[str, type] = {
+    "vpec_skills.cameras": Camera,
+    "vpec_skills.estimators": PressureEstimator,
+    "vpec_skills.drivers": RobotDriver,
+    "vpec_skills.detectors": ObjectDetector,
+    "vpec_skills.sensors": PressureSensor,
+}
+COMMANDS_NAMESPACE = "vpec_skills.commands"
+
+T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class PluginInfo:
+    """One registered plugin, as ``vpec plugins`` lists it."""
+
+    namespace: str
+    name: str
+    target: str
+    distribution: str
+    description: str
+    error: str | None = None
+
+
+def _raise_load_failure(manager: Any, entrypoint: Any, exc: BaseException) -> None:
+    raise PluginLoadError(
+        f"plugin {entrypoint.name!r} ({entrypoint.value}) failed to load: "
+        f"{type(exc).__name__}: {exc}"
+    ) from exc
+
+
+def _short(ns: str) -> str:
+    return ns.rsplit(".", 1)[-1]
+
+
+def available(namespace: str) -> list[str]:
+    """Names registered in ``namespace``, sorted, without importing them."""
+    from stevedore import _cache
+
+    return sorted({ep.name for ep in _cache.get_group_all(namespace)})
+
+
+def load_plugin_class(namespace: str, name: str) -> Any:
+    """Import and return the object registered as ``name`` in ``namespace``."""
+    try:
+        mgr = stevedore.DriverManager(
+            namespace,
+            name,
+            invoke_on_load=False,
+            on_load_failure_callback=_raise_load_failure,
+        )
+    except NoMatches:
+        names = available(namespace)
+        listing = ", ".join(names) if names else "none installed"
+        raise PluginNotFoundError(
+            f"no {_short(namespace)[:-1]} plugin named {name!r}; available: {listing}"
+        ) from None
+    except PluginLoadError:
+        raise
+    return mgr.driver
+
+
+def _check_interface(obj: Any, iface: type, namespace: str, name: str) -> None:
+    if isinstance(obj, iface):
+        return
+    missing = [
+        m
+        for m in getattr(iface, "__abstractmethods__", ())
+        if not callable(getattr(obj, m, None))
+    ]
+    detail = f"; missing: {', '.join(sorted(missing))}" if missing else ""
+    raise PluginInterfaceError(
+        f"plugin {name!r} in {namespace} is a {type(obj).__name__}, which does not implement "
+        f"vpec_skills.{iface.__name__}{detail}. Subclass vpec_skills.{iface.__name__}."
+    )
+
+
+def load(namespace: str, name: str, **options: Any) -> Any:
+    """Load plugin ``name`` of ``namespace``, construct it with ``options`` and check its type."""
+    if namespace not in NAMESPACES:
+        raise PluginNotFoundError(
+            f"unknown namespace {namespace!r}; namespaces: {', '.join(NAMESPACES)}"
+        )
+    iface = NAMESPACES[namespace]
+    factory = load_plugin_class(namespace, name)
+    if inspect.isclass(factory) and not issubclass(factory, iface):
+        _check_interface(factory, iface, namespace, name)
+    try:
+        obj = factory(**options)
+    except TypeError as exc:
+        raise PluginLoadError(f"plugin {name!r} in {namespace} rejected its options: {exc}") from exc
+    _check_interface(obj, iface, namespace, name)
+    return obj
+
+
+def load_camera(name: str, **options: Any) -> Camera:
+    """Load the camera plugin ``name``, e.g. ``load_camera("sim", driver=drv, view=0)``."""
+    cam: Camera = load("vpec_skills.cameras", name, **options)
+    return cam
+
+
+def load_estimator(name: str, **options: Any) -> PressureEstimator:
+    """Load the pressure estimator plugin ``name``, e.g. ``load_estimator("vpecnet")``."""
+    est: PressureEstimator = load("vpec_skills.estimators", name, **options)
+    return est
+
+
+def load_driver(name: str, **options: Any) -> RobotDriver:
+    """Load the robot driver plugin ``name``, e.g. ``load_driver("sim", seed=0)``."""
+    drv: RobotDriver = load("vpec_skills.drivers", name, **options)
+    return drv
+
+
+def load_detector(name: str, **options: Any) -> ObjectDetector:
+    """Load the object detector plugin ``name``, e.g. ``load_detector("color", preset="penny")``."""
+    det: ObjectDetector = load("vpec_skills.detectors", name, **options)
+    return det
+
+
+def load_sensor(name: str, **options: Any) -> PressureSensor:
+    """Load the pressure sensor plugin ``name``."""
+    sen: PressureSensor = load("vpec_skills.sensors", name, **options)
+    return sen
+
+
+def _describe(obj: Any) -> str:
+    doc = inspect.getdoc(obj) or ""
+    return doc.strip().splitlines()[0] if doc.strip() else ""
+
+
+def list_plugins(namespaces: list[str] | None = None) -> list[PluginInfo]:
+    """Every registered plugin with its distribution and one-line description.
+
+    A plugin that fails to import is listed with its error instead of being skipped.
+    """
+    from stevedore import _cache
+
+    out: list[PluginInfo] = []
+    for ns in namespaces or [*NAMESPACES, COMMANDS_NAMESPACE]:
+        for ep in sorted(_cache.get_group_all(ns), key=lambda e: e.name):
+            dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
+            try:
+                obj = ep.load()
+                desc, err = _describe(obj), None
+            except Exception as exc:  # noqa: BLE001 - reported, not hidden
+                desc, err = "", f"{type(exc).__name__}: {exc}"
+            out.append(PluginInfo(ns, ep.name, ep.value, dist, desc, err))
+    return out
