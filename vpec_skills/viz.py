@@ -77,7 +77,8 @@ def overlay(
     n = _norm(p, vmax_pa)
     w = np.where(p > min_pa, alpha * np.sqrt(n), 0.0)[..., None].astype(np.float32)
     out = img.astype(np.float32) * (1.0 - w) + heat * w
-    return np.clip(out, 0, 255).astype(np.uint8)
+    res: UInt8Array = np.clip(out, 0, 255).astype(np.uint8)
+    return res
 
 
 def draw_markers(
@@ -187,7 +188,9 @@ class VideoWriter:
                 raise OSError(f"OpenCV could not open video {self.path} for writing")
         assert self._size is not None
         if (img.shape[1], img.shape[0]) != self._size:
-            img = cv2.resize(img, self._size, interpolation=cv2.INTER_AREA)
+            img = np.asarray(
+                cv2.resize(img, self._size, interpolation=cv2.INTER_AREA), dtype=np.uint8
+            )
         self._writer.write(np.ascontiguousarray(img[..., ::-1]))
         self.frames += 1
 
