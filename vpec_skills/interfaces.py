@@ -24,13 +24,13 @@ from vpec_skills.types import (
 )
 
 
-class _Resource(abc.ABC):
+class _Resource:
     """Open/close lifecycle shared by every plugin that holds a resource."""
 
-    def open(self) -> None:  # noqa: B027 - optional hook
+    def open(self) -> None:
         """Acquire the resource. Idempotent."""
 
-    def close(self) -> None:  # noqa: B027 - optional hook
+    def close(self) -> None:
         """Release the resource. Idempotent and safe to call after a failure."""
 
     def __enter__(self) -> Self:
@@ -46,7 +46,7 @@ class _Resource(abc.ABC):
         self.close()
 
 
-class Camera(_Resource):
+class Camera(_Resource, abc.ABC):
     """A source of RGB frames. ``read()`` blocks until the next frame (the control clock)."""
 
     name: str = "camera"
@@ -56,7 +56,7 @@ class Camera(_Resource):
         """Return the next frame; raise :class:`~vpec_skills.errors.CameraError` if none comes."""
 
 
-class PressureEstimator(_Resource):
+class PressureEstimator(_Resource, abc.ABC):
     """Turns a frame into a :class:`PressureImage` aligned with it."""
 
     gripper: str = "tendon"
@@ -70,7 +70,7 @@ class PressureEstimator(_Resource):
         return [self.estimate(f) for f in frames]
 
 
-class ObjectDetector(_Resource):
+class ObjectDetector(_Resource, abc.ABC):
     """Finds objects in a frame."""
 
     @abc.abstractmethod
@@ -78,7 +78,7 @@ class ObjectDetector(_Resource):
         """Return detections, best first; an empty list when nothing is found."""
 
 
-class PressureSensor(_Resource):
+class PressureSensor(_Resource, abc.ABC):
     """A planar pressure sensor lying on the surface (ground truth for data collection)."""
 
     @abc.abstractmethod
@@ -86,7 +86,7 @@ class PressureSensor(_Resource):
         """Return the latest sensor frame."""
 
 
-class RobotDriver(_Resource):
+class RobotDriver(_Resource, abc.ABC):
     """A robot with a soft gripper, commanded in SI units.
 
     Joints: ``lift`` (m), ``arm`` (m), ``base`` (m, translation along its heading),

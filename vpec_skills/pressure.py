@@ -1,4 +1,4 @@
-"""Pressure math: VPEC's bins, areas through a homography, force, contact, centre of pressure, peaks.
+"""Pressure math: VPEC bins, areas through a homography, force, contact, centre of pressure, peaks.
 
 Everything is vectorised numpy and in SI units (Pa, m, m^2, N) except the bin edges, which VPEC
 defines in kPa and which are converted here.
@@ -146,7 +146,7 @@ def find_peaks(
     if p.ndim != 2:
         raise InvalidInputError(f"pressure must be 2-D, got shape {p.shape}")
     if blur > 1:
-        p = cv2.blur(p, (blur, blur))
+        p = np.asarray(cv2.blur(p, (blur, blur)), dtype=np.float32)
     k = max(3, 2 * (min_distance // 2) + 1)
     dil = cv2.dilate(p, np.ones((k, k), np.uint8))
     cand = np.argwhere((p >= dil) & (p >= threshold))

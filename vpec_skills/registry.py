@@ -109,12 +109,21 @@ def load(namespace: str, name: str, **options: Any) -> Any:
         )
     iface = NAMESPACES[namespace]
     factory = load_plugin_class(namespace, name)
-    if inspect.isclass(factory) and not issubclass(factory, iface):
-        _check_interface(factory, iface, namespace, name)
+    if inspect.isclass(factory):
+        if not issubclass(factory, iface):
+            _check_interface(factory, iface, namespace, name)
+        if inspect.isabstract(factory):
+            missing = ", ".join(sorted(getattr(factory, "__abstractmethods__", ())))
+            raise PluginInterfaceError(
+                f"plugin {name!r} in {namespace} ({factory.__name__}) leaves abstract methods "
+                f"unimplemented: {missing}"
+            )
     try:
         obj = factory(**options)
     except TypeError as exc:
-        raise PluginLoadError(f"plugin {name!r} in {namespace} rejected its options: {exc}") from exc
+        raise PluginLoadError(
+            f"plugin {name!r} in {namespace} rejected its options: {exc}"
+        ) from exc
     _check_interface(obj, iface, namespace, name)
     return obj
 
@@ -159,16 +168,21 @@ def list_plugins(namespaces: list[str] | None = None) -> list[PluginInfo]:
 
     A plugin that fails to import is listed with its error instead of being skipped.
     """
+    from importlib.metadata import entry_points
+
     from stevedore import _cache
 
     out: list[PluginInfo] = []
     for ns in namespaces or [*NAMESPACES, COMMANDS_NAMESPACE]:
+        dists = {
+            (e.name, e.value): getattr(e.dist, "name", None) for e in entry_points(group=ns)
+        }
         for ep in sorted(_cache.get_group_all(ns), key=lambda e: e.name):
-            dist = getattr(getattr(ep, "dist", None), "name", None) or "?"
+            dist = dists.get((ep.name, ep.value)) or "?"
             try:
                 obj = ep.load()
                 desc, err = _describe(obj), None
-            except Exception as exc:  # noqa: BLE001 - reported, not hidden
+            except Exception as exc:
                 desc, err = "", f"{type(exc).__name__}: {exc}"
             out.append(PluginInfo(ns, ep.name, ep.value, dist, desc, err))
     return out

@@ -12,7 +12,7 @@ from vpec_skills.errors import VpecError
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse that exits with code 2 and one clear line, as argparse does, but names the command."""
+    """argparse that exits with code 2 and one clear line naming the command."""
 
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
@@ -34,7 +34,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
             continue
         try:
             cls = ep.load()
-        except Exception as exc:  # noqa: BLE001 - shown to the user as a broken command
+        except Exception as exc:
             p = sub.add_parser(ep.name, help=f"(broken: {type(exc).__name__}: {exc})")
             commands[ep.name] = exc
             continue
