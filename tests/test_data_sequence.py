@@ -1,0 +1,150 @@
+"""Tests of the VPEC sequence format: write, read back, VPEC compatibility."""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from vpec_skills.data.sequence import (
+    SENSEL_PITCH,
+    CameraCalibration,
+    SequenceReader,
+    SequenceWriter,
+    counts_to_kpa,
+    find_sequences,
+    kpa_to_counts,
+)
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.pressure import warp_to_image
+
+W, H = 96, 64
+
+
+def _calibration(tilt: float = 0.3) -> CameraCalibration:
+    K = np.array([[120.0, 0, W / 2], [0, 120.0, H / 2], [0, 0, 1]])
+    R = cv2.Rodrigues(np.array([np.pi + tilt, 0.0, 0.0]))[0]
+    centre = np.array([0.115, 0.065, 0.0])
+    cam = centre + np.array([0.0, 0.4 * np.sin(tilt), 0.4 * np.cos(tilt)])
+    t = -R @ cam
+    return CameraCalibration.from_pose(K, R, t, W, H)
+
+
+def _pressure(rng: np.random.Generator) -> np.ndarray:
+    p = np.zeros((105, 185))
+    r, c = rng.integers(20, 80), rng.integers(20, 160)
+    p[r - 5 : r + 5, c - 8 : c + 8] = rng.uniform(1, 40)
+    return p
+
+
+def _write(path: Path, n: int = 3) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    rng = np.random.default_rng(0)
+    imgs, press = [], []
+    cals = [_calibration(0.3), _calibration(0.5)]
+    with SequenceWriter(path, cals, "tendon", extra={"action": "slide"}) as w:
+        for t in range(n):
+            frame_imgs = [np.full((H, W, 3), (40 * t, 100, 200 - 30 * c), np.uint8) for c in (0, 1)]
+            p = _pressure(rng)
+            assert w.add(frame_imgs, p, 0.1 * t, info={"force": float(t)}) == t
+            imgs.append(frame_imgs[0])
+            press.append(p)
+    return imgs, press
+
+
+def test_counts_round_trip() -> None:
+    kpa = np.array([0.0, 0.369, 10.0])
+    assert np.allclose(counts_to_kpa(kpa_to_counts(kpa)), kpa)
+    assert counts_to_kpa(1.0) == pytest.approx(1 / 1736 / SENSEL_PITCH**2 / 1000)
+
+
+def test_write_read_round_trip(tmp_path: Path) -> None:
+    imgs, press = _write(tmp_path / "seq")
+    r = SequenceReader(tmp_path / "seq")
+    assert (r.num_frames, r.num_cameras, r.gripper) == (3, 2, "tendon")
+    assert r.timesteps == pytest.approx([0.0, 0.1, 0.2])
+    assert r.extra == {"action": "slide"}
+    assert r.frame_info[2] == {"force": 2.0}
+    for t in range(3):
+        assert np.allclose(r.pressure_kpa(t), press[t], atol=1e-4)
+        assert np.abs(r.image(t, 0).astype(int) - imgs[t].astype(int)).max() <= 3
+    sf = r.sensor_frame(1)
+    assert sf.pressure.shape == (105, 185)
+    assert sf.force == pytest.approx(press[1].sum() * 1000 * SENSEL_PITCH**2, rel=1e-5)
+    f = r.frame(1, 1)
+    assert f.timestamp == pytest.approx(0.1) and f.camera == "camera_1"
+    assert f.homography is not None
+    assert np.allclose(f.homography, _calibration(0.5).homography)
+    assert f.intrinsics is not None and f.intrinsics.width == W
+
+
+def test_metadata_is_vpec_compatible(tmp_path: Path) -> None:
+    _, press = _write(tmp_path / "seq")
+    meta = json.loads((tmp_path / "seq" / "metadata.json").read_text())
+    assert meta["num_cameras"] == 2 and meta["num_frames"] == 3 and len(meta["timesteps"]) == 3
+    c0 = meta["camera_calibrations"]["0"]
+    for key in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "homography", "imgpts"):
+        assert key in c0
+    # VPEC warps the kPa array itself with the sensel homography: it must equal our warp.
+    with open(tmp_path / "seq" / "force" / "00000.pkl", "rb") as f:
+        counts = pickle.load(f)
+    kpa = counts / 1736 / 0.00125**2 / 1000
+    vpec = cv2.warpPerspective(kpa.astype(np.float32), np.array(c0["homography"]), (W, H))
+    ours = warp_to_image(press[0], SENSEL_PITCH, _calibration(0.3).homography, W, H)
+    assert ours.max() > 1.0
+    assert np.allclose(vpec, ours, atol=1e-3)
+
+
+def test_calibration_json_round_trip() -> None:
+    cal = _calibration()
+    back = CameraCalibration.from_json(json.loads(json.dumps(cal.to_json())))
+    assert np.allclose(back.homography, cal.homography)
+    assert back.R is not None and cal.R is not None
+    assert np.allclose(back.R, cal.R)
+    # A VPEC-style entry with only the sensel homography gives the same surface homography.
+    vpec_only = {k: v for k, v in cal.to_json().items() if k not in ("surface_homography", "K")}
+    assert np.allclose(CameraCalibration.from_json(vpec_only).homography, cal.homography)
+
+
+def test_unfinished_and_bad_input(tmp_path: Path) -> None:
+    w = SequenceWriter(tmp_path / "a", [_calibration()], "pneumatic")
+    w.add([np.zeros((H, W, 3), np.uint8)], np.zeros((105, 185)), 0.0)
+    assert find_sequences(tmp_path) == []
+    with pytest.raises(InvalidInputError, match=r"metadata\.json"):
+        SequenceReader(tmp_path / "a")
+    with pytest.raises(InvalidInputError, match="1 images"):
+        w.add([], np.zeros((105, 185)), 0.1)
+    with pytest.raises(InvalidInputError, match="shape"):
+        w.add([np.zeros((H, W, 3), np.uint8)], np.zeros((10, 10)), 0.1)
+    with pytest.raises(InvalidInputError, match="calibration says"):
+        w.add([np.zeros((H + 1, W, 3), np.uint8)], np.zeros((105, 185)), 0.1)
+    w.close()
+    assert find_sequences(tmp_path) == [tmp_path / "a"]
+    r = SequenceReader(tmp_path / "a")
+    assert r.gripper == "pneumatic"
+    with pytest.raises(InvalidInputError, match="out of range"):
+        r.image(5, 0)
+
+
+def test_reads_vpec_rig_extrinsics(tmp_path: Path) -> None:
+    seq = tmp_path / "stretch" / "lower_1"
+    (seq / "camera_0").mkdir(parents=True)
+    (seq / "force").mkdir()
+    mvm = np.eye(4)
+    mvm[:3, :3] = cv2.Rodrigues(np.array([-1.9, 0.0, 0.0]))[0]
+    mvm[:3, 3] = [-100.0, -80.0, 500.0]
+    cal = {"fx": 900.0, "fy": 900.0, "cx": 960.0, "cy": 540.0, "ModelViewMatrix": mvm.tolist()}
+    cal.update({k: 0.0 for k in ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")})
+    meta = {"num_cameras": 1, "num_frames": 1, "timesteps": [0.0],
+            "camera_calibrations": {"0": cal}}
+    (seq / "metadata.json").write_text(json.dumps(meta))
+    cv2.imwrite(str(seq / "camera_0" / "00000.jpg"), np.zeros((1080, 1920, 3), np.uint8))
+    with open(seq / "force" / "00000.pkl", "wb") as f:
+        pickle.dump(np.ones((105, 185)) * 1736 * 0.00125**2, f)
+    r = SequenceReader(seq)
+    assert r.gripper == "tendon"
+    assert np.allclose(r.pressure_kpa(0), 0.001)
+    assert r.frame(0, 0).homography is not None
