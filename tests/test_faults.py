@@ -82,7 +82,7 @@ def test_short_drop_skips_frames_long_drop_raises() -> None:
     assert ts == pytest.approx([0.1, 0.2, 0.5, 0.6])
     cam = FaultyCamera(Counter(), [FaultSpec("drop", 0.2, params={"timeout": 0.5})])
     cam.read()
-    with pytest.raises(CameraError, match="no frame for 0.50 s"):
+    with pytest.raises(CameraError, match=r"no frame for 0\.50 s"):
         cam.read()
 
 
