@@ -1,0 +1,147 @@
+"""The ``vpecnet`` estimator: VPEC-Net on one RGB frame -> a frame-aligned PressureImage."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.interfaces import PressureEstimator
+from vpec_skills.pressure import class_values, pixel_area_map
+from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
+from vpec_vpecnet.checkpoint import bundled_path, load_model
+from vpec_vpecnet.model import VARIANTS
+from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
+
+
+def _gripper_from_name(path: Path) -> str | None:
+    name = path.name.lower()
+    if "stretch" in name or "tendon" in name:
+        return "tendon"
+    if "soft" in name or "pneumatic" in name:
+        return "pneumatic"
+    return None
+
+
+def pick_device(device: str | torch.device | None = None) -> torch.device:
+    """CUDA when present (or asked for), else CPU."""
+    if device is None:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    dev = torch.device(device)
+    if dev.type == "cuda" and not torch.cuda.is_available():
+        raise InvalidInputError(f"device {device!r} asked for, but CUDA is not available here")
+    return dev
+
+
+class VpecNetEstimator(PressureEstimator):
+    """VPEC-Net: per-pixel pressure of a soft gripper on a surface from one RGB image.
+
+    Args:
+        model: a bundled model by gripper name ("tendon", "pneumatic") or a checkpoint path
+            (ours, or one of VPEC's released state dicts such as ``stretch_nopinch_59.pt``).
+        variant: "light" (bundled, real-time on a CPU) or "full" (the paper's network); only
+            used with a bundled name.
+        device: torch device; default CUDA when present, else CPU.
+        gripper: the gripper whose pressure bins decode the classes; default from the checkpoint
+            or the model name.
+        batch_size: frames per forward pass in :meth:`estimate_batch`.
+        threads: torch CPU threads to use, when given.
+    """
+
+    def __init__(
+        self,
+        model: str | os.PathLike[str] = "tendon",
+        variant: str = "light",
+        device: str | torch.device | None = None,
+        gripper: str | None = None,
+        batch_size: int = 8,
+        threads: int | None = None,
+    ) -> None:
+        if variant not in VARIANTS:
+            raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
+        name = str(model)
+        if name in GRIPPERS:
+            path = bundled_path(name, variant)
+            if not path.is_file():
+                raise CheckpointError(
+                    f"no bundled {variant} model for the {name} gripper ({path} is missing); "
+                    "train one with `vpec train` or pass a checkpoint path"
+                )
+            default_gripper: str | None = name
+        else:
+            path = Path(name).expanduser()
+            default_gripper = _gripper_from_name(path)
+        if threads is not None:
+            torch.set_num_threads(int(threads))
+        self.device = pick_device(device)
+        self.net, self.checkpoint = load_model(path)
+        self.net.to(self.device)
+        self.path = path
+        g = gripper or self.checkpoint.get("gripper") or default_gripper
+        if g is None:
+            raise InvalidInputError(
+                f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
+                "'pneumatic'"
+            )
+        self.gripper = check_gripper(g)
+        self.variant = self.net.variant
+        self.input_size = self.net.input_size
+        self.batch_size = max(1, int(batch_size))
+        self._values = torch.as_tensor(class_values(self.gripper), dtype=torch.float32)
+        self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
+
+    def _pixel_area(self, frame: Frame) -> FloatArray:
+        assert frame.homography is not None
+        w, h = frame.size
+        key = (frame.homography.tobytes(), w, h)
+        area = self._area_cache.get(key)
+        if area is None:
+            if len(self._area_cache) > 16:
+                self._area_cache.clear()
+            area = pixel_area_map(frame.homography, w, h)
+            self._area_cache[key] = area
+        return area
+
+    def _prepare(self, frame: Frame) -> tuple[npt.NDArray[np.float32], Crop]:
+        crop = frame_crop(frame, self.input_size)
+        return normalise(crop_image(frame.image, crop)), crop
+
+    def predict_crops(self, batch: npt.NDArray[np.float32]) -> FloatArray:
+        """Normalised crops (N, 3, H, W) -> crop-space pressure (N, H, W) in Pa."""
+        x = torch.from_numpy(np.ascontiguousarray(batch)).to(self.device)
+        with torch.inference_mode():
+            classes = self.net(x).argmax(dim=1).cpu()
+        return np.asarray(self._values[classes].numpy(), dtype=np.float64)
+
+    def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:
+        assert frame.homography is not None
+        return PressureImage(
+            pressure=np.clip(uncrop(pressure_crop, crop), 0.0, None),
+            homography=frame.homography,
+            pixel_area=self._pixel_area(frame),
+            timestamp=frame.timestamp,
+            camera=frame.camera,
+        )
+
+    def estimate(self, frame: Frame) -> PressureImage:
+        """Estimate per-pixel pressure (Pa) for one frame, aligned with its pixels."""
+        x, crop = self._prepare(frame)
+        return self._finish(self.predict_crops(x[None])[0], crop, frame)
+
+    def estimate_batch(self, frames: Sequence[Frame]) -> list[PressureImage]:
+        """Estimate several frames, ``batch_size`` per forward pass."""
+        out: list[PressureImage] = []
+        for i in range(0, len(frames), self.batch_size):
+            chunk = frames[i : i + self.batch_size]
+            prepared = [self._prepare(f) for f in chunk]
+            preds = self.predict_crops(np.stack([p[0] for p in prepared]))
+            out += [
+                self._finish(p, c, f)
+                for p, (_, c), f in zip(preds, prepared, chunk, strict=True)
+            ]
+        return out

@@ -1,0 +1,91 @@
+"""The vpecnet estimator: checkpoints (ours and VPEC's bare state dicts), errors, estimates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from vpec_vpecnet.checkpoint import save_model
+from vpec_vpecnet.estimator import VpecNetEstimator
+from vpec_vpecnet.model import build_light
+
+from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.types import Frame, PressureImage
+
+torch.set_num_threads(1)
+W, H = 320, 256
+
+
+def _frame(t: float = 0.0, homography: bool = True) -> Frame:
+    K = np.array([[260.0, 0, W / 2], [0, 260.0, H / 2], [0, 0, 1]])
+    R = cv2.Rodrigues(np.array([np.pi + 0.4, 0.0, 0.0]))[0]
+    cam = np.array([0.115, 0.065 + 0.4 * np.sin(0.4), 0.4 * np.cos(0.4)])
+    Hm = K @ np.column_stack([R[:, 0], R[:, 1], -R @ cam])
+    img = np.random.default_rng(0).integers(0, 255, (H, W, 3), dtype=np.uint8)
+    return Frame(img, t, camera="cam0", homography=Hm / Hm[2, 2] if homography else None)
+
+
+@pytest.fixture(scope="module")
+def ckpt(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    torch.manual_seed(0)
+    m = build_light()
+    head: Any = m.segmentation_head
+    with torch.no_grad():
+        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 5.0, 0, 0]))
+    return save_model(tmp_path_factory.mktemp("ck") / "m.pt", m, "tendon", half=True)
+
+
+def test_estimates_a_frame_aligned_pressure_image(ckpt: Path) -> None:
+    est = VpecNetEstimator(str(ckpt), device="cpu")
+    assert est.gripper == "tendon" and est.variant == "light"
+    with est:
+        pimg = est.estimate(_frame(2.0))
+    assert isinstance(pimg, PressureImage)
+    assert pimg.pressure.shape == (H, W) and pimg.timestamp == 2.0 and pimg.camera == "cam0"
+    # class 6 everywhere in the crop -> 24 kPa inside, 0 outside the crop
+    assert pimg.pressure.max() == pytest.approx(24000.0)
+    assert pimg.pressure[0, 0] == 0.0 or pimg.pressure.min() == 0.0
+    assert pimg.force > 0
+
+
+def test_batch_equals_single(ckpt: Path) -> None:
+    est = VpecNetEstimator(str(ckpt), batch_size=2)
+    frames = [_frame(0.0), _frame(0.1), _frame(0.2)]
+    batch = est.estimate_batch(frames)
+    assert [p.timestamp for p in batch] == [0.0, 0.1, 0.2]
+    assert np.allclose(batch[1].pressure, est.estimate(frames[1]).pressure)
+
+
+def test_frame_without_homography(ckpt: Path) -> None:
+    with pytest.raises(InvalidInputError, match="no homography"):
+        VpecNetEstimator(str(ckpt)).estimate(_frame(homography=False))
+
+
+def test_checkpoint_errors(tmp_path: Path, ckpt: Path) -> None:
+    with pytest.raises(CheckpointError, match="does not exist"):
+        VpecNetEstimator(str(tmp_path / "nope.pt"))
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint at all")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        VpecNetEstimator(str(bad))
+    sd = torch.load(ckpt, weights_only=True)["state_dict"]
+    del sd["decoder.p5.weight"]
+    torch.save(sd, tmp_path / "stretch_partial.pt")  # a bare state dict is taken as "full"
+    with pytest.raises(CheckpointError, match="does not match the full"):
+        VpecNetEstimator(str(tmp_path / "stretch_partial.pt"))
+    with pytest.raises(InvalidInputError, match="unknown variant"):
+        VpecNetEstimator("tendon", variant="medium")
+
+
+def test_bare_full_state_dict_loads(tmp_path: Path) -> None:
+    """VPEC's released checkpoints are bare state dicts of smp's FPN; the gripper comes from
+    the file name (stretch -> tendon, soft -> pneumatic)."""
+    from vpec_vpecnet.model import build_full
+
+    torch.save(build_full().state_dict(), tmp_path / "soft_nopinch_59.pt")
+    est = VpecNetEstimator(str(tmp_path / "soft_nopinch_59.pt"))
+    assert (est.variant, est.gripper, est.input_size) == ("full", "pneumatic", (480, 384))

@@ -1,0 +1,52 @@
+"""VPEC-Net's architecture: smp-identical parameter names and shapes, forward shapes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from vpec_vpecnet.model import NUM_CLASSES, build_full, build_light, build_model
+
+FIXTURE = Path(__file__).parent / "fixtures" / "smp_fpn_se_resnext50_32x4d_keys.json"
+
+torch.set_num_threads(1)
+
+
+def test_full_state_dict_matches_smp_exactly() -> None:
+    """Keys, order and shapes of smp.FPN("se_resnext50_32x4d", classes=9) (pinned fixture)."""
+    ref = json.loads(FIXTURE.read_text())
+    ours = [[k, list(v.shape)] for k, v in build_full().state_dict().items()]
+    assert ref["num_tensors"] == 413
+    assert ours == ref["keys"]
+
+
+def test_full_parameter_count() -> None:
+    assert sum(p.numel() for p in build_full().parameters()) == 28_119_929
+
+
+@pytest.mark.parametrize("variant", ["full", "light"])
+def test_forward_shapes(variant: str) -> None:
+    m = build_model(variant).eval()
+    x = torch.randn(2, 3, 64, 96)
+    with torch.inference_mode():
+        y = m(x)
+    assert y.shape == (2, NUM_CLASSES, 64, 96)
+    assert torch.isfinite(y).all()
+
+
+def test_light_is_small_and_has_its_input_size() -> None:
+    m = build_light()
+    assert sum(p.numel() for p in m.parameters()) < 2_000_000
+    w, h = m.input_size
+    assert w / h == pytest.approx(480 / 384)
+    with torch.inference_mode():
+        assert m.eval()(torch.zeros(1, 3, h, w)).shape == (1, NUM_CLASSES, h, w)
+
+
+def test_bad_input_and_variant() -> None:
+    with pytest.raises(ValueError, match="divisible by 32"):
+        build_full()(torch.zeros(1, 3, 50, 64))
+    with pytest.raises(ValueError, match="unknown VPEC-Net variant"):
+        build_model("huge")
