@@ -1,0 +1,369 @@
+"""GraspSmallObject: the paper's grasp of small, flat objects while pressing on the table.
+
+Find the object's centroid with the detector; make contact; servo the mean of the two fingertip
+pressure peaks to the centroid while holding force; within ``radius`` close the gripper, still
+holding force; lift; verify the object stays held for ``hold_time``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.control import IBVSController, ImageJacobian
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.skills.base import (
+    Metric,
+    Observation,
+    Reason,
+    Safety,
+    Skill,
+    Status,
+    _Outcome,
+    fail,
+    succeed,
+)
+from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, servo_point
+from vpec_skills.types import Detection, FloatArray
+
+
+@dataclass(frozen=True)
+class GraspParams:
+    """Parameters of :class:`GraspSmallObject`.
+
+    Attributes:
+        force: force held on the table while servoing and closing (N).
+        radius: close once the fingertip mean is this close to the centroid (px).
+        lift_height: how far to lift after closing (m).
+        hold_time: the object must stay held this long after lifting (s).
+        label: which detection to take (None = the detector's best).
+        open_aperture: open the gripper to this (m) before contact (None = leave it).
+        close_aperture: aperture commanded to close (m; None = the joint's lower limit).
+        min_held_aperture: an aperture at or below this after closing means nothing is held (m).
+        max_force: safety ceiling (N).
+        force_tolerance: tolerance for the initial contact (N).
+        jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
+        gain: IBVS lambda (1/s).
+        max_speed: largest joint speed while servoing (m/s).
+        broyden_alpha: online Jacobian update rate (0 disables it).
+        within_frames: frames in a row within ``radius`` before closing.
+        detect_frames: frames to look for the object before NO_OBJECT.
+        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
+        close_timeout: frame time allowed for the gripper to close (s).
+        redetect: refresh the centroid while the gripper is still far from it.
+        probe: probing parameters.
+        force_params: lift regulation.
+        timeout: frame-time budget (s).
+    """
+
+    force: float = 2.0
+    radius: float = 4.0
+    lift_height: float = 0.05
+    hold_time: float = 5.0
+    label: str | None = None
+    open_aperture: float | None = None
+    close_aperture: float | None = None
+    min_held_aperture: float = 0.002
+    max_force: float = 8.0
+    force_tolerance: float = 0.4
+    jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
+    gain: float = 1.5
+    max_speed: float = 0.02
+    broyden_alpha: float = 0.1
+    within_frames: int = 3
+    detect_frames: int = 10
+    contact_lost_time: float = 0.6
+    close_timeout: float = 6.0
+    redetect: bool = True
+    probe: ProbeParams = field(default_factory=ProbeParams)
+    force_params: ForceParams = field(default_factory=ForceParams)
+    timeout: float = 90.0
+
+    def __post_init__(self) -> None:
+        if self.force <= 0 or self.radius <= 0 or self.lift_height <= 0 or self.hold_time < 0:
+            raise InvalidInputError("force, radius and lift_height must be > 0, hold_time >= 0")
+        if self.force + self.force_tolerance >= self.max_force:
+            raise InvalidInputError("force + force_tolerance must stay below max_force")
+
+
+class GraspSmallObject(Skill[GraspParams]):
+    """Grasp a small flat object the paper's way (see the module doc).
+
+    Example::
+
+        det = load_detector("color", preset="penny")
+        r = GraspSmallObject(det, force=2.0, radius=4.0, lift_height=0.05).run(ctx)
+    """
+
+    name = "grasp"
+    Params = GraspParams
+
+    def __init__(
+        self,
+        detector: ObjectDetector | None = None,
+        params: GraspParams | None = None,
+        safety: Safety | None = None,
+        **kw: Any,
+    ) -> None:
+        if params is None and kw.get("jacobian") is not None:
+            kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
+        super().__init__(params, safety, **kw)
+        if safety is None:
+            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
+        self.detector = detector
+
+    def _begin(self) -> None:
+        assert self.ctx is not None
+        p = self.params
+        self._det = self.detector or self.ctx.detector
+        if self._det is None:
+            raise InvalidInputError("GraspSmallObject needs a detector (argument or context)")
+        self.phase = "detect"
+        self._detections: list[Detection] = []
+        self._detect_tries = 0
+        self.centroid: FloatArray | None = None
+        self.detection: Detection | None = None
+        self._child: Skill[Any] | None = None
+        self.jacobian: ImageJacobian | None = (
+            ImageJacobian(np.asarray(p.jacobian, dtype=np.float64)) if p.jacobian else None
+        )
+        self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
+        self._q_ref: FloatArray | None = None
+        self._prev_q: FloatArray | None = None
+        self._prev_m: FloatArray | None = None
+        self._within = 0
+        self._no_contact_since: float | None = None
+        self._t_phase = 0.0
+        self._apertures: list[float] = []
+        self._lift_goal: float | None = None
+        self._servo_error: float | None = None
+        self._closed_aperture: float | None = None
+        self._gt_held: bool | None = None
+        self._last_obs: Observation | None = None
+        if p.open_aperture is not None:
+            self.command("gripper", p.open_aperture)
+
+    def _pick(self, dets: list[Detection]) -> Detection | None:
+        label = self.params.label
+        for d in dets:
+            if label is None or d.label == label:
+                return d
+        return None
+
+    def _enter(self, phase: str) -> None:
+        self.phase = phase
+        self._t_phase = self.elapsed
+
+    def _run_child(self, obs: Observation) -> _Outcome | None | bool:
+        """Advance the child; False while running, None when it succeeded, else the failure."""
+        assert self._child is not None
+        st = self._child.advance(obs)
+        if st is Status.RUNNING:
+            return False
+        res = self._child.result
+        assert res is not None
+        if st is Status.SUCCEEDED:
+            return None
+        return _Outcome(st, res.reason, f"{self._child.name}: {res.message}")
+
+    def _joints(self, obs: Observation) -> FloatArray:
+        js = self.params.probe.joints
+        try:
+            return np.array([obs.robot.positions[j] for j in js], dtype=np.float64)
+        except KeyError as exc:
+            raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
+
+    def _step(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        self._last_obs = obs
+        if self.ctx is not None and self.centroid is not None:
+            self.ctx.annotate(
+                target_u=float(self.centroid[0]), target_v=float(self.centroid[1]),
+                target_force=p.force,
+            )
+        if obs.truth is not None and self.detection is not None:
+            self._gt_held = obs.truth.held.get(self.detection.label, self._gt_held)
+        handler = getattr(self, f"_phase_{self.phase}")
+        out: _Outcome | None = handler(obs)
+        return out
+
+    def _phase_detect(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        assert self._det is not None
+        self._detect_tries += 1
+        d = self._pick(self._det.detect(obs.frame))
+        if d is not None:
+            self._detections.append(d)
+        if len(self._detections) >= 3:
+            c = np.median(np.array([x.centroid for x in self._detections]), axis=0)
+            self.centroid = np.asarray(c, dtype=np.float64)
+            self.detection = self._detections[-1]
+            self._enter("contact")
+            self._child = self.start_child(
+                MakeContact(
+                    target_force=p.force, tolerance=p.force_tolerance, max_force=p.max_force,
+                    settle_time=0.3, force=p.force_params, timeout=min(30.0, p.timeout),
+                )
+            )
+            return None
+        if self._detect_tries >= p.detect_frames:
+            what = f"{p.label!r}" if p.label else "any object"
+            return fail(Reason.NO_OBJECT, f"the detector found {what} in "
+                        f"{len(self._detections)} of {self._detect_tries} frames")
+        return None
+
+    def _phase_contact(self, obs: Observation) -> _Outcome | None:
+        r = self._run_child(obs)
+        if r is False:
+            return None
+        if r is not None:
+            return r  # type: ignore[return-value]
+        assert self._child is not None
+        self.regulator.stiffness = self._child.regulator.stiffness  # type: ignore[attr-defined]
+        if self.jacobian is None:
+            self._enter("probe")
+            self._child = self.start_child(
+                ProbeJacobian(ProbeParams(**{**self.params.probe.__dict__, "point": "fingertips",
+                                             "force": self.params.force,
+                                             "force_params": self.params.force_params}))
+            )
+        else:
+            self._enter("servo")
+        return None
+
+    def _phase_probe(self, obs: Observation) -> _Outcome | None:
+        r = self._run_child(obs)
+        if r is False:
+            return None
+        if r is not None:
+            return r  # type: ignore[return-value]
+        assert isinstance(self._child, ProbeJacobian)
+        self.jacobian = self._child.jacobian
+        self._enter("servo")
+        return None
+
+    def _contact_watch(self, obs: Observation) -> _Outcome | None:
+        if obs.state.contact:
+            self._no_contact_since = None
+            return None
+        if self._no_contact_since is None:
+            self._no_contact_since = obs.t
+        if obs.t - self._no_contact_since > self.params.contact_lost_time:
+            return fail(Reason.CONTACT_LOST, f"contact with the table lost in phase {self.phase}")
+        return None
+
+    def _phase_servo(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        assert self.centroid is not None and self.jacobian is not None
+        self.regulator.step(obs, p.force)
+        lost = self._contact_watch(obs)
+        if lost is not None:
+            return lost
+        if obs.robot.moving and self._q_ref is None:
+            return None
+        M = obs.state.fingertip_mean
+        q = self._joints(obs)
+        if self._q_ref is None:
+            self._q_ref = q.copy()
+        if M is None:
+            return None
+        Ma = np.asarray(M, dtype=np.float64)
+        err = float(np.hypot(*(self.centroid - Ma)))
+        self._servo_error = err
+        if p.redetect and err > 4 * p.radius and self._det is not None:
+            d = self._pick(self._det.detect(obs.frame))
+            if d is not None and np.hypot(*(np.asarray(d.centroid) - self.centroid)) < 3 * err:
+                self.centroid = 0.8 * self.centroid + 0.2 * np.asarray(d.centroid)
+        if err <= p.radius:
+            self._within += 1
+            if self._within >= p.within_frames:
+                self._q_ref = q.copy()
+                self._enter("close")
+                lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0] if self.ctx else 0
+                self.command("gripper", p.close_aperture if p.close_aperture is not None else lo)
+                return None
+        else:
+            self._within = 0
+        if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
+            dq, dm = q - self._prev_q, Ma - self._prev_m
+            if np.linalg.norm(dq) > 2e-3:
+                self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
+                self._prev_q, self._prev_m = q, Ma
+        else:
+            self._prev_q, self._prev_m = q, Ma
+        ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, deadband_px=p.radius / 4)
+        dq = ibvs.update(self.centroid, Ma, obs.dt if obs.dt > 0 else 1 / 30)
+        self._q_ref = np.clip(self._q_ref + dq, q - 0.01, q + 0.01)
+        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
+            self.command(j, float(v))  # type: ignore[arg-type]
+        return None
+
+    def _phase_close(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        self.regulator.step(obs, p.force)
+        ap = obs.robot.positions.get("gripper")
+        if ap is None:
+            return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
+        self._apertures.append(ap)
+        recent = self._apertures[-6:]
+        settled = len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
+        if settled or self.elapsed - self._t_phase > p.close_timeout:
+            self._closed_aperture = ap
+            if ap <= p.min_held_aperture:
+                return fail(Reason.NOT_GRASPED, f"the gripper closed to {ap * 1000:.1f} mm: "
+                            "nothing between the fingertips")
+            lift = obs.robot.positions.get("lift", 0.0)
+            self._lift_goal = lift + p.lift_height
+            self.command("lift", self._lift_goal)
+            self._enter("lift")
+        return None
+
+    def _held(self, obs: Observation) -> bool:
+        ap = obs.robot.positions.get("gripper", 0.0)
+        return ap > self.params.min_held_aperture
+
+    def _phase_lift(self, obs: Observation) -> _Outcome | None:
+        assert self._lift_goal is not None
+        if not self._held(obs):
+            return fail(Reason.DROPPED, "the object slipped out while lifting")
+        lift = obs.robot.positions.get("lift", 0.0)
+        if abs(lift - self._lift_goal) < 2e-3 or (
+            not obs.robot.moving and self.elapsed - self._t_phase > 0.5
+        ):
+            self._enter("hold")
+        return None
+
+    def _phase_hold(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        if not self._held(obs):
+            ap = obs.robot.positions.get("gripper", 0.0)
+            return fail(Reason.DROPPED, f"the object dropped after {self.elapsed - self._t_phase:.1f}"
+                        f" s of holding (aperture {ap * 1000:.1f} mm)")
+        if self.elapsed - self._t_phase >= p.hold_time:
+            return succeed(f"holding the object {p.lift_height * 100:.0f} cm up for "
+                           f"{p.hold_time:.1f} s")
+        return None
+
+    def _metrics(self) -> dict[str, Metric]:
+        m: dict[str, Metric] = {
+            "label": self.detection.label if self.detection else self.params.label,
+            "servo_error_px": self._servo_error,
+            "closed_aperture_m": self._closed_aperture,
+            "phase_reached": self.phase,
+        }
+        if self.centroid is not None:
+            m["centroid_u"], m["centroid_v"] = float(self.centroid[0]), float(self.centroid[1])
+        if self.jacobian is not None:
+            m["jacobian_updates"] = self.jacobian.updates
+        obs = self._last_obs
+        if obs is not None and obs.truth is not None and self.detection is not None:
+            lab = self.detection.label
+            m["gt_held"] = obs.truth.held.get(lab)
+            pose = obs.truth.objects.get(lab)
+            if pose is not None:
+                m["gt_object_z"] = float(pose[2])
+        return m

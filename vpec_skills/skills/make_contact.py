@@ -1,0 +1,271 @@
+"""MakeContact: lower until contact, regulate the force, succeed once it stays within tolerance.
+
+Also :class:`ForceRegulator`, the lift-force loop that TracePath and GraspSmallObject reuse to
+hold a force while they move.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.control import (
+    BangBangController,
+    ForceController,
+    ForcePlant,
+    PIController,
+    design_pi,
+)
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills.base import (
+    Metric,
+    Observation,
+    Reason,
+    Safety,
+    Skill,
+    _Outcome,
+    fail,
+    succeed,
+)
+
+CONTROLLERS = ("bangbang", "pi")
+
+
+@dataclass(frozen=True)
+class ForceParams:
+    """How the lift regulates force (shared by every skill that presses).
+
+    Attributes:
+        controller: "bangbang" (the paper's) or "pi" (designed with python-control).
+        deadband: bang-bang deadband (N); default a third of the tolerance.
+        fine_step: bang-bang step near the target (m); default from the contact stiffness.
+        coarse_step: bang-bang step far from the target (m).
+        coarse_band: error (N) beyond which the coarse step is used.
+        stiffness: contact stiffness (N/m) for the fine step and the PI design; default
+            estimated from the first frames in contact.
+        lift_tau: time constant of the lift's response (s), for the PI design.
+        max_lead: how far the lift target may run ahead of the measured lift (m).
+    """
+
+    controller: str = "bangbang"
+    deadband: float | None = None
+    fine_step: float | None = None
+    coarse_step: float = 0.001
+    coarse_band: float = 0.8
+    stiffness: float | None = None
+    lift_tau: float = 0.1
+    max_lead: float = 0.004
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise InvalidInputError(
+                f"unknown force controller {self.controller!r}; choose one of {CONTROLLERS}"
+            )
+        if self.stiffness is not None and self.stiffness <= 0:
+            raise InvalidInputError(f"stiffness must be positive, got {self.stiffness}")
+
+
+class ForceRegulator:
+    """Drives the lift so the filtered force follows a target; estimates stiffness on the way.
+
+    The lift target is kept here (not re-read from the robot each step), bounded to stay within
+    ``max_lead`` of the measured lift, so a lagging or loaded lift neither winds up nor drifts.
+    """
+
+    DEFAULT_STIFFNESS = 500.0
+
+    def __init__(self, skill: Skill[Any], params: ForceParams, tolerance: float) -> None:
+        self.skill = skill
+        self.p = params
+        self.tolerance = tolerance
+        self.deadband = params.deadband if params.deadband is not None else tolerance / 3.0
+        self.stiffness = params.stiffness
+        self._samples: list[tuple[float, float]] = []
+        self.lift_ref: float | None = None
+        self.controller: ForceController = self._make_controller()
+
+    def _make_controller(self) -> ForceController:
+        k = self.stiffness or self.DEFAULT_STIFFNESS
+        if self.p.controller == "pi":
+            dt = 1.0 / 30.0
+            gains, _ = design_pi(ForcePlant(stiffness=k, tau=self.p.lift_tau, delay_frames=1), dt)
+            return PIController(gains, max_step=self.p.coarse_step)
+        fine = self.p.fine_step
+        if fine is None:
+            fine = min(self.p.coarse_step, max(5e-5, 1.2 * self.deadband / k))
+        return BangBangController(
+            deadband=self.deadband,
+            fine_step=fine,
+            coarse_step=max(self.p.coarse_step, fine),
+            coarse_band=self.p.coarse_band,
+        )
+
+    def observe_stiffness(self, obs: Observation) -> None:
+        """Collect (lift, force) pairs in contact and fit the stiffness once they span enough."""
+        if self.p.stiffness is not None or self.stiffness is not None:
+            return
+        lift = obs.robot.positions.get("lift")
+        if lift is None or math.isnan(obs.state.raw_force) or not obs.state.contact:
+            return
+        self._samples.append((lift, obs.state.raw_force))
+        z = np.array([s[0] for s in self._samples])
+        f = np.array([s[1] for s in self._samples])
+        if len(z) >= 4 and np.ptp(f) > 0.6 and np.ptp(z) > 5e-4:
+            slope = -float(np.polyfit(z, f, 1)[0])
+            if slope > 10:
+                self.stiffness = float(np.clip(slope, 20.0, 1e5))
+                self.controller = self._make_controller()
+
+    def step(self, obs: Observation, target: float) -> float:
+        """Command the lift for this frame; returns the displacement asked for (m, + = up)."""
+        lift = obs.robot.positions.get("lift")
+        if lift is None:
+            raise InvalidInputError("the driver reports no lift position")
+        if self.lift_ref is None:
+            self.lift_ref = lift
+        self.observe_stiffness(obs)
+        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        delta = self.controller.update(target, obs.state.force, dt)
+        ref = self.lift_ref + delta
+        lead = self.p.max_lead
+        self.lift_ref = float(np.clip(ref, lift - lead, lift + lead))
+        self.skill.command("lift", self.lift_ref)
+        return delta
+
+
+@dataclass(frozen=True)
+class MakeContactParams:
+    """Parameters of :class:`MakeContact`.
+
+    Attributes:
+        target_force: force to reach (N).
+        tolerance: success band around it (N).
+        max_force: safety ceiling (N).
+        settle_time: frame time the force must stay within tolerance (s).
+        approach_speed: lift descent speed before contact (m/s).
+        max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
+        timeout: frame-time budget (s).
+        force: how the lift regulates force.
+    """
+
+    target_force: float = 3.0
+    tolerance: float = 0.3
+    max_force: float = 8.0
+    settle_time: float = 0.6
+    approach_speed: float = 0.015
+    max_descent: float = 0.15
+    timeout: float = 30.0
+    force: ForceParams = field(default_factory=ForceParams)
+
+    def __post_init__(self) -> None:
+        if not self.target_force > 0:
+            raise InvalidInputError(f"target_force must be positive, got {self.target_force} N")
+        if not self.tolerance > 0:
+            raise InvalidInputError(f"tolerance must be positive, got {self.tolerance} N")
+        if self.target_force + self.tolerance >= self.max_force:
+            raise InvalidInputError(
+                f"target_force + tolerance ({self.target_force + self.tolerance} N) must stay "
+                f"below max_force ({self.max_force} N)"
+            )
+        if self.approach_speed <= 0 or self.max_descent <= 0 or self.settle_time < 0:
+            raise InvalidInputError("approach_speed, max_descent must be > 0, settle_time >= 0")
+
+
+class MakeContact(Skill[MakeContactParams]):
+    """Lower the gripper until contact, then regulate force until it settles at the target.
+
+    Example::
+
+        result = MakeContact(target_force=3.0, tolerance=0.3, max_force=8.0).run(ctx)
+    """
+
+    name = "make_contact"
+    Params = MakeContactParams
+
+    def __init__(
+        self,
+        params: MakeContactParams | None = None,
+        safety: Safety | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if params is None and isinstance(kwargs.get("force"), dict):
+            kwargs["force"] = ForceParams(**kwargs["force"])
+        super().__init__(params, safety, **kwargs)
+        if safety is None:
+            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
+        self.regulator: ForceRegulator | None = None
+
+    def _begin(self) -> None:
+        self.regulator = ForceRegulator(self, self.params.force, self.params.tolerance)
+        self._lift0: float | None = None
+        self._t_contact: float | None = None
+        self._lift_contact: float | None = None
+        self._t_in_band: float | None = None
+        self._last_obs: Observation | None = None
+        self.phase = "approach"
+
+    def _step(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        reg = self.regulator
+        assert reg is not None
+        self._last_obs = obs
+        lift = obs.robot.positions.get("lift")
+        if lift is None:
+            return fail(Reason.DRIVER_ERROR, "the driver reports no lift position")
+        if self._lift0 is None:
+            self._lift0 = lift
+            reg.lift_ref = lift
+        if self.phase == "approach":
+            if obs.state.contact:
+                self.phase = "regulate"
+                self._t_contact = self.elapsed
+                self._lift_contact = lift
+            else:
+                if self._lift0 - lift > p.max_descent:
+                    return fail(
+                        Reason.NO_CONTACT,
+                        f"no contact after lowering {self._lift0 - lift:.3f} m "
+                        f"(max_descent {p.max_descent} m)",
+                    )
+                dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+                assert reg.lift_ref is not None
+                reg.lift_ref = max(reg.lift_ref - p.approach_speed * dt, lift - p.force.max_lead)
+                self.command("lift", reg.lift_ref)
+                if self.ctx is not None:
+                    self.ctx.annotate(target_force=p.target_force)
+                return None
+        reg.step(obs, p.target_force)
+        if self.ctx is not None:
+            self.ctx.annotate(target_force=p.target_force)
+        if abs(obs.state.force - p.target_force) <= p.tolerance:
+            if self._t_in_band is None:
+                self._t_in_band = self.elapsed
+            if self.elapsed - self._t_in_band >= p.settle_time:
+                return succeed(
+                    f"force {obs.state.force:.2f} N held within {p.tolerance} N of "
+                    f"{p.target_force} N for {p.settle_time} s"
+                )
+        else:
+            self._t_in_band = None
+        return None
+
+    def _metrics(self) -> dict[str, Metric]:
+        p = self.params
+        m: dict[str, Metric] = {"target_force": p.target_force, "tolerance": p.tolerance}
+        obs = self._last_obs
+        reg = self.regulator
+        if obs is not None:
+            m["force"] = obs.state.force
+            m["force_error"] = obs.state.force - p.target_force
+            if obs.truth is not None:
+                m["gt_force"] = obs.truth.force
+                m["gt_force_error"] = obs.truth.force - p.target_force
+                m["estimate_error"] = obs.state.force - obs.truth.force
+        m["time_to_contact"] = self._t_contact
+        m["contact_lift"] = self._lift_contact
+        m["stiffness"] = reg.stiffness if reg is not None else None
+        m["controller"] = p.force.controller
+        return m

@@ -1,0 +1,578 @@
+"""TracePath: keep a force while image-based visual servoing moves the contact along a path.
+
+Also :class:`ProbeJacobian`, the short probing motion that estimates the image Jacobian of the
+base (x) and arm (y), and the helpers both TracePath and GraspSmallObject use to pick the
+image point they servo (pressure maximum, fingertip mean, centre of pressure).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from vpec_skills.control import IBVSController, ImageJacobian
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.pressure import apply_homography
+from vpec_skills.skills.base import (
+    Metric,
+    Observation,
+    Reason,
+    Safety,
+    Skill,
+    Status,
+    _Outcome,
+    fail,
+    succeed,
+)
+from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.types import FloatArray, PressureState
+
+POINTS = ("peak", "fingertips", "cop")
+
+
+def servo_point(state: PressureState, point: str) -> tuple[float, float] | None:
+    """The image point (u, v) a skill servos: "peak", "fingertips" (mean) or "cop".
+
+    "peak" uses the filtered fingertip track nearest the raw pressure maximum, so it is smooth
+    but still follows whichever tip presses hardest.
+    """
+    if point == "fingertips":
+        return state.fingertip_mean
+    if point == "cop":
+        return state.cop
+    if state.peak_max is None:
+        return None
+    tracks = [t for t in (state.left, state.right) if t is not None and t.missed == 0]
+    if not tracks:
+        return state.peak_max
+    pu, pv = state.peak_max
+    best = min(tracks, key=lambda t: (t.position[0] - pu) ** 2 + (t.position[1] - pv) ** 2)
+    return best.position
+
+
+def truth_point(
+    obs: Observation, point: str, estimate_px: tuple[float, float] | None = None
+) -> tuple[float, float] | None:
+    """The ground-truth counterpart (surface m) of the servoed point, when the world knows it.
+
+    "fingertips" = mean of the true tip contacts, "cop" = the true centre of pressure, "peak" =
+    the true tip nearest the estimate (or the centre of pressure without one).
+    """
+    tr = obs.truth
+    if tr is None:
+        return None
+    tips = np.asarray(tr.fingertips, dtype=np.float64).reshape(-1, 2)
+    if point == "cop" or len(tips) == 0:
+        return tr.cop
+    if point == "fingertips":
+        c = tips.mean(axis=0)
+        return float(c[0]), float(c[1])
+    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+    if estimate_px is None or H is None or len(tips) == 1:
+        t0 = tips[0] if len(tips) == 1 else tips.mean(axis=0)
+        return float(t0[0]), float(t0[1])
+    est = apply_homography(np.linalg.inv(H), estimate_px)[0]
+    best = tips[int(np.argmin(np.linalg.norm(tips - est, axis=1)))]
+    return float(best[0]), float(best[1])
+
+
+def polyline_distance(points: npt.ArrayLike, path: npt.ArrayLike) -> FloatArray:
+    """Distance of each point (N, 2) to the polyline ``path`` (K, 2)."""
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    L = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if len(L) == 1:
+        out: FloatArray = np.linalg.norm(P - L[0], axis=1).astype(np.float64)
+        return out
+    a, b = L[:-1], L[1:]
+    ab = b - a
+    denom = np.maximum((ab**2).sum(1), 1e-12)
+    t = np.clip(((P[:, None, :] - a[None]) * ab[None]).sum(2) / denom[None], 0.0, 1.0)
+    proj = a[None] + t[..., None] * ab[None]
+    d = np.linalg.norm(P[:, None, :] - proj, axis=2)
+    return np.asarray(d.min(axis=1), dtype=np.float64)
+
+
+def point_along(path: FloatArray, s: float) -> FloatArray:
+    """The point at arc length ``s`` along ``path`` (clamped to its ends)."""
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    if len(seg) == 0 or s <= 0:
+        return np.array(path[0], dtype=np.float64)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if s >= cum[-1]:
+        return np.array(path[-1], dtype=np.float64)
+    i = int(np.searchsorted(cum, s, side="right") - 1)
+    f = (s - cum[i]) / max(seg[i], 1e-12)
+    return np.asarray(path[i] + f * (path[i + 1] - path[i]), dtype=np.float64)
+
+
+def px_per_metre(homography: npt.ArrayLike, at_px: npt.ArrayLike) -> float:
+    """Local image scale (px per m) of the surface around an image point."""
+    H = np.asarray(homography, dtype=np.float64)
+    xy = apply_homography(np.linalg.inv(H), at_px)[0]
+    d = 0.005
+    pts = apply_homography(H, np.array([xy, xy + np.array([d, 0.0]), xy + np.array([0.0, d])]))
+    return float(np.mean([np.linalg.norm(pts[1] - pts[0]), np.linalg.norm(pts[2] - pts[0])]) / d)
+
+
+@dataclass(frozen=True)
+class ProbeParams:
+    """Parameters of :class:`ProbeJacobian`.
+
+    Attributes:
+        joints: the two joints probed (image Jacobian columns), default base x and arm y.
+        distance: first probe displacement per joint (m); doubled while the image motion is
+            below ``min_motion_px`` (a sticking fingertip), up to ``max_distance``.
+        max_distance: largest probe displacement (m).
+        min_motion_px: image motion a probe must produce to count.
+        settle_frames: frames to wait after the joint stops before measuring.
+        average_frames: frames averaged per measurement.
+        point: image point observed ("peak", "fingertips", "cop").
+        force: force held during probing (N), None = keep the force at start.
+        force_params: lift regulation while probing.
+        return_to_start: move each joint back after probing it.
+        timeout: frame-time budget (s).
+    """
+
+    joints: tuple[str, str] = ("base", "arm")
+    distance: float = 0.01
+    max_distance: float = 0.04
+    min_motion_px: float = 4.0
+    settle_frames: int = 6
+    average_frames: int = 4
+    point: str = "fingertips"
+    force: float | None = None
+    force_params: ForceParams = field(default_factory=ForceParams)
+    return_to_start: bool = True
+    timeout: float = 40.0
+
+
+class ProbeJacobian(Skill[ProbeParams]):
+    """Move each joint a little while holding force and watch the contact move in the image.
+
+    Result metrics hold ``J`` (px per m, row-major) and the probe sizes; ``jacobian`` holds the
+    :class:`ImageJacobian` after success.
+    """
+
+    name = "probe_jacobian"
+    Params = ProbeParams
+
+    def __init__(
+        self, params: ProbeParams | None = None, safety: Safety | None = None, **kw: Any
+    ) -> None:
+        super().__init__(params, safety, **kw)
+        if safety is None:
+            self.safety = Safety(timeout=self.params.timeout)
+        self.jacobian: ImageJacobian | None = None
+
+    def _begin(self) -> None:
+        p = self.params
+        if p.point not in POINTS:
+            raise InvalidInputError(f"unknown point {p.point!r}; choose one of {POINTS}")
+        if not 0 < p.distance <= p.max_distance:
+            raise InvalidInputError("probe distance must be > 0 and <= max_distance")
+        self.regulator = ForceRegulator(self, p.force_params, tolerance=0.3)
+        self._target_force: float | None = p.force
+        self._joint_i = 0
+        self._dist = p.distance
+        self._stage = "measure0"
+        self._wait = 0
+        self._samples: list[tuple[float, float]] = []
+        self._q0: dict[str, float] = {}
+        self._m0: FloatArray | None = None
+        self._cols: list[FloatArray] = []
+        self._dqs: list[float] = []
+        self.phase = "probe"
+
+    def _measure(self, obs: Observation) -> FloatArray | None:
+        pt = servo_point(obs.state, self.params.point)
+        if pt is None:
+            return None
+        self._samples.append(pt)
+        if len(self._samples) < self.params.average_frames:
+            return None
+        m = np.mean(np.array(self._samples), axis=0)
+        self._samples = []
+        return np.asarray(m, dtype=np.float64)
+
+    def _step(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        if self._target_force is None:
+            self._target_force = max(obs.state.force, 0.5)
+        self.regulator.step(obs, self._target_force)
+        if not obs.state.contact:
+            return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
+        joint = p.joints[self._joint_i]
+        q = obs.robot.positions.get(joint)
+        if q is None:
+            return fail(Reason.DRIVER_ERROR, f"the driver reports no {joint!r} position")
+        if self._stage in ("measure0", "measure1") and (obs.robot.moving or self._wait > 0):
+            self._wait = max(0, self._wait - 1)
+            return None
+        if self._stage == "measure0":
+            m = self._measure(obs)
+            if m is None:
+                return None
+            self._m0, self._q0[joint] = m, q
+            self.command(joint, q + self._dist)  # type: ignore[arg-type]
+            self._stage, self._wait = "measure1", p.settle_frames
+            return None
+        if self._stage == "measure1":
+            m = self._measure(obs)
+            if m is None:
+                return None
+            assert self._m0 is not None
+            dq = q - self._q0[joint]
+            dm = m - self._m0
+            if p.return_to_start:
+                self.command(joint, self._q0[joint])  # type: ignore[arg-type]
+            if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
+                if self._dist * 2 > p.max_distance + 1e-12:
+                    return fail(
+                        Reason.JACOBIAN,
+                        f"moving {joint} by {dq * 1000:.1f} mm moved the contact only "
+                        f"{np.hypot(*dm):.1f} px; cannot estimate the image Jacobian",
+                    )
+                self._dist *= 2
+            else:
+                self._cols.append(dm / dq)
+                self._dqs.append(dq)
+                self._joint_i += 1
+                self._dist = p.distance
+                if self._joint_i == len(p.joints):
+                    try:
+                        self.jacobian = ImageJacobian(np.stack(self._cols, axis=1), p.joints)
+                    except InvalidInputError as exc:
+                        return fail(Reason.JACOBIAN, f"probed Jacobian unusable: {exc}")
+                    return succeed(f"image Jacobian (px/m) {np.round(self.jacobian.J, 1).tolist()}")
+            self._stage, self._wait = "measure0", p.settle_frames
+            return None
+        return None
+
+    def _metrics(self) -> dict[str, Metric]:
+        m: dict[str, Metric] = {}
+        if self.jacobian is not None:
+            for (i, j), v in np.ndenumerate(self.jacobian.J):
+                m[f"J{i}{j}"] = float(v)
+        for k, dq in enumerate(self._dqs):
+            m[f"probe_{k}_m"] = dq
+        return m
+
+
+@dataclass(frozen=True)
+class TracePathParams:
+    """Parameters of :class:`TracePath`.
+
+    Attributes:
+        waypoints: the path, (u, v) pixels or (x, y) surface metres (see ``units``).
+        units: "px" or "m".
+        force: force held while tracing (N).
+        force_tolerance: tolerance for the initial contact (N).
+        max_force: safety ceiling (N).
+        speed: reference speed along the path (m/s on the surface).
+        point: servoed image point ("peak", "fingertips", "cop"); the paper uses the maximum.
+        relative: translate the path so it starts where the contact is.
+        open_loop: command the joint path from the Jacobian alone, no feedback (Fig. 6).
+        jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
+        gain: IBVS lambda (1/s).
+        feedforward: add J^+ dT/dt for the moving target (closed loop only).
+        max_speed: largest joint speed (m/s).
+        deadband_px: IBVS deadband.
+        broyden_alpha: online Jacobian update rate (0 disables it).
+        final_tolerance_px: end when the point is this close to the last waypoint.
+        final_dwell: at most this long (s) at the end to converge.
+        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
+        probe: probing parameters.
+        force_params: lift regulation.
+        timeout: frame-time budget (s).
+    """
+
+    waypoints: tuple[tuple[float, float], ...] = ()
+    units: str = "m"
+    force: float = 2.0
+    force_tolerance: float = 0.4
+    max_force: float = 8.0
+    speed: float = 0.01
+    point: str = "peak"
+    relative: bool = True
+    open_loop: bool = False
+    jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
+    gain: float = 2.0
+    feedforward: bool = True
+    max_speed: float = 0.03
+    deadband_px: float = 0.5
+    broyden_alpha: float = 0.1
+    final_tolerance_px: float = 2.0
+    final_dwell: float = 2.0
+    contact_lost_time: float = 0.5
+    probe: ProbeParams = field(default_factory=ProbeParams)
+    force_params: ForceParams = field(default_factory=ForceParams)
+    timeout: float = 120.0
+
+    def __post_init__(self) -> None:
+        wp = np.asarray(self.waypoints, dtype=np.float64)
+        if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
+            raise InvalidInputError(f"waypoints must be at least two (a, b) pairs, got {wp.shape}")
+        if not np.all(np.isfinite(wp)):
+            raise InvalidInputError("waypoints contain NaN or infinity")
+        if self.units not in ("px", "m"):
+            raise InvalidInputError(f"units must be 'px' or 'm', got {self.units!r}")
+        if self.point not in POINTS:
+            raise InvalidInputError(f"unknown point {self.point!r}; choose one of {POINTS}")
+        if self.speed <= 0 or self.gain <= 0:
+            raise InvalidInputError("speed and gain must be positive")
+        if self.force + self.force_tolerance >= self.max_force:
+            raise InvalidInputError("force + force_tolerance must stay below max_force")
+
+
+def square(
+    side: float = 0.08, start: tuple[float, float] = (0.0, 0.0)
+) -> list[tuple[float, float]]:
+    """A closed square path (the paper's 8 cm square), counter-clockwise from ``start``."""
+    x, y = start
+    return [(x, y), (x + side, y), (x + side, y + side), (x, y + side), (x, y)]
+
+
+class TracePath(Skill[TracePathParams]):
+    """Trace ``waypoints`` with the contact while holding ``force``; report the tracking error.
+
+    Example::
+
+        r = TracePath(waypoints=square(0.08), units="m", force=2.0).run(ctx)
+        r.metrics["rms_error_px"], r.metrics.get("gt_rms_error_m")
+    """
+
+    name = "trace_path"
+    Params = TracePathParams
+
+    def __init__(
+        self, params: TracePathParams | None = None, safety: Safety | None = None, **kw: Any
+    ) -> None:
+        if params is None and "waypoints" in kw:
+            kw["waypoints"] = tuple(tuple(map(float, w)) for w in kw["waypoints"])
+            if kw.get("jacobian") is not None:
+                kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
+        super().__init__(params, safety, **kw)
+        if safety is None:
+            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
+        self.jacobian: ImageJacobian | None = None
+
+    def _begin(self) -> None:
+        p = self.params
+        self.phase = "contact"
+        self._child: Skill[Any] | None = None
+        self._path_px: FloatArray | None = None
+        self._path_len = 0.0
+        self._t_trace: float | None = None
+        self._no_contact_since: float | None = None
+        self._q_ref: FloatArray | None = None
+        self._q0: FloatArray | None = None
+        self._T0: FloatArray | None = None
+        self._prev_q: FloatArray | None = None
+        self._prev_m: FloatArray | None = None
+        self._speed_px = 0.0
+        self._meas: list[tuple[float, float]] = []
+        self._targets: list[tuple[float, float]] = []
+        self._gt: list[tuple[float, float]] = []
+        self._lag: list[float] = []
+        self._homography: FloatArray | None = None
+        self._t_end: float | None = None
+        self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
+        if p.jacobian is not None:
+            self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
+
+    def _joint_positions(self, obs: Observation) -> FloatArray:
+        joints = self.params.probe.joints
+        try:
+            return np.array([obs.robot.positions[j] for j in joints], dtype=np.float64)
+        except KeyError as exc:
+            raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
+
+    def _run_child(self, obs: Observation) -> _Outcome | None:
+        assert self._child is not None
+        st = self._child.advance(obs)
+        if st is Status.RUNNING:
+            return None
+        res = self._child.result
+        assert res is not None
+        if st is not Status.SUCCEEDED:
+            return _Outcome(Status.FAILED if st is Status.FAILED else st, res.reason,
+                            f"{self._child.name}: {res.message}")
+        return None
+
+    def _step(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        if self.phase == "contact":
+            if self._child is None:
+                if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
+                    self._child = None
+                else:
+                    self._child = self.start_child(
+                        MakeContact(
+                            target_force=p.force,
+                            tolerance=p.force_tolerance,
+                            max_force=p.max_force,
+                            settle_time=0.3,
+                            force=p.force_params,
+                            timeout=min(30.0, p.timeout),
+                        )
+                    )
+            if self._child is not None:
+                out = self._run_child(obs)
+                if out is not None or self._child.status is Status.RUNNING:
+                    return out
+                self.regulator.stiffness = self._child.regulator.stiffness  # type: ignore[attr-defined]
+            self._child = None
+            self.phase = "probe" if self.jacobian is None else "start"
+            if self.phase == "probe":
+                self._child = self.start_child(
+                    ProbeJacobian(
+                        ProbeParams(**{**p.probe.__dict__, "point": p.point, "force": p.force,
+                                       "force_params": p.force_params})
+                    )
+                )
+            return None
+        if self.phase == "probe":
+            out = self._run_child(obs)
+            running = self._child is not None and self._child.status is Status.RUNNING
+            if out is not None or running:
+                return out
+            assert isinstance(self._child, ProbeJacobian)
+            self.jacobian = self._child.jacobian
+            self._child = None
+            self.phase = "start"
+            return None
+        self.regulator.step(obs, p.force)
+        if self.ctx is not None:
+            self.ctx.annotate(target_force=p.force)
+        if self.phase == "start":
+            return self._start_trace(obs)
+        return self._trace(obs)
+
+    def _start_trace(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        if obs.robot.moving:
+            return None
+        M = servo_point(obs.state, p.point)
+        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        if M is None:
+            return fail(Reason.CONTACT_LOST, "no contact point to start the path from")
+        if H is None and p.units == "m":
+            return fail(Reason.BAD_INPUT, "surface waypoints need a calibrated camera (homography)")
+        wp = np.asarray(p.waypoints, dtype=np.float64)
+        path = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
+        if p.relative:
+            path = path - path[0] + np.asarray(M)
+        self._homography = None if H is None else np.asarray(H)
+        self._path_px = path
+        self._path_len = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        scale = px_per_metre(H, M) if H is not None else 1000.0
+        self._speed_px = p.speed * scale
+        self._q0 = self._joint_positions(obs)
+        self._q_ref = self._q0.copy()
+        self._T0 = path[0].copy()
+        self._t_trace = obs.t
+        self.phase = "trace"
+        return None
+
+    def _trace(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        assert self._path_px is not None and self._q_ref is not None and self.jacobian is not None
+        assert self._t_trace is not None and self._q0 is not None and self._T0 is not None
+        s = (obs.t - self._t_trace) * self._speed_px
+        T = point_along(self._path_px, s)
+        T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, 1 / 30))
+        M = servo_point(obs.state, p.point)
+        if not obs.state.contact or M is None:
+            if self._no_contact_since is None:
+                self._no_contact_since = obs.t
+            if obs.t - self._no_contact_since > p.contact_lost_time:
+                return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
+        else:
+            self._no_contact_since = None
+        q = self._joint_positions(obs)
+        if p.open_loop:
+            self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
+        elif M is not None:
+            if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
+                dq, dm = q - self._prev_q, np.asarray(M) - self._prev_m
+                if np.linalg.norm(dq) > 2e-3:
+                    self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
+                    self._prev_q, self._prev_m = q, np.asarray(M)
+            else:
+                self._prev_q, self._prev_m = q, np.asarray(M)
+            ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
+            dq = ibvs.update(T, M, obs.dt if obs.dt > 0 else 1 / 30)
+            if p.feedforward:
+                dq = dq + self.jacobian.pinv() @ (T_next - T)
+            lead = 0.01
+            self._q_ref = np.clip(self._q_ref + dq, q - lead, q + lead)
+        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
+            self.command(j, float(v))  # type: ignore[arg-type]
+        if M is not None:
+            self._meas.append(M)
+            self._targets.append((float(T[0]), float(T[1])))
+            self._lag.append(float(np.hypot(*(T - np.asarray(M)))))
+        gt = truth_point(obs, p.point, M)
+        if gt is not None:
+            self._gt.append(gt)
+        if self.ctx is not None:
+            self.ctx.annotate(target_u=float(T[0]), target_v=float(T[1]))
+        if s >= self._path_len:
+            if self._t_end is None:
+                self._t_end = obs.t
+            err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
+            if err_end <= p.final_tolerance_px or (p.open_loop and not obs.robot.moving):
+                return succeed(f"path traced; end error {err_end:.1f} px")
+            if obs.t - self._t_end > p.final_dwell:
+                return succeed(f"path traced; end error {err_end:.1f} px after the dwell")
+        return None
+
+    def _metrics(self) -> dict[str, Metric]:
+        m: dict[str, Metric] = {"open_loop": self.params.open_loop, "point": self.params.point}
+        if self._path_px is not None and self._meas:
+            d = polyline_distance(self._meas, self._path_px)
+            m["rms_error_px"] = float(np.sqrt(np.mean(d**2)))
+            m["max_error_px"] = float(d.max())
+            m["rms_lag_px"] = float(np.sqrt(np.mean(np.square(self._lag))))
+            m["path_length_px"] = self._path_len
+            m["samples"] = len(d)
+            if self._homography is not None:
+                Hinv = np.linalg.inv(self._homography)
+                path_m = apply_homography(Hinv, self._path_px)
+                meas_m = apply_homography(Hinv, self._meas)
+                dm = polyline_distance(meas_m, path_m)
+                m["rms_error_m"] = float(np.sqrt(np.mean(dm**2)))
+                if self._gt:
+                    dg = polyline_distance(self._gt, path_m)
+                    m["gt_rms_error_m"] = float(np.sqrt(np.mean(dg**2)))
+                    m["gt_max_error_m"] = float(dg.max())
+        if self.jacobian is not None:
+            m["jacobian_updates"] = self.jacobian.updates
+            for (i, j), v in np.ndenumerate(self.jacobian.J):
+                m[f"J{i}{j}"] = float(v)
+        return m
+
+    @property
+    def path_px(self) -> FloatArray | None:
+        """The reference path in pixels, once tracing has started."""
+        return self._path_px
+
+    @property
+    def measured_px(self) -> FloatArray:
+        """The servoed point's positions during tracing (N, 2)."""
+        return np.asarray(self._meas, dtype=np.float64).reshape(-1, 2)
+
+    @property
+    def truth_m(self) -> FloatArray:
+        """Ground-truth centre of pressure on the surface during tracing (N, 2), if known."""
+        return np.asarray(self._gt, dtype=np.float64).reshape(-1, 2)
+
+
+def as_waypoints(points: Sequence[Sequence[float]]) -> tuple[tuple[float, float], ...]:
+    """Normalise any (N, 2) sequence to the tuple form the params hold."""
+    return tuple((float(a), float(b)) for a, b in points)
