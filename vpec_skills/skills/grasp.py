@@ -27,7 +27,7 @@ from vpec_skills.skills.base import (
     succeed,
 )
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
-from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, servo_point
+from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams
 from vpec_skills.types import Detection, FloatArray
 
 
@@ -158,7 +158,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self.phase = phase
         self._t_phase = self.elapsed
 
-    def _run_child(self, obs: Observation) -> _Outcome | None | bool:
+    def _run_child(self, obs: Observation) -> _Outcome | bool | None:
         """Advance the child; False while running, None when it succeeded, else the failure."""
         assert self._child is not None
         st = self._child.advance(obs)
@@ -341,8 +341,9 @@ class GraspSmallObject(Skill[GraspParams]):
         p = self.params
         if not self._held(obs):
             ap = obs.robot.positions.get("gripper", 0.0)
-            return fail(Reason.DROPPED, f"the object dropped after {self.elapsed - self._t_phase:.1f}"
-                        f" s of holding (aperture {ap * 1000:.1f} mm)")
+            held_for = self.elapsed - self._t_phase
+            return fail(Reason.DROPPED, f"the object dropped after {held_for:.1f} s of holding "
+                        f"(aperture {ap * 1000:.1f} mm)")
         if self.elapsed - self._t_phase >= p.hold_time:
             return succeed(f"holding the object {p.lift_height * 100:.0f} cm up for "
                            f"{p.hold_time:.1f} s")
