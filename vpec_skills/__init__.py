@@ -44,6 +44,18 @@ from vpec_skills.types import (
 
 __version__ = "0.1.0"
 
+_LAZY_SKILLS = ("GraspSmallObject", "MakeContact", "SkillContext", "SkillResult", "Status",
+                "TracePath")
+
+
+def __getattr__(name: str) -> object:
+    """Import the skills on first use, so ``import vpec_skills`` stays light."""
+    if name in _LAZY_SKILLS:
+        import vpec_skills.skills as _skills
+
+        return getattr(_skills, name)
+    raise AttributeError(f"module 'vpec_skills' has no attribute {name!r}")
+
 __all__ = [
     "Camera",
     "CameraError",
