@@ -71,6 +71,10 @@ class CameraError(VpecError):
     """A camera is missing or stopped delivering frames."""
 
 
+class SensorError(VpecError):
+    """A pressure sensor is missing or stopped delivering frames."""
+
+
 class SafetyStop(VpecError):
     """A skill's safety guard stopped the robot; ``reason`` is a reason code."""
 
