@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -15,7 +16,7 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
-from vpec_vpecnet.model import VARIANTS
+from vpec_vpecnet.model import FPN, VARIANTS
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 
 
@@ -78,17 +79,40 @@ class VpecNetEstimator(PressureEstimator):
             default_gripper = _gripper_from_name(path)
         if threads is not None:
             torch.set_num_threads(int(threads))
-        self.device = pick_device(device)
-        self.net, self.checkpoint = load_model(path)
-        self.net.to(self.device)
-        self.path = path
-        g = gripper or self.checkpoint.get("gripper") or default_gripper
+        net, ck = load_model(path)
+        g = gripper or ck.get("gripper") or default_gripper
         if g is None:
             raise InvalidInputError(
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self.gripper = check_gripper(g)
+        self._setup(net, g, device, batch_size, path, ck)
+
+    @classmethod
+    def from_model(
+        cls,
+        net: FPN,
+        gripper: str,
+        device: str | torch.device | None = None,
+        batch_size: int = 8,
+    ) -> VpecNetEstimator:
+        """Wrap an in-memory model (benchmarks, training previews)."""
+        est = cls.__new__(cls)
+        est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {})
+        return est
+
+    def _setup(
+        self,
+        net: FPN,
+        gripper: str,
+        device: str | torch.device | None,
+        batch_size: int,
+        path: Path,
+        checkpoint: dict[str, Any],
+    ) -> None:
+        self.device = pick_device(device)
+        self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
+        self.gripper = check_gripper(gripper)
         self.variant = self.net.variant
         self.input_size = self.net.input_size
         self.batch_size = max(1, int(batch_size))

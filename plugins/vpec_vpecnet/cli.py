@@ -1,0 +1,284 @@
+"""``vpec train``, ``vpec evaluate`` and ``vpec estimate``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.types import GRIPPERS, Frame, PressureImage
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 240x192, got {text!r}") from None
+    return w, h
+
+
+class TrainCommand(Command):
+    """Train VPEC-Net on VPEC sequences (9-class cross-entropy, Adam 1e-3 -> 1e-4)."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("data", nargs="+", help="campaign folders from `vpec data synth`")
+        parser.add_argument("--out", required=True, help="run folder (checkpoints, log)")
+        parser.add_argument("--gripper", choices=GRIPPERS, help="default: the sequences' own")
+        parser.add_argument("--variant", choices=("light", "full"), default="light")
+        parser.add_argument("--steps", type=int, default=2000)
+        parser.add_argument("--batch-size", type=int, default=8)
+        parser.add_argument("--lr", type=float, default=1e-3)
+        parser.add_argument("--val-every", type=int, default=500)
+        parser.add_argument("--val-frames", type=int, default=200)
+        parser.add_argument("--ckpt-every", type=int, default=200)
+        parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+        parser.add_argument("--device", help="cpu, cuda, cuda:1 (default: CUDA when present)")
+        parser.add_argument("--threads", type=int, help="torch CPU threads")
+        parser.add_argument("--workers", type=int, default=0, help="data-loading processes")
+        parser.add_argument("--seed", type=int, default=0)
+        parser.add_argument("--no-augment", action="store_true")
+        parser.add_argument("--input-size", type=_size, help="light variant input, e.g. 240x192")
+        parser.add_argument("--model-out", help="also write the deployable model here")
+        parser.add_argument("--time-limit", type=float, help="stop after this many seconds")
+        add_json_flag(parser)
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_vpecnet.train import TrainConfig, train
+
+        cfg = TrainConfig(
+            data=list(args.data), out=args.out, gripper=args.gripper, variant=args.variant,
+            steps=args.steps, batch_size=args.batch_size, lr=args.lr, val_every=args.val_every,
+            val_frames=args.val_frames, ckpt_every=args.ckpt_every, resume=args.resume,
+            device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
+            augment=not args.no_augment, input_size=args.input_size, model_out=args.model_out,
+            time_limit_s=args.time_limit, show_progress=not args.json,
+        )
+        summary = train(cfg)
+        if args.json:
+            emit_json(summary)
+        else:
+            print(f"trained {summary['steps']} steps: loss {summary['first_loss']:.4f} -> "
+                  f"{summary['final_loss']:.4f}; model {summary.get('model')}")
+            if summary.get("val"):
+                v = summary["val"]
+                print(f"held-out: temporal accuracy {100 * v['temporal_accuracy']:.1f}%, "
+                      f"contact IoU {100 * v['contact_iou']:.1f}%, volumetric IoU "
+                      f"{100 * v['volumetric_iou']:.1f}%, MAE {v['mae_pa']:.1f} Pa")
+        return 0
+
+
+def fresh_heldout(gripper: str, root: Path, sequences: int, frames: int, seed: int) -> Path:
+    """Generate held-out simulated sequences (seeds no training run uses) under ``root``."""
+    try:
+        from vpec_sim.campaign import CampaignConfig, run_campaign
+    except ImportError as exc:
+        raise InvalidInputError(
+            "fresh held-out frames need the simulator plugin (vpec_sim); pass --data instead"
+        ) from exc
+    cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
+                         workers=1, seed=seed, test_fraction=1.0, show_progress=False)
+    run_campaign(cfg)
+    return root
+
+
+class EvaluateCommand(Command):
+    """The paper's metrics per gripper on held-out sequences (default: bundled models, fresh sim
+    frames)."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("--model", action="append", help="checkpoint path or gripper name "
+                            "(repeatable; default: every bundled model)")
+        parser.add_argument("--variant", choices=("light", "full"), default="light")
+        parser.add_argument("--data", action="append", help="campaign folder: its test split "
+                            "is evaluated (default: freshly generated held-out sim frames)")
+        parser.add_argument("--gripper", choices=GRIPPERS)
+        parser.add_argument("--frames", type=int, default=400, help="frames per gripper at most")
+        parser.add_argument("--sequences", type=int, default=4, help="fresh sequences per gripper")
+        parser.add_argument("--seed", type=int, default=90_001, help="seed of fresh frames")
+        parser.add_argument("--device")
+        add_json_flag(parser)
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_vpecnet.checkpoint import bundled_path, load_model
+        from vpec_vpecnet.dataset import split_sequences
+        from vpec_vpecnet.estimator import pick_device
+        from vpec_vpecnet.evaluate import (
+            PAPER_TABLE_I,
+            eval_dataset,
+            evaluate_model,
+            format_table,
+            meets_table_i,
+        )
+
+        models = args.model or [g for g in GRIPPERS if bundled_path(g, args.variant).is_file()]
+        if not models:
+            raise InvalidInputError("no bundled models and no --model given")
+        device = pick_device(args.device)
+        rows: dict[str, dict[str, Any]] = {}
+        with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
+            for spec in models:
+                path = bundled_path(spec, args.variant) if spec in GRIPPERS else Path(spec)
+                model, ck = load_model(path)
+                model.to(device)
+                gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)
+                if gripper is None:
+                    raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
+                if args.data:
+                    seqs = [s for d in args.data for s in split_sequences(d, "test")]
+                else:
+                    per = max(1, -(-args.frames // (4 * args.sequences)))
+                    root = fresh_heldout(gripper, Path(tmp) / gripper, args.sequences, per,
+                                         args.seed)
+                    seqs = split_sequences(root, "test")
+                ds = eval_dataset(seqs, model, gripper)
+                res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
+                                     show_progress=not args.json)
+                rows[gripper] = {**res, "model": str(path), "sequences": len(seqs),
+                                 "paper": PAPER_TABLE_I[gripper],
+                                 "meets_paper": meets_table_i(res, gripper)}
+        if args.json:
+            emit_json(rows)
+        else:
+            print(format_table(rows))
+        return 0
+
+
+def _overlay(frame: Frame, pimg: PressureImage) -> np.ndarray:
+    from vpec_skills import viz
+    from vpec_skills.pressure import find_peaks
+
+    img = viz.overlay(frame.image, pimg.pressure)
+    peaks = find_peaks(pimg.pressure)
+    if len(peaks):
+        img = viz.draw_markers(img, peaks[:, :2])
+    return viz.put_text(img, f"{pimg.force:.2f} N", (8, 20))
+
+
+def _record(pimg: PressureImage) -> dict[str, Any]:
+    from vpec_skills.pressure import centre_of_pressure, contact_mask, find_peaks
+
+    return {
+        "timestamp": pimg.timestamp,
+        "camera": pimg.camera,
+        "force_n": pimg.force,
+        "max_pressure_pa": float(pimg.pressure.max()),
+        "contact_pixels": int(contact_mask(pimg.pressure).sum()),
+        "cop_px": centre_of_pressure(pimg.pressure, pimg.pixel_area),
+        "peaks_px": find_peaks(pimg.pressure)[:, :2].tolist(),
+    }
+
+
+class EstimateCommand(Command):
+    """Estimate pressure on an image, a video or a live camera; write overlays and JSON."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("source", nargs="?", help="an image or a video file")
+        parser.add_argument("--camera", help="a camera plugin name (e.g. sim, opencv)")
+        parser.add_argument("--calibration", help="calibration JSON (`vpec calibrate`) or a VPEC "
+                            "sequence folder; needed for images and videos")
+        parser.add_argument("--model", default="tendon", help="gripper name or checkpoint path")
+        parser.add_argument("--variant", choices=("light", "full"), default="light")
+        parser.add_argument("--gripper", choices=GRIPPERS)
+        parser.add_argument("--scene", help="sim scene, for --camera sim")
+        parser.add_argument("--frames", type=int, default=30, help="frames from a camera/video")
+        parser.add_argument("--out", default="estimate-out", help="output folder")
+        parser.add_argument("--device")
+        add_json_flag(parser)
+
+    def _frames(self, args: argparse.Namespace) -> tuple[list[Frame], float]:
+        from vpec_skills.calibration import attach, load_calibration
+
+        cal = load_calibration(args.calibration) if args.calibration else None
+        if args.camera:
+            return self._camera_frames(args, cal), 30.0
+        if not args.source:
+            raise InvalidInputError("give an IMAGE or VIDEO path, or --camera NAME")
+        import cv2
+
+        src = Path(args.source)
+        if not src.is_file():
+            raise InvalidInputError(f"{src} does not exist")
+        if cal is None:
+            raise InvalidInputError(
+                "an image or video needs --calibration (the camera's surface homography)"
+            )
+        img = cv2.imread(str(src), cv2.IMREAD_COLOR)
+        if img is not None:
+            rgb = np.ascontiguousarray(img[..., ::-1], dtype=np.uint8)
+            return [attach(Frame(rgb, 0.0, camera=src.stem), cal)], 1.0
+        cap = cv2.VideoCapture(str(src))
+        if not cap.isOpened():
+            raise InvalidInputError(f"{src} is neither an image nor a video OpenCV can read")
+        fps = cap.get(cv2.CAP_PROP_FPS) or 30.0
+        frames: list[Frame] = []
+        while len(frames) < args.frames:
+            ok, bgr = cap.read()
+            if not ok:
+                break
+            rgb = np.ascontiguousarray(bgr[..., ::-1], dtype=np.uint8)
+            frames.append(attach(Frame(rgb, len(frames) / fps, camera=src.stem), cal))
+        cap.release()
+        return frames, float(fps)
+
+    def _camera_frames(self, args: argparse.Namespace, cal: Any) -> list[Frame]:
+        from vpec_skills.calibration import attach
+        from vpec_skills.registry import load_camera, load_driver
+
+        opts: dict[str, Any] = {}
+        driver = None
+        if args.camera == "sim":
+            driver = load_driver("sim", scene=args.scene or f"{args.gripper or 'tendon'}_sensor")
+            driver.connect()
+            opts["driver"] = driver
+        frames: list[Frame] = []
+        try:
+            with load_camera(args.camera, **opts) as cam:
+                for _ in range(args.frames):
+                    f = cam.read()
+                    frames.append(attach(f, cal) if cal is not None else f)
+        finally:
+            if driver is not None:
+                driver.close()
+        return frames
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_skills import viz
+        from vpec_vpecnet.estimator import VpecNetEstimator
+
+        est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
+                               device=args.device)
+        frames, fps = self._frames(args)
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        records = []
+        video = viz.VideoWriter(out / "overlay.mp4", fps=fps) if len(frames) > 1 else None
+        try:
+            for i, f in enumerate(progress(frames, desc="estimate", unit="frame",
+                                           disable=True if args.json else None)):
+                pimg = est.estimate(f)
+                img = _overlay(f, pimg)
+                if video is not None:
+                    video.write(img)
+                if video is None or i == 0:
+                    viz.save_png(out / f"overlay_{i:05d}.png", img)
+                records.append(_record(pimg))
+        finally:
+            if video is not None:
+                video.close()
+        doc = {"model": str(est.path), "gripper": est.gripper, "variant": est.variant,
+               "frames": records}
+        (out / "estimate.json").write_text(json.dumps(doc, indent=2))
+        if args.json:
+            emit_json(doc)
+        else:
+            forces = [r["force_n"] for r in records]
+            print(f"{len(records)} frame(s): force {min(forces):.2f}..{max(forces):.2f} N; "
+                  f"overlays and estimate.json in {out}", file=sys.stdout)
+        return 0

@@ -1,0 +1,183 @@
+"""Training and evaluation samples from VPEC sequences: crops, class targets, augmentation."""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from torch.utils.data import Dataset
+
+from vpec_skills.data.sequence import SequenceReader, find_sequences
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.pressure import pressure_to_class
+from vpec_vpecnet.preprocess import VAL_SCALE, crop_for, crop_image, crop_sensor_pressure, normalise
+
+SPLIT_FILE = "split.json"
+
+
+@dataclass(frozen=True)
+class Augment:
+    """VPEC's training augmentation, with brightness and contrast that really change the image.
+
+    Attributes:
+        rotation_deg: rotation drawn from U(-r, r).
+        translate: crop-centre shift drawn from U(-t, t) of the half-span, per axis.
+        scale: crop scale drawn from U(lo, hi) (larger = zoomed out).
+        hflip: probability of a left-right flip.
+        vflip: probability of an up-down flip (VPEC's flip).
+        brightness: additive shift drawn from U(-b, b), in [0, 1] image units.
+        contrast: gain about the image mean drawn from U(1 - c, 1 + c).
+    """
+
+    rotation_deg: float = 10.0
+    translate: float = 0.1
+    scale: tuple[float, float] = (1.0, 1.2)
+    hflip: float = 0.5
+    vflip: float = 0.5
+    brightness: float = 0.2
+    contrast: float = 0.2
+
+
+def brightness_contrast(
+    rgb: npt.NDArray[np.uint8], brightness: float, contrast: float
+) -> npt.NDArray[np.uint8]:
+    """Scale contrast about the image mean by ``contrast`` and add ``brightness`` (0..1 units)."""
+    x = rgb.astype(np.float32)
+    m = float(x.mean())
+    y = (x - m) * contrast + m + brightness * 255.0
+    out: npt.NDArray[np.uint8] = np.clip(y, 0, 255).astype(np.uint8)
+    return out
+
+
+def read_split(root: str | os.PathLike[str]) -> dict[str, list[str]]:
+    """The train/test split of a campaign folder: sequence names relative to ``root``."""
+    p = Path(root) / SPLIT_FILE
+    if not p.is_file():
+        raise InvalidInputError(f"{root} has no {SPLIT_FILE}; run `vpec data synth` first")
+    doc = json.loads(p.read_text())
+    return {"train": list(doc.get("train", [])), "test": list(doc.get("test", []))}
+
+
+def split_sequences(root: str | os.PathLike[str], part: str) -> list[Path]:
+    """Finished sequences of one part ("train" / "test") of a campaign folder.
+
+    Without a split file, every sequence under ``root`` is taken.
+    """
+    r = Path(root)
+    if not (r / SPLIT_FILE).is_file():
+        return find_sequences(r)
+    names = read_split(r)[part]
+    return [r / n for n in names if (r / n / "metadata.json").is_file()]
+
+
+class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
+    """(normalised crop (3, H, W), class target (H, W)) for every (sequence, frame, camera).
+
+    Args:
+        sequences: sequence folders.
+        size: the network input (width, height).
+        gripper: whose pressure bins make the classes; default each sequence's own.
+        augment: training augmentation, or None for VPEC's test-time crop.
+        seed: seeds the augmentation (each worker and index gets its own stream).
+        frame_step: take every n-th frame.
+        cameras: the cameras to use; default all.
+        target_size: (width, height) of the un-augmented pressure target, when it differs from
+            ``size`` (evaluation at VPEC's 480 x 384 for a smaller network).
+    """
+
+    def __init__(
+        self,
+        sequences: list[Path],
+        size: tuple[int, int],
+        gripper: str | None = None,
+        augment: Augment | None = None,
+        seed: int = 0,
+        frame_step: int = 1,
+        cameras: list[int] | None = None,
+        target_size: tuple[int, int] | None = None,
+    ) -> None:
+        self.size = size
+        self.target_size = target_size or size
+        self.augment = augment
+        self.seed = seed
+        self.readers = [SequenceReader(p) for p in sequences]
+        self.gripper = gripper
+        self.epoch = 0
+        self.items: list[tuple[int, int, int]] = []
+        for i, r in enumerate(self.readers):
+            g = gripper or r.gripper
+            if g is None:
+                raise InvalidInputError(f"{r.path} does not say its gripper; pass gripper=")
+            cams = range(r.num_cameras) if cameras is None else cameras
+            for t in range(0, r.num_frames, max(1, frame_step)):
+                self.items += [(i, t, c) for c in cams if c < r.num_cameras]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def sample(self, index: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
+        """The RGB crop (H, W, 3) and crop-space pressure (Pa) of item ``index``."""
+        i, t, c = self.items[index]
+        r = self.readers[i]
+        img = r.image(t, c)
+        cal = r.calibration(c)
+        pressure = r.pressure_kpa(t) * 1000.0
+        a = self.augment
+        if a is None:
+            fsize = (img.shape[1], img.shape[0])
+            crop = crop_for(cal.homography, fsize, self.size, scale=VAL_SCALE)
+            tcrop = crop_for(cal.homography, fsize, self.target_size, scale=VAL_SCALE)
+            target = crop_sensor_pressure(pressure, r.pitch, cal.homography, tcrop)
+            return crop_image(img, crop), target
+        rng = np.random.default_rng([self.seed, self.epoch, index])
+        crop = crop_for(
+            cal.homography,
+            (img.shape[1], img.shape[0]),
+            self.size,
+            scale=float(rng.uniform(*a.scale)),
+            rotation_deg=float(rng.uniform(-a.rotation_deg, a.rotation_deg)),
+            translate=(float(rng.uniform(-a.translate, a.translate)),
+                       float(rng.uniform(-a.translate, a.translate))),
+        )
+        rgb = crop_image(img, crop)
+        p = crop_sensor_pressure(pressure, r.pitch, cal.homography, crop)
+        if rng.random() < a.hflip:
+            rgb, p = rgb[:, ::-1], p[:, ::-1]
+        if rng.random() < a.vflip:
+            rgb, p = rgb[::-1], p[::-1]
+        rgb = brightness_contrast(
+            np.ascontiguousarray(rgb),
+            float(rng.uniform(-a.brightness, a.brightness)),
+            float(rng.uniform(1 - a.contrast, 1 + a.contrast)),
+        )
+        return rgb, np.ascontiguousarray(p)
+
+    def gripper_of(self, index: int) -> str:
+        """The gripper whose bins label item ``index``."""
+        g = self.gripper or self.readers[self.items[index][0]].gripper
+        assert g is not None
+        return g
+
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        rgb, p = self.sample(index)
+        y = pressure_to_class(p, self.gripper_of(index))
+        return torch.from_numpy(normalise(rgb)), torch.from_numpy(y)
+
+    def raw(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(normalised crop, crop-space pressure in Pa) for evaluation."""
+        rgb, p = self.sample(index)
+        return torch.from_numpy(normalise(rgb)), torch.from_numpy(p.astype(np.float32))
+
+
+def resize_logits(logits: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """Bilinearly resize (N, C, h, w) logits to (width, height) ``size``."""
+    if (logits.shape[-1], logits.shape[-2]) == size:
+        return logits
+    return torch.nn.functional.interpolate(
+        logits, size=(size[1], size[0]), mode="bilinear", align_corners=False
+    )

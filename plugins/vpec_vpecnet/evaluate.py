@@ -1,0 +1,114 @@
+"""The paper's metrics for VPEC-Net on held-out sequences, as VPEC computes them.
+
+As in VPEC's evaluator: the test-time crop (1.1 x the sensor's box) at 480 x 384, prediction =
+the argmax class decoded to pressure, truth = the sensor's pressure warped into the crop, and
+dataset-level sums (:class:`vpec_skills.metrics.PressureMetrics`, contact at 1 kPa).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from vpec_skills.cli.base import progress
+from vpec_skills.metrics import PressureMetrics
+from vpec_skills.pressure import class_values
+from vpec_vpecnet.dataset import PressureCrops, resize_logits
+from vpec_vpecnet.model import FPN, FULL_INPUT_SIZE
+
+PAPER_TABLE_I: dict[str, dict[str, float]] = {
+    "tendon": {"temporal_accuracy": 0.959, "contact_iou": 0.738, "volumetric_iou": 0.582,
+               "mae_pa": 5.3},
+    "pneumatic": {"temporal_accuracy": 0.951, "contact_iou": 0.633, "volumetric_iou": 0.520,
+                  "mae_pa": 9.7},
+}
+"""Table I of the paper (held-out real data): fractions, and MAE in Pa."""
+
+METRIC_KEYS = ("temporal_accuracy", "contact_iou", "volumetric_iou", "mae_pa")
+
+
+def eval_dataset(
+    sequences: list[Path], model: FPN, gripper: str | None = None, frame_step: int = 1,
+    cameras: list[int] | None = None,
+) -> PressureCrops:
+    """Test-time crops for ``model`` with 480 x 384 pressure targets."""
+    return PressureCrops(
+        sequences, model.input_size, gripper=gripper, augment=None, frame_step=frame_step,
+        cameras=cameras, target_size=FULL_INPUT_SIZE,
+    )
+
+
+def evaluate_model(
+    model: FPN,
+    dataset: PressureCrops,
+    gripper: str,
+    max_frames: int | None = None,
+    batch_size: int = 8,
+    device: torch.device | None = None,
+    seed: int = 0,
+    show_progress: bool = True,
+) -> dict[str, float]:
+    """Metrics of ``model`` on (up to ``max_frames`` of, evenly spread) ``dataset``.
+
+    Returns:
+        temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames, loss
+        (cross-entropy at the network's own resolution is not computed here).
+    """
+    dev = device or next(model.parameters()).device
+    n = len(dataset)
+    if n == 0:
+        raise ValueError("no frames to evaluate")
+    idx = np.arange(n)
+    if max_frames is not None and max_frames < n:
+        idx = np.linspace(0, n - 1, max_frames).round().astype(int)
+    values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
+    metrics = PressureMetrics()
+    was_training = model.training
+    model.eval()
+    try:
+        bar = progress(total=len(idx), desc="evaluate", unit="frame",
+                       disable=None if show_progress else True)
+        with torch.inference_mode():
+            for i in range(0, len(idx), batch_size):
+                xs, ps = zip(*(dataset.raw(int(j)) for j in idx[i : i + batch_size]), strict=True)
+                x = torch.stack(xs).to(dev)
+                gt = torch.stack(ps)
+                logits = resize_logits(model(x), (gt.shape[-1], gt.shape[-2]))
+                pred = values[logits.argmax(dim=1)].cpu().numpy()
+                metrics.update(pred, gt.numpy())
+                bar.update(len(xs))
+        bar.close()
+    finally:
+        model.train(was_training)
+    res = metrics.result()
+    return {k: float(v) for k, v in res.items()}
+
+
+def meets_table_i(result: dict[str, float], gripper: str) -> dict[str, bool]:
+    """Whether each of temporal accuracy, contact IoU and volumetric IoU reaches Table I."""
+    ref = PAPER_TABLE_I[gripper]
+    return {k: result[k] >= ref[k] for k in ("temporal_accuracy", "contact_iou", "volumetric_iou")}
+
+
+def format_table(rows: dict[str, dict[str, Any]]) -> str:
+    """A plain-text table of results per gripper beside the paper's Table I."""
+    head = f"{'gripper':<10} {'':<6} {'frames':>7} {'temp.acc':>9} {'cont.IoU':>9} " \
+           f"{'vol.IoU':>9} {'MAE (Pa)':>9}"
+    lines = [head, "-" * len(head)]
+    for g, r in rows.items():
+        lines.append(
+            f"{g:<10} {'ours':<6} {int(r.get('frames', 0)):>7} "
+            f"{100 * r['temporal_accuracy']:>8.1f}% {100 * r['contact_iou']:>8.1f}% "
+            f"{100 * r['volumetric_iou']:>8.1f}% {r['mae_pa']:>9.1f}"
+        )
+        ref = PAPER_TABLE_I.get(g)
+        if ref:
+            lines.append(
+                f"{'':<10} {'paper':<6} {'':>7} {100 * ref['temporal_accuracy']:>8.1f}% "
+                f"{100 * ref['contact_iou']:>8.1f}% {100 * ref['volumetric_iou']:>8.1f}% "
+                f"{ref['mae_pa']:>9.1f}"
+            )
+    return "\n".join(lines)

@@ -1,0 +1,271 @@
+"""Training VPEC-Net as the paper does: 9-class cross-entropy, Adam 1e-3 -> 1e-4, augmentation.
+
+Runs on the CPU, one GPU, or several through ``torchrun`` (DistributedDataParallel: each rank
+draws its own batches; rank 0 validates, logs and saves). Checkpoints hold the model, the
+optimiser and the step, so ``resume`` continues where a run stopped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.distributed as dist
+from torch import nn
+from torch.utils.data import DataLoader, Sampler
+
+from vpec_skills.cli.base import progress
+from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.types import check_gripper
+from vpec_vpecnet.checkpoint import FORMAT, atomic_save, model_config, save_model
+from vpec_vpecnet.dataset import Augment, PressureCrops, split_sequences
+from vpec_vpecnet.evaluate import eval_dataset, evaluate_model
+from vpec_vpecnet.model import FPN, build_model
+
+
+@dataclass
+class TrainConfig:
+    """What one training run does.
+
+    Attributes:
+        data: campaign folders (``vpec data synth --out``) or folders of sequences.
+        out: the run folder: ``last.pt`` (resumable), ``model.pt`` (deployable), ``log.jsonl``.
+        gripper: whose pressure bins to learn; default the sequences' own.
+        variant: "light" or "full".
+        steps: optimiser steps.
+        batch_size: per process.
+        lr: initial learning rate; it drops x0.1 after ``lr_drop_fraction`` of the steps.
+        val_every: validate every this many steps (0: only at the end).
+        val_frames: held-out frames per validation.
+        ckpt_every: save ``last.pt`` every this many steps.
+        resume: continue from ``out/last.pt`` when it exists.
+        device: torch device; default CUDA when present.
+        threads: torch CPU threads.
+        workers: data-loading worker processes.
+        seed: seeds the batches and the augmentation.
+        augment: use the training augmentation.
+        input_size: (width, height) override of the light variant's input size.
+        model_out: also write the deployable fp16 model here.
+        time_limit_s: stop early (and save) after this many seconds of training.
+    """
+
+    data: list[str]
+    out: str
+    gripper: str | None = None
+    variant: str = "light"
+    steps: int = 2000
+    batch_size: int = 8
+    lr: float = 1e-3
+    lr_drop_fraction: float = 1.0 / 6.0
+    val_every: int = 500
+    val_frames: int = 200
+    ckpt_every: int = 200
+    resume: bool = False
+    device: str | None = None
+    threads: int | None = None
+    workers: int = 0
+    seed: int = 0
+    augment: bool = True
+    input_size: tuple[int, int] | None = None
+    model_out: str | None = None
+    time_limit_s: float | None = None
+    show_progress: bool = True
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+class RandomBatches(Sampler[list[int]]):
+    """Endless random batches, reproducible from (seed, rank) and resumable from a step."""
+
+    def __init__(self, n: int, batch: int, steps: int, seed: int, rank: int = 0,
+                 start: int = 0) -> None:
+        self.n, self.batch, self.steps = n, batch, steps
+        self.seed, self.rank, self.start = seed, rank, start
+
+    def __len__(self) -> int:
+        return max(0, self.steps - self.start)
+
+    def __iter__(self) -> Iterator[list[int]]:
+        for step in range(self.start, self.steps):
+            rng = np.random.default_rng([self.seed, self.rank, step])
+            yield [int(i) for i in rng.integers(0, self.n, self.batch)]
+
+
+def lr_at(step: int, cfg: TrainConfig) -> float:
+    """Adam's learning rate at ``step``: ``lr``, then ``lr / 10`` after the drop."""
+    return cfg.lr if step < math.ceil(cfg.steps * cfg.lr_drop_fraction) else cfg.lr * 0.1
+
+
+def _dist_info() -> tuple[int, int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    return world, rank, local
+
+
+def _gather_sequences(data: list[str], part: str) -> list[Path]:
+    seqs: list[Path] = []
+    for d in data:
+        if not Path(d).exists():
+            raise InvalidInputError(f"training data folder {d} does not exist")
+        seqs += split_sequences(d, part)
+    return seqs
+
+
+def _infer_gripper(ds: PressureCrops) -> str:
+    grippers = {r.gripper for r in ds.readers}
+    if len(grippers) != 1 or None in grippers:
+        raise InvalidInputError(
+            f"the sequences are for grippers {sorted(map(str, grippers))}; pass one --gripper"
+        )
+    g = grippers.pop()
+    assert g is not None
+    return check_gripper(g)
+
+
+def train(cfg: TrainConfig) -> dict[str, Any]:
+    """Train; returns the final summary (steps, losses, validation metrics, paths)."""
+    world, rank, local = _dist_info()
+    distributed = world > 1
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    if distributed and not dist.is_initialized():
+        backend = "nccl" if torch.cuda.is_available() else "gloo"
+        dist.init_process_group(backend=backend)
+    if cfg.device:
+        device = torch.device(cfg.device)
+    elif torch.cuda.is_available():
+        device = torch.device("cuda", local if distributed else 0)
+    else:
+        device = torch.device("cpu")
+    if device.type == "cuda":
+        torch.cuda.set_device(device)
+    out = Path(cfg.out)
+    main = rank == 0
+    if main:
+        out.mkdir(parents=True, exist_ok=True)
+
+    torch.manual_seed(cfg.seed)
+    overrides: dict[str, Any] = {}
+    if cfg.input_size and cfg.variant == "light":
+        overrides["input_size"] = tuple(cfg.input_size)
+    model: FPN = build_model(cfg.variant, **overrides)
+    train_seqs = _gather_sequences(cfg.data, "train")
+    if not train_seqs:
+        raise InvalidInputError(f"no training sequences under {', '.join(cfg.data)}")
+    aug = Augment() if cfg.augment else None
+    train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed)
+    gripper = cfg.gripper or _infer_gripper(train_ds)
+    test_seqs = _gather_sequences(cfg.data, "test")
+    val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
+
+    model.to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    start, history = 0, []
+    last = out / "last.pt"
+    if cfg.resume and last.is_file():
+        try:
+            state = torch.load(last, map_location="cpu", weights_only=True)
+            model.load_state_dict(state["state_dict"])
+            opt.load_state_dict(state["optimizer"])
+            start, history = int(state["step"]), list(state.get("history", []))
+        except (RuntimeError, KeyError) as exc:
+            raise CheckpointError(f"cannot resume from {last}: {exc}") from exc
+    net: nn.Module = model
+    if distributed:
+        net = nn.parallel.DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == "cuda" else None
+        )
+    loss_fn = nn.CrossEntropyLoss()
+    sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
+    loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
+                        persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
+
+    def save_last(step: int) -> None:
+        if main:
+            atomic_save(
+                {"format": FORMAT, "variant": model.variant, "gripper": gripper,
+                 "config": model_config(model), "state_dict": model.state_dict(),
+                 "optimizer": opt.state_dict(), "step": step, "history": history,
+                 "train_config": json.loads(json.dumps(asdict(cfg), default=str))},
+                last,
+            )
+
+    def validate(step: int) -> dict[str, float] | None:
+        if not main or val_ds is None or len(val_ds) == 0:
+            return None
+        res = evaluate_model(model, val_ds, gripper, max_frames=cfg.val_frames,
+                             device=device, show_progress=False)
+        entry = {"step": step, "val": res}
+        history.append(entry)
+        with open(out / "log.jsonl", "a") as f:
+            f.write(json.dumps(entry) + "\n")
+        return res
+
+    log = open(out / "log.jsonl", "a") if main else None  # noqa: SIM115 - closed below
+    bar = progress(total=cfg.steps, initial=start, desc=f"train {gripper} {model.variant}",
+                   unit="step", disable=None if (main and cfg.show_progress) else True)
+    t0 = time.time()
+    step = start
+    recent: list[float] = []
+    first_losses: list[float] = []
+    net.train()
+    try:
+        for x, y in loader:
+            for group in opt.param_groups:
+                group["lr"] = lr_at(step, cfg)
+            x = x.to(device, non_blocking=True)
+            y = y.to(device, non_blocking=True)
+            loss = loss_fn(net(x), y)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            step += 1
+            lv = float(loss.detach())
+            recent = [*recent[-49:], lv]
+            if len(first_losses) < 3:
+                first_losses.append(lv)
+            bar.update(1)
+            bar.set_postfix(loss=f"{np.mean(recent):.4f}", lr=f"{lr_at(step - 1, cfg):.0e}")
+            if log is not None and (step % 10 == 0 or step == cfg.steps):
+                log.write(json.dumps({"step": step, "loss": float(np.mean(recent[-10:])),
+                                      "lr": lr_at(step - 1, cfg),
+                                      "elapsed_s": time.time() - t0}) + "\n")
+                log.flush()
+            if cfg.ckpt_every and step % cfg.ckpt_every == 0:
+                save_last(step)
+            if cfg.val_every and step % cfg.val_every == 0 and step < cfg.steps:
+                validate(step)
+            if cfg.time_limit_s is not None and time.time() - t0 > cfg.time_limit_s:
+                break
+    finally:
+        bar.close()
+        if log is not None:
+            log.close()
+    save_last(step)
+    val = validate(step)
+    summary: dict[str, Any] = {
+        "gripper": gripper, "variant": model.variant, "steps": step,
+        "train_frames": len(train_ds), "first_loss": float(np.mean(first_losses or [0.0])),
+        "final_loss": float(np.mean(recent or [0.0])), "elapsed_s": time.time() - t0,
+        "val": val, "last": str(last),
+    }
+    if main:
+        deploy = save_model(out / "model.pt", model, gripper, half=True, train=summary)
+        summary["model"] = str(deploy)
+        if cfg.model_out:
+            summary["model_out"] = str(
+                save_model(cfg.model_out, model, gripper, half=True, train=summary)
+            )
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    if distributed:
+        dist.barrier()
+        dist.destroy_process_group()
+    return summary

@@ -1,0 +1,83 @@
+"""Training: a short run on tiny synthetic sequences lowers the loss; resume; the LR schedule."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from vpec_vpecnet.estimator import VpecNetEstimator
+from vpec_vpecnet.train import TrainConfig, lr_at, train
+
+from vpec_skills.data.sequence import CameraCalibration, SequenceWriter
+from vpec_skills.pressure import warp_to_image
+
+W, H = 96, 80
+
+
+def _cal() -> CameraCalibration:
+    K = np.array([[150.0, 0, W / 2], [0, 150.0, H / 2], [0, 0, 1]])
+    R = cv2.Rodrigues(np.array([np.pi + 0.3, 0.0, 0.0]))[0]
+    cam = np.array([0.115, 0.065 + 0.5 * np.sin(0.3), 0.5 * np.cos(0.3)])
+    return CameraCalibration.from_pose(K, R, -R @ cam, W, H)
+
+
+def make_sequences(root: Path, n: int = 3, frames: int = 6, seed: int = 0) -> Path:
+    """Tiny sequences where a dark disc in the image marks where the pressure is."""
+    rng = np.random.default_rng(seed)
+    cal = _cal()
+    for s in range(n):
+        with SequenceWriter(root / f"seq{s}", [cal], "tendon") as w:
+            for t in range(frames):
+                p = np.zeros((105, 185))
+                if rng.random() < 0.8:
+                    r, c = rng.integers(25, 80), rng.integers(30, 155)
+                    p[r - 12 : r + 12, c - 12 : c + 12] = rng.uniform(5, 40)
+                img = np.full((H, W, 3), 200, np.uint8)
+                mask = warp_to_image(p, 0.00125, cal.homography, W, H) > 1.0
+                img[mask] = (30, 30, 30)
+                w.add([img], p, 0.1 * t)
+    return root
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return make_sequences(tmp_path_factory.mktemp("seqs"))
+
+
+def _cfg(data: Path, out: Path, steps: int, **kw: object) -> TrainConfig:
+    return TrainConfig(data=[str(data)], out=str(out), steps=steps, batch_size=4,
+                       input_size=(64, 48), val_every=0, val_frames=8, ckpt_every=5,
+                       threads=1, show_progress=False, **kw)  # type: ignore[arg-type]
+
+
+def test_short_training_lowers_the_loss(data: Path, tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    s = train(_cfg(data, tmp_path / "run", 40))
+    assert s["steps"] == 40 and s["gripper"] == "tendon"
+    assert s["final_loss"] < 0.6 * s["first_loss"]
+    assert s["val"] is not None and 0 <= s["val"]["contact_iou"] <= 1
+    est = VpecNetEstimator(s["model"])
+    assert est.input_size == (64, 48) and est.gripper == "tendon"
+    log = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text().split("\n")
+           if line]
+    assert any("loss" in e for e in log) and any("val" in e for e in log)
+
+
+def test_resume_continues_from_the_last_step(data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    train(_cfg(data, out, 5, augment=False))
+    state = torch.load(out / "last.pt", weights_only=True)
+    assert state["step"] == 5
+    s = train(_cfg(data, out, 8, augment=False, resume=True))
+    assert s["steps"] == 8
+    assert torch.load(out / "last.pt", weights_only=True)["step"] == 8
+
+
+def test_learning_rate_drops_after_a_sixth() -> None:
+    cfg = TrainConfig(data=[], out="", steps=600)
+    assert lr_at(0, cfg) == 1e-3 and lr_at(99, cfg) == 1e-3
+    assert lr_at(100, cfg) == pytest.approx(1e-4) and lr_at(599, cfg) == pytest.approx(1e-4)
