@@ -8,6 +8,7 @@ match the published data; pass ``newtons_per_count`` for a different calibration
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import time
 from collections.abc import Callable
@@ -106,13 +107,13 @@ class SenselSensor(PressureSensor):
         self._api = self._handle = self._frame = None
         if api is None or handle is None:
             return
-        for step in (lambda: api.stopScanning(handle),
-                     lambda: frame is not None and api.freeFrameData(handle, frame),
-                     lambda: api.close(handle)):
-            try:
-                step()
-            except Exception:
-                pass
+        with contextlib.suppress(Exception):
+            api.stopScanning(handle)
+        if frame is not None:
+            with contextlib.suppress(Exception):
+                api.freeFrameData(handle, frame)
+        with contextlib.suppress(Exception):
+            api.close(handle)
 
     def read(self) -> SensorFrame:
         self.open()
