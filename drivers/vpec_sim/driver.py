@@ -1,0 +1,206 @@
+"""The ``sim`` driver: a :class:`~vpec_skills.interfaces.RobotDriver` on the simulated world,
+with Stretch-like limits, guarded-contact faults and ground truth."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from vpec_skills.errors import InvalidInputError, RunStopError
+from vpec_skills.interfaces import RobotDriver
+from vpec_skills.types import GroundTruth, Joint, RobotState, check_gripper, check_joint
+from vpec_sim.scene import Scene
+from vpec_sim.world import World
+
+
+class SimDriver(RobotDriver):
+    """Simulated Stretch-like robot with a soft gripper (lock-step; see :mod:`vpec_sim`).
+
+    Args:
+        scene: preset name, YAML path, dict or :class:`~vpec_sim.scene.Scene` (default
+            ``tendon_sensor``, or ``<gripper>_sensor`` when only ``gripper`` is given).
+        seed: seeds the world's random imperfections.
+        gripper: "tendon" or "pneumatic", overriding the scene's.
+        control_rate: control ticks per second.
+        realtime: when True, :meth:`wait_until_idle` and camera reads pace simulated time to the
+            wall clock (for watching); never use it in tests.
+        overrides: other top-level scene keys (``sensor=False``, ``imperfections=False``, ...).
+    """
+
+    def __init__(
+        self,
+        scene: str | Path | dict[str, Any] | Scene | None = None,
+        seed: int = 0,
+        gripper: str | None = None,
+        control_rate: float = 30.0,
+        realtime: bool = False,
+        **overrides: Any,
+    ) -> None:
+        if gripper is not None:
+            check_gripper(gripper)
+            if scene is None:
+                scene = f"{gripper}_sensor"
+            overrides["gripper"] = gripper
+        self.world = World(scene, seed=seed, control_rate=control_rate, **overrides)
+        self.realtime = bool(realtime)
+        self.connected = False
+        self._wall0: float | None = None
+
+    # ------------------------------------------------------------- lifecycle
+    def connect(self) -> None:
+        self.connected = True
+
+    def close(self) -> None:
+        self.stop()
+        self.connected = False
+
+    @property
+    def sim_time(self) -> float:
+        """Simulated time (s)."""
+        return self.world.time
+
+    @property
+    def gripper(self) -> str:
+        """The mounted gripper: "tendon" or "pneumatic"."""
+        return self.world.info.gripper
+
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the scene's initial state at time 0 (objects, robot, faults)."""
+        self.world.reset(seed)
+
+    # ------------------------------------------------------------- commands
+    def _check_ready(self) -> None:
+        if self.world.runstop:
+            raise RunStopError("the run-stop is engaged; call release_runstop() first",
+                               frozenset({"runstop"}))
+
+    def move_to(self, joint: Joint, value: float) -> None:
+        check_joint(joint)
+        self._check_ready()
+        if not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise InvalidInputError(f"{joint}: target must be a finite number, got {value!r}")
+        self.world.command(joint, float(value))
+
+    def move_by(self, joint: Joint, delta: float) -> None:
+        check_joint(joint)
+        self._check_ready()
+        if not isinstance(delta, (int, float)) or not math.isfinite(delta):
+            raise InvalidInputError(f"{joint}: delta must be a finite number, got {delta!r}")
+        ax = self.world.axes[joint]
+        base = ax.goal if ax.moving else self.world.positions()[joint]
+        if joint in ("base", "gripper"):
+            base = ax.goal if ax.moving else ax.motor
+        self.world.command(joint, base + float(delta))
+
+    def set_speed(self, joint: Joint, speed: float) -> None:
+        """Cruise speed for later moves of ``joint`` (m/s or rad/s), capped at Stretch's maximum."""
+        check_joint(joint)
+        self.world.set_speed(joint, speed)
+
+    def stop(self) -> None:
+        try:
+            self.world.stop()
+        except Exception:  # noqa: BLE001 - stop must never raise
+            pass
+
+    def clear_faults(self) -> None:
+        """Clear every effort-limit fault (a new command on a joint also clears its own)."""
+        for ax in self.world.axes.values():
+            ax.faulted = False
+        self.world.faults = {f for f in self.world.faults if not f.endswith(":effort_limit")}
+
+    def runstop(self) -> None:
+        """Engage the (simulated) run-stop: every joint stops and commands raise."""
+        self.world.stop()
+        self.world.runstop = True
+
+    def release_runstop(self) -> None:
+        """Release the run-stop."""
+        self.world.runstop = False
+
+    # ------------------------------------------------------------- state
+    def state(self) -> RobotState:
+        w = self.world
+        faults = set(w.faults)
+        if w.runstop:
+            faults.add("runstop")
+        return RobotState(
+            timestamp=w.time,
+            positions=w.positions(),
+            efforts=w.efforts(),
+            faults=frozenset(faults),
+            moving=w.moving,
+        )
+
+    def joint_limits(self) -> dict[str, tuple[float, float]]:
+        return {n: (a.spec.lo, a.spec.hi) for n, a in self.world.axes.items()}
+
+    def set_effort_limit(self, joint: Joint, fraction: float) -> None:
+        check_joint(joint)
+        if not (0.0 < fraction <= 1.0):
+            raise InvalidInputError(f"{joint}: effort limit must be in (0, 1], got {fraction}")
+        self.world.axes[joint].limit = float(fraction)
+
+    def effort_limits(self) -> dict[str, float]:
+        return {n: a.limit for n, a in self.world.axes.items()}
+
+    def max_efforts(self) -> dict[str, float]:
+        """Each joint's full-scale effort (N, N m; pneumatic gripper: fraction of max pressure)."""
+        return {n: a.spec.max_effort for n, a in self.world.axes.items()}
+
+    def supports_velocity(self, joint: Joint) -> bool:
+        return check_joint(joint) in ("base", "arm", "lift", "wrist_yaw")
+
+    def set_velocity(self, joint: Joint, velocity: float) -> None:
+        """Move ``joint`` at ``velocity`` (toward its limit) until another command or stop()."""
+        check_joint(joint)
+        self._check_ready()
+        if not math.isfinite(velocity):
+            raise InvalidInputError(f"{joint}: velocity must be finite")
+        if not self.supports_velocity(joint):
+            super().set_velocity(joint, velocity)
+        if velocity == 0.0:
+            self.world.stop(joint)
+            return
+        ax = self.world.axes[joint]
+        self.world.set_speed(joint, abs(velocity))
+        self.world.command(joint, ax.spec.hi if velocity > 0 else ax.spec.lo)
+
+    def wait_until_idle(self, timeout: float) -> bool:
+        """Advance simulated time until every motion finished; False after ``timeout`` (sim s)."""
+        w = self.world
+        end = w.time + max(0.0, float(timeout))
+        while w.moving and w.time < end - 1e-9:
+            w.step_tick()
+            self._pace()
+        return not w.moving
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` control ticks (sim-only helper)."""
+        for _ in range(int(n)):
+            self.world.step_tick()
+            self._pace()
+
+    def advance(self, seconds: float) -> None:
+        """Advance simulated time by ``seconds`` (sim-only helper)."""
+        self.world.advance(seconds)
+
+    def _pace(self) -> None:
+        if not self.realtime:
+            return
+        import time as _time
+
+        now = _time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self.world.time
+        lag = self.world.time - (now - self._wall0)
+        if lag > 0:
+            _time.sleep(lag)
+
+    def ground_truth(self) -> GroundTruth:
+        """The world's true force, pressure, fingertip contacts and objects now."""
+        return self.world.ground_truth()
+
+    def __repr__(self) -> str:
+        return f"SimDriver(scene={self.world.scene.name!r}, gripper={self.gripper!r})"

@@ -1,0 +1,367 @@
+"""Scene files: a whole simulated setup (gripper, sensor, table, objects, cameras, lights,
+imperfections, seed) as YAML, with built-in presets for the paper's setups.
+
+A scene is loaded from a preset name, a YAML path or a dict; unknown keys and bad values raise
+:class:`~vpec_skills.errors.InvalidInputError` naming the key, so a typo never passes silently.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.types import GRIPPERS
+from vpec_sim.objects import ObjectSpec, object_spec
+
+SCENES_DIR = Path(__file__).with_name("scenes")
+SENSOR_ROWS = 105
+SENSOR_COLS = 185
+SENSOR_PITCH = 0.00125
+SENSOR_W = SENSOR_COLS * SENSOR_PITCH
+SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
+LIGHTINGS = ("both", "left", "right")
+TEXTURES = ("plain", "wood", "checker", "noise")
+
+
+@dataclass(frozen=True)
+class Placement:
+    """An object in the scene: what it is and where it lies (surface frame, m and rad)."""
+
+    name: str
+    spec: ObjectSpec
+    x: float
+    y: float
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """A camera: position (world/surface frame, m), the point it looks at, vertical field of view."""
+
+    name: str
+    pos: tuple[float, float, float]
+    target: tuple[float, float, float]
+    fovy: float = 34.0
+
+
+@dataclass(frozen=True)
+class Imperfections:
+    """Switchable non-idealities with realistic defaults.
+
+    carpet: each base move's true distance is off by a relative scale error (sigma) and additive
+    noise, plus a sideways drift; odometry does not see it.
+    stick_slip: fingertip-surface friction is ``static`` while a tip is stuck and drops to
+    ``kinetic`` once it slides faster than ``slip_speed`` (m/s).
+    backlash: dead band (m or rad) between motor and joint when a joint reverses.
+    """
+
+    carpet: bool = True
+    carpet_scale_sigma: float = 0.04
+    carpet_noise_sigma: float = 0.0015
+    carpet_lateral_sigma: float = 0.002
+    stick_slip: bool = True
+    static_friction: float = 0.75
+    kinetic_friction: float = 0.5
+    slip_speed: float = 0.004
+    backlash: bool = True
+    backlash_lift: float = 0.0008
+    backlash_arm: float = 0.0012
+    backlash_wrist_yaw: float = 0.01
+
+    @staticmethod
+    def off() -> Imperfections:
+        """No imperfections at all (ideal robot, Coulomb friction)."""
+        return Imperfections(carpet=False, stick_slip=False, backlash=False)
+
+
+@dataclass(frozen=True)
+class RobotStart:
+    """Where the gripper starts: above surface point (x, y) at ``height`` (m, tip bottom to
+    surface), with wrist yaw and gripper aperture."""
+
+    x: float = SENSOR_W / 2
+    y: float = SENSOR_H / 2
+    height: float = 0.04
+    wrist_yaw: float = 0.0
+    gripper: float = 0.04
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Everything that defines a simulated setup."""
+
+    name: str = "custom"
+    gripper: str = "tendon"
+    sensor: bool = True
+    seed: int = 0
+    control_rate: float = 30.0
+    timestep: float = 0.002
+    table_color: tuple[float, float, float] = (0.86, 0.86, 0.84)
+    table_texture: str = "noise"
+    table_friction: float = 0.5
+    lighting: str = "both"
+    cameras: tuple[CameraSpec, ...] = ()
+    objects: tuple[Placement, ...] = ()
+    markers: tuple[tuple[float, float], ...] = ()
+    robot: RobotStart = field(default_factory=RobotStart)
+    imperfections: Imperfections = field(default_factory=Imperfections)
+
+    def with_overrides(self, **kw: Any) -> Scene:
+        """A copy with top-level scene keys replaced (validated like a scene file)."""
+        doc = scene_to_dict(self)
+        doc.update(kw)
+        return scene_from_dict(doc, where="overrides")
+
+
+def rig_cameras() -> tuple[CameraSpec, ...]:
+    """Four cameras around the sensor, like the paper's capture cage (two each side, high)."""
+    cx, cy = SENSOR_W / 2, SENSOR_H / 2
+    target = (cx, cy, 0.0)
+    out = []
+    for i, (az_deg, dist, height) in enumerate(
+        [(140.0, 0.40, 0.36), (40.0, 0.42, 0.34), (215.0, 0.44, 0.40), (-35.0, 0.45, 0.42)]
+    ):
+        az = math.radians(az_deg)
+        pos = (cx + dist * math.cos(az), cy + dist * math.sin(az), height)
+        out.append(CameraSpec(f"cam{i}", pos, target, 30.0))
+    return tuple(out)
+
+
+_TOP_KEYS = {
+    "name", "gripper", "sensor", "seed", "control_rate", "timestep", "table", "lighting",
+    "cameras", "objects", "markers", "robot", "imperfections", "description",
+}
+_TABLE_KEYS = {"color", "texture", "friction"}
+_ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
+_OBJ_KEYS = {"kind", "name", "x", "y", "yaw", "spec"}
+_CAM_KEYS = {"name", "pos", "target", "fovy"}
+_IMP_KEYS = {
+    "carpet": {"enabled": "carpet", "scale_sigma": "carpet_scale_sigma",
+               "noise_sigma": "carpet_noise_sigma", "lateral_sigma": "carpet_lateral_sigma"},
+    "stick_slip": {"enabled": "stick_slip", "static": "static_friction",
+                   "kinetic": "kinetic_friction", "slip_speed": "slip_speed"},
+    "backlash": {"enabled": "backlash", "lift": "backlash_lift", "arm": "backlash_arm",
+                 "wrist_yaw": "backlash_wrist_yaw"},
+}
+
+
+def _check_keys(doc: Any, allowed: set[str], where: str) -> dict[str, Any]:
+    if not isinstance(doc, dict):
+        raise InvalidInputError(f"{where}: expected a mapping, got {type(doc).__name__}")
+    bad = sorted(set(doc) - allowed)
+    if bad:
+        raise InvalidInputError(
+            f"{where}: unknown key(s) {', '.join(map(repr, bad))}; allowed: {', '.join(sorted(allowed))}"
+        )
+    return doc
+
+
+def _num(v: Any, where: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+        raise InvalidInputError(f"{where}: expected a number, got {v!r}")
+    if not (lo <= float(v) <= hi):
+        raise InvalidInputError(f"{where}: {v!r} is outside [{lo}, {hi}]")
+    return float(v)
+
+
+def _vec(v: Any, n: int, where: str) -> tuple[float, ...]:
+    if not isinstance(v, (list, tuple)) or len(v) != n:
+        raise InvalidInputError(f"{where}: expected a list of {n} numbers, got {v!r}")
+    return tuple(_num(x, f"{where}[{i}]") for i, x in enumerate(v))
+
+
+def _bool(v: Any, where: str) -> bool:
+    if not isinstance(v, bool):
+        raise InvalidInputError(f"{where}: expected true or false, got {v!r}")
+    return v
+
+
+def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
+    """Validate a scene document and build the :class:`Scene`."""
+    doc = _check_keys(doc, _TOP_KEYS, where)
+    kw: dict[str, Any] = {}
+    if "name" in doc:
+        kw["name"] = str(doc["name"])
+    if "gripper" in doc:
+        if doc["gripper"] not in GRIPPERS:
+            raise InvalidInputError(
+                f"{where}.gripper: unknown gripper {doc['gripper']!r}; grippers: {', '.join(GRIPPERS)}"
+            )
+        kw["gripper"] = doc["gripper"]
+    if "sensor" in doc:
+        kw["sensor"] = _bool(doc["sensor"], f"{where}.sensor")
+    if "seed" in doc:
+        if isinstance(doc["seed"], bool) or not isinstance(doc["seed"], int):
+            raise InvalidInputError(f"{where}.seed: expected an integer, got {doc['seed']!r}")
+        kw["seed"] = doc["seed"]
+    if "control_rate" in doc:
+        kw["control_rate"] = _num(doc["control_rate"], f"{where}.control_rate", 1.0, 1000.0)
+    if "timestep" in doc:
+        kw["timestep"] = _num(doc["timestep"], f"{where}.timestep", 1e-4, 0.005)
+    if "lighting" in doc:
+        if doc["lighting"] not in LIGHTINGS:
+            raise InvalidInputError(
+                f"{where}.lighting: {doc['lighting']!r} is not one of {', '.join(LIGHTINGS)}"
+            )
+        kw["lighting"] = doc["lighting"]
+    if "table" in doc:
+        t = _check_keys(doc["table"], _TABLE_KEYS, f"{where}.table")
+        if "color" in t:
+            kw["table_color"] = _vec(t["color"], 3, f"{where}.table.color")
+        if "texture" in t:
+            if t["texture"] not in TEXTURES:
+                raise InvalidInputError(
+                    f"{where}.table.texture: {t['texture']!r} is not one of {', '.join(TEXTURES)}"
+                )
+            kw["table_texture"] = t["texture"]
+        if "friction" in t:
+            kw["table_friction"] = _num(t["friction"], f"{where}.table.friction", 0.01, 3.0)
+    if "robot" in doc:
+        r = _check_keys(doc["robot"], _ROBOT_KEYS, f"{where}.robot")
+        rk = {k: _num(v, f"{where}.robot.{k}") for k, v in r.items()}
+        kw["robot"] = RobotStart(**rk)
+    if "cameras" in doc:
+        cams = doc["cameras"]
+        if cams == "rig":
+            kw["cameras"] = rig_cameras()
+        else:
+            if not isinstance(cams, list) or not cams:
+                raise InvalidInputError(f"{where}.cameras: expected 'rig' or a list of cameras")
+            out = []
+            for i, c in enumerate(cams):
+                cw = f"{where}.cameras[{i}]"
+                c = _check_keys(c, _CAM_KEYS, cw)
+                for req in ("pos", "target"):
+                    if req not in c:
+                        raise InvalidInputError(f"{cw}: missing key {req!r}")
+                out.append(CameraSpec(
+                    str(c.get("name", f"cam{i}")),
+                    _vec(c["pos"], 3, f"{cw}.pos"),  # type: ignore[arg-type]
+                    _vec(c["target"], 3, f"{cw}.target"),  # type: ignore[arg-type]
+                    _num(c.get("fovy", 36.0), f"{cw}.fovy", 5.0, 120.0),
+                ))
+            kw["cameras"] = tuple(out)
+    if "objects" in doc:
+        objs = doc["objects"]
+        if not isinstance(objs, list):
+            raise InvalidInputError(f"{where}.objects: expected a list")
+        placed: list[Placement] = []
+        names: set[str] = set()
+        for i, o in enumerate(objs):
+            ow = f"{where}.objects[{i}]"
+            o = _check_keys(o, _OBJ_KEYS, ow)
+            if "kind" not in o and "spec" not in o:
+                raise InvalidInputError(f"{ow}: needs 'kind' (a catalogue name) or 'spec'")
+            try:
+                spec = object_spec(o.get("kind"), o.get("spec"))
+            except InvalidInputError as exc:
+                raise InvalidInputError(f"{ow}: {exc}") from None
+            name = str(o.get("name", spec.kind))
+            if name in names:
+                name = f"{name}_{i}"
+            names.add(name)
+            placed.append(Placement(
+                name, spec, _num(o.get("x", SENSOR_W / 2), f"{ow}.x", -0.5, 0.8),
+                _num(o.get("y", SENSOR_H / 2), f"{ow}.y", -0.5, 0.6),
+                _num(o.get("yaw", 0.0), f"{ow}.yaw"),
+            ))
+        kw["objects"] = tuple(placed)
+    if "markers" in doc:
+        m = doc["markers"]
+        if not isinstance(m, list):
+            raise InvalidInputError(f"{where}.markers: expected a list of [x, y]")
+        kw["markers"] = tuple(_vec(p, 2, f"{where}.markers[{i}]") for i, p in enumerate(m))
+    if "imperfections" in doc:
+        imp = doc["imperfections"]
+        if imp is False or imp == "off":
+            kw["imperfections"] = Imperfections.off()
+        else:
+            imp = _check_keys(imp, set(_IMP_KEYS), f"{where}.imperfections")
+            ik: dict[str, Any] = {}
+            for group, val in imp.items():
+                gw = f"{where}.imperfections.{group}"
+                if isinstance(val, bool):
+                    ik[_IMP_KEYS[group]["enabled"]] = val
+                    continue
+                val = _check_keys(val, set(_IMP_KEYS[group]), gw)
+                for k, v in val.items():
+                    attr = _IMP_KEYS[group][k]
+                    ik[attr] = _bool(v, f"{gw}.{k}") if k == "enabled" else _num(v, f"{gw}.{k}", 0)
+            kw["imperfections"] = Imperfections(**ik)
+    scene = Scene(**kw)
+    if not scene.cameras:
+        scene = Scene(**{**scene.__dict__, "cameras": rig_cameras()})
+    imp_ = scene.imperfections
+    if imp_.stick_slip and imp_.kinetic_friction > imp_.static_friction:
+        raise InvalidInputError(
+            f"{where}.imperfections.stick_slip: kinetic friction must not exceed static friction"
+        )
+    return scene
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene as a YAML-ready document (round-trips through :func:`scene_from_dict`)."""
+    imp = scene.imperfections
+    return {
+        "name": scene.name,
+        "gripper": scene.gripper,
+        "sensor": scene.sensor,
+        "seed": scene.seed,
+        "control_rate": scene.control_rate,
+        "timestep": scene.timestep,
+        "table": {"color": list(scene.table_color), "texture": scene.table_texture,
+                  "friction": scene.table_friction},
+        "lighting": scene.lighting,
+        "cameras": [{"name": c.name, "pos": list(c.pos), "target": list(c.target), "fovy": c.fovy}
+                    for c in scene.cameras],
+        "objects": [{"name": p.name, "spec": {k: (list(v) if isinstance(v, tuple) else v)
+                                              for k, v in p.spec.__dict__.items()},
+                     "x": p.x, "y": p.y, "yaw": p.yaw} for p in scene.objects],
+        "markers": [list(m) for m in scene.markers],
+        "robot": dict(scene.robot.__dict__),
+        "imperfections": {
+            group: {k: getattr(imp, attr) for k, attr in keys.items()}
+            for group, keys in _IMP_KEYS.items()
+        },
+    }
+
+
+def presets() -> list[str]:
+    """Names of the built-in scene presets."""
+    return sorted(p.stem for p in SCENES_DIR.glob("*.yaml"))
+
+
+def load_scene(scene: str | Path | dict[str, Any] | Scene | None = None) -> Scene:
+    """A scene from a preset name, a YAML file path, a dict, or a Scene (None = tendon_sensor)."""
+    if scene is None:
+        scene = "tendon_sensor"
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, dict):
+        return scene_from_dict(copy.deepcopy(scene))
+    path = Path(scene)
+    if path.suffix not in (".yaml", ".yml"):
+        preset = SCENES_DIR / f"{scene}.yaml"
+        if not preset.exists():
+            raise InvalidInputError(
+                f"no scene preset named {str(scene)!r} and no such YAML file; "
+                f"presets: {', '.join(presets())}"
+            )
+        path = preset
+    if not path.exists():
+        raise InvalidInputError(f"scene file {str(path)!r} does not exist")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise InvalidInputError(f"scene file {str(path)!r} is not valid YAML: {exc}") from None
+    if doc is None:
+        doc = {}
+    doc = _check_keys(doc, _TOP_KEYS, str(path))
+    doc.setdefault("name", path.stem)
+    return scene_from_dict(doc, where=path.name)

@@ -1,0 +1,531 @@
+"""The lock-step simulated world: a MuJoCo model of a scene, stepped at a control rate, with
+Stretch-like joint controllers (speed, acceleration and effort limits, guarded-contact faults)
+and switchable imperfections (carpet slip, stick-slip fingertip friction, backlash).
+
+Time advances only when asked (:meth:`World.step_tick`, :meth:`World.advance_to`), never with
+the wall clock, so a run is deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from collections.abc import Callable
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco
+import numpy as np
+
+from vpec_skills.errors import InvalidInputError
+from vpec_sim.model import (
+    ARM_MAX,
+    LIFT_MAX,
+    PNEU_MAX_TORQUE,
+    PNEU_RADIUS,
+    TENDON_MAX_TORQUE,
+    ModelInfo,
+    build_mjcf,
+    pneumatic_aperture,
+    tendon_aperture,
+)
+from vpec_sim.scene import Scene, load_scene
+
+EFFORT_TAU = 0.03
+"""Time constant (s) of the effort filter that guarded contacts watch."""
+
+
+@dataclass
+class JointSpec:
+    """Limits of one commanded joint: position range, default and maximum speed, acceleration,
+    maximum effort (N or N m), the effort fraction that trips a fault, and backlash."""
+
+    lo: float
+    hi: float
+    speed: float
+    max_speed: float
+    accel: float
+    max_effort: float
+    effort_limit: float
+    backlash: float = 0.0
+
+
+JOINT_SPECS: dict[str, JointSpec] = {
+    "lift": JointSpec(0.0, LIFT_MAX, 0.11, 0.15, 0.6, 45.0, 0.6, 0.0008),
+    "arm": JointSpec(0.0, ARM_MAX, 0.15, 0.4, 0.6, 40.0, 0.6, 0.0012),
+    "base": JointSpec(-5.0, 5.0, 0.05, 0.1, 0.3, 150.0, 0.6),
+    "wrist_yaw": JointSpec(-1.75, 4.0, 1.0, 3.0, 4.0, 1.5, 0.8, 0.01),
+    "gripper": JointSpec(-0.03, 0.1, 0.08, 0.2, 0.6, TENDON_MAX_TORQUE, 0.9),
+}
+"""Stretch-like defaults (m, m/s, rad, N; the gripper in metres of aperture)."""
+
+
+@dataclass
+class _Axis:
+    """Motion profile of one joint: motor position, velocity and goal, with backlash output."""
+
+    spec: JointSpec
+    motor: float
+    goal: float
+    vel: float = 0.0
+    speed: float = 0.0
+    out: float = 0.0
+    effort: float = 0.0
+    limit: float = 1.0
+    backlash: float = 0.0
+    faulted: bool = False
+
+    def step(self, dt: float) -> None:
+        dist = self.goal - self.motor
+        vmax = min(self.speed, math.sqrt(2.0 * self.spec.accel * abs(dist)))
+        want = math.copysign(vmax, dist)
+        dv = self.spec.accel * dt
+        self.vel += min(max(want - self.vel, -dv), dv)
+        nxt = self.motor + self.vel * dt
+        if (self.goal - nxt) * dist <= 0.0 and abs(self.vel) <= 2 * dv:
+            nxt, self.vel = self.goal, 0.0
+        self.motor = nxt
+        half = self.backlash / 2.0
+        if self.motor - self.out > half:
+            self.out = self.motor - half
+        elif self.out - self.motor > half:
+            self.out = self.motor + half
+
+    @property
+    def moving(self) -> bool:
+        return self.vel != 0.0 or self.motor != self.goal
+
+
+@dataclass
+class _BaseMove:
+    """Carpet slip of the current base move: true displacement = (1 + scale) * odometry plus
+    noise and sideways drift growing along the move."""
+
+    start_odom: float = 0.0
+    start_xy: tuple[float, float] = (0.0, 0.0)
+    total: float = 0.0
+    scale: float = 0.0
+    noise: float = 0.0
+    lateral: float = 0.0
+
+
+@dataclass
+class _TipFriction:
+    stuck: bool = True
+    last_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
+
+
+def _bisect_inverse(fn: Any, value: float, lo: float, hi: float) -> float:
+    """x in [lo, hi] with fn(x) = value for a monotone fn (clamped at the ends)."""
+    flo, fhi = fn(lo), fn(hi)
+    inc = fhi > flo
+    if (value <= min(flo, fhi)) or (value >= max(flo, fhi)):
+        return lo if (value <= flo) == inc else hi
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if (fn(mid) < value) == inc:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def _table(fn: Any, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
+    xs = np.linspace(lo, hi, 801)
+    ys = np.array([fn(x) for x in xs])
+    order = np.argsort(ys)
+    return ys[order], xs[order]
+
+
+_TENDON_AP, _TENDON_TH = _table(tendon_aperture, -0.6, 0.6)
+_PNEU_AP, _PNEU_P = _table(pneumatic_aperture, -0.45, 1.0)
+
+
+class World:
+    """A simulated scene: model, data, joint controllers, imperfections and the clock.
+
+    Args:
+        scene: a :class:`Scene`, preset name, YAML path or dict.
+        seed: seeds every random imperfection (carpet slip noise).
+        control_rate: control ticks per second (commands and frames happen on ticks).
+        overrides: top-level scene keys to replace (e.g. ``gripper="pneumatic"``).
+    """
+
+    def __init__(
+        self,
+        scene: Scene | str | dict[str, Any] | None = None,
+        seed: int | None = None,
+        control_rate: float | None = None,
+        **overrides: Any,
+    ) -> None:
+        sc = load_scene(scene)
+        if control_rate is not None:
+            overrides["control_rate"] = control_rate
+        if seed is not None:
+            overrides["seed"] = seed
+        if overrides:
+            sc = sc.with_overrides(**overrides)
+        self.scene: Scene = sc
+        xml, info = build_mjcf(sc)
+        self.xml = xml
+        self.info: ModelInfo = info
+        self.model = mujoco.MjModel.from_xml_string(xml)
+        self.data = mujoco.MjData(self.model)
+        self.control_rate = float(sc.control_rate)
+        self.n_sub = max(1, round(1.0 / (sc.control_rate * sc.timestep)))
+        self.dt = 1.0 / (self.control_rate * self.n_sub)
+        self.tick = 0
+        self._gt_cache: Any = None
+        self._pressure: Any = None
+        self.keep_history = False
+        self.history: dict[int, Any] = {}
+        self._ids()
+        self.reset(sc.seed)
+
+    def _ids(self) -> None:
+        m = self.model
+        self._act = {n: m.actuator(n).id for n in
+                     ("lift", "arm", "wrist_yaw", "gripper", "base_x", "base_y", "base_yaw")}
+        self._qadr = {n: int(m.joint(n).qposadr[0]) for n in
+                      ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
+        self._vadr = {n: int(m.joint(n).dofadr[0]) for n in
+                      ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
+        self._pair_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, p) for p in self.info.tip_pairs]
+        self._pair_geom = [int(m.pair_geom1[p]) for p in self._pair_ids]
+        self._contact_geom_ids = {m.geom(g).id for g in self.info.contact_geoms}
+        self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
+        self._tip_site = [m.site(f"{s}_tip_site").id for s in ("r", "l")]
+        if self.info.gripper == "tendon":
+            self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
+
+    # ----------------------------------------------------------------- set-up
+    def reset(self, seed: int | None = None) -> None:
+        """Back to the scene's initial state (time 0), reseeding the imperfections."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.rng = np.random.default_rng(self.scene.seed if seed is None else seed)
+        self.tick = 0
+        imp = self.scene.imperfections
+        start = self.info.start
+        for j in ("lift", "arm", "wrist_yaw"):
+            d.qpos[self._qadr[j]] = start[j]
+        self.axes: dict[str, _Axis] = {}
+        for name, spec in JOINT_SPECS.items():
+            s = JointSpec(**spec.__dict__)
+            if name == "gripper" and self.info.gripper == "pneumatic":
+                s.max_effort = 1.0
+                s.lo = pneumatic_aperture(1.0)
+                s.hi = pneumatic_aperture(-0.45)
+            elif name == "gripper":
+                s.lo = tendon_aperture(0.55)
+                s.hi = tendon_aperture(-0.55)
+            pos = {"lift": start["lift"], "arm": start["arm"], "wrist_yaw": start["wrist_yaw"],
+                   "base": 0.0, "gripper": float(np.clip(self.scene.robot.gripper, s.lo, s.hi))}[name]
+            bl = 0.0
+            if imp.backlash:
+                bl = {"lift": imp.backlash_lift, "arm": imp.backlash_arm,
+                      "wrist_yaw": imp.backlash_wrist_yaw}.get(name, 0.0)
+            self.axes[name] = _Axis(s, pos, pos, speed=s.speed, out=pos, limit=s.effort_limit,
+                                    backlash=bl)
+        self._base_move = _BaseMove()
+        self._base_true = np.zeros(2)
+        self.faults: set[str] = set()
+        self.runstop = False
+        grip = self.axes["gripper"].motor
+        if self.info.gripper == "tendon":
+            th = self._tendon_theta(grip)
+            for q in self._close_q:
+                d.qpos[q] = th
+        self._apply_ctrl()
+        mujoco.mj_forward(m, d)
+        self._tips = [_TipFriction(True, d.site_xpos[s][:2].copy()) for s in self._tip_site]
+        self._set_friction()
+        self._gt_cache = None
+        self.history = {}
+        # Let the fingers and objects settle without advancing the clock's tick count.
+        for _ in range(int(0.3 / self.dt)):
+            self._physics_step(advance_profiles=False)
+        d.time = 0.0
+
+    @staticmethod
+    def _tendon_theta(aperture: float) -> float:
+        return float(np.interp(aperture, _TENDON_AP, _TENDON_TH))
+
+    @staticmethod
+    def _pneu_pressure(aperture: float) -> float:
+        return float(np.interp(aperture, _PNEU_AP, _PNEU_P))
+
+    # ----------------------------------------------------------------- clock
+    @property
+    def time(self) -> float:
+        """Simulated time (s), exactly ``tick / control_rate``."""
+        return self.tick / self.control_rate
+
+    def step_tick(self, on_substep: Callable[[int], None] | None = None) -> None:
+        """Advance one control tick (``n_sub`` physics steps); ``on_substep(i)`` runs after each."""
+        for i in range(self.n_sub):
+            self._physics_step(advance_profiles=True)
+            if on_substep is not None:
+                on_substep(i)
+        self.tick += 1
+        self._gt_cache = None
+        if self.keep_history:
+            gt = self.ground_truth()
+            self.history[self.tick] = gt
+            self.history.pop(self.tick - 16, None)
+
+    def advance_to_tick(self, k: int) -> None:
+        """Step until the clock reads tick ``k`` (no-op if already there or past)."""
+        while self.tick < k:
+            self.step_tick()
+
+    def advance_to(self, t: float) -> None:
+        """Step until simulated time reaches ``t`` (rounded up to a tick)."""
+        self.advance_to_tick(math.ceil(t * self.control_rate - 1e-9))
+
+    def advance(self, dt: float) -> None:
+        """Step ``dt`` seconds of simulated time (rounded to ticks)."""
+        self.advance_to_tick(self.tick + max(0, round(dt * self.control_rate)))
+
+    # ----------------------------------------------------------------- control
+    def _apply_ctrl(self) -> None:
+        d = self.data
+        ax = self.axes
+        d.ctrl[self._act["lift"]] = ax["lift"].out
+        d.ctrl[self._act["arm"]] = ax["arm"].out
+        d.ctrl[self._act["wrist_yaw"]] = ax["wrist_yaw"].out
+        g = ax["gripper"].out
+        if self.info.gripper == "tendon":
+            d.ctrl[self._act["gripper"]] = self._tendon_theta(g)
+        else:
+            d.ctrl[self._act["gripper"]] = self._pneu_pressure(g)
+        bm = self._base_move
+        odo = ax["base"].motor - bm.start_odom
+        frac = odo / bm.total if abs(bm.total) > 1e-9 else 0.0
+        along = odo * (1.0 + bm.scale) + bm.noise * frac
+        side = bm.lateral * frac
+        yaw = float(d.qpos[self._qadr["base_yaw"]])
+        c, s = math.cos(yaw), math.sin(yaw)
+        x = bm.start_xy[0] + c * along - s * side
+        y = bm.start_xy[1] + s * along + c * side
+        self._base_true = np.array([x, y])
+        d.ctrl[self._act["base_x"]] = x
+        d.ctrl[self._act["base_y"]] = y
+        d.ctrl[self._act["base_yaw"]] = 0.0
+
+    def _raw_efforts(self) -> dict[str, float]:
+        d = self.data
+        f = d.actuator_force
+        ax = self.axes
+        out = {
+            "lift": f[self._act["lift"]] / ax["lift"].spec.max_effort,
+            "arm": f[self._act["arm"]] / ax["arm"].spec.max_effort,
+            "wrist_yaw": f[self._act["wrist_yaw"]] / ax["wrist_yaw"].spec.max_effort,
+        }
+        bx, by = f[self._act["base_x"]], f[self._act["base_y"]]
+        yaw = float(d.qpos[self._qadr["base_yaw"]])
+        out["base"] = (math.cos(yaw) * bx + math.sin(yaw) * by) / ax["base"].spec.max_effort
+        if self.info.gripper == "tendon":
+            out["gripper"] = -f[self._act["gripper"]] / TENDON_MAX_TORQUE
+        else:
+            p_cmd = float(d.ctrl[self._act["gripper"]])
+            p_free = self._pneu_pressure(self.aperture())
+            out["gripper"] = p_cmd - p_free
+        return out
+
+    def _physics_step(self, advance_profiles: bool) -> None:
+        m, d = self.model, self.data
+        if advance_profiles:
+            for ax in self.axes.values():
+                ax.step(self.dt)
+            self._apply_ctrl()
+        mujoco.mj_step(m, d)
+        self._update_friction()
+        raw = self._raw_efforts()
+        a = self.dt / EFFORT_TAU
+        for name, ax in self.axes.items():
+            ax.effort += (raw[name] - ax.effort) * a
+            if advance_profiles and not ax.faulted and abs(ax.effort) > min(ax.limit, 0.999):
+                ax.faulted = True
+                self.faults.add(f"{name}:effort_limit")
+                ax.goal = ax.motor
+                ax.vel = 0.0
+
+    def _set_friction(self) -> None:
+        imp = self.scene.imperfections
+        for i, pid in enumerate(self._pair_ids):
+            tip = self._tip_of_pair(i)
+            if imp.stick_slip:
+                mu = imp.static_friction if self._tips[tip].stuck else imp.kinetic_friction
+            else:
+                mu = 0.5 * (imp.static_friction + imp.kinetic_friction)
+            self.model.pair_friction[pid, 0] = mu
+            self.model.pair_friction[pid, 1] = mu
+
+    def _tip_of_pair(self, i: int) -> int:
+        name = self.model.geom(self._pair_geom[i]).name
+        return 0 if name.startswith("r_") else 1
+
+    def _update_friction(self) -> None:
+        imp = self.scene.imperfections
+        if not imp.stick_slip:
+            return
+        changed = False
+        for k, s in enumerate(self._tip_site):
+            xy = self.data.site_xpos[s][:2]
+            tf = self._tips[k]
+            speed = float(np.hypot(*(xy - tf.last_xy))) / self.dt
+            tf.last_xy = xy.copy()
+            if tf.stuck and speed > imp.slip_speed:
+                tf.stuck, changed = False, True
+            elif not tf.stuck and speed < 0.5 * imp.slip_speed:
+                tf.stuck, changed = True, True
+        if changed:
+            self._set_friction()
+
+    # ----------------------------------------------------------------- commands
+    def command(self, joint: str, goal: float) -> None:
+        """Move ``joint``'s motor toward ``goal`` (clipped to its limits); clears its fault."""
+        if not math.isfinite(goal):
+            raise InvalidInputError(f"{joint}: target must be finite, got {goal}")
+        ax = self.axes[joint]
+        ax.faulted = False
+        self.faults.discard(f"{joint}:effort_limit")
+        ax.effort = 0.0 if abs(ax.effort) > ax.limit else ax.effort
+        if joint == "base":
+            self._start_base_move(goal)
+        ax.goal = float(np.clip(goal, ax.spec.lo, ax.spec.hi))
+
+    def _start_base_move(self, goal: float) -> None:
+        imp = self.scene.imperfections
+        ax = self.axes["base"]
+        total = goal - ax.motor
+        bm = self._base_move
+        odo = ax.motor - bm.start_odom
+        frac = odo / bm.total if abs(bm.total) > 1e-9 else 0.0
+        along = odo * (1.0 + bm.scale) + bm.noise * frac
+        side = bm.lateral * frac
+        yaw = float(self.data.qpos[self._qadr["base_yaw"]])
+        c, s = math.cos(yaw), math.sin(yaw)
+        start = (bm.start_xy[0] + c * along - s * side, bm.start_xy[1] + s * along + c * side)
+        if imp.carpet and abs(total) > 1e-6:
+            new = _BaseMove(ax.motor, start, total,
+                            float(self.rng.normal(0.0, imp.carpet_scale_sigma)),
+                            float(self.rng.normal(0.0, imp.carpet_noise_sigma)),
+                            float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * min(1.0, abs(total) / 0.05))
+        else:
+            new = _BaseMove(ax.motor, start, total)
+        self._base_move = new
+
+    def set_speed(self, joint: str, speed: float) -> None:
+        """Set ``joint``'s cruise speed (clipped to its maximum)."""
+        ax = self.axes[joint]
+        if not (speed > 0 and math.isfinite(speed)):
+            raise InvalidInputError(f"{joint}: speed must be positive, got {speed}")
+        ax.speed = min(speed, ax.spec.max_speed)
+
+    def stop(self, joint: str | None = None) -> None:
+        """Stop ``joint`` (or every joint) where its motor is now, decelerating instantly."""
+        for name, ax in self.axes.items():
+            if joint is None or name == joint:
+                ax.goal = ax.motor
+                ax.vel = 0.0
+                if name == "base":
+                    self._start_base_move(ax.motor)
+
+    # ----------------------------------------------------------------- state
+    def aperture(self) -> float:
+        """Gripper aperture (m): from the tendon's angle (tendon) or the tip gap (pneumatic)."""
+        d = self.data
+        if self.info.gripper == "tendon":
+            th = 0.5 * sum(float(d.qpos[q]) for q in self._close_q)
+            return tendon_aperture(th)
+        palm = self.model.body("palm").id
+        R = d.xmat[palm].reshape(3, 3)
+        a, b = (d.site_xpos[s] for s in self._tip_site)
+        gap = abs(float((a - b) @ R[:, 0]))
+        return gap - 2 * PNEU_RADIUS * 0.85
+
+    def positions(self) -> dict[str, float]:
+        """Joint positions as the robot's own encoders report them (motor side, odometry)."""
+        d = self.data
+        ax = self.axes
+        out = {}
+        for j in ("lift", "arm", "wrist_yaw"):
+            out[j] = float(d.qpos[self._qadr[j]]) + (ax[j].motor - ax[j].out)
+        bx = float(d.qpos[self._qadr["base_x"]]) - float(d.ctrl[self._act["base_x"]])
+        by = float(d.qpos[self._qadr["base_y"]]) - float(d.ctrl[self._act["base_y"]])
+        yaw = float(d.qpos[self._qadr["base_yaw"]])
+        out["base"] = ax["base"].motor + math.cos(yaw) * bx + math.sin(yaw) * by
+        out["gripper"] = self.aperture()
+        return out
+
+    def efforts(self) -> dict[str, float]:
+        """Filtered efforts as signed fractions of each joint's maximum."""
+        return {n: float(a.effort) for n, a in self.axes.items()}
+
+    @property
+    def moving(self) -> bool:
+        """Whether any joint's motion profile is still running."""
+        return any(a.moving for a in self.axes.values())
+
+    def base_pose(self) -> tuple[float, float, float]:
+        """True base pose (x, y, yaw) offset from its start (m, rad), slip included."""
+        d = self.data
+        return (float(d.qpos[self._qadr["base_x"]]), float(d.qpos[self._qadr["base_y"]]),
+                float(d.qpos[self._qadr["base_yaw"]]))
+
+    def tip_positions(self) -> np.ndarray:
+        """World positions (2, 3) of the two fingertips' contact sites (right, left)."""
+        return np.array([self.data.site_xpos[s] for s in self._tip_site])
+
+    # ----------------------------------------------------------------- objects
+    def object_pose(self, name: str) -> tuple[float, float, float, float]:
+        """(x, y, z, yaw) of object ``name`` in the surface frame."""
+        body = self._object_body(name)
+        d = self.data
+        x, y, z = (float(v) for v in d.xpos[body])
+        w, qx, qy, qz = d.xquat[body]
+        yaw = math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        return x, y, z, yaw
+
+    def _object_body(self, name: str) -> int:
+        if name not in self.info.object_bodies:
+            raise InvalidInputError(
+                f"no object named {name!r}; objects: {', '.join(self.info.object_bodies) or 'none'}"
+            )
+        return int(self.model.body(self.info.object_bodies[name]).id)
+
+    def set_object_pose(self, name: str, x: float, y: float, yaw: float = 0.0,
+                        z: float | None = None) -> None:
+        """Teleport object ``name`` to rest at (x, y) with ``yaw`` (for resets between trials)."""
+        body = self._object_body(name)
+        jnt = int(self.model.body_jntadr[body])
+        qa = int(self.model.jnt_qposadr[jnt])
+        va = int(self.model.jnt_dofadr[jnt])
+        zz = self.info.object_rest_z[name] + 0.0002 if z is None else z
+        d = self.data
+        d.qpos[qa:qa + 3] = (x, y, zz)
+        d.qpos[qa + 3:qa + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        d.qvel[va:va + 6] = 0.0
+        mujoco.mj_forward(self.model, d)
+        self._gt_cache = None
+
+    def ground_truth(self) -> Any:
+        """The world's true state now (cached per tick); see :mod:`vpec_sim.groundtruth`."""
+        if self._gt_cache is None:
+            from vpec_sim.groundtruth import compute_ground_truth
+
+            self._gt_cache = compute_ground_truth(self)
+        return self._gt_cache
+
+    @property
+    def pressure_model(self) -> Any:
+        """The (lazily built) ground-truth pressure model of this world."""
+        if self._pressure is None:
+            from vpec_sim.groundtruth import PressureModel
+
+            self._pressure = PressureModel(self)
+        return self._pressure
