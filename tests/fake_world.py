@@ -16,6 +16,7 @@ import numpy as np
 from vpec_skills.errors import EffortLimitError
 from vpec_skills.interfaces import Camera, ObjectDetector, PressureEstimator, RobotDriver
 from vpec_skills.pressure import pixel_area_map
+from vpec_skills.skills.base import SkillContext
 from vpec_skills.types import Detection, Frame, GroundTruth, Joint, PressureImage, RobotState
 
 W, H = 160, 120
@@ -288,3 +289,14 @@ class FakeDetector(ObjectDetector):
         if w.object_xy is None or w.object_z > 0.005:
             return []
         return [Detection("penny", to_px(w.object_xy), 1.0)]
+
+
+def make_context(
+    world: FakeWorld | None = None, drop: set[int] | None = None, detector: bool = True, **kw: float
+) -> tuple[FakeWorld, FakeDriver, SkillContext]:
+    """A world, its driver and a SkillContext over it (kw go to FakeWorld)."""
+    w = world or FakeWorld(**kw)  # type: ignore[arg-type]
+    d = FakeDriver(w)
+    det = FakeDetector(w) if detector else None
+    ctx = SkillContext(d, FakeCamera(w), FakeEstimator(w, drop), det)
+    return w, d, ctx

@@ -185,6 +185,7 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._q0: dict[str, float] = {}
         self._m0: FloatArray | None = None
         self._cols: list[FloatArray] = []
+        self._q_prev: FloatArray | None = None
         self._dqs: list[float] = []
         self.phase = "probe"
 
@@ -210,8 +211,15 @@ class ProbeJacobian(Skill[ProbeParams]):
         q = obs.robot.positions.get(joint)
         if q is None:
             return fail(Reason.DRIVER_ERROR, f"the driver reports no {joint!r} position")
-        if self._stage in ("measure0", "measure1") and (obs.robot.moving or self._wait > 0):
-            self._wait = max(0, self._wait - 1)
+        qall = np.array([obs.robot.positions.get(j, 0.0) for j in p.joints])
+        moved = self._q_prev is not None and float(np.max(np.abs(qall - self._q_prev))) > 5e-5
+        self._q_prev = qall
+        if moved:
+            self._wait = p.settle_frames
+            self._samples = []
+            return None
+        if self._wait > 0:
+            self._wait -= 1
             return None
         if self._stage == "measure0":
             m = self._measure(obs)
@@ -219,6 +227,7 @@ class ProbeJacobian(Skill[ProbeParams]):
                 return None
             self._m0, self._q0[joint] = m, q
             self.command(joint, q + self._dist)  # type: ignore[arg-type]
+            self._q_prev = None
             self._stage, self._wait = "measure1", p.settle_frames
             return None
         if self._stage == "measure1":
@@ -230,6 +239,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             dm = m - self._m0
             if p.return_to_start:
                 self.command(joint, self._q0[joint])  # type: ignore[arg-type]
+            self._q_prev = None
             if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
                 if self._dist * 2 > p.max_distance + 1e-12:
                     return fail(

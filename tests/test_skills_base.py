@@ -1,0 +1,151 @@
+"""Tests of the skill API and its safety guard (vpec_skills.skills.base), on the fake world."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills import MakeContact, Reason, Safety, SkillContext, Status
+from vpec_skills.types import Frame
+
+
+def test_run_succeeds_stops_robot_and_restores_effort_limits() -> None:
+    w, d, ctx = make_context()
+    w.limits["lift"] = 0.95
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.status is Status.SUCCEEDED and r.reason is Reason.OK and r.succeeded
+    assert w.stops >= 1 and d.commands[-1][0] == "stop"
+    assert w.limits["lift"] == 0.95
+    assert r.trace and r.trace[-1]["phase"] == "regulate" and "gt_force" in r.trace[-1]
+    json.dumps(r.to_dict(with_trace=True))
+
+
+def test_cancel_mid_skill_stops_robot_and_is_idempotent() -> None:
+    w, _d, ctx = make_context()
+    sk = MakeContact(target_force=3.0)
+    sk.cancel()
+    assert sk.status is Status.IDLE
+    sk.start(ctx)
+    for _ in range(10):
+        assert sk.tick() is Status.RUNNING
+    lift_before = w.lift
+    assert w.targets["lift"] < lift_before
+    sk.cancel()
+    sk.cancel()
+    assert sk.status is Status.CANCELLED and sk.result is not None
+    assert sk.result.reason is Reason.CANCELLED
+    assert w.stops == 1
+    for _ in range(5):
+        ctx.camera.read()
+    assert w.lift == pytest.approx(lift_before, abs=1e-3)
+    assert sk.tick() is Status.CANCELLED
+
+
+def test_timeout_in_frame_time() -> None:
+    w, _d, ctx = make_context()
+    r = MakeContact(target_force=3.0, safety=Safety(timeout=0.5)).run(ctx)
+    assert r.status is Status.FAILED and r.reason is Reason.TIMEOUT
+    assert r.duration == pytest.approx(0.5, abs=0.05)
+    assert w.stops == 1
+
+
+def test_effort_limit_fault_fails_with_effort_limit() -> None:
+    w, _d, ctx = make_context(lift_max_force=5.0)
+    r = MakeContact(target_force=5.0, max_force=9.0).run(ctx)
+    assert r.reason is Reason.EFFORT_LIMIT
+    assert "lift:effort_limit" in r.message
+    assert w.limits["lift"] == 1.0
+
+
+def test_effort_limit_raised_by_driver() -> None:
+    w = FakeWorld(lift_max_force=5.0)
+    ctx = SkillContext(FakeDriver(w, raise_on_fault=True), FakeCamera(w), FakeEstimator(w))
+    r = MakeContact(target_force=5.0, max_force=9.0).run(ctx)
+    assert r.status is Status.FAILED and r.reason is Reason.EFFORT_LIMIT
+
+
+def test_force_ceiling() -> None:
+    w, _d, ctx = make_context(stiffness=30000.0)
+    r = MakeContact(target_force=3.0, max_force=4.0).run(ctx)
+    assert r.reason is Reason.FORCE_LIMIT and w.stops == 1
+
+
+def test_few_dropped_frames_are_tolerated_but_a_dead_estimator_is_stale() -> None:
+    _w, _d, ctx = make_context(drop={5, 6, 40, 41, 42})
+    assert MakeContact(target_force=2.0).run(ctx).succeeded
+    _w, _d, ctx = make_context(drop=set(range(30, 1000)))
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.reason is Reason.STALE_ESTIMATE and "estimator hiccup" in r.message
+
+
+def test_frozen_timestamps_are_stale() -> None:
+    w, _d, ctx = make_context()
+    for _ in range(3):
+        ctx.camera.read()
+    w.freeze_time = True
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.reason is Reason.STALE_ESTIMATE and "stopped advancing" in r.message
+
+
+class _InterruptingCamera(FakeCamera):
+    def read(self) -> Frame:
+        if self.reads == 15:
+            raise KeyboardInterrupt
+        return super().read()
+
+
+def test_keyboard_interrupt_stops_robot_and_propagates() -> None:
+    w = FakeWorld()
+    ctx = SkillContext(FakeDriver(w), _InterruptingCamera(w), FakeEstimator(w))
+    sk = MakeContact(target_force=2.0)
+    with pytest.raises(KeyboardInterrupt):
+        sk.run(ctx)
+    assert sk.status is Status.CANCELLED and w.stops == 1
+
+
+class _BrokenDriver(FakeDriver):
+    def state(self):  # type: ignore[no-untyped-def]
+        if self.world.step_count > 10:
+            raise RuntimeError("bus error")
+        return super().state()
+
+
+def test_unexpected_exception_fails_and_stops() -> None:
+    w = FakeWorld()
+    ctx = SkillContext(_BrokenDriver(w), FakeCamera(w), FakeEstimator(w))
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.status is Status.FAILED and r.reason is Reason.INTERNAL_ERROR
+    assert "bus error" in r.message and w.stops == 1
+
+
+def test_bad_parameters() -> None:
+    with pytest.raises(InvalidInputError, match="no parameter"):
+        MakeContact(target_forse=2.0)
+    with pytest.raises(InvalidInputError, match="max_force"):
+        MakeContact(target_force=7.9, max_force=8.0)
+    with pytest.raises(InvalidInputError, match="controller"):
+        MakeContact(force={"controller": "fuzzy"})
+    with pytest.raises(InvalidInputError):
+        Safety(effort_limits={"lift": 1.5})
+
+
+def test_start_twice_is_refused() -> None:
+    _w, _d, ctx = make_context()
+    sk = MakeContact(target_force=2.0)
+    sk.start(ctx)
+    with pytest.raises(InvalidInputError, match="already running"):
+        sk.start(ctx)
+    sk.cancel()
+    assert sk.run(ctx).succeeded
+
+
+def test_observers_see_annotated_rows() -> None:
+    _w, _d, ctx = make_context()
+    rows = []
+    ctx.observers.append(lambda obs, row: rows.append(row))
+    MakeContact(target_force=2.0).run(ctx)
+    assert rows and all("phase" in r for r in rows[:-1])
+    assert rows[-1]["target_force"] == 2.0

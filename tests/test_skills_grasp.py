@@ -1,0 +1,50 @@
+"""Tests of GraspSmallObject on the fake world."""
+
+from __future__ import annotations
+
+from fake_world import make_context
+
+from vpec_skills.skills import GraspSmallObject, Reason, Status
+
+
+def test_grasp_lifts_and_holds() -> None:
+    w, _d, ctx = make_context(friction=0.8, base_scale=0.9)
+    r = GraspSmallObject(force=2.0, radius=3.0, lift_height=0.03, hold_time=2.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.held and w.object_z > 0.02
+    assert r.metrics["gt_held"] is True
+    assert [c.skill for c in r.children] == ["make_contact", "probe_jacobian"]
+    assert {"detect", "contact", "probe", "servo", "close", "lift", "hold"} <= {
+        row.get("phase") for row in r.trace
+    }
+
+
+def test_no_object() -> None:
+    w, _d, ctx = make_context(object_xy=None)
+    r = GraspSmallObject(force=2.0).run(ctx)
+    assert r.reason is Reason.NO_OBJECT and w.stops == 1
+
+
+def test_not_grasped_when_the_pinch_misses() -> None:
+    w, _d, ctx = make_context(pinch_tolerance=0.0)
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0).run(ctx)
+    assert r.reason is Reason.NOT_GRASPED and not w.held
+
+
+def test_dropped_during_hold() -> None:
+    w, _d, ctx = make_context()
+
+    def slip_out(obs: object, row: dict) -> None:
+        if row.get("phase") == "hold" and w.held:
+            w.held = False
+            w.object_xy = (0.2, 0.1)
+
+    ctx.observers.append(slip_out)
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=2.0).run(ctx)
+    assert r.reason is Reason.DROPPED
+
+
+def test_needs_a_detector() -> None:
+    _w, _d, ctx = make_context(detector=False)
+    r = GraspSmallObject(force=2.0).run(ctx)
+    assert r.reason is Reason.BAD_INPUT and "detector" in r.message

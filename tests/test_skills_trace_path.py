@@ -1,0 +1,76 @@
+"""Tests of TracePath and ProbeJacobian on the fake world with stick-slip and base slip."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fake_world import make_context
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills import ProbeJacobian, Reason, Status, TracePath, square
+from vpec_skills.skills.trace_path import point_along, polyline_distance
+
+KIN = ((1000.0, 0.0), (0.0, 1000.0))
+
+
+def _trace(open_loop: bool, **kw: object) -> tuple[object, dict]:
+    w, _d, ctx = make_context(friction=1.0, base_scale=0.75, object_xy=None)
+    params = dict(waypoints=square(0.04), units="m", force=2.0, open_loop=open_loop,
+                  point="fingertips", jacobian=KIN)
+    params.update(kw)
+    r = TracePath(**params).run(ctx)
+    return w, r
+
+
+def test_closed_loop_beats_open_loop_by_three() -> None:
+    _w, ro = _trace(True)
+    _w, rc = _trace(False)
+    assert ro.succeeded and rc.succeeded
+    assert rc.metrics["gt_rms_error_m"] < ro.metrics["gt_rms_error_m"] / 3
+    assert rc.metrics["rms_error_px"] < 3.0
+    assert rc.metrics["jacobian_updates"] > 0
+
+
+def test_probed_jacobian_is_used_when_none_given() -> None:
+    _w, r = _trace(False, jacobian=None)
+    assert r.succeeded, r.message
+    assert [c.skill for c in r.children] == ["make_contact", "probe_jacobian"]
+    assert r.metrics["rms_error_px"] < 6.0
+
+
+def test_probe_on_a_frictionless_table_finds_the_true_jacobian() -> None:
+    _w, _d, ctx = make_context(object_xy=None)
+    from vpec_skills.skills import MakeContact
+
+    assert MakeContact(target_force=2.0).run(ctx).succeeded
+    probe = ProbeJacobian(point="fingertips", force=2.0)
+    r = probe.run(ctx)
+    assert r.succeeded and probe.jacobian is not None
+    assert np.allclose(probe.jacobian.J, np.array(KIN), atol=30.0)
+
+
+def test_contact_lost_when_the_table_disappears() -> None:
+    w, _d, ctx = make_context(object_xy=None)
+    sk = TracePath(waypoints=square(0.04), force=2.0, jacobian=KIN)
+    sk.start(ctx)
+    while sk.tick() is Status.RUNNING and sk.phase != "trace":
+        pass
+    w.tip_length = 0.0
+    while sk.tick() is Status.RUNNING:
+        pass
+    assert sk.result is not None and sk.result.reason is Reason.CONTACT_LOST
+
+
+def test_bad_waypoints() -> None:
+    with pytest.raises(InvalidInputError, match="waypoints"):
+        TracePath(waypoints=[(0.0, 0.0)])
+    with pytest.raises(InvalidInputError, match="units"):
+        TracePath(waypoints=square(), units="cm")
+
+
+def test_path_helpers() -> None:
+    path = np.array(square(10.0))
+    assert np.allclose(point_along(path, 15.0), [10.0, 5.0])
+    assert np.allclose(point_along(path, 100.0), [0.0, 0.0])
+    d = polyline_distance([[5.0, 1.0], [12.0, 5.0]], path)
+    assert np.allclose(d, [1.0, 2.0])
