@@ -116,15 +116,17 @@ def centre_of_pressure(
     pressure: npt.ArrayLike, weights: npt.ArrayLike | None = None
 ) -> tuple[float, float] | None:
     """Pressure-weighted centroid (u, v) in pixels; ``weights`` (e.g. pixel areas) make it a
-    force-weighted centroid. None when there is no pressure."""
-    p = np.clip(np.nan_to_num(np.asarray(pressure, dtype=np.float64)), 0.0, None)
+    force-weighted centroid. None when there is no pressure. NaN and negative values count 0."""
+    p = np.asarray(pressure, dtype=np.float64)
+    p = np.where(p > 0, p, 0.0)
     if weights is not None:
         p = p * np.asarray(weights, dtype=np.float64)
-    s = p.sum()
+    cols = p.sum(axis=0)
+    s = cols.sum()
     if s <= 0:
         return None
-    v, u = np.indices(p.shape)
-    return float((p * u).sum() / s), float((p * v).sum() / s)
+    rows = p.sum(axis=1)
+    return float(cols @ np.arange(p.shape[1]) / s), float(rows @ np.arange(p.shape[0]) / s)
 
 
 def find_peaks(
@@ -142,7 +144,8 @@ def find_peaks(
     Returns:
         Array (K, 3) of (u, v, blurred pressure) with K <= ``max_peaks``.
     """
-    p = np.nan_to_num(np.asarray(pressure, dtype=np.float64)).astype(np.float32)
+    p = np.asarray(pressure, dtype=np.float32)
+    p = np.where(p > 0, p, np.float32(0.0))
     if p.ndim != 2:
         raise InvalidInputError(f"pressure must be 2-D, got shape {p.shape}")
     if blur > 1:

@@ -1,0 +1,38 @@
+"""The benchmark harness (figures are reported by ``vpec bench``, never asserted here)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from vpec_skills import bench
+from vpec_skills.cli.main import main
+
+
+def test_timings_counts_calls() -> None:
+    calls = []
+    r = bench.timings(lambda: calls.append(1), 7, warmup=2)
+    assert len(calls) == 9 and r["n"] == 7
+    assert r["p50_ms"] <= r["p90_ms"] <= r["p99_ms"]
+
+
+def test_machine_names_cpu_and_cores() -> None:
+    m = bench.machine()
+    assert m["cores"] >= 1 and m["cpu"] and m["python"]
+
+
+def test_loop_benchmark_runs_the_real_skill_loop() -> None:
+    r = bench.bench_loop(20)
+    assert r["n"] == 20 and r["fps"] > 0 and r["target_ms"] == 5.0
+
+
+def test_bench_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "loop", "-n", "5", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["loop"]["n"] == 5 and "cpu" in doc["machine"]
+
+
+def test_bench_cli_rejects_bad_n(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "loop", "-n", "0"]) == 1
+    assert "-n must be at least 1" in capsys.readouterr().err

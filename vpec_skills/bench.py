@@ -1,0 +1,185 @@
+"""Benchmarks behind ``vpec bench``: the estimator, the control loop and the simulated world.
+
+Each benchmark loads what it measures through the registry (never a built-in plugin directly)
+and returns a plain dict that also names the machine it ran on. Targets are checked here, by
+measurement, not by timed assertions in tests.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+from collections.abc import Callable
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.registry import load_camera, load_driver, load_estimator
+
+
+def machine() -> dict[str, Any]:
+    """What this benchmark ran on: CPU model, cores, Python, numpy and torch versions, GPU."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info: dict[str, Any] = {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+    try:
+        import torch
+
+        info["torch"] = torch.__version__
+        info["torch_threads"] = torch.get_num_threads()
+        info["gpu"] = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
+    except ImportError:
+        info["torch"] = None
+    return info
+
+
+def timings(fn: Callable[[], object], n: int, warmup: int = 3) -> dict[str, float]:
+    """Call ``fn`` ``n`` times after ``warmup`` calls; rate and latency percentiles in ms."""
+    for _ in range(warmup):
+        fn()
+    lat = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn()
+        lat[i] = time.perf_counter() - t0
+    return {
+        "n": float(n),
+        "fps": float(n / lat.sum()),
+        "mean_ms": float(lat.mean() * 1e3),
+        "p50_ms": float(np.percentile(lat, 50) * 1e3),
+        "p90_ms": float(np.percentile(lat, 90) * 1e3),
+        "p99_ms": float(np.percentile(lat, 99) * 1e3),
+    }
+
+
+def bench_sim(
+    n: int = 100, width: int = 480, height: int = 384, scene: str | None = None
+) -> dict[str, Any]:
+    """Frames per second of the simulated world: step + render + ground-truth pressure."""
+    drv = load_driver("sim", scene=scene, seed=0)
+    with drv:
+        cam = load_camera("sim", driver=drv, view=0, width=width, height=height)
+        est = load_estimator("oracle", driver=drv, camera=cam)
+        with cam, est:
+            drv.move_to("lift", drv.joint_limits()["lift"][0])
+
+            def step() -> None:
+                est.estimate(cam.read())
+
+            out: dict[str, Any] = dict(timings(step, n))
+    out.update({"width": width, "height": height, "target_fps": 20.0})
+    out["meets_target"] = out["fps"] >= 20.0
+    return out
+
+
+def bench_estimator(
+    variants: tuple[str, ...] = ("full", "light"),
+    n: int = 20,
+    width: int = 480,
+    height: int = 384,
+    threads: int | None = None,
+    device: str | None = None,
+) -> dict[str, Any]:
+    """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant."""
+    import torch
+
+    if threads:
+        torch.set_num_threads(threads)
+    from vpec_skills.types import Frame
+
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
+    H = np.array([[2000.0, 0, width / 2 - 200], [0, 2000.0, height / 2 - 120], [0, 0, 1]])
+    frame = Frame(img, 0.0, "bench", homography=H)
+    out: dict[str, Any] = {}
+    for variant in variants:
+        est = load_estimator("vpecnet", variant=variant, model=None, device=device)
+        with est:
+            r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
+        r["device"] = str(getattr(est, "device", device or "cpu"))
+        out[variant] = r
+    out["target_fps_light"] = 30.0
+    return out
+
+
+def _loop_fixtures(width: int, height: int) -> tuple[Any, Any, Any]:
+    """A camera, estimator and driver that cost nothing, so only the loop itself is timed."""
+    from vpec_skills.interfaces import Camera, PressureEstimator, RobotDriver
+    from vpec_skills.pressure import pixel_area_map
+    from vpec_skills.types import Frame, Joint, PressureImage, RobotState
+
+    H = np.array([[2000.0, 0, width / 2 - 200], [0, 2000.0, height / 2 - 120], [0, 0, 1]])
+    area = pixel_area_map(H, width, height)
+    vv, uu = np.indices((height, width))
+    blob = np.exp(-((uu - width * 0.4) ** 2 + (vv - height / 2) ** 2) / 60.0)
+    blob += np.exp(-((uu - width * 0.6) ** 2 + (vv - height / 2) ** 2) / 60.0)
+    pressure = 20_000.0 * blob
+    image = np.zeros((height, width, 3), np.uint8)
+
+    class Replay(Camera):
+        def __init__(self) -> None:
+            self.t = 0.0
+
+        def read(self) -> Frame:
+            self.t += 1 / 30
+            return Frame(image, self.t, "bench", homography=H)
+
+    class Fixed(PressureEstimator):
+        def estimate(self, frame: Frame) -> PressureImage:
+            return PressureImage(pressure, H, area, frame.timestamp, frame.camera)
+
+    class Null(RobotDriver):
+        def __init__(self) -> None:
+            self.pos = {"lift": 0.5, "arm": 0.2, "base": 0.0, "wrist_yaw": 0.0, "gripper": 0.05}
+
+        def connect(self) -> None: ...
+        def state(self) -> RobotState:
+            return RobotState(0.0, dict(self.pos), dict.fromkeys(self.pos, 0.0))
+        def move_to(self, joint: Joint, value: float) -> None:
+            self.pos[joint] = value
+        def move_by(self, joint: Joint, delta: float) -> None:
+            self.pos[joint] += delta
+        def stop(self) -> None: ...
+        def joint_limits(self) -> dict[str, tuple[float, float]]:
+            return {j: (-10.0, 10.0) for j in self.pos}
+        def set_effort_limit(self, joint: Joint, fraction: float) -> None: ...
+        def effort_limits(self) -> dict[str, float]:
+            return {}
+        def wait_until_idle(self, timeout: float) -> bool:
+            return True
+
+    return Replay(), Fixed(), Null()
+
+
+def bench_loop(n: int = 500, width: int = 480, height: int = 384) -> dict[str, Any]:
+    """The control loop's own cost per step (filters, controller, safety guard, telemetry), with
+    the network excluded: frames and pressure images are replayed at no cost."""
+    from vpec_skills.skills import MakeContact, SkillContext
+    from vpec_skills.skills.base import Safety
+
+    cam, est, drv = _loop_fixtures(width, height)
+    ctx = SkillContext(driver=drv, camera=cam, estimator=est)
+    skill = MakeContact(
+        target_force=1e3, tolerance=0.1, max_force=2e3, safety=Safety(max_force=2e3, timeout=1e9)
+    )
+    skill.start(ctx)
+    out: dict[str, Any] = dict(timings(skill.tick, n, warmup=10))
+    skill.cancel()
+    out.update({"width": width, "height": height, "target_ms": 5.0})
+    out["meets_target"] = out["mean_ms"] <= 5.0
+    return out

@@ -1,0 +1,70 @@
+"""``vpec bench``: measure the estimator, the control loop and the simulated world."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from vpec_skills.cli.base import Command, add_json_flag, emit_json
+
+TARGETS = ("estimator", "loop", "sim", "all")
+
+
+class BenchCommand(Command):
+    """Benchmark the estimator, the control loop's overhead and the simulated world."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        parser.add_argument("target", nargs="?", default="all", choices=TARGETS)
+        parser.add_argument("-n", type=int, default=None, help="iterations (default per target)")
+        parser.add_argument("--width", type=int, default=480)
+        parser.add_argument("--height", type=int, default=384)
+        parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+        parser.add_argument("--device", default=None, help="torch device (default: cuda if any)")
+        parser.add_argument("--scene", default=None, help="sim scene for the sim benchmark")
+        parser.add_argument(
+            "--variants", default="full,light", help="estimator variants, comma-separated"
+        )
+        add_json_flag(parser)
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_skills import bench
+
+        if args.n is not None and args.n < 1:
+            from vpec_skills.errors import InvalidInputError
+
+            raise InvalidInputError(f"-n must be at least 1, got {args.n}")
+        doc: dict[str, Any] = {"machine": bench.machine()}
+        todo = ("estimator", "loop", "sim") if args.target == "all" else (args.target,)
+        if "sim" in todo:
+            doc["sim"] = bench.bench_sim(args.n or 100, args.width, args.height, args.scene)
+        if "loop" in todo:
+            doc["loop"] = bench.bench_loop(args.n or 500)
+        if "estimator" in todo:
+            variants = tuple(v for v in args.variants.split(",") if v)
+            doc["estimator"] = bench.bench_estimator(
+                variants, args.n or 20, args.width, args.height, args.threads, args.device
+            )
+        if args.json:
+            emit_json(doc)
+        else:
+            _print(doc)
+        return 0
+
+
+def _print(doc: dict[str, Any]) -> None:
+    m = doc["machine"]
+    print(f"machine: {m['cpu']}, {m['cores']} cores, python {m['python']}, torch {m.get('torch')}")
+    rows: list[tuple[str, dict[str, Any]]] = []
+    if "sim" in doc:
+        sim = doc["sim"]
+        rows.append((f"sim step+render+GT {sim['width']}x{sim['height']}", sim))
+    if "loop" in doc:
+        rows.append(("control loop (no network)", doc["loop"]))
+    for k, v in doc.get("estimator", {}).items():
+        if isinstance(v, dict):
+            rows.append((f"estimator {k} ({v.get('device')})", v))
+    print(f"{'what':<40} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8}")
+    for name, r in rows:
+        print(
+            f"{name:<40} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {r['p99_ms']:8.2f}"
+        )
