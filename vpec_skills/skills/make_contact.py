@@ -42,7 +42,8 @@ class ForceParams:
         controller: "bangbang" (the paper's) or "pi" (designed with python-control).
         deadband: bang-bang deadband (N); default a third of the tolerance.
         fine_step: bang-bang step near the target (m); default from the contact stiffness.
-        coarse_step: bang-bang step far from the target (m).
+        coarse_step: largest bang-bang step far from the target (m); once the stiffness is
+            known the step is also capped to change the force by at most half the coarse band.
         coarse_band: error (N) beyond which the coarse step is used.
         stiffness: contact stiffness (N/m) for the fine step and the PI design; default
             estimated from the first frames in contact.
@@ -57,7 +58,7 @@ class ForceParams:
     coarse_band: float = 0.8
     stiffness: float | None = None
     lift_tau: float = 0.1
-    max_lead: float = 0.004
+    max_lead: float = 0.0015
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -96,10 +97,13 @@ class ForceRegulator:
         fine = self.p.fine_step
         if fine is None:
             fine = min(self.p.coarse_step, max(5e-5, 1.2 * self.deadband / k))
+        coarse = self.p.coarse_step
+        if self.stiffness is not None:
+            coarse = min(coarse, 0.5 * self.p.coarse_band / self.stiffness)
         return BangBangController(
             deadband=self.deadband,
             fine_step=fine,
-            coarse_step=max(self.p.coarse_step, fine),
+            coarse_step=max(coarse, fine),
             coarse_band=self.p.coarse_band,
         )
 
@@ -155,7 +159,7 @@ class MakeContactParams:
     tolerance: float = 0.3
     max_force: float = 8.0
     settle_time: float = 0.6
-    approach_speed: float = 0.015
+    approach_speed: float = 0.01
     max_descent: float = 0.15
     timeout: float = 30.0
     force: ForceParams = field(default_factory=ForceParams)
@@ -223,6 +227,7 @@ class MakeContact(Skill[MakeContactParams]):
                 self.phase = "regulate"
                 self._t_contact = self.elapsed
                 self._lift_contact = lift
+                reg.lift_ref = lift
             else:
                 if self._lift0 - lift > p.max_descent:
                     return fail(
