@@ -121,10 +121,13 @@ class PressureModel:
                 z += float(m.geom_size[g][2])
             self._surface_z[g] = z
         self._points: dict[int, np.ndarray] = {}
+        self._body_frame: dict[int, int] = {}
         cup_names = set(world.info.tip_geoms) if world.info.gripper == "tendon" else set()
         for g in [*self.gripper_geoms, *self.object_geoms]:
             if m.geom(g).name in cup_names:
-                self._points[g] = cup_points()
+                # Mesh geoms are re-framed by MuJoCo; place the cup in its body frame instead.
+                self._points[g] = cup_points() + m.geom_pos[g]
+                self._body_frame[g] = int(m.geom_bodyid[g])
             else:
                 self._points[g] = primitive_points(int(m.geom_type[g]), m.geom_size[g].copy())
         self._force6 = np.zeros(6)
@@ -161,7 +164,11 @@ class PressureModel:
         centroids: dict[int, np.ndarray] = {}
         kind = self.world.info.gripper
         for g, (fn, pen, s, pts) in contacts.items():
-            P = self._points[g] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+            b = self._body_frame.get(g)
+            if b is None:
+                P = self._points[g] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+            else:
+                P = self._points[g] @ d.xmat[b].reshape(3, 3).T + d.xpos[b]
             z = P[:, 2] - self._surface_z[s]
             zmin = float(z.min())
             k = LAYER_K["object"] if self._is_object[g] else LAYER_K[kind]

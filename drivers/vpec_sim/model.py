@@ -40,13 +40,13 @@ CUP_OFFSET = (-0.013, -0.009)
 CUP_RADIUS = 0.0095
 CUP_HALF_HEIGHT = 0.0035
 CUP_DEPTH = 0.0015
-TENDON_FLEX_K = 3.0
+TENDON_FLEX_K = 5.0
 TENDON_FLEX_K_OUT = 6.0
 TENDON_FLEX_DAMP = 0.012
-TENDON_TIP_K = 0.06
-TENDON_TIP_DAMP = 0.0015
+TENDON_TIP_K = 0.5
+TENDON_TIP_DAMP = 0.004
 TENDON_ROOT_SPRING = 0.05
-TENDON_KP = 12.0
+TENDON_KP = 25.0
 TENDON_MAX_TORQUE = 1.2
 
 # Pneumatic gripper (SoftGripping-style): straight silicone fingers of N links.
@@ -115,6 +115,18 @@ def _texture_xml(scene: Scene) -> str:
     return f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{_f(r, g, b)}" ' \
            f'rgb2="{_f(r, g, b)}" mark="random" random="0.15" markrgb="{_f(*dark)}" ' \
            f'width="512" height="512"/>'
+
+
+def cup_mesh_xml(sides: int = 16) -> str:
+    """A convex prism approximating the suction cup (flat faces give multi-point contacts)."""
+    ang = [2 * math.pi * (i + 0.5) / sides for i in range(sides)]
+    r = CUP_RADIUS / math.cos(math.pi / sides) ** 0.5
+    verts = []
+    for z in (-CUP_HALF_HEIGHT, CUP_HALF_HEIGHT):
+        verts += [r * math.cos(a) for a in ang[:0]]
+        for a in ang:
+            verts += [r * math.cos(a), r * math.sin(a), z]
+    return f'<mesh name="cup_mesh" vertex="{_f(*verts)}"/>'
 
 
 def tendon_tip_local() -> tuple[float, float]:
@@ -201,7 +213,7 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
                f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>')
     xml.append(f'<geom name="{name}_stem" type="capsule" fromto="0 0 0 {_f(side * cx, 0, cz + 0.002)}" '
                f'size="0.0035" rgba="{rgba_cup}" mass="0.001" contype="0" conaffinity="0"/>')
-    xml.append(f'<geom name="{geom}" type="cylinder" size="{_f(CUP_RADIUS, CUP_HALF_HEIGHT)}" '
+    xml.append(f'<geom name="{geom}" type="mesh" mesh="cup_mesh" '
                f'pos="{_f(side * cx, 0, cz)}" rgba="{rgba_cup}" mass="0.004" '
                f'contype="{bits[0]}" conaffinity="{bits[1]}" condim="4" friction="1.2 0.02 0.001"/>')
     xml.append(f'<geom name="{name}_lip" type="cylinder" size="{_f(CUP_RADIUS * 1.06, 0.0008)}" '
@@ -263,11 +275,12 @@ def gripper_xml(gripper: str, info: ModelInfo) -> tuple[str, str, str]:
             _tendon_finger(1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
             _tendon_finger(-1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
         ])
-        tendons = ('<fixed name="grip_tendon"><joint joint="r_close" coef="0.5"/>'
-                   '<joint joint="l_close" coef="0.5"/></fixed>')
-        acts = (f'<position name="gripper" tendon="grip_tendon" kp="{TENDON_KP}" kv="0.15" '
-                f'forcerange="{_f(-TENDON_MAX_TORQUE, TENDON_MAX_TORQUE)}" forcelimited="true" '
-                'ctrlrange="-0.6 0.6"/>')
+        tendons = ""
+        acts = "\n".join(
+            f'<position name="gripper{s}" joint="{s}_close" kp="{TENDON_KP}" kv="0.15" '
+            f'forcerange="{_f(-TENDON_MAX_TORQUE, TENDON_MAX_TORQUE)}" forcelimited="true" '
+            'ctrlrange="-0.6 0.6"/>' for s in ("_r", "_l")
+        ).replace('joint="_r_close"', 'joint="r_close"').replace('joint="_l_close"', 'joint="l_close"')
         info.tip_drop = tendon_gripper_len()
         return bodies, tendons, acts
     bodies = "\n".join([
@@ -298,6 +311,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     dt = 1.0 / (scene.control_rate * n_sub)
 
     grip_bodies, grip_tendons, grip_acts = gripper_xml(scene.gripper, info)
+    cup_asset = cup_mesh_xml() if scene.gripper == "tendon" else ""
     start = scene.robot
     lift0 = start.height + info.tip_drop + WRIST_DROP - floor_z
     arm0 = start.y - BASE_Y - ARM_OFFSET
@@ -309,6 +323,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         '<texture name="floor_tex" type="2d" builtin="checker" rgb1="0.55 0.5 0.45" '
         'rgb2="0.5 0.45 0.4" width="128" height="128"/>',
         '<material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>',
+        cup_asset,
         '<texture name="sky" type="skybox" builtin="flat" rgb1="0.93 0.93 0.93" rgb2="0.93 0.93 0.93" '
         'width="16" height="16"/>',
     ]
@@ -442,7 +457,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     kp_lift, kp_arm, kp_base = 20000.0, 15000.0, 40000.0
     xml = f"""<mujoco model="vpec_sim_{scene.gripper}">
 <compiler angle="radian" autolimits="true"/>
-<option timestep="{dt:.8g}" integrator="implicitfast" cone="elliptic" impratio="3"
+<option timestep="{dt:.8g}" integrator="implicitfast" cone="elliptic" impratio="10"
         gravity="0 0 -9.81"/>
 <size memory="20M"/>
 <visual>
@@ -462,9 +477,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
 <contact>
 {chr(10).join(pairs)}
 </contact>
-<tendon>
-{grip_tendons}
-</tendon>
+{f"<tendon>{grip_tendons}</tendon>" if grip_tendons else ""}
 <actuator>
   <position name="base_x" joint="base_x" kp="{kp_base}" kv="3000" forcerange="-150 150"/>
   <position name="base_y" joint="base_y" kp="{kp_base}" kv="3000" forcerange="-150 150"/>

@@ -187,7 +187,9 @@ class World:
     def _ids(self) -> None:
         m = self.model
         self._act = {n: m.actuator(n).id for n in
-                     ("lift", "arm", "wrist_yaw", "gripper", "base_x", "base_y", "base_yaw")}
+                     ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
+        self._grip_act = ([m.actuator("gripper_r").id, m.actuator("gripper_l").id]
+                          if self.info.gripper == "tendon" else [m.actuator("gripper").id])
         self._qadr = {n: int(m.joint(n).qposadr[0]) for n in
                       ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
         self._vadr = {n: int(m.joint(n).dofadr[0]) for n in
@@ -297,10 +299,9 @@ class World:
         d.ctrl[self._act["arm"]] = ax["arm"].out
         d.ctrl[self._act["wrist_yaw"]] = ax["wrist_yaw"].out
         g = ax["gripper"].out
-        if self.info.gripper == "tendon":
-            d.ctrl[self._act["gripper"]] = self._tendon_theta(g)
-        else:
-            d.ctrl[self._act["gripper"]] = self._pneu_pressure(g)
+        u = self._tendon_theta(g) if self.info.gripper == "tendon" else self._pneu_pressure(g)
+        for a in self._grip_act:
+            d.ctrl[a] = u
         bm = self._base_move
         odo = ax["base"].motor - bm.start_odom
         frac = odo / bm.total if abs(bm.total) > 1e-9 else 0.0
@@ -328,9 +329,9 @@ class World:
         yaw = float(d.qpos[self._qadr["base_yaw"]])
         out["base"] = (math.cos(yaw) * bx + math.sin(yaw) * by) / ax["base"].spec.max_effort
         if self.info.gripper == "tendon":
-            out["gripper"] = -f[self._act["gripper"]] / TENDON_MAX_TORQUE
+            out["gripper"] = -0.5 * float(f[self._grip_act[0]] + f[self._grip_act[1]]) / TENDON_MAX_TORQUE
         else:
-            p_cmd = float(d.ctrl[self._act["gripper"]])
+            p_cmd = float(d.ctrl[self._grip_act[0]])
             p_free = self._pneu_pressure(self.aperture())
             out["gripper"] = p_cmd - p_free
         return out
