@@ -1,0 +1,394 @@
+"""``vpec data synth``: the paper's capture campaign in the simulated rig, as VPEC sequences.
+
+The paper hand-drives each gripper onto a Sensel Morph under four cameras in three classes of
+action, *make contact*, *slide* and *close gripper*, plus *no contact* just above the surface,
+across force levels, operator speeds, approach angles and three lightings, and holds out 20% of
+the sequences. Here the simulated robot performs the same actions: each sequence is one
+(action, force level, speed, lighting) combination with a random start pose, repeated contacts
+at varied positions and wrist angles, recorded by the rig's four cameras and the virtual sensor.
+Sequences are independent, so they run in parallel worker processes, and a campaign stopped
+half-way resumes where it left off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
+from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter, is_sequence
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.types import GRIPPERS, check_gripper
+
+ACTIONS = ("make-contact", "slide", "close-gripper", "no-contact")
+FORCE_LEVELS = ("light", "medium", "hard")
+SPEEDS = ("slow", "fast")
+LIGHTINGS = ("both", "left", "right")
+SPLIT_FILE = "split.json"
+
+DEPTH_M: dict[str, dict[str, tuple[float, float]]] = {
+    "tendon": {"light": (0.0008, 0.003), "medium": (0.003, 0.008), "hard": (0.008, 0.015)},
+    "pneumatic": {"light": (0.0008, 0.003), "medium": (0.003, 0.008), "hard": (0.008, 0.015)},
+}
+"""Lift travel past first contact (m) per force level: about 0.5-3, 3-8 and 8-15 N."""
+
+LIFT_SPEED = {"slow": (0.01, 0.025), "fast": (0.04, 0.09)}
+PLANAR_SPEED = {"slow": (0.01, 0.02), "fast": (0.03, 0.05)}
+WORKSPACE = ((0.07, 0.16), (0.045, 0.085))
+"""Where the gripper centre may go over the sensor (x, y ranges in m), so both tips stay on it."""
+
+APERTURE_M = {
+    "tendon": {"open": (0.035, 0.08), "closed": (0.0, 0.02)},
+    "pneumatic": {"open": (0.03, 0.06), "closed": (-0.01, 0.015)},
+}
+"""Fingertip apertures (m) the operator opens to and closes to."""
+
+
+@dataclass(frozen=True)
+class SequenceSpec:
+    """One sequence of the campaign."""
+
+    gripper: str
+    index: int
+    action: str
+    force: str
+    speed: str
+    lighting: str
+    seed: int
+
+    @property
+    def name(self) -> str:
+        """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left``."""
+        return (f"{self.gripper}/{self.index:03d}_{self.action}_{self.force}_{self.speed}_"
+                f"{self.lighting}")
+
+
+@dataclass
+class CampaignConfig:
+    """A capture campaign.
+
+    Attributes:
+        out: the campaign folder (sequences, ``split.json``, ``campaign.json``).
+        grippers: which grippers to record.
+        sequences: sequences per gripper.
+        frames: recorded time steps per sequence (each with every camera).
+        stride: control ticks between recorded time steps (30 Hz ticks; 3 -> 10 Hz).
+        cameras: how many of the rig's cameras to record.
+        width: image width (px).
+        height: image height (px).
+        workers: parallel worker processes.
+        seed: seeds every sequence's randomness.
+        test_fraction: fraction of each gripper's sequences held out (the paper: 20%).
+        resume: keep finished sequences already in ``out``.
+        show_progress: show a progress bar.
+    """
+
+    out: str
+    grippers: list[str] = field(default_factory=lambda: list(GRIPPERS))
+    sequences: int = 24
+    frames: int = 30
+    stride: int = 3
+    cameras: int = 4
+    width: int = 480
+    height: int = 384
+    workers: int = 1
+    seed: int = 0
+    test_fraction: float = 0.2
+    resume: bool = False
+    show_progress: bool = True
+
+
+def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
+    """Every sequence of the campaign: the (action, force, speed) combinations in turn, the
+    lighting cycling across them, so each action meets every force, speed and lighting."""
+    specs = []
+    for gi, g in enumerate(cfg.grippers):
+        check_gripper(g)
+        for i in range(cfg.sequences):
+            action = ACTIONS[i % len(ACTIONS)]
+            force = FORCE_LEVELS[(i // len(ACTIONS)) % len(FORCE_LEVELS)]
+            speed = SPEEDS[(i // (len(ACTIONS) * len(FORCE_LEVELS))) % len(SPEEDS)]
+            lighting = LIGHTINGS[(i + i // len(ACTIONS)) % len(LIGHTINGS)]
+            seed = int(np.random.default_rng([cfg.seed, gi, i]).integers(2**31))
+            specs.append(SequenceSpec(g, i, action, force, speed, lighting, seed))
+    return specs
+
+
+def split(specs: list[SequenceSpec], test_fraction: float, seed: int) -> dict[str, list[str]]:
+    """Hold out ``test_fraction`` of each gripper's sequences, spread over the actions."""
+    out: dict[str, list[str]] = {"train": [], "test": []}
+    for g in sorted({s.gripper for s in specs}):
+        mine = [s for s in specs if s.gripper == g]
+        n_test = min(len(mine), round(test_fraction * len(mine)))
+        if test_fraction > 0 and n_test == 0 and len(mine) > 1:
+            n_test = 1
+        rng = np.random.default_rng([seed, 7, GRIPPERS.index(check_gripper(g))])
+        by_action = {a: [s for s in mine if s.action == a] for a in ACTIONS}
+        for a in by_action:
+            rng.shuffle(by_action[a])  # type: ignore[arg-type]
+        test: list[SequenceSpec] = []
+        while len(test) < n_test:
+            for a in ACTIONS:
+                if by_action[a] and len(test) < n_test:
+                    test.append(by_action[a].pop())
+        names = {s.name for s in test}
+        out["test"] += sorted(names)
+        out["train"] += sorted(s.name for s in mine if s.name not in names)
+    return out
+
+
+# --------------------------------------------------------------------------- one sequence
+
+
+@dataclass
+class _Move:
+    targets: dict[str, float]
+    speeds: dict[str, float] = field(default_factory=dict)
+    hold: int = 0
+
+
+def _script(spec: SequenceSpec, contact_lift: float, start: dict[str, float],
+            start_xy: tuple[float, float], rng: np.random.Generator) -> Iterator[_Move]:
+    """The moves of one sequence, episode after episode (the caller stops when it has enough).
+
+    ``start`` holds the joints' absolute positions at the start (base and arm move the gripper
+    along the surface's x and y).
+    """
+    ap = APERTURE_M[spec.gripper]
+    x, y = start_xy
+    base, arm = start["base"], start["arm"]
+    while True:
+        vz = float(rng.uniform(*LIFT_SPEED[spec.speed]))
+        vxy = float(rng.uniform(*PLANAR_SPEED[spec.speed]))
+        # Reposition above the sensor with a new approach angle and aperture.
+        nx = float(np.clip(x + rng.uniform(-0.03, 0.03), *WORKSPACE[0]))
+        ny = float(np.clip(y + rng.uniform(-0.015, 0.015), *WORKSPACE[1]))
+        base, arm = base + (nx - x), arm + (ny - y)
+        x, y = nx, ny
+        above = contact_lift + float(rng.uniform(0.004, 0.015))
+        open_ap = float(rng.uniform(*ap["open"]))
+        yield _Move({"lift": above, "base": base, "arm": arm,
+                     "wrist_yaw": float(rng.uniform(-0.7, 0.7)), "gripper": open_ap},
+                    {"lift": 0.1, "base": 0.05, "arm": 0.1, "wrist_yaw": 1.0})
+        if spec.action == "no-contact":
+            hover = contact_lift + float(rng.uniform(0.002, 0.012))
+            yield _Move({"lift": hover}, {"lift": vz}, hold=int(rng.integers(2, 10)))
+            dx, dy = rng.uniform(-0.02, 0.02, 2)
+            yield _Move({"base": base + float(dx), "arm": arm + float(dy)},
+                        {"base": vxy, "arm": vxy})
+            base, arm = base + float(dx), arm + float(dy)
+            x, y = x + float(dx), y + float(dy)
+            continue
+        depth = float(rng.uniform(*DEPTH_M[spec.gripper][spec.force]))
+        yield _Move({"lift": contact_lift - depth}, {"lift": vz}, hold=int(rng.integers(6, 20)))
+        if spec.action == "slide":
+            ang = float(rng.uniform(0, 2 * np.pi))
+            dist = float(rng.uniform(0.015, 0.035))
+            nx = float(np.clip(x + dist * np.cos(ang), *WORKSPACE[0]))
+            ny = float(np.clip(y + dist * np.sin(ang), *WORKSPACE[1]))
+            base, arm = base + (nx - x), arm + (ny - y)
+            x, y = nx, ny
+            yield _Move({"base": base, "arm": arm}, {"base": vxy, "arm": vxy},
+                        hold=int(rng.integers(2, 6)))
+        elif spec.action == "close-gripper":
+            closed = float(rng.uniform(*ap["closed"]))
+            yield _Move({"gripper": closed}, hold=int(rng.integers(6, 15)))
+        yield _Move({"lift": above}, {"lift": max(vz, 0.05)})
+
+
+def record_sequence(spec: SequenceSpec, path: str | os.PathLike[str], frames: int,
+                    stride: int = 3, cameras: int = 4, width: int = 480,
+                    height: int = 384) -> dict[str, Any]:
+    """Run one sequence in a fresh simulated world and write it as a VPEC sequence."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    from vpec_sim.camera import SimCamera
+    from vpec_sim.driver import SimDriver
+    from vpec_sim.sensor import SimSensor
+
+    rng = np.random.default_rng(spec.seed)
+    start_xy = (float(rng.uniform(*WORKSPACE[0])), float(rng.uniform(*WORKSPACE[1])))
+    start_h = float(rng.uniform(0.004, 0.015))
+    robot = {"x": start_xy[0], "y": start_xy[1], "height": start_h,
+             "wrist_yaw": float(rng.uniform(-0.7, 0.7)), "gripper": 0.05}
+    driver = SimDriver(f"{spec.gripper}_sensor", seed=spec.seed, lighting=spec.lighting,
+                       robot=robot)
+    driver.connect()
+    cams = [SimCamera(driver, view=c, width=width, height=height, lighting=spec.lighting)
+            for c in range(cameras)]
+    sensor = SimSensor(driver)
+    start = driver.state().positions
+    contact_lift = start["lift"] - start_h
+    cals = [CameraCalibration.from_pose(c.K, c.R, c.t, width, height) for c in cams]
+    extra = {"action": spec.action, "force_level": spec.force, "speed": spec.speed,
+             "lighting": spec.lighting, "seed": spec.seed, "simulated": True,
+             "cameras": [c.name for c in cams], "stride_ticks": stride}
+    tmp = Path(path)
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    script = _script(spec, contact_lift, start, start_xy, rng)
+    move: _Move | None = None
+    hold_left = 0
+    forces: list[float] = []
+    try:
+        with SequenceWriter(tmp, cals, spec.gripper, extra=extra) as w:
+            tick = 0
+            while w.num_frames < frames:
+                st = driver.state()
+                if move is None or (not st.moving and hold_left <= 0):
+                    move = next(script)
+                    if st.faults:
+                        driver.clear_faults()
+                    for j, v in move.speeds.items():
+                        driver.set_speed(j, v)  # type: ignore[arg-type]
+                    for j, v in move.targets.items():
+                        driver.move_to(j, v)  # type: ignore[arg-type]
+                    hold_left = move.hold
+                elif not st.moving:
+                    hold_left -= 1
+                if tick % stride == 0:
+                    images = [c.read().image for c in cams]
+                    sf = sensor.read()
+                    gt = driver.ground_truth()
+                    forces.append(sf.force)
+                    w.add(images, sf.pressure / 1000.0, driver.sim_time,
+                          info={"force_n": sf.force, "gt_force_n": gt.force,
+                                "positions": driver.state().positions})
+                driver.step(1)
+                tick += 1
+    finally:
+        for c in cams:
+            c.close()
+        driver.close()
+    f = np.asarray(forces)
+    return {"name": spec.name, "frames": len(f), "max_force_n": float(f.max(initial=0)),
+            "contact_fraction": float((f > 0.05).mean()) if len(f) else 0.0}
+
+
+def _run_one(args: tuple[SequenceSpec, str, int, int, int, int, int]) -> dict[str, Any]:
+    spec, root, frames, stride, cameras, width, height = args
+    return record_sequence(spec, Path(root) / spec.name, frames, stride, cameras, width, height)
+
+
+def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
+    """Record the campaign (in parallel, resumably); returns a summary."""
+    if cfg.sequences <= 0 or cfg.frames <= 0:
+        raise InvalidInputError("--sequences and --frames must be positive")
+    if not 0.0 <= cfg.test_fraction <= 1.0:
+        raise InvalidInputError("test_fraction must lie in [0, 1]")
+    root = Path(cfg.out)
+    root.mkdir(parents=True, exist_ok=True)
+    specs = plan(cfg)
+    doc = {k: v for k, v in asdict(cfg).items() if k not in ("out", "resume", "workers",
+                                                              "show_progress")}
+    camp = root / "campaign.json"
+    if cfg.resume and camp.is_file():
+        old = json.loads(camp.read_text())
+        if old.get("config") != doc:
+            raise InvalidInputError(
+                f"{root} was recorded with other settings ({old.get('config')}); "
+                "resume with the same --gripper/--sequences/--frames/--seed or use a new --out"
+            )
+    elif not cfg.resume and any(is_sequence(root / s.name) for s in specs):
+        raise InvalidInputError(f"{root} already holds sequences; pass --resume or a new --out")
+    camp.write_text(json.dumps({"config": doc, "actions": ACTIONS, "force_levels": FORCE_LEVELS,
+                                "speeds": SPEEDS, "lightings": LIGHTINGS}, indent=2))
+    sp = split(specs, cfg.test_fraction, cfg.seed)
+    (root / SPLIT_FILE).write_text(json.dumps(sp, indent=2))
+    todo = [s for s in specs if not (cfg.resume and is_sequence(root / s.name))]
+    done = len(specs) - len(todo)
+    results: list[dict[str, Any]] = []
+    bar = progress(total=len(specs), initial=done, desc="synth", unit="seq",
+                   disable=None if cfg.show_progress else True)
+    jobs = [(s, str(root), cfg.frames, cfg.stride, cfg.cameras, cfg.width, cfg.height)
+            for s in todo]
+    try:
+        if cfg.workers <= 1:
+            for j in jobs:
+                results.append(_run_one(j))
+                bar.update(1)
+        else:
+            with ProcessPoolExecutor(cfg.workers, mp_context=get_context("spawn")) as ex:
+                futs = [ex.submit(_run_one, j) for j in jobs]
+                for fut in as_completed(futs):
+                    results.append(fut.result())
+                    bar.update(1)
+    finally:
+        bar.close()
+    return {"out": str(root), "sequences": len(specs), "recorded": len(results),
+            "skipped": done, "train": len(sp["train"]), "test": len(sp["test"]),
+            "frames_per_sequence": cfg.frames, "cameras": cfg.cameras,
+            "results": sorted(results, key=lambda r: r["name"])}
+
+
+def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
+    """What a campaign folder holds: sequences and frames per gripper and split part."""
+    r = Path(root)
+    sp = json.loads((r / SPLIT_FILE).read_text()) if (r / SPLIT_FILE).is_file() else {}
+    rows: dict[str, dict[str, int]] = {}
+    for part in ("train", "test"):
+        for name in sp.get(part, []):
+            if not is_sequence(r / name):
+                continue
+            rd = SequenceReader(r / name)
+            row = rows.setdefault(f"{rd.gripper}/{part}", {"sequences": 0, "frames": 0,
+                                                            "images": 0})
+            row["sequences"] += 1
+            row["frames"] += rd.num_frames
+            row["images"] += rd.num_frames * rd.num_cameras
+    return {"out": str(r), "parts": rows}
+
+
+class DataCommand(Command):
+    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        sub = parser.add_subparsers(dest="data_cmd", required=True)
+        s = sub.add_parser("synth", help="record the simulated capture campaign")
+        s.add_argument("--gripper", choices=(*GRIPPERS, "both"), default="both")
+        s.add_argument("--out", required=True, help="campaign folder")
+        s.add_argument("--sequences", type=int, default=24, help="sequences per gripper")
+        s.add_argument("--frames", type=int, default=30, help="time steps per sequence")
+        s.add_argument("--stride", type=int, default=3, help="ticks (1/30 s) between frames")
+        s.add_argument("--cameras", type=int, default=4, choices=(1, 2, 3, 4))
+        s.add_argument("--workers", type=int, default=1)
+        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--test-fraction", type=float, default=0.2)
+        s.add_argument("--resume", action="store_true", help="keep finished sequences")
+        add_json_flag(s)
+        i = sub.add_parser("info", help="sequences and frames of a campaign folder")
+        i.add_argument("out")
+        add_json_flag(i)
+
+    def run(self, args: argparse.Namespace) -> int:
+        if args.data_cmd == "info":
+            info = campaign_info(args.out)
+            if args.json:
+                emit_json(info)
+            else:
+                for k, v in sorted(info["parts"].items()):
+                    print(f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
+                          f"{v['images']:>7} images")
+            return 0
+        grippers = list(GRIPPERS) if args.gripper == "both" else [args.gripper]
+        cfg = CampaignConfig(out=args.out, grippers=grippers, sequences=args.sequences,
+                             frames=args.frames, stride=args.stride, cameras=args.cameras,
+                             workers=args.workers, seed=args.seed,
+                             test_fraction=args.test_fraction, resume=args.resume,
+                             show_progress=not args.json)
+        res = run_campaign(cfg)
+        if args.json:
+            emit_json(res)
+        else:
+            print(f"{res['recorded']} sequences recorded ({res['skipped']} kept) in {res['out']}: "
+                  f"{res['train']} train / {res['test']} test")
+        return 0
