@@ -198,6 +198,21 @@ class SimDriver(RobotDriver):
         if lag > 0:
             _time.sleep(lag)
 
+    def press_until(self, force: float, step: float = 0.0005, max_travel: float = 0.1) -> float:
+        """Lower the lift in small steps until the true force reaches ``force`` (N); sim-only
+        helper for scripted tests and pictures. Returns the force reached."""
+        w = self.world
+        travelled = 0.0
+        while w.ground_truth().force < force and travelled < max_travel:
+            if w.faults:
+                break
+            self.move_by("lift", -step)
+            travelled += step
+            for _ in range(3):
+                w.step_tick()
+        self.wait_until_idle(1.0)
+        return float(w.ground_truth().force)
+
     def ground_truth(self) -> GroundTruth:
         """The world's true force, pressure, fingertip contacts and objects now."""
         return self.world.ground_truth()

@@ -54,11 +54,13 @@ PNEU_ROOT_X = 0.030
 PNEU_LINKS = 6
 PNEU_LINK_LEN = 0.017
 PNEU_RADIUS = 0.0085
-PNEU_K = 1.1
-PNEU_K_OUT = 2.5
+PNEU_K = 0.3
+PNEU_K_OUT = 0.8
 PNEU_DAMP = 0.006
-PNEU_PRECURL = 0.03
-PNEU_MAX_TORQUE = 0.16
+PNEU_PRECURL = 0.15
+PNEU_SPLAY = 0.45
+PNEU_AXIAL_K = 250.0
+PNEU_MAX_TORQUE = 0.035
 
 
 @dataclass
@@ -147,12 +149,17 @@ def tendon_gripper_len() -> float:
     return 0.02 - tendon_tip_local()[1]
 
 
+def pneumatic_rest(i: int) -> float:
+    """Rest angle (rad, + = curling inward) of a pneumatic finger's hinge ``i``."""
+    return -PNEU_SPLAY if i == 0 else PNEU_PRECURL
+
+
 def pneumatic_tip(tau: float) -> tuple[float, float]:
     """Free-air (outward, down) position of a pneumatic finger's tip end for hinge torque tau."""
     theta = 0.0
     x, z = 0.0, 0.0
-    for _ in range(PNEU_LINKS):
-        theta += PNEU_PRECURL + tau / PNEU_K
+    for i in range(PNEU_LINKS):
+        theta += pneumatic_rest(i) + tau / PNEU_K
         x -= PNEU_LINK_LEN * math.sin(theta)
         z -= PNEU_LINK_LEN * math.cos(theta)
     return x, z
@@ -234,14 +241,15 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
     bits = (BIT_RIGHT, BIT_LEFT) if side > 0 else (BIT_LEFT, BIT_RIGHT)
     ax = "0 1 0" if side > 0 else "0 -1 0"
     rgba = "0.93 0.93 0.9 1"
-    xml = [f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">']
+    xml = [f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">',
+           f'<joint name="{name}_squash" type="slide" axis="0 0 1" stiffness="{PNEU_AXIAL_K}" '
+           'damping="0.8" armature="0.002" range="-0.002 0.03"/>',
+           '<inertial pos="0 0 0" mass="0.003" diaginertia="1e-7 1e-7 1e-7"/>']
     for i in range(PNEU_LINKS):
-        if i > 0:
-            xml.append(f'<body name="{name}_link{i}" pos="0 0 {-PNEU_LINK_LEN:.6g}">')
-        else:
-            xml.append(f'<body name="{name}_link{i}" pos="0 0 0">')
+        pos = f"0 0 {-PNEU_LINK_LEN:.6g}" if i > 0 else "0 0 0"
+        xml.append(f'<body name="{name}_link{i}" pos="{pos}">')
         xml.append(f'<joint name="{name}_bend{i}" axis="{ax}" stiffness="{PNEU_K}" '
-                   f'springref="{PNEU_PRECURL:.5g}" damping="{PNEU_DAMP}" armature="2e-5" '
+                   f'springref="{pneumatic_rest(i):.5g}" ref="0" damping="{PNEU_DAMP}" armature="2e-5" '
                    f'range="-1.0 1.2"/>')
         if i in (0, PNEU_LINKS // 2):
             xml.append(f'<joint name="{name}_twist{i}" axis="1 0 0" stiffness="{PNEU_K_OUT}" '
@@ -258,8 +266,7 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
     xml.append(f'<site name="{name}_tip_site" pos="0 0 {-PNEU_LINK_LEN - PNEU_RADIUS * 0.85:.6g}" size="0.002"/>')
     info.tip_geoms.append(f"{name}_seg{PNEU_LINKS - 1}")
     info.tip_bodies.append(f"{name}_link{PNEU_LINKS - 1}")
-    xml.extend(["</body>"] * PNEU_LINKS)
-    xml.append("</body>")
+    xml.extend(["</body>"] * (PNEU_LINKS + 1))
     return "\n".join(xml)
 
 

@@ -23,12 +23,15 @@ from vpec_skills.errors import InvalidInputError
 from vpec_sim.model import (
     ARM_MAX,
     LIFT_MAX,
+    PNEU_K,
+    PNEU_LINKS,
     PNEU_MAX_TORQUE,
     PNEU_RADIUS,
     TENDON_MAX_TORQUE,
     ModelInfo,
     build_mjcf,
     pneumatic_aperture,
+    pneumatic_rest,
     tendon_aperture,
 )
 from vpec_sim.scene import Scene, load_scene
@@ -240,6 +243,11 @@ class World:
             th = self._tendon_theta(grip)
             for q in self._close_q:
                 d.qpos[q] = th
+        else:
+            tau = self._pneu_pressure(grip) * PNEU_MAX_TORQUE
+            for side in ("r", "l"):
+                for i in range(PNEU_LINKS):
+                    d.qpos[m.joint(f"{side}_bend{i}").qposadr[0]] = pneumatic_rest(i) + tau / PNEU_K
         self._apply_ctrl()
         mujoco.mj_forward(m, d)
         self._tips = [_TipFriction(True, d.site_xpos[s][:2].copy()) for s in self._tip_site]

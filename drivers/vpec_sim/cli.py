@@ -1,0 +1,166 @@
+"""``vpec sim``: render a scene to PNG files (image, ground-truth pressure, overlay) plus JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.cli.base import Command, add_json_flag, emit_json
+from vpec_skills.errors import InvalidInputError
+
+
+def _viz() -> Any:
+    try:
+        from vpec_skills import viz
+
+        return viz
+    except ImportError:  # pragma: no cover - the core module is optional for this command
+        return None
+
+
+def _save(path: Path, rgb: np.ndarray) -> None:
+    import cv2
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), np.ascontiguousarray(rgb[..., ::-1])):
+        raise InvalidInputError(f"cannot write {path}")
+
+
+def _heat(p: np.ndarray, vmax: float | None) -> np.ndarray:
+    viz = _viz()
+    if viz is not None:
+        out: np.ndarray = viz.heatmap(p, vmax)
+        return out
+    import cv2
+
+    top = vmax or float(p.max(initial=0.0)) or 1.0
+    g = (np.clip(p / top, 0, 1) * 255).astype(np.uint8)
+    return np.ascontiguousarray(cv2.applyColorMap(g, cv2.COLORMAP_INFERNO)[..., ::-1])
+
+
+def _overlay(img: np.ndarray, p: np.ndarray, vmax: float | None) -> np.ndarray:
+    viz = _viz()
+    if viz is not None:
+        out: np.ndarray = viz.overlay(img, p, 0.6, vmax)
+        return out
+    heat = _heat(p, vmax).astype(np.float32)
+    w = (p > 1.0)[..., None] * 0.6
+    return np.clip(img * (1 - w) + heat * w, 0, 255).astype(np.uint8)
+
+
+def snapshot(
+    scene: str,
+    out: Path,
+    views: list[int] | None = None,
+    width: int = 480,
+    height: int = 384,
+    force: float = 0.0,
+    seed: int = 0,
+    lighting: str | None = None,
+    gripper: str | None = None,
+) -> dict[str, Any]:
+    """Render ``scene`` (optionally pressing to ``force`` N) and write PNGs + snapshot.json."""
+    from vpec_sim.camera import SimCamera
+    from vpec_sim.driver import SimDriver
+    from vpec_sim.oracle import OracleEstimator
+
+    drv = SimDriver(scene, seed=seed, gripper=gripper)
+    w = drv.world
+    reached = drv.press_until(force) if force > 0 else 0.0
+    views = list(range(len(w.info.cameras))) if views is None else views
+    cams = [SimCamera(drv, view=v, width=width, height=height, lighting=lighting) for v in views]
+    est = OracleEstimator(drv)
+    gt = drv.ground_truth()
+    assert gt.pressure is not None
+    vmax = max(float(gt.pressure.pressure.max(initial=0.0)), 1.0)
+    out.mkdir(parents=True, exist_ok=True)
+    _save(out / "pressure.png", _heat(gt.pressure.pressure[::-1], vmax))
+    files = [str(out / "pressure.png")]
+    doc_views = []
+    for cam in cams:
+        frame = cam.read()
+        pimg = est.estimate(frame)
+        name = cam.name
+        _save(out / f"{name}_image.png", frame.image)
+        _save(out / f"{name}_overlay.png", _overlay(frame.image, pimg.pressure, vmax))
+        files += [str(out / f"{name}_image.png"), str(out / f"{name}_overlay.png")]
+        doc_views.append({
+            "camera": name,
+            "timestamp": frame.timestamp,
+            "K": cam.K,
+            "R": cam.R,
+            "t": cam.t,
+            "homography": frame.homography,
+            "image_force_n": pimg.force,
+        })
+    gt = drv.ground_truth()
+    doc = {
+        "scene": w.scene.name,
+        "gripper": w.info.gripper,
+        "sim_time": drv.sim_time,
+        "force_n": gt.force,
+        "requested_force_n": force,
+        "reached_force_n": reached,
+        "pressure_sum_n": gt.pressure.force if gt.pressure is not None else 0.0,
+        "fingertips_m": gt.fingertips,
+        "cop_m": gt.cop,
+        "objects": gt.objects,
+        "held": gt.held,
+        "state": {"positions": drv.state().positions, "efforts": drv.state().efforts,
+                  "faults": sorted(drv.state().faults)},
+        "views": doc_views,
+        "files": files,
+    }
+    from vpec_skills.cli.base import _jsonable
+
+    (out / "snapshot.json").write_text(json.dumps(doc, indent=2, default=_jsonable))
+    for cam in cams:
+        cam.close()
+    return doc
+
+
+class SimCommand(Command):
+    """Simulated world tools: render a scene snapshot, list scene presets."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        sub = parser.add_subparsers(dest="sim_command", metavar="ACTION")
+        snap = sub.add_parser("snapshot", help="render a scene to PNGs (image, pressure, overlay) + JSON")
+        snap.add_argument("--scene", default="tendon_sensor", help="preset name or YAML file")
+        snap.add_argument("--out", required=True, type=Path, help="output directory")
+        snap.add_argument("--view", default="all", help="camera index, or 'all' (default)")
+        snap.add_argument("--width", type=int, default=480)
+        snap.add_argument("--height", type=int, default=384)
+        snap.add_argument("--force", type=float, default=0.0,
+                          help="press the gripper down to this true force (N) first")
+        snap.add_argument("--seed", type=int, default=0)
+        snap.add_argument("--lighting", choices=["both", "left", "right"], default=None)
+        snap.add_argument("--gripper", choices=["tendon", "pneumatic"], default=None)
+        add_json_flag(snap)
+        pre = sub.add_parser("presets", help="list the built-in scene presets")
+        add_json_flag(pre)
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_sim.scene import presets
+
+        if args.sim_command == "presets":
+            names = presets()
+            if args.json:
+                emit_json({"presets": names})
+            else:
+                print("\n".join(names))
+            return 0
+        if args.sim_command != "snapshot":
+            raise InvalidInputError("choose an action: vpec sim snapshot | vpec sim presets")
+        views = None if args.view == "all" else [int(args.view)]
+        doc = snapshot(args.scene, args.out, views, args.width, args.height, args.force,
+                       args.seed, args.lighting, args.gripper)
+        if args.json:
+            emit_json(doc)
+        else:
+            print(f"scene {doc['scene']} ({doc['gripper']}): force {doc['force_n']:.2f} N, "
+                  f"{len(doc['files'])} files in {args.out}")
+        return 0
