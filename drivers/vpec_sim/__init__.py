@@ -30,4 +30,4 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 __all__ = ["SENSOR_COLS", "SENSOR_PITCH", "SENSOR_ROWS", "presets"]
 
-from vpec_sim.scene import SENSOR_COLS, SENSOR_PITCH, SENSOR_ROWS, presets  # noqa: E402
+from vpec_sim.scene import SENSOR_COLS, SENSOR_PITCH, SENSOR_ROWS, presets

@@ -17,17 +17,19 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
+from vpec_sim.scene import LIGHTINGS
 from vpec_skills.errors import CameraError, InvalidInputError
 from vpec_skills.interfaces import Camera
 from vpec_skills.types import CameraIntrinsics, FloatArray, Frame
-from vpec_sim.scene import LIGHTINGS
 
 if TYPE_CHECKING:
     from vpec_sim.driver import SimDriver
     from vpec_sim.world import World
 
 
-def camera_matrices(world: World, cam: int, width: int, height: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+def camera_matrices(
+    world: World, cam: int, width: int, height: int
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """(K, R, t) of MuJoCo camera ``cam`` in OpenCV convention: x_cam = R @ x_world + t."""
     m, d = world.model, world.data
     fovy = math.radians(float(m.cam_fovy[cam]))
@@ -78,7 +80,9 @@ class SimCamera(Camera):
             self.name = view
         else:
             if not (0 <= int(view) < len(names)):
-                raise InvalidInputError(f"view {view} out of range; the scene has {len(names)} cameras")
+                raise InvalidInputError(
+                    f"view {view} out of range; the scene has {len(names)} cameras"
+                )
             self.name = names[int(view)]
         if width <= 0 or height <= 0 or width > 1920 or height > 1200:
             raise InvalidInputError(f"image size {width} x {height} must be within 1920 x 1200")
@@ -113,8 +117,10 @@ class SimCamera(Camera):
         if self._renderer is None:
             try:
                 self._renderer = mujoco.Renderer(self.world.model, self.height, self.width)
-            except Exception as exc:  # noqa: BLE001 - reported with the cause
-                raise CameraError(f"cannot start the MuJoCo renderer (MUJOCO_GL=egl?): {exc}") from exc
+            except Exception as exc:
+                raise CameraError(
+                    f"cannot start the MuJoCo renderer (MUJOCO_GL=egl?): {exc}"
+                ) from exc
         m = self.world.model
         on = {"both": (1, 1), "left": (1, 0), "right": (0, 1)}[self.lighting]
         shadow = "left" if on[0] else "right"
@@ -134,7 +140,9 @@ class SimCamera(Camera):
         if self.motion_blur and k > w.tick:
             w.advance_to_tick(k - 1)
             n_exp = min(w.n_sub, max(1, round(self.motion_blur / w.dt)))
-            picks = set(np.linspace(w.n_sub - n_exp, w.n_sub - 1, self.blur_samples).round().astype(int))
+            picks = set(
+                np.linspace(w.n_sub - n_exp, w.n_sub - 1, self.blur_samples).round().astype(int)
+            )
             acc = np.zeros((self.height, self.width, 3), np.float32)
             count = [0]
 

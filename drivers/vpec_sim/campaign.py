@@ -69,8 +69,10 @@ class SequenceSpec:
     @property
     def name(self) -> str:
         """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left``."""
-        return (f"{self.gripper}/{self.index:03d}_{self.action}_{self.force}_{self.speed}_"
-                f"{self.lighting}")
+        return (
+            f"{self.gripper}/{self.index:03d}_{self.action}_{self.force}_{self.speed}_"
+            f"{self.lighting}"
+        )
 
 
 @dataclass
@@ -157,8 +159,13 @@ class _Move:
     hold: int = 0
 
 
-def _script(spec: SequenceSpec, contact_lift: float, start: dict[str, float],
-            start_xy: tuple[float, float], rng: np.random.Generator) -> Iterator[_Move]:
+def _script(
+    spec: SequenceSpec,
+    contact_lift: float,
+    start: dict[str, float],
+    start_xy: tuple[float, float],
+    rng: np.random.Generator,
+) -> Iterator[_Move]:
     """The moves of one sequence, episode after episode (the caller stops when it has enough).
 
     ``start`` holds the joints' absolute positions at the start (base and arm move the gripper
@@ -177,15 +184,23 @@ def _script(spec: SequenceSpec, contact_lift: float, start: dict[str, float],
         x, y = nx, ny
         above = contact_lift + float(rng.uniform(0.004, 0.015))
         open_ap = float(rng.uniform(*ap["open"]))
-        yield _Move({"lift": above, "base": base, "arm": arm,
-                     "wrist_yaw": float(rng.uniform(-0.7, 0.7)), "gripper": open_ap},
-                    {"lift": 0.1, "base": 0.05, "arm": 0.1, "wrist_yaw": 1.0})
+        yield _Move(
+            {
+                "lift": above,
+                "base": base,
+                "arm": arm,
+                "wrist_yaw": float(rng.uniform(-0.7, 0.7)),
+                "gripper": open_ap,
+            },
+            {"lift": 0.1, "base": 0.05, "arm": 0.1, "wrist_yaw": 1.0},
+        )
         if spec.action == "no-contact":
             hover = contact_lift + float(rng.uniform(0.002, 0.012))
             yield _Move({"lift": hover}, {"lift": vz}, hold=int(rng.integers(2, 10)))
             dx, dy = rng.uniform(-0.02, 0.02, 2)
-            yield _Move({"base": base + float(dx), "arm": arm + float(dy)},
-                        {"base": vxy, "arm": vxy})
+            yield _Move(
+                {"base": base + float(dx), "arm": arm + float(dy)}, {"base": vxy, "arm": vxy}
+            )
             base, arm = base + float(dx), arm + float(dy)
             x, y = x + float(dx), y + float(dy)
             continue
@@ -198,17 +213,24 @@ def _script(spec: SequenceSpec, contact_lift: float, start: dict[str, float],
             ny = float(np.clip(y + dist * np.sin(ang), *WORKSPACE[1]))
             base, arm = base + (nx - x), arm + (ny - y)
             x, y = nx, ny
-            yield _Move({"base": base, "arm": arm}, {"base": vxy, "arm": vxy},
-                        hold=int(rng.integers(2, 6)))
+            yield _Move(
+                {"base": base, "arm": arm}, {"base": vxy, "arm": vxy}, hold=int(rng.integers(2, 6))
+            )
         elif spec.action == "close-gripper":
             closed = float(rng.uniform(*ap["closed"]))
             yield _Move({"gripper": closed}, hold=int(rng.integers(6, 15)))
         yield _Move({"lift": above}, {"lift": max(vz, 0.05)})
 
 
-def record_sequence(spec: SequenceSpec, path: str | os.PathLike[str], frames: int,
-                    stride: int = 3, cameras: int = 4, width: int = 480,
-                    height: int = 384) -> dict[str, Any]:
+def record_sequence(
+    spec: SequenceSpec,
+    path: str | os.PathLike[str],
+    frames: int,
+    stride: int = 3,
+    cameras: int = 4,
+    width: int = 480,
+    height: int = 384,
+) -> dict[str, Any]:
     """Run one sequence in a fresh simulated world and write it as a VPEC sequence."""
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vpec_sim.camera import SimCamera
@@ -218,20 +240,35 @@ def record_sequence(spec: SequenceSpec, path: str | os.PathLike[str], frames: in
     rng = np.random.default_rng(spec.seed)
     start_xy = (float(rng.uniform(*WORKSPACE[0])), float(rng.uniform(*WORKSPACE[1])))
     start_h = float(rng.uniform(0.004, 0.015))
-    robot = {"x": start_xy[0], "y": start_xy[1], "height": start_h,
-             "wrist_yaw": float(rng.uniform(-0.7, 0.7)), "gripper": 0.05}
-    driver = SimDriver(f"{spec.gripper}_sensor", seed=spec.seed, lighting=spec.lighting,
-                       robot=robot)
+    robot = {
+        "x": start_xy[0],
+        "y": start_xy[1],
+        "height": start_h,
+        "wrist_yaw": float(rng.uniform(-0.7, 0.7)),
+        "gripper": 0.05,
+    }
+    driver = SimDriver(
+        f"{spec.gripper}_sensor", seed=spec.seed, lighting=spec.lighting, robot=robot
+    )
     driver.connect()
-    cams = [SimCamera(driver, view=c, width=width, height=height, lighting=spec.lighting)
-            for c in range(cameras)]
+    cams = [
+        SimCamera(driver, view=c, width=width, height=height, lighting=spec.lighting)
+        for c in range(cameras)
+    ]
     sensor = SimSensor(driver)
     start = driver.state().positions
     contact_lift = start["lift"] - start_h
     cals = [CameraCalibration.from_pose(c.K, c.R, c.t, width, height) for c in cams]
-    extra = {"action": spec.action, "force_level": spec.force, "speed": spec.speed,
-             "lighting": spec.lighting, "seed": spec.seed, "simulated": True,
-             "cameras": [c.name for c in cams], "stride_ticks": stride}
+    extra = {
+        "action": spec.action,
+        "force_level": spec.force,
+        "speed": spec.speed,
+        "lighting": spec.lighting,
+        "seed": spec.seed,
+        "simulated": True,
+        "cameras": [c.name for c in cams],
+        "stride_ticks": stride,
+    }
     tmp = Path(path)
     if tmp.exists():
         shutil.rmtree(tmp)
@@ -260,9 +297,16 @@ def record_sequence(spec: SequenceSpec, path: str | os.PathLike[str], frames: in
                     sf = sensor.read()
                     gt = driver.ground_truth()
                     forces.append(sf.force)
-                    w.add(images, sf.pressure / 1000.0, driver.sim_time,
-                          info={"force_n": sf.force, "gt_force_n": gt.force,
-                                "positions": driver.state().positions})
+                    w.add(
+                        images,
+                        sf.pressure / 1000.0,
+                        driver.sim_time,
+                        info={
+                            "force_n": sf.force,
+                            "gt_force_n": gt.force,
+                            "positions": driver.state().positions,
+                        },
+                    )
                 driver.step(1)
                 tick += 1
     finally:
@@ -270,8 +314,12 @@ def record_sequence(spec: SequenceSpec, path: str | os.PathLike[str], frames: in
             c.close()
         driver.close()
     f = np.asarray(forces)
-    return {"name": spec.name, "frames": len(f), "max_force_n": float(f.max(initial=0)),
-            "contact_fraction": float((f > 0.05).mean()) if len(f) else 0.0}
+    return {
+        "name": spec.name,
+        "frames": len(f),
+        "max_force_n": float(f.max(initial=0)),
+        "contact_fraction": float((f > 0.05).mean()) if len(f) else 0.0,
+    }
 
 
 def _run_one(args: tuple[SequenceSpec, str, int, int, int, int, int]) -> dict[str, Any]:
@@ -288,8 +336,11 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
     specs = plan(cfg)
-    doc = {k: v for k, v in asdict(cfg).items() if k not in ("out", "resume", "workers",
-                                                              "show_progress")}
+    doc = {
+        k: v
+        for k, v in asdict(cfg).items()
+        if k not in ("out", "resume", "workers", "show_progress")
+    }
     camp = root / "campaign.json"
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
@@ -300,17 +351,33 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             )
     elif not cfg.resume and any(is_sequence(root / s.name) for s in specs):
         raise InvalidInputError(f"{root} already holds sequences; pass --resume or a new --out")
-    camp.write_text(json.dumps({"config": doc, "actions": ACTIONS, "force_levels": FORCE_LEVELS,
-                                "speeds": SPEEDS, "lightings": LIGHTINGS}, indent=2))
+    camp.write_text(
+        json.dumps(
+            {
+                "config": doc,
+                "actions": ACTIONS,
+                "force_levels": FORCE_LEVELS,
+                "speeds": SPEEDS,
+                "lightings": LIGHTINGS,
+            },
+            indent=2,
+        )
+    )
     sp = split(specs, cfg.test_fraction, cfg.seed)
     (root / SPLIT_FILE).write_text(json.dumps(sp, indent=2))
     todo = [s for s in specs if not (cfg.resume and is_sequence(root / s.name))]
     done = len(specs) - len(todo)
     results: list[dict[str, Any]] = []
-    bar = progress(total=len(specs), initial=done, desc="synth", unit="seq",
-                   disable=None if cfg.show_progress else True)
-    jobs = [(s, str(root), cfg.frames, cfg.stride, cfg.cameras, cfg.width, cfg.height)
-            for s in todo]
+    bar = progress(
+        total=len(specs),
+        initial=done,
+        desc="synth",
+        unit="seq",
+        disable=None if cfg.show_progress else True,
+    )
+    jobs = [
+        (s, str(root), cfg.frames, cfg.stride, cfg.cameras, cfg.width, cfg.height) for s in todo
+    ]
     try:
         if cfg.workers <= 1:
             for j in jobs:
@@ -324,10 +391,17 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
                     bar.update(1)
     finally:
         bar.close()
-    return {"out": str(root), "sequences": len(specs), "recorded": len(results),
-            "skipped": done, "train": len(sp["train"]), "test": len(sp["test"]),
-            "frames_per_sequence": cfg.frames, "cameras": cfg.cameras,
-            "results": sorted(results, key=lambda r: r["name"])}
+    return {
+        "out": str(root),
+        "sequences": len(specs),
+        "recorded": len(results),
+        "skipped": done,
+        "train": len(sp["train"]),
+        "test": len(sp["test"]),
+        "frames_per_sequence": cfg.frames,
+        "cameras": cfg.cameras,
+        "results": sorted(results, key=lambda r: r["name"]),
+    }
 
 
 def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
@@ -340,8 +414,9 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
             if not is_sequence(r / name):
                 continue
             rd = SequenceReader(r / name)
-            row = rows.setdefault(f"{rd.gripper}/{part}", {"sequences": 0, "frames": 0,
-                                                            "images": 0})
+            row = rows.setdefault(
+                f"{rd.gripper}/{part}", {"sequences": 0, "frames": 0, "images": 0}
+            )
             row["sequences"] += 1
             row["frames"] += rd.num_frames
             row["images"] += rd.num_frames * rd.num_cameras
@@ -376,19 +451,31 @@ class DataCommand(Command):
                 emit_json(info)
             else:
                 for k, v in sorted(info["parts"].items()):
-                    print(f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
-                          f"{v['images']:>7} images")
+                    print(
+                        f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
+                        f"{v['images']:>7} images"
+                    )
             return 0
         grippers = list(GRIPPERS) if args.gripper == "both" else [args.gripper]
-        cfg = CampaignConfig(out=args.out, grippers=grippers, sequences=args.sequences,
-                             frames=args.frames, stride=args.stride, cameras=args.cameras,
-                             workers=args.workers, seed=args.seed,
-                             test_fraction=args.test_fraction, resume=args.resume,
-                             show_progress=not args.json)
+        cfg = CampaignConfig(
+            out=args.out,
+            grippers=grippers,
+            sequences=args.sequences,
+            frames=args.frames,
+            stride=args.stride,
+            cameras=args.cameras,
+            workers=args.workers,
+            seed=args.seed,
+            test_fraction=args.test_fraction,
+            resume=args.resume,
+            show_progress=not args.json,
+        )
         res = run_campaign(cfg)
         if args.json:
             emit_json(res)
         else:
-            print(f"{res['recorded']} sequences recorded ({res['skipped']} kept) in {res['out']}: "
-                  f"{res['train']} train / {res['test']} test")
+            print(
+                f"{res['recorded']} sequences recorded ({res['skipped']} kept) in {res['out']}: "
+                f"{res['train']} train / {res['test']} test"
+            )
         return 0

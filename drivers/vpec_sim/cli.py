@@ -88,15 +88,17 @@ def snapshot(
         _save(out / f"{name}_image.png", frame.image)
         _save(out / f"{name}_overlay.png", _overlay(frame.image, pimg.pressure, vmax))
         files += [str(out / f"{name}_image.png"), str(out / f"{name}_overlay.png")]
-        doc_views.append({
-            "camera": name,
-            "timestamp": frame.timestamp,
-            "K": cam.K,
-            "R": cam.R,
-            "t": cam.t,
-            "homography": frame.homography,
-            "image_force_n": pimg.force,
-        })
+        doc_views.append(
+            {
+                "camera": name,
+                "timestamp": frame.timestamp,
+                "K": cam.K,
+                "R": cam.R,
+                "t": cam.t,
+                "homography": frame.homography,
+                "image_force_n": pimg.force,
+            }
+        )
     gt = drv.ground_truth()
     doc = {
         "scene": w.scene.name,
@@ -110,8 +112,11 @@ def snapshot(
         "cop_m": gt.cop,
         "objects": gt.objects,
         "held": gt.held,
-        "state": {"positions": drv.state().positions, "efforts": drv.state().efforts,
-                  "faults": sorted(drv.state().faults)},
+        "state": {
+            "positions": drv.state().positions,
+            "efforts": drv.state().efforts,
+            "faults": sorted(drv.state().faults),
+        },
         "views": doc_views,
         "files": files,
     }
@@ -128,14 +133,20 @@ class SimCommand(Command):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         sub = parser.add_subparsers(dest="sim_command", metavar="ACTION")
-        snap = sub.add_parser("snapshot", help="render a scene to PNGs (image, pressure, overlay) + JSON")
+        snap = sub.add_parser(
+            "snapshot", help="render a scene to PNGs (image, pressure, overlay) + JSON"
+        )
         snap.add_argument("--scene", default="tendon_sensor", help="preset name or YAML file")
         snap.add_argument("--out", required=True, type=Path, help="output directory")
         snap.add_argument("--view", default="all", help="camera index, or 'all' (default)")
         snap.add_argument("--width", type=int, default=480)
         snap.add_argument("--height", type=int, default=384)
-        snap.add_argument("--force", type=float, default=0.0,
-                          help="press the gripper down to this true force (N) first")
+        snap.add_argument(
+            "--force",
+            type=float,
+            default=0.0,
+            help="press the gripper down to this true force (N) first",
+        )
         snap.add_argument("--seed", type=int, default=0)
         snap.add_argument("--lighting", choices=["both", "left", "right"], default=None)
         snap.add_argument("--gripper", choices=["tendon", "pneumatic"], default=None)
@@ -156,11 +167,22 @@ class SimCommand(Command):
         if args.sim_command != "snapshot":
             raise InvalidInputError("choose an action: vpec sim snapshot | vpec sim presets")
         views = None if args.view == "all" else [int(args.view)]
-        doc = snapshot(args.scene, args.out, views, args.width, args.height, args.force,
-                       args.seed, args.lighting, args.gripper)
+        doc = snapshot(
+            args.scene,
+            args.out,
+            views,
+            args.width,
+            args.height,
+            args.force,
+            args.seed,
+            args.lighting,
+            args.gripper,
+        )
         if args.json:
             emit_json(doc)
         else:
-            print(f"scene {doc['scene']} ({doc['gripper']}): force {doc['force_n']:.2f} N, "
-                  f"{len(doc['files'])} files in {args.out}")
+            print(
+                f"scene {doc['scene']} ({doc['gripper']}): force {doc['force_n']:.2f} N, "
+                f"{len(doc['files'])} files in {args.out}"
+            )
         return 0

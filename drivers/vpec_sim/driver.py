@@ -7,11 +7,11 @@ import math
 from pathlib import Path
 from typing import Any
 
+from vpec_sim.scene import Scene
+from vpec_sim.world import World
 from vpec_skills.errors import InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
 from vpec_skills.types import GroundTruth, Joint, RobotState, check_gripper, check_joint
-from vpec_sim.scene import Scene
-from vpec_sim.world import World
 
 
 class SimDriver(RobotDriver):
@@ -72,8 +72,9 @@ class SimDriver(RobotDriver):
     # ------------------------------------------------------------- commands
     def _check_ready(self) -> None:
         if self.world.runstop:
-            raise RunStopError("the run-stop is engaged; call release_runstop() first",
-                               frozenset({"runstop"}))
+            raise RunStopError(
+                "the run-stop is engaged; call release_runstop() first", frozenset({"runstop"})
+            )
 
     def move_to(self, joint: Joint, value: float) -> None:
         check_joint(joint)
@@ -101,7 +102,7 @@ class SimDriver(RobotDriver):
     def stop(self) -> None:
         try:
             self.world.stop()
-        except Exception:  # noqa: BLE001 - stop must never raise
+        except Exception:
             pass
 
     def clear_faults(self) -> None:

@@ -13,15 +13,15 @@ Force that falls outside the 185 x 105 grid is lost from the image, never re-sca
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import cv2
 import mujoco
 import numpy as np
 
-from vpec_skills.types import GroundTruth, SensorFrame
 from vpec_sim.model import CUP_DEPTH, CUP_HALF_HEIGHT, CUP_RADIUS
 from vpec_sim.scene import SENSOR_COLS, SENSOR_PITCH, SENSOR_ROWS
+from vpec_skills.types import GroundTruth, SensorFrame
 
 if TYPE_CHECKING:
     from vpec_sim.world import World
@@ -132,7 +132,9 @@ class PressureModel:
                 self._points[g] = primitive_points(int(m.geom_type[g]), m.geom_size[g].copy())
         self._force6 = np.zeros(6)
 
-    def contacts(self, include_objects: bool = False) -> dict[int, tuple[float, float, int, list[np.ndarray]]]:
+    def contacts(
+        self, include_objects: bool = False
+    ) -> dict[int, tuple[float, float, int, list[np.ndarray]]]:
         """geom id -> (normal force N, max penetration m, surface geom, contact points) for every
         gripper (and optionally object) geom touching the surface."""
         m, d = self.world.model, self.world.data
@@ -157,7 +159,9 @@ class PressureModel:
             out[g] = (f0 + fn, max(p0, -float(c.dist)), s0, pts)
         return out
 
-    def field(self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+    def field(
+        self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]
+    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
         """Pressure image (Pa, rows x cols) and each geom's patch centroid (x, y) on the surface."""
         d = self.world.data
         grid = np.zeros(self.rows * self.cols)
@@ -187,8 +191,9 @@ class PressureModel:
             if not np.any(inside):
                 continue
             idx = row[inside] * self.cols + col[inside]
-            grid += np.bincount(idx, weights=w[inside] * (fn / (wsum * self.pitch**2)),
-                                minlength=grid.size)
+            grid += np.bincount(
+                idx, weights=w[inside] * (fn / (wsum * self.pitch**2)), minlength=grid.size
+            )
         img = grid.reshape(self.rows, self.cols)
         if img.any():
             total = img.sum()
@@ -273,5 +278,3 @@ def sensor_pressure(world: World) -> np.ndarray:
         contacts = {g: v for g, v in contacts.items() if v[2] == sid}
     img, _ = pm.field(contacts)
     return img
-
-

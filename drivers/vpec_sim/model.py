@@ -40,7 +40,7 @@ CUP_OFFSET = (-0.013, -0.009)
 CUP_RADIUS = 0.0095
 CUP_HALF_HEIGHT = 0.0035
 CUP_DEPTH = 0.0015
-TENDON_FLEX_K = 5.0
+TENDON_FLEX_K = 4.5
 TENDON_FLEX_K_OUT = 6.0
 TENDON_FLEX_DAMP = 0.012
 TENDON_TIP_K = 0.5
@@ -105,18 +105,26 @@ def _texture_xml(scene: Scene) -> str:
     dark = (r * 0.8, g * 0.8, b * 0.8)
     tex = scene.table_texture
     if tex == "plain":
-        return f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{_f(r, g, b)}" ' \
-               f'rgb2="{_f(r, g, b)}" width="64" height="64"/>'
+        return (
+            f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{_f(r, g, b)}" '
+            f'rgb2="{_f(r, g, b)}" width="64" height="64"/>'
+        )
     if tex == "checker":
-        return f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" ' \
-               f'rgb2="{_f(*dark)}" width="256" height="256"/>'
+        return (
+            f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" '
+            f'rgb2="{_f(*dark)}" width="256" height="256"/>'
+        )
     if tex == "wood":
-        return f'<texture name="table_tex" type="2d" builtin="gradient" rgb1="{_f(r, g, b)}" ' \
-               f'rgb2="{_f(*dark)}" mark="random" random="0.08" markrgb="{_f(*dark)}" ' \
-               f'width="256" height="256"/>'
-    return f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{_f(r, g, b)}" ' \
-           f'rgb2="{_f(r, g, b)}" mark="random" random="0.15" markrgb="{_f(*dark)}" ' \
-           f'width="512" height="512"/>'
+        return (
+            f'<texture name="table_tex" type="2d" builtin="gradient" rgb1="{_f(r, g, b)}" '
+            f'rgb2="{_f(*dark)}" mark="random" random="0.08" markrgb="{_f(*dark)}" '
+            f'width="256" height="256"/>'
+        )
+    return (
+        f'<texture name="table_tex" type="2d" builtin="flat" rgb1="{_f(r, g, b)}" '
+        f'rgb2="{_f(r, g, b)}" mark="random" random="0.15" markrgb="{_f(*dark)}" '
+        f'width="512" height="512"/>'
+    )
 
 
 def cup_mesh_xml(sides: int = 16) -> str:
@@ -183,10 +191,12 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
     pts = TENDON_POINTS
     # Hinge axis y; positive rotation of the right finger swings its tip toward -x (closing).
     ax = "0 1 0" if side > 0 else "0 -1 0"
-    xml = [f'<body name="{name}_root" pos="{_f(side * TENDON_ROOT_X, 0, -0.02)}">',
-           f'<joint name="{name}_close" axis="{ax}" range="-0.6 0.6" limited="true" '
-           f'stiffness="{TENDON_ROOT_SPRING}" damping="0.02" armature="2e-5"/>',
-           '<inertial pos="0 0 0" mass="0.004" diaginertia="1e-7 1e-7 1e-7"/>']
+    xml = [
+        f'<body name="{name}_root" pos="{_f(side * TENDON_ROOT_X, 0, -0.02)}">',
+        f'<joint name="{name}_close" axis="{ax}" range="-0.6 0.6" limited="true" '
+        f'stiffness="{TENDON_ROOT_SPRING}" damping="0.02" armature="2e-5"/>',
+        '<inertial pos="0 0 0" mass="0.004" diaginertia="1e-7 1e-7 1e-7"/>',
+    ]
     depth = 1
     for i in range(len(pts) - 1):
         x0, z0 = pts[i]
@@ -194,15 +204,21 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
         dx, dz = (x1 - x0) * side, z1 - z0
         seg_len = math.hypot(dx, dz)
         if i > 0:
-            xml.append(f'<body name="{name}_flex{i}" pos="{_f(side * (x0 - pts[i - 1][0]), 0, z0 - pts[i - 1][1])}">')
+            xml.append(
+                f'<body name="{name}_flex{i}" pos="{_f(side * (x0 - pts[i - 1][0]), 0, z0 - pts[i - 1][1])}">'
+            )
             depth += 1
         else:
             xml.append(f'<body name="{name}_flex{i}" pos="0 0 0">')
             depth += 1
-        xml.append(f'<joint name="{name}_flex{i}" axis="{ax}" stiffness="{TENDON_FLEX_K}" '
-                   f'damping="{TENDON_FLEX_DAMP}" armature="2e-5" range="-0.8 0.8"/>')
-        xml.append(f'<joint name="{name}_flexo{i}" axis="1 0 0" stiffness="{TENDON_FLEX_K_OUT}" '
-                   f'damping="{TENDON_FLEX_DAMP}" armature="2e-5" range="-0.8 0.8"/>')
+        xml.append(
+            f'<joint name="{name}_flex{i}" axis="{ax}" stiffness="{TENDON_FLEX_K}" '
+            f'damping="{TENDON_FLEX_DAMP}" armature="2e-5" range="-0.8 0.8"/>'
+        )
+        xml.append(
+            f'<joint name="{name}_flexo{i}" axis="1 0 0" stiffness="{TENDON_FLEX_K_OUT}" '
+            f'damping="{TENDON_FLEX_DAMP}" armature="2e-5" range="-0.8 0.8"/>'
+        )
         xml.append(
             f'<geom name="{name}_strip{i}" type="box" size="{_f(0.0006, 0.0075, seg_len / 2)}" '
             f'pos="{_f(dx / 2, 0, dz / 2)}" euler="0 {math.atan2(dx, dz):.5g} 0" '
@@ -214,19 +230,31 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
     cx, cz = CUP_OFFSET
     geom = f"{name}_cup"
     xml.append(f'<body name="{name}_tip" pos="{_f(side * (x3 - x2), 0, z3 - z2)}">')
-    xml.append(f'<joint name="{name}_tipy" axis="0 1 0" stiffness="{TENDON_TIP_K}" '
-               f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>')
-    xml.append(f'<joint name="{name}_tipx" axis="1 0 0" stiffness="{TENDON_TIP_K}" '
-               f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>')
-    xml.append(f'<geom name="{name}_stem" type="capsule" fromto="0 0 0 {_f(side * cx, 0, cz + 0.002)}" '
-               f'size="0.0035" rgba="{rgba_cup}" mass="0.001" contype="0" conaffinity="0"/>')
-    xml.append(f'<geom name="{geom}" type="mesh" mesh="cup_mesh" '
-               f'pos="{_f(side * cx, 0, cz)}" rgba="{rgba_cup}" mass="0.004" '
-               f'contype="{bits[0]}" conaffinity="{bits[1]}" condim="4" friction="1.2 0.02 0.001"/>')
-    xml.append(f'<geom name="{name}_lip" type="cylinder" size="{_f(CUP_RADIUS * 1.06, 0.0008)}" '
-               f'pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT + 0.0008)}" rgba="{rgba_cup}" mass="0.0001" '
-               f'contype="0" conaffinity="0" group="2"/>')
-    xml.append(f'<site name="{name}_tip_site" pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT)}" size="0.002"/>')
+    xml.append(
+        f'<joint name="{name}_tipy" axis="0 1 0" stiffness="{TENDON_TIP_K}" '
+        f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>'
+    )
+    xml.append(
+        f'<joint name="{name}_tipx" axis="1 0 0" stiffness="{TENDON_TIP_K}" '
+        f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>'
+    )
+    xml.append(
+        f'<geom name="{name}_stem" type="capsule" fromto="0 0 0 {_f(side * cx, 0, cz + 0.002)}" '
+        f'size="0.0035" rgba="{rgba_cup}" mass="0.001" contype="0" conaffinity="0"/>'
+    )
+    xml.append(
+        f'<geom name="{geom}" type="mesh" mesh="cup_mesh" '
+        f'pos="{_f(side * cx, 0, cz)}" rgba="{rgba_cup}" mass="0.004" '
+        f'contype="{bits[0]}" conaffinity="{bits[1]}" condim="4" friction="1.2 0.02 0.001"/>'
+    )
+    xml.append(
+        f'<geom name="{name}_lip" type="cylinder" size="{_f(CUP_RADIUS * 1.06, 0.0008)}" '
+        f'pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT + 0.0008)}" rgba="{rgba_cup}" mass="0.0001" '
+        f'contype="0" conaffinity="0" group="2"/>'
+    )
+    xml.append(
+        f'<site name="{name}_tip_site" pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT)}" size="0.002"/>'
+    )
     xml.append("</body>")
     xml.extend(["</body>"] * (depth - 1))
     xml.append("</body>")
@@ -241,29 +269,41 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
     bits = (BIT_RIGHT, BIT_LEFT) if side > 0 else (BIT_LEFT, BIT_RIGHT)
     ax = "0 1 0" if side > 0 else "0 -1 0"
     rgba = "0.93 0.93 0.9 1"
-    xml = [f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">',
-           f'<joint name="{name}_squash" type="slide" axis="0 0 1" stiffness="{PNEU_AXIAL_K}" '
-           'damping="0.8" armature="0.002" range="-0.002 0.03"/>',
-           '<inertial pos="0 0 0" mass="0.003" diaginertia="1e-7 1e-7 1e-7"/>']
+    xml = [
+        f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">',
+        f'<joint name="{name}_squash" type="slide" axis="0 0 1" stiffness="{PNEU_AXIAL_K}" '
+        'damping="0.8" armature="0.002" range="-0.002 0.03"/>',
+        '<inertial pos="0 0 0" mass="0.003" diaginertia="1e-7 1e-7 1e-7"/>',
+    ]
     for i in range(PNEU_LINKS):
         pos = f"0 0 {-PNEU_LINK_LEN:.6g}" if i > 0 else "0 0 0"
         xml.append(f'<body name="{name}_link{i}" pos="{pos}">')
-        xml.append(f'<joint name="{name}_bend{i}" axis="{ax}" stiffness="{PNEU_K}" '
-                   f'springref="{pneumatic_rest(i):.5g}" ref="0" damping="{PNEU_DAMP}" armature="2e-5" '
-                   f'range="-1.0 1.2"/>')
+        xml.append(
+            f'<joint name="{name}_bend{i}" axis="{ax}" stiffness="{PNEU_K}" '
+            f'springref="{pneumatic_rest(i):.5g}" ref="0" damping="{PNEU_DAMP}" armature="2e-5" '
+            f'range="-1.0 1.2"/>'
+        )
         if i in (0, PNEU_LINKS // 2):
-            xml.append(f'<joint name="{name}_twist{i}" axis="1 0 0" stiffness="{PNEU_K_OUT}" '
-                       f'damping="{PNEU_DAMP}" armature="2e-5" range="-0.6 0.6"/>')
+            xml.append(
+                f'<joint name="{name}_twist{i}" axis="1 0 0" stiffness="{PNEU_K_OUT}" '
+                f'damping="{PNEU_DAMP}" armature="2e-5" range="-0.6 0.6"/>'
+            )
         geom = f"{name}_seg{i}"
         r = PNEU_RADIUS * (1.0 - 0.15 * i / PNEU_LINKS)
-        xml.append(f'<geom name="{geom}" type="capsule" fromto="0 0 0 0 0 {-PNEU_LINK_LEN:.6g}" '
-                   f'size="{r:.6g}" rgba="{rgba}" mass="0.004" contype="{bits[0]}" '
-                   f'conaffinity="{bits[1]}" condim="4" friction="1.0 0.02 0.001"/>')
-        xml.append(f'<geom name="{name}_rib{i}" type="box" size="{_f(r * 0.55, r * 1.15, PNEU_LINK_LEN * 0.28)}" '
-                   f'pos="{_f(side * r * 0.55, 0, -PNEU_LINK_LEN / 2)}" rgba="0.85 0.86 0.83 1" '
-                   f'mass="0.0005" contype="0" conaffinity="0" group="2"/>')
+        xml.append(
+            f'<geom name="{geom}" type="capsule" fromto="0 0 0 0 0 {-PNEU_LINK_LEN:.6g}" '
+            f'size="{r:.6g}" rgba="{rgba}" mass="0.004" contype="{bits[0]}" '
+            f'conaffinity="{bits[1]}" condim="4" friction="1.0 0.02 0.001"/>'
+        )
+        xml.append(
+            f'<geom name="{name}_rib{i}" type="box" size="{_f(r * 0.55, r * 1.15, PNEU_LINK_LEN * 0.28)}" '
+            f'pos="{_f(side * r * 0.55, 0, -PNEU_LINK_LEN / 2)}" rgba="0.85 0.86 0.83 1" '
+            f'mass="0.0005" contype="0" conaffinity="0" group="2"/>'
+        )
         info.contact_geoms.append(geom)
-    xml.append(f'<site name="{name}_tip_site" pos="0 0 {-PNEU_LINK_LEN - PNEU_RADIUS * 0.85:.6g}" size="0.002"/>')
+    xml.append(
+        f'<site name="{name}_tip_site" pos="0 0 {-PNEU_LINK_LEN - PNEU_RADIUS * 0.85:.6g}" size="0.002"/>'
+    )
     info.tip_geoms.append(f"{name}_seg{PNEU_LINKS - 1}")
     info.tip_bodies.append(f"{name}_link{PNEU_LINKS - 1}")
     xml.extend(["</body>"] * (PNEU_LINKS + 1))
@@ -272,37 +312,50 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
 
 def gripper_xml(gripper: str, info: ModelInfo) -> tuple[str, str, str]:
     """(bodies, tendons, actuators) MJCF fragments of a gripper mounted at the palm body."""
-    palm = ('<geom name="palm" type="box" size="0.032 0.022 0.012" pos="0 0 -0.008" '
-            'rgba="0.12 0.12 0.13 1" mass="0.08" contype="0" conaffinity="0"/>')
+    palm = (
+        '<geom name="palm" type="box" size="0.032 0.022 0.012" pos="0 0 -0.008" '
+        'rgba="0.12 0.12 0.13 1" mass="0.08" contype="0" conaffinity="0"/>'
+    )
     if gripper == "tendon":
-        bodies = "\n".join([
-            palm,
-            '<geom name="motor" type="cylinder" size="0.014 0.02" pos="0 0.03 0.005" '
-            'rgba="0.2 0.2 0.22 1" mass="0.05" contype="0" conaffinity="0"/>',
-            _tendon_finger(1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
-            _tendon_finger(-1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
-        ])
+        bodies = "\n".join(
+            [
+                palm,
+                '<geom name="motor" type="cylinder" size="0.014 0.02" pos="0 0.03 0.005" '
+                'rgba="0.2 0.2 0.22 1" mass="0.05" contype="0" conaffinity="0"/>',
+                _tendon_finger(1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
+                _tendon_finger(-1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
+            ]
+        )
         tendons = ""
-        acts = "\n".join(
-            f'<position name="gripper{s}" joint="{s}_close" kp="{TENDON_KP}" kv="0.15" '
-            f'forcerange="{_f(-TENDON_MAX_TORQUE, TENDON_MAX_TORQUE)}" forcelimited="true" '
-            'ctrlrange="-0.6 0.6"/>' for s in ("_r", "_l")
-        ).replace('joint="_r_close"', 'joint="r_close"').replace('joint="_l_close"', 'joint="l_close"')
+        acts = (
+            "\n".join(
+                f'<position name="gripper{s}" joint="{s}_close" kp="{TENDON_KP}" kv="0.15" '
+                f'forcerange="{_f(-TENDON_MAX_TORQUE, TENDON_MAX_TORQUE)}" forcelimited="true" '
+                'ctrlrange="-0.6 0.6"/>'
+                for s in ("_r", "_l")
+            )
+            .replace('joint="_r_close"', 'joint="r_close"')
+            .replace('joint="_l_close"', 'joint="l_close"')
+        )
         info.tip_drop = tendon_gripper_len()
         return bodies, tendons, acts
-    bodies = "\n".join([
-        palm,
-        '<geom name="valve" type="box" size="0.01 0.012 0.01" pos="0 0.025 0.004" '
-        'rgba="0.1 0.3 0.7 1" mass="0.02" contype="0" conaffinity="0"/>',
-        _pneumatic_finger(1, info),
-        _pneumatic_finger(-1, info),
-    ])
+    bodies = "\n".join(
+        [
+            palm,
+            '<geom name="valve" type="box" size="0.01 0.012 0.01" pos="0 0.025 0.004" '
+            'rgba="0.1 0.3 0.7 1" mass="0.02" contype="0" conaffinity="0"/>',
+            _pneumatic_finger(1, info),
+            _pneumatic_finger(-1, info),
+        ]
+    )
     joints = "".join(
         f'<joint joint="{s}_bend{i}" coef="1"/>' for s in ("r", "l") for i in range(PNEU_LINKS)
     )
     tendons = f'<fixed name="inflate">{joints}</fixed>'
-    acts = (f'<general name="gripper" tendon="inflate" gainprm="{PNEU_MAX_TORQUE}" '
-            'ctrlrange="-0.45 1.0" ctrllimited="true"/>')
+    acts = (
+        f'<general name="gripper" tendon="inflate" gainprm="{PNEU_MAX_TORQUE}" '
+        'ctrlrange="-0.45 1.0" ctrllimited="true"/>'
+    )
     info.tip_drop = pneumatic_gripper_len()
     return bodies, tendons, acts
 
@@ -365,20 +418,24 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         info.surface_geoms.append("sensor")
         info.sensor_geom = "sensor"
     for i, (mx, my) in enumerate(scene.markers):
-        world.append(f'<geom name="marker{i}" type="cylinder" pos="{_f(mx, my, 0.0002)}" '
-                     'size="0.0025 0.0002" rgba="1 0 0 1" contype="0" conaffinity="0"/>')
+        world.append(
+            f'<geom name="marker{i}" type="cylinder" pos="{_f(mx, my, 0.0002)}" '
+            'size="0.0025 0.0002" rgba="1 0 0 1" contype="0" conaffinity="0"/>'
+        )
 
     lights = {
         "left": f'<light name="light_left" pos="{_f(cx - 0.45, cy + 0.25, 0.75)}" dir="{_f(0.45, -0.25, -0.75)}" '
-                'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
+        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
         "right": f'<light name="light_right" pos="{_f(cx + 0.5, cy - 0.05, 0.7)}" dir="{_f(-0.5, 0.05, -0.7)}" '
-                 'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
+        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
     }
     info.lights = {"left": "light_left", "right": "light_right"}
     world += list(lights.values())
     for cam in scene.cameras:
-        world.append(f'<camera name="{cam.name}" pos="{_f(*cam.pos)}" '
-                     f'xyaxes="{lookat_xyaxes(cam.pos, cam.target)}" fovy="{cam.fovy:.6g}"/>')
+        world.append(
+            f'<camera name="{cam.name}" pos="{_f(*cam.pos)}" '
+            f'xyaxes="{lookat_xyaxes(cam.pos, cam.target)}" fovy="{cam.fovy:.6g}"/>'
+        )
         info.cameras.append(cam.name)
 
     robot = f"""
@@ -422,8 +479,10 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         info.object_bodies[p.name] = body
         info.object_rest_z[p.name] = spec.height / 2
         gnames = []
-        parts = [f'<body name="{body}" pos="{_f(p.x, p.y, rest_z)}" euler="0 0 {p.yaw:.6g}">',
-                 f'<freejoint name="{body}_free"/>']
+        parts = [
+            f'<body name="{body}" pos="{_f(p.x, p.y, rest_z)}" euler="0 0 {p.yaw:.6g}">',
+            f'<freejoint name="{body}_free"/>',
+        ]
         for j, g in enumerate(geoms):
             gname = f"{body}_g{j}"
             gnames.append(gname)
@@ -451,7 +510,11 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                 )
     imp = scene.imperfections
     mu = imp.static_friction if imp.stick_slip else (imp.static_friction + imp.kinetic_friction) / 2
-    soft = ("0.006 1", "0.9 0.97 0.002") if scene.gripper == "tendon" else ("0.008 1", "0.9 0.97 0.003")
+    soft = (
+        ("0.006 1", "0.9 0.97 0.002")
+        if scene.gripper == "tendon"
+        else ("0.008 1", "0.9 0.97 0.003")
+    )
     for t in info.contact_geoms:
         for s in info.surface_geoms:
             name = f"pair_{t}_{s}"

@@ -95,10 +95,21 @@ DISTRACTORS: dict[str, ObjectSpec] = {
         "distractor_block", "box", _mm(30, 20, 15), 0.01, (0.2, 0.3, 0.8, 1), 0.5, distractor=True
     ),
     "distractor_ball": ObjectSpec(
-        "distractor_ball", "sphere", _mm(20, 20, 20), 0.004, (0.9, 0.7, 0.1, 1), 0.5, distractor=True
+        "distractor_ball",
+        "sphere",
+        _mm(20, 20, 20),
+        0.004,
+        (0.9, 0.7, 0.1, 1),
+        0.5,
+        distractor=True,
     ),
     "distractor_marker": ObjectSpec(
-        "distractor_marker", "capsule", _mm(120, 12, 12), 0.012, (0.1, 0.5, 0.5, 1), 0.5,
+        "distractor_marker",
+        "capsule",
+        _mm(120, 12, 12),
+        0.012,
+        (0.1, 0.5, 0.5, 1),
+        0.5,
         distractor=True,
     ),
 }
@@ -180,25 +191,42 @@ def object_geoms(spec: ObjectSpec) -> list[ObjectGeom]:
         shaft_half = (L - head_len) / 2
         return [
             ObjectGeom(
-                "cylinder", (r_head, head_len / 2), pos=(-L / 2 + head_len / 2, 0, 0),
-                quat=_ALONG_X, mass_fraction=0.45,
+                "cylinder",
+                (r_head, head_len / 2),
+                pos=(-L / 2 + head_len / 2, 0, 0),
+                quat=_ALONG_X,
+                mass_fraction=0.45,
             ),
             ObjectGeom(
-                "cylinder", (r_shaft, shaft_half), pos=(-L / 2 + head_len + shaft_half, 0, -r_head
-                                                         + r_shaft),
-                quat=_ALONG_X, mass_fraction=0.55,
+                "cylinder",
+                (r_shaft, shaft_half),
+                pos=(-L / 2 + head_len + shaft_half, 0, -r_head + r_shaft),
+                quat=_ALONG_X,
+                mass_fraction=0.55,
             ),
         ]
     if spec.shape == "clip":
         base_h = H * 0.55
         return [
-            ObjectGeom("box", (L / 2, W / 2, base_h / 2), pos=(0, 0, -H / 2 + base_h / 2),
-                       mass_fraction=0.7),
-            ObjectGeom("box", (L / 2, W * 0.05, (H - base_h) / 2),
-                       pos=(0, W * 0.3, H / 2 - (H - base_h) / 2), mass_fraction=0.15,
-                       rgba=(0.75, 0.75, 0.78, 1)),
-            ObjectGeom("box", (L / 2, W * 0.05, (H - base_h) / 2),
-                       pos=(0, -W * 0.3, H / 2 - (H - base_h) / 2), mass_fraction=0.15,
-                       rgba=(0.75, 0.75, 0.78, 1)),
+            ObjectGeom(
+                "box",
+                (L / 2, W / 2, base_h / 2),
+                pos=(0, 0, -H / 2 + base_h / 2),
+                mass_fraction=0.7,
+            ),
+            ObjectGeom(
+                "box",
+                (L / 2, W * 0.05, (H - base_h) / 2),
+                pos=(0, W * 0.3, H / 2 - (H - base_h) / 2),
+                mass_fraction=0.15,
+                rgba=(0.75, 0.75, 0.78, 1),
+            ),
+            ObjectGeom(
+                "box",
+                (L / 2, W * 0.05, (H - base_h) / 2),
+                pos=(0, -W * 0.3, H / 2 - (H - base_h) / 2),
+                mass_fraction=0.15,
+                rgba=(0.75, 0.75, 0.78, 1),
+            ),
         ]
     raise InvalidInputError(f"object {spec.kind!r}: unknown shape {spec.shape!r}")

@@ -61,7 +61,9 @@ class OracleEstimator(PressureEstimator):
 
     def estimate(self, frame: Frame) -> PressureImage:
         if frame.homography is None:
-            raise InvalidInputError("the oracle needs a frame with a homography (a sim camera frame)")
+            raise InvalidInputError(
+                "the oracle needs a frame with a homography (a sim camera frame)"
+            )
         gt = self.ground_truth_at(frame.timestamp)
         w, h = frame.size
         assert gt.pressure is not None

@@ -15,9 +15,9 @@ from typing import Any
 
 import yaml
 
+from vpec_sim.objects import ObjectSpec, object_spec
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS
-from vpec_sim.objects import ObjectSpec, object_spec
 
 SCENES_DIR = Path(__file__).with_name("scenes")
 SENSOR_ROWS = 105
@@ -134,20 +134,44 @@ def rig_cameras() -> tuple[CameraSpec, ...]:
 
 
 _TOP_KEYS = {
-    "name", "gripper", "sensor", "seed", "control_rate", "timestep", "table", "lighting",
-    "cameras", "objects", "markers", "robot", "imperfections", "description",
+    "name",
+    "gripper",
+    "sensor",
+    "seed",
+    "control_rate",
+    "timestep",
+    "table",
+    "lighting",
+    "cameras",
+    "objects",
+    "markers",
+    "robot",
+    "imperfections",
+    "description",
 }
 _TABLE_KEYS = {"color", "texture", "friction"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
 _OBJ_KEYS = {"kind", "name", "x", "y", "yaw", "spec"}
 _CAM_KEYS = {"name", "pos", "target", "fovy"}
 _IMP_KEYS = {
-    "carpet": {"enabled": "carpet", "scale_sigma": "carpet_scale_sigma",
-               "noise_sigma": "carpet_noise_sigma", "lateral_sigma": "carpet_lateral_sigma"},
-    "stick_slip": {"enabled": "stick_slip", "static": "static_friction",
-                   "kinetic": "kinetic_friction", "slip_speed": "slip_speed"},
-    "backlash": {"enabled": "backlash", "lift": "backlash_lift", "arm": "backlash_arm",
-                 "wrist_yaw": "backlash_wrist_yaw"},
+    "carpet": {
+        "enabled": "carpet",
+        "scale_sigma": "carpet_scale_sigma",
+        "noise_sigma": "carpet_noise_sigma",
+        "lateral_sigma": "carpet_lateral_sigma",
+    },
+    "stick_slip": {
+        "enabled": "stick_slip",
+        "static": "static_friction",
+        "kinetic": "kinetic_friction",
+        "slip_speed": "slip_speed",
+    },
+    "backlash": {
+        "enabled": "backlash",
+        "lift": "backlash_lift",
+        "arm": "backlash_arm",
+        "wrist_yaw": "backlash_wrist_yaw",
+    },
 }
 
 
@@ -240,12 +264,14 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
                 for req in ("pos", "target"):
                     if req not in c:
                         raise InvalidInputError(f"{cw}: missing key {req!r}")
-                out.append(CameraSpec(
-                    str(c.get("name", f"cam{i}")),
-                    _vec(c["pos"], 3, f"{cw}.pos"),  # type: ignore[arg-type]
-                    _vec(c["target"], 3, f"{cw}.target"),  # type: ignore[arg-type]
-                    _num(c.get("fovy", 36.0), f"{cw}.fovy", 5.0, 120.0),
-                ))
+                out.append(
+                    CameraSpec(
+                        str(c.get("name", f"cam{i}")),
+                        _vec(c["pos"], 3, f"{cw}.pos"),  # type: ignore[arg-type]
+                        _vec(c["target"], 3, f"{cw}.target"),  # type: ignore[arg-type]
+                        _num(c.get("fovy", 36.0), f"{cw}.fovy", 5.0, 120.0),
+                    )
+                )
             kw["cameras"] = tuple(out)
     if "objects" in doc:
         objs = doc["objects"]
@@ -266,11 +292,15 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
             if name in names:
                 name = f"{name}_{i}"
             names.add(name)
-            placed.append(Placement(
-                name, spec, _num(o.get("x", SENSOR_W / 2), f"{ow}.x", -0.5, 0.8),
-                _num(o.get("y", SENSOR_H / 2), f"{ow}.y", -0.5, 0.6),
-                _num(o.get("yaw", 0.0), f"{ow}.yaw"),
-            ))
+            placed.append(
+                Placement(
+                    name,
+                    spec,
+                    _num(o.get("x", SENSOR_W / 2), f"{ow}.x", -0.5, 0.8),
+                    _num(o.get("y", SENSOR_H / 2), f"{ow}.y", -0.5, 0.6),
+                    _num(o.get("yaw", 0.0), f"{ow}.yaw"),
+                )
+            )
         kw["objects"] = tuple(placed)
     if "markers" in doc:
         m = doc["markers"]
@@ -315,14 +345,28 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "seed": scene.seed,
         "control_rate": scene.control_rate,
         "timestep": scene.timestep,
-        "table": {"color": list(scene.table_color), "texture": scene.table_texture,
-                  "friction": scene.table_friction},
+        "table": {
+            "color": list(scene.table_color),
+            "texture": scene.table_texture,
+            "friction": scene.table_friction,
+        },
         "lighting": scene.lighting,
-        "cameras": [{"name": c.name, "pos": list(c.pos), "target": list(c.target), "fovy": c.fovy}
-                    for c in scene.cameras],
-        "objects": [{"name": p.name, "spec": {k: (list(v) if isinstance(v, tuple) else v)
-                                              for k, v in p.spec.__dict__.items()},
-                     "x": p.x, "y": p.y, "yaw": p.yaw} for p in scene.objects],
+        "cameras": [
+            {"name": c.name, "pos": list(c.pos), "target": list(c.target), "fovy": c.fovy}
+            for c in scene.cameras
+        ],
+        "objects": [
+            {
+                "name": p.name,
+                "spec": {
+                    k: (list(v) if isinstance(v, tuple) else v) for k, v in p.spec.__dict__.items()
+                },
+                "x": p.x,
+                "y": p.y,
+                "yaw": p.yaw,
+            }
+            for p in scene.objects
+        ],
         "markers": [list(m) for m in scene.markers],
         "robot": dict(scene.robot.__dict__),
         "imperfections": {

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from vpec_sim.groundtruth import sensor_pressure
+from vpec_sim.scene import SENSOR_PITCH
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import PressureSensor
 from vpec_skills.types import SensorFrame
-from vpec_sim.groundtruth import sensor_pressure
-from vpec_sim.scene import SENSOR_PITCH
 
 if TYPE_CHECKING:
     from vpec_sim.driver import SimDriver

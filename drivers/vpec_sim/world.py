@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -19,7 +19,6 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
-from vpec_skills.errors import InvalidInputError
 from vpec_sim.model import (
     ARM_MAX,
     LIFT_MAX,
@@ -35,6 +34,7 @@ from vpec_sim.model import (
     tendon_aperture,
 )
 from vpec_sim.scene import Scene, load_scene
+from vpec_skills.errors import InvalidInputError
 
 EFFORT_TAU = 0.03
 """Time constant (s) of the effort filter that guarded contacts watch."""
@@ -189,15 +189,26 @@ class World:
 
     def _ids(self) -> None:
         m = self.model
-        self._act = {n: m.actuator(n).id for n in
-                     ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
-        self._grip_act = ([m.actuator("gripper_r").id, m.actuator("gripper_l").id]
-                          if self.info.gripper == "tendon" else [m.actuator("gripper").id])
-        self._qadr = {n: int(m.joint(n).qposadr[0]) for n in
-                      ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
-        self._vadr = {n: int(m.joint(n).dofadr[0]) for n in
-                      ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")}
-        self._pair_ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, p) for p in self.info.tip_pairs]
+        self._act = {
+            n: m.actuator(n).id
+            for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
+        }
+        self._grip_act = (
+            [m.actuator("gripper_r").id, m.actuator("gripper_l").id]
+            if self.info.gripper == "tendon"
+            else [m.actuator("gripper").id]
+        )
+        self._qadr = {
+            n: int(m.joint(n).qposadr[0])
+            for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
+        }
+        self._vadr = {
+            n: int(m.joint(n).dofadr[0])
+            for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
+        }
+        self._pair_ids = [
+            mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, p) for p in self.info.tip_pairs
+        ]
         self._pair_geom = [int(m.pair_geom1[p]) for p in self._pair_ids]
         self._contact_geom_ids = {m.geom(g).id for g in self.info.contact_geoms}
         self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
@@ -226,14 +237,23 @@ class World:
             elif name == "gripper":
                 s.lo = tendon_aperture(0.55)
                 s.hi = tendon_aperture(-0.55)
-            pos = {"lift": start["lift"], "arm": start["arm"], "wrist_yaw": start["wrist_yaw"],
-                   "base": 0.0, "gripper": float(np.clip(self.scene.robot.gripper, s.lo, s.hi))}[name]
+            pos = {
+                "lift": start["lift"],
+                "arm": start["arm"],
+                "wrist_yaw": start["wrist_yaw"],
+                "base": 0.0,
+                "gripper": float(np.clip(self.scene.robot.gripper, s.lo, s.hi)),
+            }[name]
             bl = 0.0
             if imp.backlash:
-                bl = {"lift": imp.backlash_lift, "arm": imp.backlash_arm,
-                      "wrist_yaw": imp.backlash_wrist_yaw}.get(name, 0.0)
-            self.axes[name] = _Axis(s, pos, pos, speed=s.speed, out=pos, limit=s.effort_limit,
-                                    backlash=bl)
+                bl = {
+                    "lift": imp.backlash_lift,
+                    "arm": imp.backlash_arm,
+                    "wrist_yaw": imp.backlash_wrist_yaw,
+                }.get(name, 0.0)
+            self.axes[name] = _Axis(
+                s, pos, pos, speed=s.speed, out=pos, limit=s.effort_limit, backlash=bl
+            )
         self._base_move = _BaseMove()
         self._base_true = np.zeros(2)
         self.faults: set[str] = set()
@@ -337,7 +357,9 @@ class World:
         yaw = float(d.qpos[self._qadr["base_yaw"]])
         out["base"] = (math.cos(yaw) * bx + math.sin(yaw) * by) / ax["base"].spec.max_effort
         if self.info.gripper == "tendon":
-            out["gripper"] = -0.5 * float(f[self._grip_act[0]] + f[self._grip_act[1]]) / TENDON_MAX_TORQUE
+            out["gripper"] = (
+                -0.5 * float(f[self._grip_act[0]] + f[self._grip_act[1]]) / TENDON_MAX_TORQUE
+            )
         else:
             p_cmd = float(d.ctrl[self._grip_act[0]])
             p_free = self._pneu_pressure(self.aperture())
@@ -359,8 +381,17 @@ class World:
             if advance_profiles and not ax.faulted and abs(ax.effort) > min(ax.limit, 0.999):
                 ax.faulted = True
                 self.faults.add(f"{name}:effort_limit")
-                ax.goal = ax.motor
-                ax.vel = 0.0
+                self._halt(name)
+
+    def _halt(self, name: str) -> None:
+        """Guarded stop: hold the joint where it actually is, so the force stops growing."""
+        ax = self.axes[name]
+        if name in ("lift", "arm", "wrist_yaw"):
+            q = float(self.data.qpos[self._qadr[name]])
+            ax.motor += q - ax.out
+            ax.out = q
+        ax.goal = ax.motor
+        ax.vel = 0.0
 
     def _set_friction(self) -> None:
         imp = self.scene.imperfections
@@ -420,10 +451,14 @@ class World:
         c, s = math.cos(yaw), math.sin(yaw)
         start = (bm.start_xy[0] + c * along - s * side, bm.start_xy[1] + s * along + c * side)
         if imp.carpet and abs(total) > 1e-6:
-            new = _BaseMove(ax.motor, start, total,
-                            float(self.rng.normal(0.0, imp.carpet_scale_sigma)),
-                            float(self.rng.normal(0.0, imp.carpet_noise_sigma)),
-                            float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * min(1.0, abs(total) / 0.05))
+            new = _BaseMove(
+                ax.motor,
+                start,
+                total,
+                float(self.rng.normal(0.0, imp.carpet_scale_sigma)),
+                float(self.rng.normal(0.0, imp.carpet_noise_sigma)),
+                float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * min(1.0, abs(total) / 0.05),
+            )
         else:
             new = _BaseMove(ax.motor, start, total)
         self._base_move = new
@@ -483,12 +518,37 @@ class World:
     def base_pose(self) -> tuple[float, float, float]:
         """True base pose (x, y, yaw) offset from its start (m, rad), slip included."""
         d = self.data
-        return (float(d.qpos[self._qadr["base_x"]]), float(d.qpos[self._qadr["base_y"]]),
-                float(d.qpos[self._qadr["base_yaw"]]))
+        return (
+            float(d.qpos[self._qadr["base_x"]]),
+            float(d.qpos[self._qadr["base_y"]]),
+            float(d.qpos[self._qadr["base_yaw"]]),
+        )
 
     def tip_positions(self) -> np.ndarray:
         """World positions (2, 3) of the two fingertips' contact sites (right, left)."""
         return np.array([self.data.site_xpos[s] for s in self._tip_site])
+
+    def fingertip_deflection(
+        self, force: float, direction: tuple[float, float, float], tip: int = 0, settle: float = 2.0
+    ) -> np.ndarray:
+        """Displacement (m, world frame) of fingertip ``tip`` (0 right, 1 left) under a steady
+        external ``force`` (N) along ``direction``, applied at its contact site; the load is
+        removed afterwards. Used to check the paper's 5 N -> 4 cm calibration."""
+        m, d = self.model, self.data
+        site = self._tip_site[tip]
+        body = int(m.site_bodyid[site])
+        u = np.asarray(direction, float)
+        u = u / np.linalg.norm(u)
+        p0 = d.site_xpos[site].copy()
+        try:
+            for _ in range(round(settle * self.control_rate)):
+                F = force * u
+                d.xfrc_applied[body, :3] = F
+                d.xfrc_applied[body, 3:] = np.cross(d.site_xpos[site] - d.xipos[body], F)
+                self.step_tick()
+        finally:
+            d.xfrc_applied[body] = 0.0
+        return np.asarray(d.site_xpos[site] - p0)
 
     # ----------------------------------------------------------------- objects
     def object_pose(self, name: str) -> tuple[float, float, float, float]:
@@ -507,8 +567,9 @@ class World:
             )
         return int(self.model.body(self.info.object_bodies[name]).id)
 
-    def set_object_pose(self, name: str, x: float, y: float, yaw: float = 0.0,
-                        z: float | None = None) -> None:
+    def set_object_pose(
+        self, name: str, x: float, y: float, yaw: float = 0.0, z: float | None = None
+    ) -> None:
         """Teleport object ``name`` to rest at (x, y) with ``yaw`` (for resets between trials)."""
         body = self._object_body(name)
         jnt = int(self.model.body_jntadr[body])
@@ -516,9 +577,9 @@ class World:
         va = int(self.model.jnt_dofadr[jnt])
         zz = self.info.object_rest_z[name] + 0.0002 if z is None else z
         d = self.data
-        d.qpos[qa:qa + 3] = (x, y, zz)
-        d.qpos[qa + 3:qa + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        d.qvel[va:va + 6] = 0.0
+        d.qpos[qa : qa + 3] = (x, y, zz)
+        d.qpos[qa + 3 : qa + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        d.qvel[va : va + 6] = 0.0
         mujoco.mj_forward(self.model, d)
         self._gt_cache = None
 

@@ -1,0 +1,128 @@
+"""The world's physics and control: compliance calibration, monotonic force, limits, faults,
+imperfections, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from vpec_sim.world import World
+
+
+@pytest.fixture(scope="module")
+def tendon() -> World:
+    return World("tendon_sensor", seed=0)
+
+
+def _press_curve(w: World, depths: list[float]) -> list[float]:
+    w.reset()
+    l0 = w.positions()["lift"]
+    out = []
+    for dz in depths:
+        w.command("lift", l0 - dz)
+        w.advance(1.2)
+        out.append(w.ground_truth().force)
+    return out
+
+
+def test_lateral_deflection_matches_paper(tendon: World) -> None:
+    """5 N of lateral load at a fingertip deflects it about 4 cm (paper Fig. 6), within 25%."""
+    for direction in ((1.0, 0.0, 0.0), (-1.0, 0.0, 0.0)):
+        tendon.reset()
+        d = tendon.fingertip_deflection(5.0, direction)
+        lateral = float(np.linalg.norm(d))
+        assert 0.03 <= lateral <= 0.05, (direction, d)
+    tendon.reset()
+    side = tendon.fingertip_deflection(5.0, (0.0, 1.0, 0.0))
+    assert 0.01 < abs(side[1]) < 0.05
+
+
+def test_pressing_lower_gives_more_force(tendon: World) -> None:
+    depths = [0.030, 0.041, 0.043, 0.045, 0.048, 0.052]
+    forces = _press_curve(tendon, depths)
+    assert forces[0] == 0.0
+    assert all(b > a for a, b in zip(forces[1:], forces[2:], strict=False)), forces
+    assert 0.5 < forces[2] < 15.0
+
+
+def test_pneumatic_is_softer_and_monotonic() -> None:
+    w = World("pneumatic_sensor", seed=0)
+    depths = [0.040, 0.046, 0.052, 0.058]
+    forces = _press_curve(w, depths)
+    assert all(b > a for a, b in zip(forces, forces[1:], strict=False)), forces
+    assert forces[-1] < 10.0
+
+
+def test_effort_limit_trips_and_stops_the_lift(tendon: World) -> None:
+    tendon.reset()
+    tendon.axes["lift"].limit = 0.3
+    tendon.command("lift", 0.0)
+    tendon.advance(4.0)
+    assert "lift:effort_limit" in tendon.faults
+    q = tendon.positions()["lift"]
+    tendon.advance(1.0)
+    assert abs(tendon.positions()["lift"] - q) < 1e-3
+    assert not tendon.moving
+    assert 0.3 <= abs(tendon.efforts()["lift"]) < 0.45
+    f = tendon.ground_truth().force
+    assert 0.25 * 45 < f < 0.5 * 45
+    tendon.command("lift", tendon.positions()["lift"] + 0.05)
+    assert "lift:effort_limit" not in tendon.faults
+    tendon.axes["lift"].limit = 0.6
+
+
+def test_speed_limits(tendon: World) -> None:
+    tendon.reset()
+    a0 = tendon.positions()["arm"]
+    tendon.command("arm", a0 + 0.3)
+    tendon.set_speed("arm", 5.0)
+    tendon.advance(0.5)
+    assert tendon.positions()["arm"] - a0 <= 0.4 * 0.5 + 1e-3
+    tendon.reset()
+    l0 = tendon.positions()["lift"]
+    tendon.command("lift", l0 + 0.1)
+    tendon.advance(0.5)
+    moved = tendon.positions()["lift"] - l0
+    assert 0.02 < moved <= 0.11 * 0.5 + 1e-3
+
+
+def test_same_seed_same_world() -> None:
+    a, b = World("tendon_table", seed=3), World("tendon_table", seed=3)
+    for w in (a, b):
+        w.command("base", 0.05)
+        w.command("lift", w.positions()["lift"] - 0.02)
+        w.advance(1.5)
+    assert np.array_equal(a.data.qpos, b.data.qpos)
+    c = World("tendon_table", seed=4)
+    c.command("base", 0.05)
+    c.command("lift", c.positions()["lift"] - 0.02)
+    c.advance(1.5)
+    assert not np.allclose(a.base_pose()[:2], c.base_pose()[:2], atol=1e-5)
+
+
+def test_carpet_slip_hidden_from_odometry_and_switchable() -> None:
+    errs = []
+    for seed in range(3):
+        w = World("tendon_table", seed=seed)
+        w.command("base", 0.1)
+        w.advance(3.5)
+        errs.append(w.base_pose()[0] - w.positions()["base"])
+        assert abs(w.positions()["base"] - 0.1) < 2e-3
+    assert max(abs(e) for e in errs) > 5e-4
+    ideal = World("tendon_table", seed=0, imperfections=False)
+    ideal.command("base", 0.1)
+    ideal.advance(3.5)
+    assert abs(ideal.base_pose()[0] - 0.1) < 1e-3
+    assert abs(ideal.base_pose()[1]) < 1e-4
+
+
+def test_backlash_on_reversal() -> None:
+    w = World("tendon_table", seed=0)
+    l0 = w.positions()["lift"]
+    w.command("lift", l0 + 0.01)
+    w.advance(1.0)
+    q_up = float(w.data.qpos[w._qadr["lift"]])
+    w.command("lift", l0 + 0.0095)
+    w.advance(1.0)
+    q_back = float(w.data.qpos[w._qadr["lift"]])
+    assert abs(q_back - q_up) < 1e-4
+    assert abs(w.positions()["lift"] - (l0 + 0.0095)) < 2e-4
