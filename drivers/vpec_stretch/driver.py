@@ -2,10 +2,14 @@
 
 Units: the driver API is SI (m, rad, m/s); stretch_body takes metres for the lift, arm and base,
 radians for the wrist yaw, and percent for the gripper (see :mod:`vpec_stretch.gripper`).
-Contact thresholds are effort percent (-100..100) in stretch_body; ``set_effort_limit(joint, f)``
-passes ``contact_thresh_pos = 100 f`` / ``contact_thresh_neg = -100 f`` (the base:
-``contact_thresh = 100 f``) with every later command of that joint, so the firmware's guarded
-contact stops it, and ``state()`` also flags and stops any joint whose effort passes its limit.
+Contact thresholds are effort percent (-100..100) in stretch_body. The lift spends a constant
+effort holding itself against gravity (its ``i_feedforward`` current, ``h`` percent), so the driver
+measures lift effort from that hold: ``efforts["lift"] = (effort_pct - h) / 100`` is 0 at rest and
+negative when the gripper presses down. ``set_effort_limit(joint, f)`` passes
+``contact_thresh_pos = h + 100 f`` / ``contact_thresh_neg = h - 100 f`` (h = 0 for the arm; the
+base takes ``contact_thresh = 100 f``) with every later command of that joint, so the firmware's
+guarded contact stops it, and ``state()`` also flags and stops any joint whose effort passes its
+limit.
 
 stretch_body is imported lazily in :meth:`StretchDriver.connect`: off a robot it raises or calls
 ``sys.exit(1)``, which becomes one :class:`~vpec_skills.errors.DriverUnavailableError` naming
@@ -100,6 +104,7 @@ class StretchDriver(RobotDriver):
         self._check_fleet = check_fleet
         self._robot: Any = None
         self._latched: set[str] = set()
+        self._hold: dict[str, float] = {}
         self.clipped: list[tuple[str, float, float]] = []
 
     # ----------------------------------------------------------------- connection
@@ -149,6 +154,7 @@ class StretchDriver(RobotDriver):
             )
         self._robot = robot
         try:
+            self._hold = {"lift": self._hold_effort(robot, "lift")}
             self._model = self._resolve_model(robot)
             self._check_ready(robot)
         except BaseException:
@@ -300,12 +306,16 @@ class StretchDriver(RobotDriver):
         self._limits[check_joint(joint)] = self._check_fraction(joint, fraction)
 
     def effort_limits(self) -> dict[str, float]:
+        """Active limits; joints without one report the robot's default contact thresholds,
+        as the smaller margin from the hold effort (fraction of full effort)."""
         out: dict[str, float] = {j: 1.0 for j in JOINTS}
         robot = self._robot
         if robot is not None:
             for j in PRISMATIC:
                 cm = getattr(robot, j).params["contact_models"]["effort_pct"]
-                out[j] = max(abs(v) for v in cm["contact_thresh_default"]) / 100.0
+                neg, pos = (float(v) for v in cm["contact_thresh_default"])
+                hold = self._hold.get(j, 0.0)
+                out[j] = max(0.0, min(pos - hold, hold - neg)) / 100.0
             cmb = robot.base.params["contact_models"]["effort_pct"]
             out["base"] = abs(cmb["contact_thresh_translate_default"]) / 100.0
         out.update(self._limits)
@@ -317,7 +327,19 @@ class StretchDriver(RobotDriver):
             return {}
         if joint == "base":
             return {"contact_thresh": 100.0 * f}
-        return {"contact_thresh_pos": 100.0 * f, "contact_thresh_neg": -100.0 * f}
+        hold = self._hold.get(joint, 0.0)
+        return {
+            "contact_thresh_pos": min(100.0, hold + 100.0 * f),
+            "contact_thresh_neg": max(-100.0, hold - 100.0 * f),
+        }
+
+    def _hold_effort(self, robot: Any, joint: str) -> float:
+        """Effort percent the joint spends at rest (the lift's gravity feedforward), or 0."""
+        dev = getattr(robot, joint)
+        try:
+            return float(dev.motor.current_to_effort_pct(float(dev.i_feedforward)))
+        except (AttributeError, TypeError, ValueError):
+            return 0.0
 
     def joint_limits(self) -> dict[str, tuple[float, float]]:
         robot = self.robot
@@ -456,7 +478,7 @@ class StretchDriver(RobotDriver):
         wheels = (s["base"]["left_wheel"], s["base"]["right_wheel"])
         base_effort = max((float(w.get("effort_pct", 0.0)) for w in wheels), key=abs)
         eff: dict[str, float] = {
-            "lift": float(s["lift"]["motor"]["effort_pct"]) / 100.0,
+            "lift": (float(s["lift"]["motor"]["effort_pct"]) - self._hold.get("lift", 0.0)) / 100,
             "arm": float(s["arm"]["motor"]["effort_pct"]) / 100.0,
             "base": base_effort / 100.0,
             "wrist_yaw": float(eoa["wrist_yaw"]["effort"]) / 100.0,

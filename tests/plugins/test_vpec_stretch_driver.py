@@ -108,19 +108,26 @@ def test_lift_move_to_is_metres_and_pushed(drv: StretchDriver, hw: Any) -> None:
 def test_effort_limit_becomes_contact_threshold_in_effort_percent(
     drv: StretchDriver, hw: Any
 ) -> None:
+    assert drv.effort_limits()["lift"] == pytest.approx(0.39)  # YAML [-10, 69] around 30 % hold
     drv.set_effort_limit("lift", 0.3)
     drv.set_effort_limit("base", 0.25)
     drv.move_by("lift", -0.01)
     drv.move_by("base", 0.05)
     (args, kw), = hw.find("lift.move_by")
     assert args == (-0.01,)
-    assert kw["contact_thresh_pos"] == pytest.approx(30.0)
-    assert kw["contact_thresh_neg"] == pytest.approx(-30.0)
+    # the lift holds itself with 1.2 A of 4 A = 30 % effort; limits are centred on that hold
+    assert kw["contact_thresh_pos"] == pytest.approx(60.0)
+    assert kw["contact_thresh_neg"] == pytest.approx(0.0)
     (bargs, bkw), = hw.find("base.translate_by")
     assert bargs == (0.05,) and bkw["contact_thresh"] == pytest.approx(25.0)
     lim = drv.effort_limits()
     assert lim["lift"] == 0.3 and lim["base"] == 0.25
-    assert lim["arm"] == pytest.approx(0.45)
+    assert StretchDriver().effort_limits()["lift"] == 1.0
+    assert lim["arm"] == pytest.approx(0.55)
+    drv.set_effort_limit("arm", 0.2)
+    drv.move_by("arm", 0.01)
+    (_, akw), = hw.find("arm.move_by")
+    assert (akw["contact_thresh_pos"], akw["contact_thresh_neg"]) == (20.0, -20.0)
     with pytest.raises(InvalidInputError):
         drv.set_effort_limit("arm", 1.5)
     with pytest.raises(InvalidInputError):
@@ -143,7 +150,7 @@ def test_velocity_modes(drv: StretchDriver, hw: Any) -> None:
     drv.set_effort_limit("lift", 0.2)
     drv.set_velocity("lift", -0.01)
     (args, kw), = hw.find("lift.set_velocity")
-    assert args == (-0.01,) and kw["contact_thresh_neg"] == pytest.approx(-20.0)
+    assert args == (-0.01,) and kw["contact_thresh_neg"] == pytest.approx(10.0)
     drv.set_velocity("base", 0.03)
     (bargs, _), = hw.find("base.set_translate_velocity")
     assert bargs == (0.03,)
@@ -233,13 +240,14 @@ def test_gripper_models_custom_and_stretch_body(hw: Any) -> None:
 
 def test_state_units_and_faults(drv: StretchDriver) -> None:
     r = drv.robot
+    assert drv.state().efforts["lift"] == pytest.approx(0.0)
     r.lift.motor.status["effort_pct"] = -25.0
     r.arm.motor.status["in_guarded_event"] = 1
     r.base.left_wheel.status["in_safety_event"] = 1
     r.end_of_arm.status["stretch_gripper"]["stall_overload"] = 1
     r.end_of_arm.status["wrist_yaw"]["effort"] = 12.0
     st = drv.state()
-    assert st.efforts["lift"] == pytest.approx(-0.25)
+    assert st.efforts["lift"] == pytest.approx(-0.55)
     assert st.efforts["wrist_yaw"] == pytest.approx(0.12)
     assert {"arm:guarded_contact", "base:safety_event", "gripper:stall_overload"} <= st.faults
     assert not st.ok
@@ -247,11 +255,13 @@ def test_state_units_and_faults(drv: StretchDriver) -> None:
 
 def test_effort_over_limit_trips_fault_and_stops_joint(drv: StretchDriver, hw: Any) -> None:
     drv.set_effort_limit("lift", 0.3)
+    assert drv.state().ok  # holding against gravity is not over the limit
+    assert drv.effort_limits()["lift"] == 0.3
     drv.robot.lift.motor.status["effort_pct"] = -40.0
     st = drv.state()
     assert "lift:effort_limit" in st.faults
     assert hw.find("lift.move_by")[-1][0] == (0.0,)
-    drv.robot.lift.motor.status["effort_pct"] = -5.0
+    drv.robot.lift.motor.status["effort_pct"] = 25.0
     assert "lift:effort_limit" in drv.state().faults
     drv.move_by("lift", 0.01)
     assert "lift:effort_limit" not in drv.state().faults

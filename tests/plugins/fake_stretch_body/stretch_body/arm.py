@@ -8,6 +8,7 @@ class Arm(PrismaticJoint):
 
     RANGE_M = (0.0, 0.52)
     MAX_VEL_M = 0.4
+    CONTACT_THRESH_DEFAULT = (-55.0, 55.0)
 
     def __init__(self, usb=None):
         PrismaticJoint.__init__(self, 'arm', usb)

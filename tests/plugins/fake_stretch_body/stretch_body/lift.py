@@ -8,6 +8,8 @@ class Lift(PrismaticJoint):
 
     RANGE_M = (0.0, 1.1)
     MAX_VEL_M = 0.15
+    I_FEEDFORWARD = 1.2
+    CONTACT_THRESH_DEFAULT = (-10.0, 69.0)
 
     def __init__(self, usb=None):
         PrismaticJoint.__init__(self, 'lift', usb)

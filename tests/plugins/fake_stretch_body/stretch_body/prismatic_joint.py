@@ -22,6 +22,8 @@ class PrismaticJoint:
 
     RANGE_M = (0.0, 1.0)
     MAX_VEL_M = 0.15
+    I_FEEDFORWARD = 0.0
+    CONTACT_THRESH_DEFAULT = (-45.0, 45.0)
 
     def __init__(self, name, usb=None):
         self.name = name
@@ -29,13 +31,17 @@ class PrismaticJoint:
         self.status = {'timestamp_pc': 0.0, 'pos': 0.0, 'vel': 0.0, 'force': 0.0,
                        'motor': self.motor.status}
         lo, hi = self.RANGE_M
+        effort_pct = {'contact_thresh_default': list(self.CONTACT_THRESH_DEFAULT),
+                      'contact_thresh_max': [-100.0, 100.0]}
         self.params = {'range_m': [lo, hi],
                        'motion': {'default': {'vel_m': 0.1, 'accel_m': 0.2},
                                   'max': {'vel_m': self.MAX_VEL_M, 'accel_m': 0.3}},
-                       'contact_models': {'effort_pct': {'contact_thresh_default': [-45.0, 45.0],
-                                                         'contact_thresh_max': [-100.0, 100.0]}}}
+                       'contact_models': {'effort_pct': effort_pct},
+                       'i_feedforward': self.I_FEEDFORWARD}
         self.soft_motion_limits = {'collision': [None, None], 'user': [None, None],
                                    'hard': [lo, hi], 'current': [lo, hi]}
+        self.i_feedforward = self.I_FEEDFORWARD
+        self.motor.status['effort_pct'] = self.motor.current_to_effort_pct(self.i_feedforward)
         self.motor.status['pos_calibrated'] = int(_fake.HW.homed)
         self.status['pos'] = 0.5 * (lo + hi) if _fake.HW.homed else 0.0
         self._pending = None

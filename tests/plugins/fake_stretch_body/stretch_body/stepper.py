@@ -47,6 +47,11 @@ class Stepper:
                     i_feedforward=None, i_contact_pos=None, i_contact_neg=None):
         self._command = {'mode': mode, 'x_des': x_des, 'v_des': v_des}
 
+    I_MAX_A = 4.0
+
+    def current_to_effort_pct(self, i_A):
+        return 100.0 * i_A / self.I_MAX_A
+
     def is_moving(self):
         return bool(self.status['is_moving'])
 
