@@ -1,0 +1,103 @@
+"""The sim driver through the plugin registry: interface, limits, faults, waiting, penny grasp."""
+
+from __future__ import annotations
+
+import pytest
+
+from vpec_skills.errors import InvalidInputError, RunStopError
+from vpec_skills.interfaces import GroundTruthSource, RobotDriver
+from vpec_skills.registry import load_driver
+from vpec_sim.driver import SimDriver
+
+
+def test_loads_through_registry_and_implements_interfaces() -> None:
+    drv = load_driver("sim", scene="tendon_table", seed=0)
+    assert isinstance(drv, RobotDriver) and isinstance(drv, GroundTruthSource)
+    with drv:
+        st = drv.state()
+        assert set(st.positions) == {"lift", "arm", "base", "wrist_yaw", "gripper"}
+        assert st.ok and not st.moving and st.timestamp == 0.0
+        lim = drv.joint_limits()
+        assert lim["lift"] == (0.0, 1.1) and lim["arm"] == (0.0, 0.52)
+        assert all(0 < v <= 1 for v in drv.effort_limits().values())
+    drv2 = load_driver("sim", gripper="pneumatic")
+    assert isinstance(drv2, SimDriver) and drv2.gripper == "pneumatic"
+
+
+def test_moves_wait_and_report() -> None:
+    drv = SimDriver("tendon_table", seed=0)
+    a0 = drv.state().positions["arm"]
+    drv.move_by("arm", 0.05)
+    drv.move_by("wrist_yaw", 0.3)
+    drv.move_to("gripper", 0.07)
+    assert drv.state().moving
+    assert drv.wait_until_idle(10.0)
+    st = drv.state()
+    assert st.positions["arm"] == pytest.approx(a0 + 0.05, abs=1e-3)
+    assert st.positions["wrist_yaw"] == pytest.approx(0.3, abs=0.02)
+    assert st.positions["gripper"] == pytest.approx(0.07, abs=3e-3)
+    assert drv.sim_time > 0.3
+    drv.move_by("lift", 0.3)
+    assert not drv.wait_until_idle(0.5)
+    drv.stop()
+    assert not drv.state().moving
+
+
+def test_guarded_contact_fault_and_errors() -> None:
+    drv = SimDriver("tendon_table", seed=0)
+    drv.set_effort_limit("lift", 0.25)
+    drv.move_by("lift", -0.2)
+    assert drv.wait_until_idle(6.0)
+    drv.step(5)
+    st = drv.state()
+    assert "lift:effort_limit" in st.faults and not st.ok
+    assert st.efforts["lift"] < -0.25
+    with pytest.raises(InvalidInputError):
+        drv.move_to("elbow", 0.1)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError):
+        drv.move_by("lift", float("nan"))
+    with pytest.raises(InvalidInputError):
+        drv.set_effort_limit("lift", 1.5)
+    drv.runstop()
+    with pytest.raises(RunStopError):
+        drv.move_by("lift", 0.01)
+    assert "runstop" in drv.state().faults
+    drv.release_runstop()
+    drv.clear_faults()
+    assert drv.state().ok
+
+
+def test_velocity_mode() -> None:
+    drv = SimDriver("tendon_table", seed=0)
+    assert drv.supports_velocity("arm") and not drv.supports_velocity("gripper")
+    a0 = drv.state().positions["arm"]
+    drv.set_velocity("arm", 0.05)
+    drv.step(30)
+    assert drv.state().positions["arm"] - a0 == pytest.approx(0.05, abs=0.01)
+    drv.set_velocity("arm", 0.0)
+    drv.step(10)
+    assert not drv.state().moving
+
+
+@pytest.mark.slow
+def test_open_loop_penny_grasp_lifts_it() -> None:
+    """Scripted with ground truth: press, close while holding force, lift, hold 3 s."""
+    drv = SimDriver("grasp_penny", seed=0)
+    assert drv.press_until(3.0) >= 3.0
+    drv.move_to("gripper", -0.02)
+    for _ in range(60):
+        drv.step(1)
+        f = drv.ground_truth().force
+        if f < 2.0:
+            drv.move_by("lift", -0.0005)
+        elif f > 4.0:
+            drv.move_by("lift", 0.0005)
+    rest_z = drv.ground_truth().objects["penny"][2]
+    drv.move_by("lift", 0.08)
+    drv.wait_until_idle(5.0)
+    drv.advance(3.0)
+    gt = drv.ground_truth()
+    assert gt.held["penny"]
+    assert gt.objects["penny"][2] > rest_z + 0.05
+    assert gt.force == 0.0
+    assert drv.state().ok
