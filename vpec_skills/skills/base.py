@@ -17,13 +17,18 @@ import contextlib
 import dataclasses
 import enum
 import math
+import threading
 import traceback
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Generic, TypeVar
 
+import numpy as np
+
 from vpec_skills.errors import (
     CameraError,
+    DriverError,
     DriverFault,
     EffortLimitError,
     InvalidInputError,
@@ -133,8 +138,11 @@ class Safety:
         max_force: force ceiling (N) on the filtered or the raw estimate.
         timeout: frame-time budget of the skill (s).
         stale_after: frame time without a pressure measurement before stopping (s).
-        max_frozen_frames: frames in a row whose timestamp does not advance before stopping.
+        max_frozen_frames: frames in a row whose timestamp does not advance, or whose image is
+            byte-identical to the previous one (a frozen camera), before stopping.
         effort_limits: joint -> effort fraction set on the driver while the skill runs.
+        call_timeout: wall-clock seconds a driver command or stop may take before it counts as
+            hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
     """
 
     max_force: float = 8.0
@@ -144,10 +152,13 @@ class Safety:
     effort_limits: dict[str, float] = field(
         default_factory=lambda: {"lift": 0.8, "arm": 0.8, "base": 0.8}
     )
+    call_timeout: float | None = 1.0
 
     def __post_init__(self) -> None:
         if not (self.max_force > 0 and self.timeout > 0 and self.stale_after > 0):
             raise InvalidInputError("max_force, timeout and stale_after must be positive")
+        if self.call_timeout is not None and not self.call_timeout > 0:
+            raise InvalidInputError(f"call_timeout must be positive, got {self.call_timeout}")
         for j, f in self.effort_limits.items():
             if not 0 < f <= 1:
                 raise InvalidInputError(f"effort limit for {j!r} must lie in (0, 1], got {f}")
@@ -169,6 +180,42 @@ class Observation:
 
 
 Observer = Callable[[Observation, dict[str, Any]], None]
+
+
+def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -> Any:
+    """Run a driver call; raise DriverError if it has not returned within ``timeout`` wall s.
+
+    A hung call is left on its daemon thread (it cannot be killed); the caller goes on to stop
+    the robot. Wall-clock, not frame time: while a call hangs no frame arrives.
+    """
+    if timeout is None:
+        return fn()
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["value"] = fn()
+        except BaseException as exc:
+            box["error"] = exc
+
+    worker = threading.Thread(target=target, name=f"vpec-call:{what}", daemon=True)
+    worker.start()
+    worker.join(timeout)
+    if worker.is_alive():
+        raise DriverError(f"driver call {what} did not return within {timeout:g} s (hung)")
+    if "error" in box:
+        raise box["error"]
+    return box.get("value")
+
+
+def _unusable(pimg: PressureImage, frame: Frame) -> str | None:
+    """Why an estimate cannot be used as a measurement (None if it can)."""
+    w, h = frame.size
+    if pimg.pressure.shape != (h, w):
+        return f"estimate shape {pimg.pressure.shape} differs from the frame's {(h, w)}"
+    if not np.isfinite(pimg.pressure).all():
+        return "estimate contains NaN or infinite pressure"
+    return None
 
 
 class SkillContext:
@@ -204,6 +251,7 @@ class SkillContext:
         self.last_estimator_error: str | None = None
         self._index = 0
         self._frozen = 0
+        self._digest: int | None = None
         self._pending: dict[str, Any] | None = None
 
     def step(self) -> Observation:
@@ -212,9 +260,14 @@ class SkillContext:
         frame = self.camera.read()
         prev = self.last.t if self.last is not None else None
         t = frame.timestamp
+        digest = zlib.crc32(frame.image)
+        same_image = digest == self._digest
+        self._digest = digest
         if prev is not None and t <= prev:
             self._frozen += 1
             t = prev
+        elif same_image:
+            self._frozen += 1
         else:
             self._frozen = 0
         try:
@@ -225,6 +278,11 @@ class SkillContext:
             pimg = None
             self.estimator_errors += 1
             self.last_estimator_error = f"{type(exc).__name__}: {exc}"
+        why = _unusable(pimg, frame) if pimg is not None else None
+        if why is not None:
+            pimg = None
+            self.estimator_errors += 1
+            self.last_estimator_error = why
         if self._frozen:
             pimg = None
         state = self.filter.update(pimg, t)
@@ -279,7 +337,8 @@ class SkillContext:
         row["cop_u"], row["cop_v"] = (s.cop if s.cop else (None, None))
         for j in ("lift", "arm", "base", "gripper"):
             row[j] = r.positions.get(j)
-        row["lift_effort"] = r.efforts.get("lift")
+        for j in ("lift", "arm", "base", "gripper"):
+            row[f"{j}_effort"] = r.efforts.get(j)
         row["faults"] = ",".join(sorted(r.faults))
         if obs.truth is not None:
             row["gt_force"] = obs.truth.force
@@ -574,7 +633,7 @@ class Skill(abc.ABC, Generic[P]):
         if self.ctx is None:
             return None
         try:
-            self.ctx.driver.stop()
+            call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout)
         except Exception as exc:
             return f"{type(exc).__name__}: {exc}"
         return None
@@ -582,5 +641,9 @@ class Skill(abc.ABC, Generic[P]):
     def command(self, joint: Joint, value: float) -> None:
         """Move ``joint`` to ``value`` within the driver's limits."""
         assert self.ctx is not None
-        lo, hi = self.ctx.driver.joint_limits().get(joint, (-math.inf, math.inf))
-        self.ctx.driver.move_to(joint, float(min(max(value, lo), hi)))
+        drv = self.ctx.driver
+        lo, hi = drv.joint_limits().get(joint, (-math.inf, math.inf))
+        target = float(min(max(value, lo), hi))
+        call_with_timeout(
+            f"move_to({joint})", lambda: drv.move_to(joint, target), self.safety.call_timeout
+        )

@@ -7,6 +7,7 @@ holding force; lift; verify the object stays held for ``hold_time``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -170,6 +171,11 @@ class GraspSmallObject(Skill[GraspParams]):
             return None
         return _Outcome(st, res.reason, f"{self._child.name}: {res.message}")
 
+    def _known_force_params(self) -> ForceParams:
+        k = self.regulator.stiffness
+        fp = self.params.force_params
+        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
+
     def _joints(self, obs: Observation) -> FloatArray:
         js = self.params.probe.joints
         try:
@@ -223,13 +229,13 @@ class GraspSmallObject(Skill[GraspParams]):
         if r is not None:
             return r  # type: ignore[return-value]
         assert self._child is not None
-        self.regulator.stiffness = self._child.regulator.stiffness  # type: ignore[attr-defined]
+        self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
         if self.jacobian is None:
             self._enter("probe")
             self._child = self.start_child(
                 ProbeJacobian(ProbeParams(**{**self.params.probe.__dict__, "point": "fingertips",
                                              "force": self.params.force,
-                                             "force_params": self.params.force_params}))
+                                             "force_params": self._known_force_params()}))
             )
         else:
             self._enter("servo")

@@ -107,6 +107,13 @@ class ForceRegulator:
             coarse_band=self.p.coarse_band,
         )
 
+    def set_stiffness(self, stiffness: float | None) -> None:
+        """Use a known contact stiffness (N/m) and re-derive the controller from it."""
+        if stiffness is None or stiffness <= 0:
+            return
+        self.stiffness = float(stiffness)
+        self.controller = self._make_controller()
+
     def observe_stiffness(self, obs: Observation) -> None:
         """Collect (lift, force) pairs in contact and fit the stiffness once they span enough."""
         if self.p.stiffness is not None or self.stiffness is not None:
@@ -120,8 +127,7 @@ class ForceRegulator:
         if len(z) >= 4 and np.ptp(f) > 0.6 and np.ptp(z) > 5e-4:
             slope = -float(np.polyfit(z, f, 1)[0])
             if slope > 10:
-                self.stiffness = float(np.clip(slope, 20.0, 1e5))
-                self.controller = self._make_controller()
+                self.set_stiffness(float(np.clip(slope, 20.0, 1e5)))
 
     def step(self, obs: Observation, target: float) -> float:
         """Command the lift for this frame; returns the displacement asked for (m, + = up)."""

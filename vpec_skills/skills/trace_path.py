@@ -7,6 +7,7 @@ image point they servo (pressure maximum, fingertip mean, centre of pressure).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -119,6 +120,26 @@ def px_per_metre(homography: npt.ArrayLike, at_px: npt.ArrayLike) -> float:
     return float(np.mean([np.linalg.norm(pts[1] - pts[0]), np.linalg.norm(pts[2] - pts[0])]) / d)
 
 
+def kinematic_jacobian(
+    homography: npt.ArrayLike,
+    at_xy: npt.ArrayLike,
+    axes: npt.ArrayLike = ((1.0, 0.0), (0.0, 1.0)),
+) -> FloatArray:
+    """Image Jacobian (2 x n, px/m) of joints that move the contact along surface ``axes``.
+
+    ``axes`` has one row per joint: the surface direction (x, y) a unit joint motion moves the
+    contact (base = +x, arm = +y by default). This is what a rigid robot with a calibrated
+    camera would use; a soft gripper's contact does not follow it exactly.
+    """
+    H = np.asarray(homography, dtype=np.float64)
+    xy = np.asarray(at_xy, dtype=np.float64).reshape(2)
+    A = np.asarray(axes, dtype=np.float64).reshape(-1, 2)
+    d = 1e-4
+    p0 = apply_homography(H, xy)[0]
+    cols = [(apply_homography(H, xy + d * a)[0] - p0) / d for a in A]
+    return np.asarray(np.stack(cols, axis=1), dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class ProbeParams:
     """Parameters of :class:`ProbeJacobian`.
@@ -135,6 +156,8 @@ class ProbeParams:
         force: force held during probing (N), None = keep the force at start.
         force_params: lift regulation while probing.
         return_to_start: move each joint back after probing it.
+        speed: joint speed of the probing motion (m/s), slow so the contact is not jerked.
+        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
         timeout: frame-time budget (s).
     """
 
@@ -148,6 +171,8 @@ class ProbeParams:
     force: float | None = None
     force_params: ForceParams = field(default_factory=ForceParams)
     return_to_start: bool = True
+    speed: float = 0.01
+    contact_lost_time: float = 0.5
     timeout: float = 40.0
 
 
@@ -186,8 +211,15 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._m0: FloatArray | None = None
         self._cols: list[FloatArray] = []
         self._q_prev: FloatArray | None = None
+        self._goal: tuple[str, float] | None = None
+        self._cmd = 0.0
+        self._no_contact_since: float | None = None
         self._dqs: list[float] = []
         self.phase = "probe"
+
+    def _move(self, joint: str, start: float, goal: float) -> None:
+        self._cmd = start
+        self._goal = (joint, goal)
 
     def _measure(self, obs: Observation) -> FloatArray | None:
         pt = servo_point(obs.state, self.params.point)
@@ -206,8 +238,24 @@ class ProbeJacobian(Skill[ProbeParams]):
             self._target_force = max(obs.state.force, 0.5)
         self.regulator.step(obs, self._target_force)
         if not obs.state.contact:
-            return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
+            if self._no_contact_since is None:
+                self._no_contact_since = obs.t
+            if obs.t - self._no_contact_since > p.contact_lost_time:
+                return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
+        else:
+            self._no_contact_since = None
         joint = p.joints[self._joint_i]
+        if self._goal is not None:
+            dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+            jn, goal = self._goal
+            step = float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
+            self._cmd += step
+            self.command(jn, self._cmd)  # type: ignore[arg-type]
+            if abs(goal - self._cmd) < 1e-9:
+                self._goal = None
+            self._wait = p.settle_frames
+            self._samples = []
+            return None
         q = obs.robot.positions.get(joint)
         if q is None:
             return fail(Reason.DRIVER_ERROR, f"the driver reports no {joint!r} position")
@@ -226,7 +274,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             if m is None:
                 return None
             self._m0, self._q0[joint] = m, q
-            self.command(joint, q + self._dist)  # type: ignore[arg-type]
+            self._move(joint, q, q + self._dist)
             self._q_prev = None
             self._stage, self._wait = "measure1", p.settle_frames
             return None
@@ -238,7 +286,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             dq = q - self._q0[joint]
             dm = m - self._m0
             if p.return_to_start:
-                self.command(joint, self._q0[joint])  # type: ignore[arg-type]
+                self._move(joint, q, self._q0[joint])
             self._q_prev = None
             if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
                 if self._dist * 2 > p.max_distance + 1e-12:
@@ -395,6 +443,11 @@ class TracePath(Skill[TracePathParams]):
         if p.jacobian is not None:
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
+    def _known_force_params(self) -> ForceParams:
+        k = self.regulator.stiffness
+        fp = self.params.force_params
+        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
+
     def _joint_positions(self, obs: Observation) -> FloatArray:
         joints = self.params.probe.joints
         try:
@@ -435,14 +488,14 @@ class TracePath(Skill[TracePathParams]):
                 out = self._run_child(obs)
                 if out is not None or self._child.status is Status.RUNNING:
                     return out
-                self.regulator.stiffness = self._child.regulator.stiffness  # type: ignore[attr-defined]
+                self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
             self._child = None
             self.phase = "probe" if self.jacobian is None else "start"
             if self.phase == "probe":
                 self._child = self.start_child(
                     ProbeJacobian(
                         ProbeParams(**{**p.probe.__dict__, "point": p.point, "force": p.force,
-                                       "force_params": p.force_params})
+                                       "force_params": self._known_force_params()})
                     )
                 )
             return None
