@@ -267,3 +267,11 @@ def test_mujoco_rendered_board(
     assert _outline_error(res.calibration.homography, H_true, REFERENCE_BOARD) <= 2.0
     corners_true = apply_homography(H_true, REFERENCE_BOARD.corners_m()[res.detection.ids])
     assert np.max(np.linalg.norm(res.detection.corners - corners_true, axis=1)) <= 1.5
+
+
+def test_paths_expand_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("HOME", str(tmp_path))
+    img, _ = _synth(*_pose((0.083, 0.05, -0.35)))
+    save_calibration("~/cam.json", calibrate(img, K=K_TRUE))
+    assert (tmp_path / "cam.json").is_file()
+    assert load_calibration("~/cam.json").width == W

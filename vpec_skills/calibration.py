@@ -394,7 +394,7 @@ def calibrate(
 
 def save_calibration(path: str | os.PathLike[str], result: CalibrationResult) -> Path:
     """Write the calibration JSON that :func:`load_calibration` reads; returns the path."""
-    p = Path(path)
+    p = Path(path).expanduser()
     doc = {
         "format": CALIBRATION_FORMAT,
         "version": CALIBRATION_VERSION,
@@ -414,7 +414,7 @@ def save_calibration(path: str | os.PathLike[str], result: CalibrationResult) ->
 def load_calibration(path: str | os.PathLike[str], camera: int = 0) -> CameraCalibration:
     """Read a camera calibration: our calibration JSON, a bare CameraCalibration entry, or camera
     ``camera`` of a VPEC sequence's metadata.json (or its folder)."""
-    p = Path(path)
+    p = Path(path).expanduser()
     if p.is_dir():
         p = p / "metadata.json"
     try:

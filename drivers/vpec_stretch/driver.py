@@ -315,9 +315,9 @@ class StretchDriver(RobotDriver):
                 cm = getattr(robot, j).params["contact_models"]["effort_pct"]
                 neg, pos = (float(v) for v in cm["contact_thresh_default"])
                 hold = self._hold.get(j, 0.0)
-                out[j] = max(0.0, min(pos - hold, hold - neg)) / 100.0
+                out[j] = min(1.0, max(0.01, min(pos - hold, hold - neg) / 100.0))
             cmb = robot.base.params["contact_models"]["effort_pct"]
-            out["base"] = abs(cmb["contact_thresh_translate_default"]) / 100.0
+            out["base"] = min(1.0, max(0.01, abs(cmb["contact_thresh_translate_default"]) / 100))
         out.update(self._limits)
         return out
 

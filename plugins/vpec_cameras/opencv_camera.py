@@ -98,6 +98,8 @@ class OpenCVCamera(Camera):
             else calibration
         )
         self.kind = self._kind(source)
+        if self.kind in ("file", "folder"):
+            self.source = str(Path(str(source)).expanduser())
         self._cap: Any = None
         self._files: list[Path] = []
         self._times: list[float] | None = None
