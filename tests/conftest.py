@@ -3,19 +3,10 @@
 from __future__ import annotations
 
 import os
-import sys
-from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-# Built-in plugin packages added after an editable install are not in its import map until
-# `pip install -e .` runs again; let the tests find them beside the ones that are mapped.
-_ROOT = Path(__file__).resolve().parent.parent
-for _d in ("drivers", "plugins"):
-    if str(_ROOT / _d) not in sys.path:
-        sys.path.append(str(_ROOT / _d))
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
