@@ -1,0 +1,70 @@
+"""Evaluation: VPEC's metrics on crops at 480 x 384, the Table I comparison and its table."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from vpec_vpecnet.dataset import PressureCrops, split_sequences
+from vpec_vpecnet.evaluate import (
+    PAPER_TABLE_I,
+    eval_dataset,
+    evaluate_model,
+    format_table,
+    meets_table_i,
+)
+from vpec_vpecnet.model import FPN, build_light
+from vpecnet_synthetic import make_sequences
+
+torch.set_num_threads(1)
+
+
+class _Oracle(FPN):
+    """Predicts the true classes (from the dataset) so the metrics must come out perfect."""
+
+    def __init__(self, ds: PressureCrops) -> None:
+        net = build_light(input_size=(64, 48))
+        super().__init__(net.encoder, (3, 16, 24, 32, 64, 96), input_size=(64, 48),
+                         variant="light", stride=16, pyramid_channels=48,
+                         segmentation_channels=32, gn_groups=8)
+        self.ds, self.i = ds, 0
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out = []
+        for _ in range(x.shape[0]):
+            _, y = PressureCrops.__getitem__(self.ds, self.order[self.i])
+            self.i += 1
+            out.append(torch.nn.functional.one_hot(y, 9).permute(2, 0, 1).float() * 10)
+        return torch.stack(out)
+
+
+def test_metrics_of_a_perfect_and_a_blind_model(tmp_path: Path) -> None:
+    seqs = split_sequences(make_sequences(tmp_path), "test")
+    ds = eval_dataset(seqs, build_light(input_size=(64, 48)), "tendon")
+    assert ds.target_size == (480, 384) and len(ds) == 18
+    truth = PressureCrops(seqs, (480, 384), "tendon")
+    oracle = _Oracle(truth)
+    oracle.order = list(range(len(ds)))  # type: ignore[attr-defined]
+    res = evaluate_model(oracle, ds, "tendon", show_progress=False)
+    assert res["temporal_accuracy"] == 1.0
+    assert res["contact_iou"] > 0.95 and res["volumetric_iou"] > 0.6
+    blind = build_light(input_size=(64, 48))
+    with torch.no_grad():
+        blind.segmentation_head[0].bias.copy_(torch.tensor([9.0, 0, 0, 0, 0, 0, 0, 0, 0]))
+    res0 = evaluate_model(blind, ds, "tendon", show_progress=False)
+    assert res0["contact_iou"] == 0.0 and res0["volumetric_iou"] == 0.0
+    assert 0 < res0["temporal_accuracy"] < 1
+    assert res0["mae_pa"] > res["mae_pa"]
+
+
+def test_table_i_comparison() -> None:
+    ok = {"temporal_accuracy": 0.97, "contact_iou": 0.70, "volumetric_iou": 0.6, "mae_pa": 4.0,
+          "frames": 10}
+    assert meets_table_i(ok, "tendon") == {"temporal_accuracy": True, "contact_iou": False,
+                                           "volumetric_iou": True}
+    text = format_table({"tendon": ok})
+    assert "95.9%" in text and "70.0%" in text and "paper" in text
+    assert PAPER_TABLE_I["pneumatic"]["contact_iou"] == pytest.approx(0.633)
+    assert np.isfinite(PAPER_TABLE_I["tendon"]["mae_pa"])
