@@ -138,8 +138,10 @@ class Safety:
         max_force: force ceiling (N) on the filtered or the raw estimate.
         timeout: frame-time budget of the skill (s).
         stale_after: frame time without a pressure measurement before stopping (s).
-        max_frozen_frames: frames in a row whose timestamp does not advance, or whose image is
-            byte-identical to the previous one (a frozen camera), before stopping.
+        max_frozen_frames: frames in a row whose timestamp does not advance before stopping.
+        max_identical_frames: frames in a row whose image is byte-identical to the previous one
+            (a frozen camera repeating its last image under new timestamps) before stopping;
+            None turns the check off (for test worlds that draw a static image).
         effort_limits: joint -> effort fraction set on the driver while the skill runs.
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
             hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
@@ -152,6 +154,7 @@ class Safety:
     effort_limits: dict[str, float] = field(
         default_factory=lambda: {"lift": 0.8, "arm": 0.8, "base": 0.8}
     )
+    max_identical_frames: int | None = None
     call_timeout: float | None = 1.0
 
     def __post_init__(self) -> None:
@@ -177,6 +180,7 @@ class Observation:
     robot: RobotState
     truth: GroundTruth | None
     frozen_frames: int = 0
+    identical_frames: int = 0
 
 
 Observer = Callable[[Observation, dict[str, Any]], None]
@@ -252,6 +256,7 @@ class SkillContext:
         self._index = 0
         self._frozen = 0
         self._digest: int | None = None
+        self._identical = 0
         self._pending: dict[str, Any] | None = None
 
     def step(self) -> Observation:
@@ -260,14 +265,12 @@ class SkillContext:
         frame = self.camera.read()
         prev = self.last.t if self.last is not None else None
         t = frame.timestamp
-        digest = zlib.crc32(frame.image)
-        same_image = digest == self._digest
+        digest = zlib.crc32(np.ascontiguousarray(frame.image).data)
+        self._identical = self._identical + 1 if digest == self._digest else 0
         self._digest = digest
         if prev is not None and t <= prev:
             self._frozen += 1
             t = prev
-        elif same_image:
-            self._frozen += 1
         else:
             self._frozen = 0
         try:
@@ -298,6 +301,7 @@ class SkillContext:
             robot=robot,
             truth=truth,
             frozen_frames=self._frozen,
+            identical_frames=self._identical,
         )
         self._index += 1
         self.last = obs
@@ -568,6 +572,11 @@ class Skill(abc.ABC, Generic[P]):
             raise SafetyStop(
                 Reason.STALE_ESTIMATE,
                 f"frame timestamps stopped advancing for {obs.frozen_frames} frames",
+            )
+        if s.max_identical_frames is not None and obs.identical_frames >= s.max_identical_frames:
+            raise SafetyStop(
+                Reason.STALE_ESTIMATE,
+                f"the camera repeated the same image for {obs.identical_frames} frames (frozen)",
             )
         if obs.state.frame_age > s.stale_after:
             extra = ""
