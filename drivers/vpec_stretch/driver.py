@@ -23,6 +23,7 @@ import importlib
 import logging
 import math
 import os
+from collections import deque
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -105,7 +106,8 @@ class StretchDriver(RobotDriver):
         self._robot: Any = None
         self._latched: set[str] = set()
         self._hold: dict[str, float] = {}
-        self.clipped: list[tuple[str, float, float]] = []
+        self.clipped: deque[tuple[str, float, float]] = deque(maxlen=100)
+        """The latest targets clipped to a joint's limits: (joint, asked, commanded)."""
 
     # ----------------------------------------------------------------- connection
     @property
