@@ -3,7 +3,9 @@ github.com/sensel/sensel-api, sensel-lib-wrappers/sensel-lib-python, with libsen
 
 The Morph has 185 x 105 sensels at 1.25 mm. Its ``force_array`` values are converted with VPEC's
 constant (1736 counts per newton, the unit VPEC's recordings store), so frames recorded here
-match the published data; pass ``newtons_per_count`` for a different calibration.
+match the published data; pass ``newtons_per_count`` for a different calibration. The scale
+has not been checked on a device here: put a known weight on the sensor once (500 g = 4.90 N)
+and compare ``SensorFrame.force`` before recording a data set.
 """
 
 from __future__ import annotations
