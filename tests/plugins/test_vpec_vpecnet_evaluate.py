@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,17 +25,21 @@ torch.set_num_threads(1)
 class _Oracle(FPN):
     """Predicts the true classes (from the dataset) so the metrics must come out perfect."""
 
+    ds: PressureCrops
+    order: list[int]
+    i: int
+
     def __init__(self, ds: PressureCrops) -> None:
         net = build_light(input_size=(64, 48))
         super().__init__(net.encoder, (3, 16, 24, 32, 64, 96), input_size=(64, 48),
                          variant="light", stride=16, pyramid_channels=48,
                          segmentation_channels=32, gn_groups=8)
-        self.ds, self.i = ds, 0
+        self.ds, self.i, self.order = ds, 0, list(range(len(ds)))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         out = []
         for _ in range(x.shape[0]):
-            _, y = PressureCrops.__getitem__(self.ds, self.order[self.i])
+            _, y = self.ds[self.order[self.i]]
             self.i += 1
             out.append(torch.nn.functional.one_hot(y, 9).permute(2, 0, 1).float() * 10)
         return torch.stack(out)
@@ -46,13 +51,13 @@ def test_metrics_of_a_perfect_and_a_blind_model(tmp_path: Path) -> None:
     assert ds.target_size == (480, 384) and len(ds) == 18
     truth = PressureCrops(seqs, (480, 384), "tendon")
     oracle = _Oracle(truth)
-    oracle.order = list(range(len(ds)))  # type: ignore[attr-defined]
     res = evaluate_model(oracle, ds, "tendon", show_progress=False)
     assert res["temporal_accuracy"] == 1.0
     assert res["contact_iou"] > 0.95 and res["volumetric_iou"] > 0.6
     blind = build_light(input_size=(64, 48))
+    head: Any = blind.segmentation_head
     with torch.no_grad():
-        blind.segmentation_head[0].bias.copy_(torch.tensor([9.0, 0, 0, 0, 0, 0, 0, 0, 0]))
+        head[0].bias.copy_(torch.tensor([9.0, 0, 0, 0, 0, 0, 0, 0, 0]))
     res0 = evaluate_model(blind, ds, "tendon", show_progress=False)
     assert res0["contact_iou"] == 0.0 and res0["volumetric_iou"] == 0.0
     assert 0 < res0["temporal_accuracy"] < 1
