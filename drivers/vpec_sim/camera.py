@@ -57,6 +57,7 @@ class SimCamera(Camera):
         lighting: "both", "left" or "right" lamp(s) on; default the scene's.
         motion_blur: exposure time in seconds (averaging sub-step renders), or None.
         blur_samples: renders averaged per frame when blurring.
+        shadows: cast shadows from one lamp (about 2-3x the render time on a CPU renderer).
     """
 
     def __init__(
@@ -68,6 +69,7 @@ class SimCamera(Camera):
         lighting: str | None = None,
         motion_blur: float | None = None,
         blur_samples: int = 3,
+        shadows: bool = True,
     ) -> None:
         world = getattr(driver, "world", None)
         if world is None:
@@ -95,6 +97,7 @@ class SimCamera(Camera):
         self.lighting = lighting
         self.motion_blur = motion_blur
         self.blur_samples = max(2, int(blur_samples))
+        self.shadows = bool(shadows)
         self.cam_id = int(world.model.camera(self.name).id)
         K, R, t = camera_matrices(world, self.cam_id, self.width, self.height)
         self.K, self.R, self.t = K, R, t
@@ -127,7 +130,7 @@ class SimCamera(Camera):
         for key, flag in zip(("left", "right"), on, strict=True):
             lid = m.light(self.world.info.lights[key]).id
             m.light_active[lid] = flag
-            m.light_castshadow[lid] = key == shadow
+            m.light_castshadow[lid] = self.shadows and key == shadow
         self._renderer.update_scene(self.world.data, camera=self.cam_id)
         return np.asarray(self._renderer.render())
 

@@ -117,7 +117,7 @@ class _BaseMove:
 @dataclass
 class _TipFriction:
     stuck: bool = True
-    last_xy: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    last_xy: tuple[float, float] = (0.0, 0.0)
 
 
 def _bisect_inverse(fn: Any, value: float, lo: float, hi: float) -> float:
@@ -213,6 +213,8 @@ class World:
         self._contact_geom_ids = {m.geom(g).id for g in self.info.contact_geoms}
         self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
         self._tip_site = [m.site(f"{s}_tip_site").id for s in ("r", "l")]
+        self._palm = int(m.body("palm").id)
+        self._stick_slip = bool(self.scene.imperfections.stick_slip)
         if self.info.gripper == "tendon":
             self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
 
@@ -270,7 +272,9 @@ class World:
                     d.qpos[m.joint(f"{side}_bend{i}").qposadr[0]] = pneumatic_rest(i) + tau / PNEU_K
         self._apply_ctrl()
         mujoco.mj_forward(m, d)
-        self._tips = [_TipFriction(True, d.site_xpos[s][:2].copy()) for s in self._tip_site]
+        self._tips = [_TipFriction(True, (float(d.site_xpos[s][0]), float(d.site_xpos[s][1])))
+                      for s in self._tip_site]
+        self._axis_list = list(self.axes.values())
         self._set_friction()
         self._gt_cache = None
         self.history = {}
@@ -348,32 +352,32 @@ class World:
         d = self.data
         f = d.actuator_force
         ax = self.axes
+        act = self._act
         out = {
-            "lift": f[self._act["lift"]] / ax["lift"].spec.max_effort,
-            "arm": f[self._act["arm"]] / ax["arm"].spec.max_effort,
-            "wrist_yaw": f[self._act["wrist_yaw"]] / ax["wrist_yaw"].spec.max_effort,
+            "lift": float(f[act["lift"]]) / ax["lift"].spec.max_effort,
+            "arm": float(f[act["arm"]]) / ax["arm"].spec.max_effort,
+            "wrist_yaw": float(f[act["wrist_yaw"]]) / ax["wrist_yaw"].spec.max_effort,
         }
-        bx, by = f[self._act["base_x"]], f[self._act["base_y"]]
+        bx, by = float(f[act["base_x"]]), float(f[act["base_y"]])
         yaw = float(d.qpos[self._qadr["base_yaw"]])
         out["base"] = (math.cos(yaw) * bx + math.sin(yaw) * by) / ax["base"].spec.max_effort
+        g = self._grip_act
         if self.info.gripper == "tendon":
-            out["gripper"] = (
-                -0.5 * float(f[self._grip_act[0]] + f[self._grip_act[1]]) / TENDON_MAX_TORQUE
-            )
+            out["gripper"] = -0.5 * (float(f[g[0]]) + float(f[g[1]])) / TENDON_MAX_TORQUE
         else:
-            p_cmd = float(d.ctrl[self._grip_act[0]])
-            p_free = self._pneu_pressure(self.aperture())
-            out["gripper"] = p_cmd - p_free
+            out["gripper"] = float(d.ctrl[g[0]]) - self._pneu_pressure(self.aperture())
         return out
 
     def _physics_step(self, advance_profiles: bool) -> None:
-        m, d = self.model, self.data
         if advance_profiles:
-            for ax in self.axes.values():
-                ax.step(self.dt)
+            dt = self.dt
+            for ax in self._axis_list:
+                if ax.vel != 0.0 or ax.motor != ax.goal:
+                    ax.step(dt)
             self._apply_ctrl()
-        mujoco.mj_step(m, d)
-        self._update_friction()
+        mujoco.mj_step(self.model, self.data)
+        if self._stick_slip:
+            self._update_friction()
         raw = self._raw_efforts()
         a = self.dt / EFFORT_TAU
         for name, ax in self.axes.items():
@@ -410,14 +414,14 @@ class World:
 
     def _update_friction(self) -> None:
         imp = self.scene.imperfections
-        if not imp.stick_slip:
-            return
         changed = False
+        xpos = self.data.site_xpos
+        inv_dt = 1.0 / self.dt
         for k, s in enumerate(self._tip_site):
-            xy = self.data.site_xpos[s][:2]
+            x, y = float(xpos[s, 0]), float(xpos[s, 1])
             tf = self._tips[k]
-            speed = float(np.hypot(*(xy - tf.last_xy))) / self.dt
-            tf.last_xy = xy.copy()
+            speed = math.hypot(x - tf.last_xy[0], y - tf.last_xy[1]) * inv_dt
+            tf.last_xy = (x, y)
             if tf.stuck and speed > imp.slip_speed:
                 tf.stuck, changed = False, True
             elif not tf.stuck and speed < 0.5 * imp.slip_speed:
@@ -486,10 +490,9 @@ class World:
         if self.info.gripper == "tendon":
             th = 0.5 * sum(float(d.qpos[q]) for q in self._close_q)
             return tendon_aperture(th)
-        palm = self.model.body("palm").id
-        R = d.xmat[palm].reshape(3, 3)
+        R = d.xmat[self._palm]
         a, b = (d.site_xpos[s] for s in self._tip_site)
-        gap = abs(float((a - b) @ R[:, 0]))
+        gap = abs(float((a[0] - b[0]) * R[0] + (a[1] - b[1]) * R[3] + (a[2] - b[2]) * R[6]))
         return gap - 2 * PNEU_RADIUS * 0.85
 
     def positions(self) -> dict[str, float]:
