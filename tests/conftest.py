@@ -17,12 +17,3 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "hardware" in item.keywords:
             item.add_marker(skip)
-
-
-@pytest.fixture(autouse=True)
-def _fresh_stevedore_cache(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Give each test stevedore's per-process entry-point cache fresh, so one test's plugin
-    lookups cannot hide entry points another test installs (tests/test_registry.py does)."""
-    from stevedore import ExtensionManager
-
-    monkeypatch.setattr(ExtensionManager, "ENTRY_POINT_CACHE", {})

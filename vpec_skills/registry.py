@@ -67,7 +67,12 @@ def available(namespace: str) -> list[str]:
 
 
 def load_plugin_class(namespace: str, name: str) -> Any:
-    """Import and return the object registered as ``name`` in ``namespace``."""
+    """Import and return the object registered as ``name`` in ``namespace``.
+
+    stevedore keeps a per-process entry-point cache that would hide plugins installed after the
+    first lookup; it is dropped for this namespace so every load sees what is installed now.
+    """
+    stevedore.ExtensionManager.ENTRY_POINT_CACHE.pop(namespace, None)
     try:
         mgr = stevedore.DriverManager(
             namespace,
@@ -101,7 +106,7 @@ def _check_interface(obj: Any, iface: type, namespace: str, name: str) -> None:
     )
 
 
-def load(namespace: str, name: str, **options: Any) -> Any:
+def load(namespace: str, name: str, /, **options: Any) -> Any:
     """Load plugin ``name`` of ``namespace``, construct it with ``options`` and check its type."""
     if namespace not in NAMESPACES:
         raise PluginNotFoundError(
@@ -128,31 +133,31 @@ def load(namespace: str, name: str, **options: Any) -> Any:
     return obj
 
 
-def load_camera(name: str, **options: Any) -> Camera:
+def load_camera(name: str, /, **options: Any) -> Camera:
     """Load the camera plugin ``name``, e.g. ``load_camera("sim", driver=drv, view=0)``."""
     cam: Camera = load("vpec_skills.cameras", name, **options)
     return cam
 
 
-def load_estimator(name: str, **options: Any) -> PressureEstimator:
+def load_estimator(name: str, /, **options: Any) -> PressureEstimator:
     """Load the pressure estimator plugin ``name``, e.g. ``load_estimator("vpecnet")``."""
     est: PressureEstimator = load("vpec_skills.estimators", name, **options)
     return est
 
 
-def load_driver(name: str, **options: Any) -> RobotDriver:
+def load_driver(name: str, /, **options: Any) -> RobotDriver:
     """Load the robot driver plugin ``name``, e.g. ``load_driver("sim", seed=0)``."""
     drv: RobotDriver = load("vpec_skills.drivers", name, **options)
     return drv
 
 
-def load_detector(name: str, **options: Any) -> ObjectDetector:
+def load_detector(name: str, /, **options: Any) -> ObjectDetector:
     """Load the object detector plugin ``name``, e.g. ``load_detector("color", preset="penny")``."""
     det: ObjectDetector = load("vpec_skills.detectors", name, **options)
     return det
 
 
-def load_sensor(name: str, **options: Any) -> PressureSensor:
+def load_sensor(name: str, /, **options: Any) -> PressureSensor:
     """Load the pressure sensor plugin ``name``."""
     sen: PressureSensor = load("vpec_skills.sensors", name, **options)
     return sen
