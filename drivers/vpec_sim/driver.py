@@ -3,6 +3,7 @@ with Stretch-like limits, guarded-contact faults and ground truth."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 from pathlib import Path
 from typing import Any
@@ -100,10 +101,8 @@ class SimDriver(RobotDriver):
         self.world.set_speed(joint, speed)
 
     def stop(self) -> None:
-        try:
+        with contextlib.suppress(Exception):
             self.world.stop()
-        except Exception:
-            pass
 
     def clear_faults(self) -> None:
         """Clear every effort-limit fault (a new command on a joint also clears its own)."""
@@ -213,6 +212,11 @@ class SimDriver(RobotDriver):
                 w.step_tick()
         self.wait_until_idle(1.0)
         return float(w.ground_truth().force)
+
+    @property
+    def fault_specs(self) -> list[dict[str, Any]]:
+        """The scene file's ``faults:`` entries (see :func:`vpec_skills.faults.wrap_faults`)."""
+        return [dict(f) for f in self.world.scene.faults]
 
     def ground_truth(self) -> GroundTruth:
         """The world's true force, pressure, fingertip contacts and objects now."""

@@ -17,6 +17,7 @@ import yaml
 
 from vpec_sim.objects import ObjectSpec, object_spec
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.faults import parse_faults
 from vpec_skills.types import GRIPPERS
 
 SCENES_DIR = Path(__file__).with_name("scenes")
@@ -42,7 +43,7 @@ class Placement:
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A camera: position (world/surface frame, m), the point it looks at, vertical field of view."""
+    """A camera: position (surface frame, m), the point it looks at, vertical field of view."""
 
     name: str
     pos: tuple[float, float, float]
@@ -111,6 +112,9 @@ class Scene:
     markers: tuple[tuple[float, float], ...] = ()
     robot: RobotStart = field(default_factory=RobotStart)
     imperfections: Imperfections = field(default_factory=Imperfections)
+    faults: tuple[dict[str, Any], ...] = ()
+    """Injected faults (``vpec_skills.faults.FaultSpec`` entries), applied by whoever runs a
+    skill in this scene through :func:`vpec_skills.faults.wrap_faults`."""
 
     def with_overrides(self, **kw: Any) -> Scene:
         """A copy with top-level scene keys replaced (validated like a scene file)."""
@@ -148,6 +152,7 @@ _TOP_KEYS = {
     "robot",
     "imperfections",
     "description",
+    "faults",
 }
 _TABLE_KEYS = {"color", "texture", "friction"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
@@ -181,7 +186,8 @@ def _check_keys(doc: Any, allowed: set[str], where: str) -> dict[str, Any]:
     bad = sorted(set(doc) - allowed)
     if bad:
         raise InvalidInputError(
-            f"{where}: unknown key(s) {', '.join(map(repr, bad))}; allowed: {', '.join(sorted(allowed))}"
+            f"{where}: unknown key(s) {', '.join(map(repr, bad))}; "
+            f"allowed: {', '.join(sorted(allowed))}"
         )
     return doc
 
@@ -215,7 +221,8 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
     if "gripper" in doc:
         if doc["gripper"] not in GRIPPERS:
             raise InvalidInputError(
-                f"{where}.gripper: unknown gripper {doc['gripper']!r}; grippers: {', '.join(GRIPPERS)}"
+                f"{where}.gripper: unknown gripper {doc['gripper']!r}; "
+                f"grippers: {', '.join(GRIPPERS)}"
             )
         kw["gripper"] = doc["gripper"]
     if "sensor" in doc:
@@ -324,6 +331,16 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
                     attr = _IMP_KEYS[group][k]
                     ik[attr] = _bool(v, f"{gw}.{k}") if k == "enabled" else _num(v, f"{gw}.{k}", 0)
             kw["imperfections"] = Imperfections(**ik)
+    if "faults" in doc:
+        fl = doc["faults"]
+        if not isinstance(fl, list) or not all(isinstance(f, dict) for f in fl):
+            raise InvalidInputError(f"{where}.faults: expected a list of fault mappings")
+        for i, f in enumerate(fl):
+            try:
+                parse_faults([f])
+            except (InvalidInputError, TypeError, ValueError) as exc:
+                raise InvalidInputError(f"{where}.faults[{i}]: {exc}") from None
+        kw["faults"] = tuple(dict(f) for f in fl)
     scene = Scene(**kw)
     if not scene.cameras:
         scene = Scene(**{**scene.__dict__, "cameras": rig_cameras()})
@@ -373,6 +390,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             group: {k: getattr(imp, attr) for k, attr in keys.items()}
             for group, keys in _IMP_KEYS.items()
         },
+        "faults": [dict(f) for f in scene.faults],
     }
 
 
