@@ -134,7 +134,9 @@ def test_driver_faults_raise_typed_errors_and_stop_passes_through() -> None:
 
 def test_driver_hang_blocks_on_sim_time_then_errors() -> None:
     inner = Still()
-    drv = FaultyDriver(inner, [FaultSpec("driver_hang", 0.0, params={"hang_s": 2.0})])
+    drv = FaultyDriver(
+        inner, [FaultSpec("driver_hang", 0.0, params={"hang_s": 2.0, "mode": "sim"})]
+    )
     with pytest.raises(DriverError, match="hung"):
         drv.move_by("arm", 0.01)
     assert inner.t == pytest.approx(2.0)
