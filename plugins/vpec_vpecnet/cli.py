@@ -89,8 +89,10 @@ def fresh_heldout(gripper: str, root: Path, sequences: int, frames: int, seed: i
 
 
 class EvaluateCommand(Command):
-    """The paper's metrics per gripper on held-out sequences (default: bundled models, fresh sim
-    frames)."""
+    """The paper's metrics per gripper on held-out sequences (default: bundled models, new frames).
+
+    With no arguments, every bundled model is evaluated on freshly simulated held-out sequences.
+    """
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("--model", action="append", help="checkpoint path or gripper name "

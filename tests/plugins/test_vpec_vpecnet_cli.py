@@ -1,0 +1,52 @@
+"""`vpec train`, `vpec evaluate --data` and `vpec estimate IMAGE` end to end on tiny data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from vpecnet_synthetic import make_sequences
+
+from vpec_skills.cli.main import main
+from vpec_skills.data.sequence import SequenceReader
+
+
+@pytest.mark.slow
+def test_train_evaluate_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = make_sequences(tmp_path / "data", n=2, frames=4)
+    run = tmp_path / "run"
+    assert main(["train", str(data), "--out", str(run), "--steps", "6", "--batch-size", "2",
+                 "--input-size", "64x48", "--threads", "1", "--val-every", "0", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["steps"] == 6 and Path(summary["model"]).is_file()
+
+    assert main(["evaluate", "--model", summary["model"], "--data", str(data), "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert set(rows["tendon"]) >= {"temporal_accuracy", "contact_iou", "volumetric_iou",
+                                   "mae_pa", "meets_paper"}
+
+    seq = data / "seq0"
+    r = SequenceReader(seq)
+    img = tmp_path / "frame.png"
+    cv2.imwrite(str(img), r.image(0, 0)[..., ::-1])
+    out = tmp_path / "est"
+    assert main(["estimate", str(img), "--calibration", str(seq), "--model", summary["model"],
+                 "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["gripper"] == "tendon" and len(doc["frames"]) == 1
+    assert doc["frames"][0]["force_n"] >= 0
+    assert (out / "overlay_00000.png").is_file() and (out / "estimate.json").is_file()
+
+
+def test_estimate_needs_a_calibration(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    img = tmp_path / "x.png"
+    cv2.imwrite(str(img), np.full((48, 64, 3), 128, np.uint8))
+    from vpec_vpecnet.checkpoint import save_model
+    from vpec_vpecnet.model import build_light
+
+    ck = save_model(tmp_path / "m.pt", build_light(), "tendon")
+    assert main(["estimate", str(img), "--model", str(ck)]) == 1
+    assert "--calibration" in capsys.readouterr().err
