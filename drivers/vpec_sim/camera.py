@@ -44,7 +44,7 @@ def camera_matrices(
 def surface_homography(K: FloatArray, R: FloatArray, t: FloatArray) -> FloatArray:
     """Homography from the surface plane z = 0 (m) into the image (px)."""
     H = K @ np.column_stack([R[:, 0], R[:, 1], t])
-    return H / H[2, 2]
+    return np.asarray(H / H[2, 2], dtype=np.float64)
 
 
 class SimCamera(Camera):

@@ -49,7 +49,8 @@ def _overlay(img: np.ndarray, p: np.ndarray, vmax: float | None) -> np.ndarray:
         return out
     heat = _heat(p, vmax).astype(np.float32)
     w = (p > 1.0)[..., None] * 0.6
-    return np.clip(img * (1 - w) + heat * w, 0, 255).astype(np.uint8)
+    res: np.ndarray = np.clip(img * (1 - w) + heat * w, 0, 255).astype(np.uint8)
+    return res
 
 
 def snapshot(

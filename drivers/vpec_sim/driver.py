@@ -220,7 +220,8 @@ class SimDriver(RobotDriver):
 
     def ground_truth(self) -> GroundTruth:
         """The world's true force, pressure, fingertip contacts and objects now."""
-        return self.world.ground_truth()
+        gt: GroundTruth = self.world.ground_truth()
+        return gt
 
     def __repr__(self) -> str:
         return f"SimDriver(scene={self.world.scene.name!r}, gripper={self.gripper!r})"

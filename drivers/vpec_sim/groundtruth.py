@@ -32,7 +32,7 @@ LAYER_K = {"tendon": 1500.0, "pneumatic": 900.0, "object": 20000.0}
 
 
 def _disc(radius: float, spacing: float) -> np.ndarray:
-    n = int(math.ceil(radius / spacing))
+    n = math.ceil(radius / spacing)
     g = np.arange(-n, n + 1) * spacing
     x, y = np.meshgrid(g, g)
     keep = x**2 + y**2 <= radius**2
@@ -67,7 +67,7 @@ def primitive_points(gtype: int, size: np.ndarray, spacing: float = SPACING) -> 
         th = math.pi * (1 + 5**0.5) * i
         p = np.stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi), np.cos(phi)], axis=1)
         scale = size[:3] if gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID else np.array([r, r, r])
-        return p * scale
+        return np.asarray(p * scale, dtype=np.float64)
     if gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
         r, h = float(size[0]), float(size[1])
         side = _ring(r, -h, h, spacing)
@@ -167,7 +167,7 @@ class PressureModel:
         grid = np.zeros(self.rows * self.cols)
         centroids: dict[int, np.ndarray] = {}
         kind = self.world.info.gripper
-        for g, (fn, pen, s, pts) in contacts.items():
+        for g, (fn, pen, s, _pts) in contacts.items():
             b = self._body_frame.get(g)
             if b is None:
                 P = self._points[g] @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
@@ -197,7 +197,9 @@ class PressureModel:
         img = grid.reshape(self.rows, self.cols)
         if img.any():
             total = img.sum()
-            img = cv2.GaussianBlur(img, (5, 5), 0.7, borderType=cv2.BORDER_CONSTANT)
+            img = np.asarray(
+                cv2.GaussianBlur(img, (5, 5), 0.7, borderType=cv2.BORDER_CONSTANT), np.float64
+            )
             s = img.sum()
             if s > 0:
                 img *= total / s

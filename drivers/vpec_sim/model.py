@@ -31,6 +31,7 @@ WRIST_DROP = 0.055
 ARM_MAX = 0.52
 LIFT_MAX = 1.1
 
+OBJ_SOFT = 'solref="0.004 1" solimp="0.95 0.99 0.0005"'
 BIT_SURFACE, BIT_LINK, BIT_OBJECT, BIT_LEFT, BIT_RIGHT = 1, 2, 4, 8, 16
 
 # Tendon gripper: rest shape of one finger in its own plane, (outward, down) metres from the root.
@@ -205,7 +206,8 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
         seg_len = math.hypot(dx, dz)
         if i > 0:
             xml.append(
-                f'<body name="{name}_flex{i}" pos="{_f(side * (x0 - pts[i - 1][0]), 0, z0 - pts[i - 1][1])}">'
+                f'<body name="{name}_flex{i}" '
+                f'pos="{_f(side * (x0 - pts[i - 1][0]), 0, z0 - pts[i - 1][1])}">'
             )
             depth += 1
         else:
@@ -222,7 +224,8 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
         xml.append(
             f'<geom name="{name}_strip{i}" type="box" size="{_f(0.0006, 0.0075, seg_len / 2)}" '
             f'pos="{_f(dx / 2, 0, dz / 2)}" euler="0 {math.atan2(dx, dz):.5g} 0" '
-            f'rgba="{rgba_flex}" mass="0.003" contype="{BIT_LINK}" conaffinity="{BIT_SURFACE | BIT_OBJECT}" '
+            f'rgba="{rgba_flex}" mass="0.003" contype="{BIT_LINK}" '
+            f'conaffinity="{BIT_SURFACE | BIT_OBJECT}" '
             f'group="1"/>'
         )
     x3, z3 = pts[-1]
@@ -253,7 +256,8 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
         f'contype="0" conaffinity="0" group="2"/>'
     )
     xml.append(
-        f'<site name="{name}_tip_site" pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT)}" size="0.002"/>'
+        f'<site name="{name}_tip_site" pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT)}" '
+        'size="0.002"/>'
     )
     xml.append("</body>")
     xml.extend(["</body>"] * (depth - 1))
@@ -296,13 +300,15 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
             f'conaffinity="{bits[1]}" condim="4" friction="1.0 0.02 0.001"/>'
         )
         xml.append(
-            f'<geom name="{name}_rib{i}" type="box" size="{_f(r * 0.55, r * 1.15, PNEU_LINK_LEN * 0.28)}" '
+            f'<geom name="{name}_rib{i}" type="box" '
+            f'size="{_f(r * 0.55, r * 1.15, PNEU_LINK_LEN * 0.28)}" '
             f'pos="{_f(side * r * 0.55, 0, -PNEU_LINK_LEN / 2)}" rgba="0.85 0.86 0.83 1" '
             f'mass="0.0005" contype="0" conaffinity="0" group="2"/>'
         )
         info.contact_geoms.append(geom)
     xml.append(
-        f'<site name="{name}_tip_site" pos="0 0 {-PNEU_LINK_LEN - PNEU_RADIUS * 0.85:.6g}" size="0.002"/>'
+        f'<site name="{name}_tip_site" pos="0 0 {-PNEU_LINK_LEN - PNEU_RADIUS * 0.85:.6g}" '
+        'size="0.002"/>'
     )
     info.tip_geoms.append(f"{name}_seg{PNEU_LINKS - 1}")
     info.tip_bodies.append(f"{name}_link{PNEU_LINKS - 1}")
@@ -384,11 +390,13 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         'rgb2="0.5 0.45 0.4" width="128" height="128"/>',
         '<material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>',
         cup_asset,
-        '<texture name="sky" type="skybox" builtin="flat" rgb1="0.93 0.93 0.93" rgb2="0.93 0.93 0.93" '
+        '<texture name="sky" type="skybox" builtin="flat" rgb1="0.93 0.93 0.93" '
+        'rgb2="0.93 0.93 0.93" '
         'width="16" height="16"/>',
     ]
     world = [
-        f'<geom name="floor" type="plane" pos="0 0 {floor_z:.6g}" size="3 3 0.1" material="floor_mat" '
+        f'<geom name="floor" type="plane" pos="0 0 {floor_z:.6g}" size="3 3 0.1" '
+        'material="floor_mat" '
         'contype="0" conaffinity="0"/>',
         f'<geom name="table" type="plane" pos="{_f(cx, cy + 0.1, z_table)}" '
         f'size="{_f(TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2, 0.05)}" material="table_mat" '
@@ -400,7 +408,8 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     for lx in (-1, 1):
         for ly in (-1, 1):
             world.append(
-                f'<geom type="box" pos="{_f(cx + lx * 0.46, cy + 0.1 + ly * 0.31, (z_table + floor_z) / 2)}" '
+                f'<geom type="box" '
+                f'pos="{_f(cx + lx * 0.46, cy + 0.1 + ly * 0.31, (z_table + floor_z) / 2)}" '
                 f'size="{_f(0.02, 0.02, (z_table - floor_z) / 2 - 0.03)}" rgba="0.4 0.34 0.26 1" '
                 'contype="0" conaffinity="0"/>'
             )
@@ -423,11 +432,14 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             'size="0.0025 0.0002" rgba="1 0 0 1" contype="0" conaffinity="0"/>'
         )
 
+    lamp = (
+        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"'
+    )
     lights = {
-        "left": f'<light name="light_left" pos="{_f(cx - 0.45, cy + 0.25, 0.75)}" dir="{_f(0.45, -0.25, -0.75)}" '
-        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
-        "right": f'<light name="light_right" pos="{_f(cx + 0.5, cy - 0.05, 0.7)}" dir="{_f(-0.5, 0.05, -0.7)}" '
-        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"/>',
+        "left": f'<light name="light_left" pos="{_f(cx - 0.45, cy + 0.25, 0.75)}" '
+        f'dir="{_f(0.45, -0.25, -0.75)}" {lamp}/>',
+        "right": f'<light name="light_right" pos="{_f(cx + 0.5, cy - 0.05, 0.7)}" '
+        f'dir="{_f(-0.5, 0.05, -0.7)}" {lamp}/>',
     }
     info.lights = {"left": "light_left", "right": "light_right"}
     world += list(lights.values())
@@ -455,11 +467,14 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
           mass="0.5" contype="0" conaffinity="0"/>
     <body name="arm" pos="0 0 0" gravcomp="1">
       <joint name="arm" type="slide" axis="0 1 0" range="0 {ARM_MAX}" limited="true" armature="1"/>
-      <geom name="arm_inner" type="box" size="0.016 0.13 0.016" pos="0 {ARM_OFFSET - 0.09 - 0.13:.5g} 0"
+      <geom name="arm_inner" type="box" size="0.016 0.13 0.016"
+            pos="0 {ARM_OFFSET - 0.09 - 0.13:.5g} 0"
             rgba="0.3 0.3 0.32 1" mass="0.6" contype="0" conaffinity="0"/>
       <body name="wrist" pos="0 {ARM_OFFSET - 0.09:.6g} 0" gravcomp="1">
-        <joint name="wrist_yaw" type="hinge" axis="0 0 1" range="-1.75 4.0" limited="true" armature="0.01"/>
-        <geom name="wrist_box" type="cylinder" size="0.018 0.025" pos="0 0 -0.02" rgba="0.2 0.2 0.22 1"
+        <joint name="wrist_yaw" type="hinge" axis="0 0 1" range="-1.75 4.0" limited="true"
+               armature="0.01"/>
+        <geom name="wrist_box" type="cylinder" size="0.018 0.025" pos="0 0 -0.02"
+              rgba="0.2 0.2 0.22 1"
               mass="0.15" contype="0" conaffinity="0"/>
         <body name="palm" pos="0 0 {-WRIST_DROP:.6g}" gravcomp="1">
           <site name="palm_site" pos="0 0 0" size="0.003"/>
@@ -491,7 +506,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                 f'<geom name="{gname}" type="{g.type}" size="{_f(*g.size)}" pos="{_f(*g.pos)}" '
                 f'quat="{_f(*g.quat)}" rgba="{_f(*rgba)}" mass="{spec.mass * g.mass_fraction:.6g}" '
                 f'contype="{BIT_OBJECT}" conaffinity="{BIT_OBJECT | BIT_LINK}" condim="4" '
-                f'friction="{spec.friction} 0.01 0.0005" solref="0.004 1" solimp="0.95 0.99 0.0005"/>'
+                f'friction="{spec.friction} 0.01 0.0005" {OBJ_SOFT}/>'
             )
         parts.append("</body>")
         obj_xml.append("\n".join(parts))
@@ -505,8 +520,8 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                 )
             for t in info.contact_geoms:
                 pairs.append(
-                    f'<pair geom1="{t}" geom2="{gname}" condim="4" friction="1.1 1.1 0.01 0.001 0.001" '
-                    'solref="0.004 1" solimp="0.95 0.99 0.0005"/>'
+                    f'<pair geom1="{t}" geom2="{gname}" condim="4" '
+                    f'friction="1.1 1.1 0.01 0.001 0.001" {OBJ_SOFT}/>'
                 )
     imp = scene.imperfections
     mu = imp.static_friction if imp.stick_slip else (imp.static_friction + imp.kinetic_friction) / 2
@@ -521,7 +536,8 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             info.tip_pairs.append(name)
             pairs.append(
                 f'<pair name="{name}" geom1="{t}" geom2="{s}" condim="4" '
-                f'friction="{_f(mu, mu, 0.01, 0.001, 0.001)}" solref="{soft[0]}" solimp="{soft[1]}"/>'
+                f'friction="{_f(mu, mu, 0.01, 0.001, 0.001)}" '
+                f'solref="{soft[0]}" solimp="{soft[1]}"/>'
             )
 
     kp_lift, kp_arm, kp_base = 20000.0, 15000.0, 40000.0

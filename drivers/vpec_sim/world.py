@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -158,7 +159,7 @@ class World:
 
     def __init__(
         self,
-        scene: Scene | str | dict[str, Any] | None = None,
+        scene: Scene | str | Path | dict[str, Any] | None = None,
         seed: int | None = None,
         control_rate: float | None = None,
         **overrides: Any,
@@ -272,8 +273,10 @@ class World:
                     d.qpos[m.joint(f"{side}_bend{i}").qposadr[0]] = pneumatic_rest(i) + tau / PNEU_K
         self._apply_ctrl()
         mujoco.mj_forward(m, d)
-        self._tips = [_TipFriction(True, (float(d.site_xpos[s][0]), float(d.site_xpos[s][1])))
-                      for s in self._tip_site]
+        self._tips = [
+            _TipFriction(True, (float(d.site_xpos[s][0]), float(d.site_xpos[s][1])))
+            for s in self._tip_site
+        ]
         self._axis_list = list(self.axes.values())
         self._set_friction()
         self._gt_cache = None

@@ -35,8 +35,10 @@ def test_surface_point_projects_where_renderer_draws_it(view: int) -> None:
     cam = SimCamera(drv, view=view)
     f = cam.read()
     img = f.image.astype(int)
-    red = (img[..., 0] > 100) & (img[..., 0] > 2.5 * img[..., 1]) & (img[..., 0] > 2.5 * img[..., 2])
-    n, _, stats, cents = cv2.connectedComponentsWithStats(red.astype(np.uint8))
+    red = (
+        (img[..., 0] > 100) & (img[..., 0] > 2.5 * img[..., 1]) & (img[..., 0] > 2.5 * img[..., 2])
+    )
+    _, _, stats, cents = cv2.connectedComponentsWithStats(red.astype(np.uint8))
     proj = apply_homography(f.homography, MARKERS)
     found = 0
     for p in proj:

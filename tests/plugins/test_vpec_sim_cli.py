@@ -12,8 +12,25 @@ from vpec_skills.cli.main import main
 
 def test_snapshot_writes_pngs_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "snap"
-    rc = main(["sim", "snapshot", "--scene", "tendon_sensor", "--out", str(out), "--view", "0",
-               "--width", "160", "--height", "128", "--force", "2", "--json"])
+    rc = main(
+        [
+            "sim",
+            "snapshot",
+            "--scene",
+            "tendon_sensor",
+            "--out",
+            str(out),
+            "--view",
+            "0",
+            "--width",
+            "160",
+            "--height",
+            "128",
+            "--force",
+            "2",
+            "--json",
+        ]
+    )
     assert rc == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["force_n"] >= 2.0 and doc["gripper"] == "tendon"

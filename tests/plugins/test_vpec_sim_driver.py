@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from vpec_sim.driver import SimDriver
 
 from vpec_skills.errors import InvalidInputError, RunStopError
 from vpec_skills.interfaces import GroundTruthSource, RobotDriver
 from vpec_skills.registry import load_driver
-from vpec_sim.driver import SimDriver
 
 
 def test_loads_through_registry_and_implements_interfaces() -> None:

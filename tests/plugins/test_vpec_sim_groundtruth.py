@@ -73,8 +73,8 @@ def test_light_touch_is_a_ring() -> None:
     p = gt.pressure.pressure
     x, y = gt.fingertips[0]
     c, r = int(x / SENSOR_PITCH), int(y / SENSOR_PITCH)
-    centre = p[r - 1:r + 2, c - 1:c + 2].mean()
-    assert centre < 0.5 * p[r - 9:r + 10, c - 9:c + 10].max()
+    centre = p[r - 1 : r + 2, c - 1 : c + 2].mean()
+    assert centre < 0.5 * p[r - 9 : r + 10, c - 9 : c + 10].max()
 
 
 def test_ground_truth_on_plain_table_and_objects_on_sensor() -> None:
@@ -82,7 +82,9 @@ def test_ground_truth_on_plain_table_and_objects_on_sensor() -> None:
     drv.press_until(2.0)
     gt = drv.ground_truth()
     assert gt.pressure is not None and gt.pressure.force == pytest.approx(gt.force, rel=0.02)
-    obj = SimDriver({"gripper": "tendon", "objects": [{"kind": "aa_battery", "x": 0.05, "y": 0.05}]})
+    obj = SimDriver(
+        {"gripper": "tendon", "objects": [{"kind": "aa_battery", "x": 0.05, "y": 0.05}]}
+    )
     obj.advance(0.3)
     assert obj.ground_truth().force == 0.0
     weight = sensor_pressure(obj.world).sum() * SENSOR_PITCH**2

@@ -9,10 +9,17 @@ from vpec_sim.objects import CATALOGUE, TABLE_II, object_geoms, object_spec
 from vpec_skills.errors import InvalidInputError
 
 PAPER_MM = {
-    "washer": (10, 10, 1), "small_green_pill": (10, 6, 6), "large_pill": (21, 8, 8),
-    "microsd_card": (15, 11, 1), "cable_segment": (82, 4, 4), "penny": (19, 19, 1.5),
-    "bottle_cap": (30, 30, 13), "aa_battery": (50, 14, 14), "binder_clip": (25, 24, 19),
-    "screw": (32, 9, 9), "tape_roll": (36, 36, 13),
+    "washer": (10, 10, 1),
+    "small_green_pill": (10, 6, 6),
+    "large_pill": (21, 8, 8),
+    "microsd_card": (15, 11, 1),
+    "cable_segment": (82, 4, 4),
+    "penny": (19, 19, 1.5),
+    "bottle_cap": (30, 30, 13),
+    "aa_battery": (50, 14, 14),
+    "binder_clip": (25, 24, 19),
+    "screw": (32, 9, 9),
+    "tape_roll": (36, 36, 13),
 }
 
 

@@ -12,8 +12,14 @@ from vpec_skills.errors import InvalidInputError
 
 def test_presets_cover_the_papers_setups() -> None:
     names = presets()
-    for want in ("tendon_sensor", "tendon_table", "pneumatic_sensor", "pneumatic_table",
-                 "grasp_penny", "grasp_objects"):
+    for want in (
+        "tendon_sensor",
+        "tendon_table",
+        "pneumatic_sensor",
+        "pneumatic_table",
+        "grasp_penny",
+        "grasp_objects",
+    ):
         assert want in names
     assert load_scene("pneumatic_table").gripper == "pneumatic"
     assert load_scene("tendon_table").sensor is False

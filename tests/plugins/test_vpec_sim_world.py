@@ -3,6 +3,8 @@ imperfections, determinism."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from vpec_sim.world import World
@@ -40,7 +42,7 @@ def test_pressing_lower_gives_more_force(tendon: World) -> None:
     depths = [0.030, 0.041, 0.043, 0.045, 0.048, 0.052]
     forces = _press_curve(tendon, depths)
     assert forces[0] == 0.0
-    assert all(b > a for a, b in zip(forces[1:], forces[2:], strict=False)), forces
+    assert all(b > a for a, b in itertools.pairwise(forces[1:])), forces
     assert 0.5 < forces[2] < 15.0
 
 
@@ -48,7 +50,7 @@ def test_pneumatic_is_softer_and_monotonic() -> None:
     w = World("pneumatic_sensor", seed=0)
     depths = [0.040, 0.046, 0.052, 0.058]
     forces = _press_curve(w, depths)
-    assert all(b > a for a, b in zip(forces, forces[1:], strict=False)), forces
+    assert all(b > a for a, b in itertools.pairwise(forces)), forces
     assert forces[-1] < 10.0
 
 
