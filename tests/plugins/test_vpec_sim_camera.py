@@ -39,6 +39,7 @@ def test_surface_point_projects_where_renderer_draws_it(view: int) -> None:
         (img[..., 0] > 100) & (img[..., 0] > 2.5 * img[..., 1]) & (img[..., 0] > 2.5 * img[..., 2])
     )
     _, _, stats, cents = cv2.connectedComponentsWithStats(red.astype(np.uint8))
+    assert f.homography is not None
     proj = apply_homography(f.homography, MARKERS)
     found = 0
     for p in proj:

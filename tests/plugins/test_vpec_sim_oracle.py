@@ -17,7 +17,7 @@ def test_oracle_force_matches_ground_truth() -> None:
     drv.move_by("lift", -0.044)
     frames = [cam.read() for _ in range(45)]
     pimg = est.estimate(frames[-1])
-    gt = drv.ground_truth()
+    gt = drv.ground_truth()  # type: ignore[attr-defined]
     assert gt.force > 1.0
     assert pimg.pressure.shape == (192, 240)
     assert pimg.timestamp == frames[-1].timestamp

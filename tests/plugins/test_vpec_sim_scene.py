@@ -46,8 +46,8 @@ def test_presets_cover_the_papers_setups() -> None:
         ({"markers": [[0.1]]}, "markers[0]"),
     ],
 )
-def test_bad_scene_names_the_problem(doc: dict, needle: str) -> None:
-    with pytest.raises(InvalidInputError, match=None) as info:
+def test_bad_scene_names_the_problem(doc: dict[str, object], needle: str) -> None:
+    with pytest.raises(InvalidInputError) as info:
         scene_from_dict(doc)
     assert needle in str(info.value)
 
