@@ -61,7 +61,8 @@ def truth_point(
 ) -> tuple[float, float] | None:
     """The ground-truth counterpart (surface m) of the servoed point, when the world knows it.
 
-    "fingertips" = mean of the true tip contacts, "cop" = the true centre of pressure, "peak" =
+    "fingertips" = mean of the two true tip contacts (None while only one touches), "cop" = the
+    true centre of pressure, "peak" =
     the true tip nearest the estimate (or the centre of pressure without one).
     """
     tr = obs.truth
@@ -71,6 +72,8 @@ def truth_point(
     if point == "cop" or len(tips) == 0:
         return tr.cop
     if point == "fingertips":
+        if len(tips) < 2:
+            return None
         c = tips.mean(axis=0)
         return float(c[0]), float(c[1])
     H = obs.state.homography if obs.state.homography is not None else obs.frame.homography

@@ -1,0 +1,118 @@
+"""Tests of the colour detector plugin on synthetic images (and one sim frame when available)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from vpec_color.detector import PRESETS, ColorDetector, hsv_mask
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.registry import load_detector
+from vpec_skills.types import Frame
+
+H_PX_PER_M = 1000.0
+HOM = np.array([[H_PX_PER_M, 0, 0], [0, H_PX_PER_M, 0], [0, 0, 1.0]])
+
+
+def _scene() -> np.ndarray:
+    img = np.full((200, 300, 3), 235, np.uint8)
+    cv2.circle(img, (80, 100), 9, (184, 115, 51), -1)  # penny-coloured disc, 19 mm at 1 px/mm
+    cv2.circle(img, (220, 60), 9, (40, 180, 60), -1)  # green disc
+    cv2.rectangle(img, (150, 140), (164, 150), (20, 20, 25), -1)  # microSD-sized dark card
+    cv2.rectangle(img, (200, 120), (260, 180), (45, 45, 50), -1)  # a big dark suction cup
+    cv2.circle(img, (250, 116), 5, (184, 115, 51), -1)  # small orange blob touching the cup
+    return img
+
+
+def test_penny_preset_finds_the_disc_with_mask_and_box() -> None:
+    det = ColorDetector(preset="penny")
+    dets = det.detect(Frame(_scene(), 0.0, homography=HOM))
+    assert len(dets) >= 1
+    d = dets[0]
+    assert d.label == "penny"
+    assert d.centroid == pytest.approx((80, 100), abs=0.5)
+    assert d.mask is not None and 200 < d.mask.sum() < 320
+    assert d.box == pytest.approx((71, 91, 89, 109), abs=1)
+
+
+def test_blob_touching_the_gripper_is_ignored() -> None:
+    det = ColorDetector(preset="penny", size_m=(0.01, 0.01), area_tolerance=5.0)
+    cents = [d.centroid for d in det.detect(Frame(_scene(), 0.0, homography=HOM))]
+    assert all(abs(c[0] - 250) > 5 for c in cents)
+    det2 = ColorDetector(preset="penny", size_m=(0.01, 0.01), area_tolerance=5.0,
+                         exclude_gripper=False)
+    cents2 = [d.centroid for d in det2.detect(Frame(_scene(), 0.0, homography=HOM))]
+    assert any(abs(c[0] - 250) < 2 for c in cents2)
+
+
+def test_dark_card_told_from_the_dark_cup_by_surface_area() -> None:
+    det = ColorDetector(preset="microsd_card")
+    dets = det.detect(Frame(_scene(), 0.0, homography=HOM))
+    assert len(dets) == 1
+    assert dets[0].centroid == pytest.approx((157, 145), abs=0.5)
+
+
+def test_size_filter_uses_the_homography() -> None:
+    far = HOM.copy()
+    far[:2] *= 0.5  # half the pixels per metre: the same blob covers 4x the surface
+    det = ColorDetector(preset="penny")
+    assert det.detect(Frame(_scene(), 0.0, homography=HOM))
+    assert not det.detect(Frame(_scene(), 0.0, homography=far))
+
+
+def test_custom_ranges_hue_wrap_exclude_mask_and_roi() -> None:
+    img = np.full((60, 60, 3), 200, np.uint8)
+    img[10:20, 10:20] = (220, 20, 20)
+    img[40:50, 40:50] = (220, 20, 20)
+    ranges = "[[[170, 150, 80], [5, 255, 255]]]"
+    det = ColorDetector(ranges=ranges, label="red")
+    dets = det.detect(Frame(img, 0.0))
+    assert {d.label for d in dets} == {"red"} and len(dets) == 2
+    ex = np.zeros((60, 60), bool)
+    ex[35:, 35:] = True
+    assert len(ColorDetector(ranges=ranges, exclude_mask=ex).detect(Frame(img, 0.0))) == 1
+    roi = ColorDetector(ranges=ranges, roi_m="0,0,0.03,0.03", size_m="0.01x0.01")
+    got = roi.detect(Frame(img, 0.0, homography=HOM))
+    assert len(got) == 1 and got[0].centroid == pytest.approx((14.5, 14.5))
+
+
+def test_nothing_found_and_bad_options() -> None:
+    det = ColorDetector(preset="small_green_pill")
+    assert det.detect(Frame(np.full((40, 40, 3), 240, np.uint8), 0.0)) == []
+    with pytest.raises(InvalidInputError, match="presets"):
+        ColorDetector(preset="pennny")
+    with pytest.raises(InvalidInputError, match="preset or HSV"):
+        ColorDetector()
+    with pytest.raises(InvalidInputError, match="hue"):
+        ColorDetector(ranges=[[(200, 0, 0), (10, 255, 255)]])
+    with pytest.raises(InvalidInputError, match="JSON"):
+        ColorDetector(ranges="[[")
+
+
+def test_hsv_mask_and_presets_are_sane() -> None:
+    img = np.zeros((2, 2, 3), np.uint8)
+    img[0, 0] = (184, 115, 51)
+    m = hsv_mask(img, PRESETS["penny"].ranges)
+    assert m[0, 0] and not m[1, 1]
+    assert all(p.area_m2 > 0 for p in PRESETS.values())
+
+
+def test_loads_through_the_registry() -> None:
+    det = load_detector("color", preset="washer")
+    assert isinstance(det, ColorDetector) and det.label == "washer"
+
+
+@pytest.mark.slow
+def test_finds_the_penny_in_the_sim() -> None:
+    pytest.importorskip("mujoco")
+    from vpec_skills.pressure import apply_homography
+    from vpec_skills.registry import load_camera, load_driver
+
+    drv = load_driver("sim", scene="grasp_penny", seed=0)
+    cam = load_camera("sim", driver=drv, view=0)
+    f = cam.read()
+    x, y, *_ = drv.ground_truth().objects["penny"]  # type: ignore[attr-defined]
+    true = apply_homography(f.homography, [[x, y]])[0]
+    dets = load_detector("color", preset="penny").detect(f)
+    assert dets and np.hypot(*(np.asarray(dets[0].centroid) - true)) < 2.0
