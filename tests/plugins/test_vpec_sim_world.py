@@ -128,3 +128,41 @@ def test_backlash_on_reversal() -> None:
     q_back = float(w.data.qpos[w._qadr["lift"]])
     assert abs(q_back - q_up) < 1e-4
     assert abs(w.positions()["lift"] - (l0 + 0.0095)) < 2e-4
+
+
+def _slide(w: World) -> tuple[int, float]:
+    from vpec_sim.driver import SimDriver
+
+    drv = SimDriver(w.scene, seed=0)
+    drv.press_until(4.0)
+    x0 = drv.world.tip_positions()[0, 0]
+    drv.set_speed("base", 0.02)
+    drv.move_by("base", 0.04)
+    switches, last = 0, drv.world._tips[0].stuck
+    for _ in range(75):
+        drv.step(1)
+        now = drv.world._tips[0].stuck
+        switches += now != last
+        last = now
+    return switches, float(drv.world.tip_positions()[0, 0] - x0)
+
+
+def test_stick_slip_while_sliding_and_switch_off() -> None:
+    on = World("tendon_table", seed=0)
+    off = World("tendon_table", seed=0, imperfections={"stick_slip": False})
+    switches_on, moved_on = _slide(on)
+    switches_off, moved_off = _slide(off)
+    assert switches_on >= 2 and switches_off == 0
+    # The compliant fingers lag the base while friction drags the tips.
+    assert 0.02 < moved_on < 0.039 and 0.02 < moved_off < 0.039
+
+
+def test_all_table_ii_objects_rest_stably() -> None:
+    w = World("grasp_objects", seed=0)
+    before = {n: w.object_pose(n) for n in w.info.object_bodies}
+    w.advance(1.0)
+    for name, (x, y, z, _) in before.items():
+        x1, y1, z1, _ = w.object_pose(name)
+        assert abs(x1 - x) < 2e-3 and abs(y1 - y) < 2e-3, name
+        assert abs(z1 - z) < 2e-3, name
+        assert z1 > 0.0, name
