@@ -243,7 +243,7 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
     )
     xml.append(
         f'<geom name="{name}_stem" type="capsule" fromto="0 0 0 {_f(side * cx, 0, cz + 0.002)}" '
-        f'size="0.0035" rgba="{rgba_cup}" mass="0.001" contype="0" conaffinity="0"/>'
+        f'size="0.005" rgba="{rgba_cup}" mass="0.001" contype="0" conaffinity="0"/>'
     )
     xml.append(
         f'<geom name="{geom}" type="mesh" mesh="cup_mesh" '
@@ -328,8 +328,8 @@ def gripper_xml(gripper: str, info: ModelInfo) -> tuple[str, str, str]:
                 palm,
                 '<geom name="motor" type="cylinder" size="0.014 0.02" pos="0 0.03 0.005" '
                 'rgba="0.2 0.2 0.22 1" mass="0.05" contype="0" conaffinity="0"/>',
-                _tendon_finger(1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
-                _tendon_finger(-1, info, "0.62 0.64 0.68 1", "0.18 0.18 0.2 1"),
+                _tendon_finger(1, info, "0.62 0.64 0.68 1", "0.3 0.32 0.36 1"),
+                _tendon_finger(-1, info, "0.62 0.64 0.68 1", "0.3 0.32 0.36 1"),
             ]
         )
         tendons = ""
@@ -548,7 +548,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
 <size memory="20M"/>
 <visual>
   <global offwidth="1920" offheight="1200"/>
-  <quality shadowsize="1024" offsamples="0"/>
+  <quality shadowsize="512" offsamples="0"/>
   <headlight ambient="0.32 0.32 0.32" diffuse="0.12 0.12 0.12" specular="0 0 0"/>
   <map znear="0.02" zfar="8"/>
 </visual>
