@@ -37,7 +37,6 @@ def test_dropped_during_hold() -> None:
     def slip_out(obs: object, row: dict) -> None:
         if row.get("phase") == "hold" and w.held:
             w.held = False
-            w.object_xy = (0.2, 0.1)
 
     ctx.observers.append(slip_out)
     r = GraspSmallObject(force=2.0, radius=3.0, hold_time=2.0).run(ctx)

@@ -43,8 +43,15 @@ class GraspParams:
         hold_time: the object must stay held this long after lifting (s).
         label: which detection to take (None = the detector's best).
         open_aperture: open the gripper to this (m) before contact (None = leave it).
-        close_aperture: aperture commanded to close (m; None = the joint's lower limit).
-        min_held_aperture: an aperture at or below this after closing means nothing is held (m).
+        close_aperture: aperture commanded to close (m; None = the joint's lower limit); the
+            default squeezes the tendon gripper's tips 2 cm past touching.
+        min_held_aperture: an aperture at or below this means nothing is between the fingertips
+            (m); None skips the check (compliant fingertips close past an object's width, so
+            calibrate it per gripper).
+        verify_visually: after lifting, look for the object where it lay: still there = not
+            grasped; back there while holding = dropped.
+        drop_zone_px: how close (px) to the object's first centroid a detection counts as
+            "where it lay".
         max_force: safety ceiling (N).
         force_tolerance: tolerance for the initial contact (N).
         jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
@@ -61,14 +68,16 @@ class GraspParams:
         timeout: frame-time budget (s).
     """
 
-    force: float = 2.0
+    force: float = 3.0
     radius: float = 4.0
     lift_height: float = 0.05
     hold_time: float = 5.0
     label: str | None = None
     open_aperture: float | None = None
-    close_aperture: float | None = None
-    min_held_aperture: float = 0.002
+    close_aperture: float | None = -0.02
+    min_held_aperture: float | None = None
+    verify_visually: bool = True
+    drop_zone_px: float = 25.0
     max_force: float = 8.0
     force_tolerance: float = 0.4
     jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
@@ -319,7 +328,7 @@ class GraspSmallObject(Skill[GraspParams]):
         settled = len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
         if settled or self.elapsed - self._t_phase > p.close_timeout:
             self._closed_aperture = ap
-            if ap <= p.min_held_aperture:
+            if p.min_held_aperture is not None and ap <= p.min_held_aperture:
                 return fail(Reason.NOT_GRASPED, f"the gripper closed to {ap * 1000:.1f} mm: "
                             "nothing between the fingertips")
             lift = obs.robot.positions.get("lift", 0.0)
@@ -329,17 +338,33 @@ class GraspSmallObject(Skill[GraspParams]):
         return None
 
     def _held(self, obs: Observation) -> bool:
+        """False when the aperture collapsed (if calibrated) or the object lies where it was."""
+        p = self.params
         ap = obs.robot.positions.get("gripper", 0.0)
-        return ap > self.params.min_held_aperture
+        if p.min_held_aperture is not None and ap <= p.min_held_aperture:
+            return False
+        return not (p.verify_visually and self._on_table(obs))
+
+    def _on_table(self, obs: Observation) -> bool:
+        if self._det is None or self.centroid is None:
+            return False
+        for d in self._det.detect(obs.frame):
+            if self.params.label is not None and d.label != self.params.label:
+                continue
+            dist = float(np.hypot(*(np.asarray(d.centroid) - self.centroid)))
+            if dist <= self.params.drop_zone_px:
+                return True
+        return False
 
     def _phase_lift(self, obs: Observation) -> _Outcome | None:
         assert self._lift_goal is not None
-        if not self._held(obs):
-            return fail(Reason.DROPPED, "the object slipped out while lifting")
         lift = obs.robot.positions.get("lift", 0.0)
         if abs(lift - self._lift_goal) < 2e-3 or (
             not obs.robot.moving and self.elapsed - self._t_phase > 0.5
         ):
+            if not self._held(obs):
+                return fail(Reason.NOT_GRASPED, "after lifting, the object still lies where it "
+                            "was (or the gripper closed on nothing)")
             self._enter("hold")
         return None
 
