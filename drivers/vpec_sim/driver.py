@@ -85,15 +85,14 @@ class SimDriver(RobotDriver):
         self.world.command(joint, float(value))
 
     def move_by(self, joint: Joint, delta: float) -> None:
+        """Move ``joint`` by ``delta`` from its current goal (m, rad; gripper: aperture m)."""
         check_joint(joint)
         self._check_ready()
         if not isinstance(delta, (int, float)) or not math.isfinite(delta):
             raise InvalidInputError(f"{joint}: delta must be a finite number, got {delta!r}")
-        ax = self.world.axes[joint]
-        base = ax.goal if ax.moving else self.world.positions()[joint]
-        if joint in ("base", "gripper"):
-            base = ax.goal if ax.moving else ax.motor
-        self.world.command(joint, base + float(delta))
+        # Relative to the commanded goal (the motor side), so small steps always move even
+        # when a load deflects the joint away from its goal.
+        self.world.command(joint, self.world.axes[joint].goal + float(delta))
 
     def set_speed(self, joint: Joint, speed: float) -> None:
         """Cruise speed for later moves of ``joint`` (m/s or rad/s), capped at Stretch's maximum."""
