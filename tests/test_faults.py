@@ -13,7 +13,9 @@ from vpec_skills.faults import (
     FaultyCamera,
     FaultyDriver,
     FaultyEstimator,
+    driver_faults,
     parse_faults,
+    wrap_faults,
 )
 from vpec_skills.interfaces import Camera, PressureEstimator, RobotDriver
 from vpec_skills.pressure import pixel_area_map
@@ -140,3 +142,162 @@ def test_driver_hang_blocks_on_sim_time_then_errors() -> None:
     with pytest.raises(DriverError, match="hung"):
         drv.move_by("arm", 0.01)
     assert inner.t == pytest.approx(2.0)
+
+
+# --- the wrappers' new kinds and logs ------------------------------------------------------
+
+
+def test_base_slip_moves_more_than_odometry_says() -> None:
+    inner = Still()
+    inner.t = 1.0
+    drv = FaultyDriver(inner, [FaultSpec("base_slip", 0.5, 1.0, {"scale": 0.5})])
+    drv.move_by("base", 0.02)
+    assert inner.cmds[-1][1] == pytest.approx(0.03)
+    assert drv.slip == pytest.approx(0.01)
+    inner.t = 2.0
+    drv.move_by("base", 0.02)
+    assert inner.cmds[-1][1] == pytest.approx(0.02)
+
+
+def test_interrupt_raises_keyboard_interrupt_once_and_logs() -> None:
+    cam = FaultyCamera(Counter(), [FaultSpec("interrupt", 0.25)])
+    cam.read()
+    cam.read()
+    with pytest.raises(KeyboardInterrupt):
+        cam.read()
+    assert cam.interrupted_at == pytest.approx(0.3)
+    cam.read()
+    assert [row[0] for row in cam.log] == pytest.approx([0.1, 0.2, 0.3, 0.4])
+
+
+def test_freeze_is_logged_and_the_estimate_freezes_with_the_image() -> None:
+    class Stamp(PressureEstimator):
+        def estimate(self, frame: Frame) -> PressureImage:
+            p = np.full((4, 4), 1000.0 * frame.timestamp)
+            return PressureImage(p, H, pixel_area_map(H, 4, 4), frame.timestamp)
+
+    faults = [FaultSpec("freeze", 0.25)]
+    cam, est = FaultyCamera(Counter(), faults), FaultyEstimator(Stamp(), faults)
+    out = [est.estimate(cam.read()) for _ in range(4)]
+    assert [r[2] for r in cam.log] == [False, False, True, True]
+    assert [o.pressure[0, 0] for o in out] == pytest.approx([100.0, 200.0, 200.0, 200.0])
+    assert [o.timestamp for o in out] == pytest.approx([0.1, 0.2, 0.3, 0.4])
+
+
+def test_spurious_at_a_surface_point_goes_through_the_homography() -> None:
+    est = FaultyEstimator(Flat(), [FaultSpec("spurious", 0.0, params={"xy": (-0.003, -0.003)})])
+    p = est.estimate(Counter().read()).pressure
+    assert tuple(int(i) for i in np.unravel_index(np.argmax(p), p.shape)) == (1, 1)
+
+
+def test_blocking_hang_is_released_by_close_and_logged() -> None:
+    import threading
+
+    drv = FaultyDriver(Still(), [FaultSpec("driver_hang", 0.0, params={"hang_s": 30.0})])
+    errors: list[BaseException] = []
+
+    def call() -> None:
+        try:
+            drv.move_to("lift", 0.3)
+        except BaseException as exc:
+            errors.append(exc)
+
+    th = threading.Thread(target=call)
+    th.start()
+    th.join(0.05)
+    assert th.is_alive()
+    drv.close()
+    th.join(5.0)
+    assert not th.is_alive() and isinstance(errors[0], DriverError)
+    assert drv.fault_at == 0.0 and drv.closes == 1
+
+
+def test_stop_times_and_flag_times_are_logged() -> None:
+    inner = Still()
+    drv = FaultyDriver(inner, [FaultSpec("effort_trip", 1.0)])
+    inner.t = 0.5
+    drv.state()
+    drv.stop()
+    inner.t = 1.5
+    drv.state()
+    assert drv.stop_times == [0.5] and drv.flag_seen_at == 1.5 and drv.fault_at == 1.5
+
+
+def test_wrap_faults_adds_the_drivers_own_faults() -> None:
+    inner = Still()
+    inner.fault_specs = [{"kind": "driver_raise", "start": 0.0}]  # type: ignore[attr-defined]
+    drv, _cam, est = wrap_faults(inner, Counter(), Flat(), [FaultSpec("nan", 5.0)])
+    assert [f.kind for f in drv.schedule.faults] == ["driver_raise"]
+    assert [f.kind for f in est.schedule.faults] == ["nan"]
+    assert driver_faults(object()) == []
+    with pytest.raises(DriverError):
+        drv.move_to("lift", 0.1)
+
+
+# --- the skills' guard against the injected faults (fake world, fast) ----------------------
+
+
+class Ticking(Camera):
+    """The fake world's camera with the frame index burnt into a pixel (a live image)."""
+
+    def __init__(self, inner: Camera) -> None:
+        self.inner = inner
+        self.k = 0
+
+    def read(self) -> Frame:
+        f = self.inner.read()
+        self.k += 1
+        img = f.image.copy()
+        img[0, 0] = (self.k % 256, self.k // 256 % 256, 7)
+        return Frame(img, f.timestamp, f.camera, f.intrinsics, f.homography)
+
+
+def _fake_rig(faults: list[FaultSpec], **safety: object) -> tuple[object, FaultyDriver, object]:
+    from fake_world import make_context
+
+    from vpec_skills.skills.base import Safety, SkillContext
+    from vpec_skills.skills.make_contact import MakeContact
+
+    _w, d, ctx = make_context()
+    drv, cam, est = wrap_faults(d, Ticking(ctx.camera), ctx.estimator, faults)
+    ctx2 = SkillContext(drv, cam, est)
+    sk = MakeContact(
+        target_force=3.0, settle_time=5.0, safety=Safety(timeout=20.0, **safety)  # type: ignore[arg-type]
+    )
+    return sk, drv, ctx2
+
+
+def test_guard_stops_a_frozen_camera_on_the_frame_it_becomes_detectable() -> None:
+    sk, drv, ctx = _fake_rig([FaultSpec("freeze", 1.0)], max_identical_frames=5)
+    r = sk.run(ctx)  # type: ignore[attr-defined]
+    assert r.reason == "STALE_ESTIMATE" and "same image" in r.message
+    cam = ctx.camera  # type: ignore[attr-defined]
+    same = [row for row in cam.log if row[2]]
+    assert len(same) == 5 and drv.stop_times[0] == pytest.approx(same[-1][0])
+
+
+def test_guard_treats_nan_estimates_as_dropped() -> None:
+    sk, _drv, ctx = _fake_rig([FaultSpec("nan", 0.5)])
+    r = sk.run(ctx)  # type: ignore[attr-defined]
+    assert r.status == "FAILED"
+    assert ctx.estimator_errors > 0  # type: ignore[attr-defined]
+    assert "NaN" in (ctx.last_estimator_error or "")  # type: ignore[attr-defined]
+    assert all(row["raw_force"] is None for row in r.trace if row["t"] > 0.5)
+
+
+def test_guard_does_not_hang_on_a_hung_driver_call() -> None:
+    sk, drv, ctx = _fake_rig([FaultSpec("driver_hang", 0.3)], call_timeout=0.05)
+    try:
+        r = sk.run(ctx)  # type: ignore[attr-defined]
+    finally:
+        drv.close()
+    assert r.reason == "DRIVER_ERROR" and "did not return within 0.05 s" in r.message
+    assert drv.stop_times and drv.stop_times[0] == pytest.approx(drv.fault_at)
+
+
+def test_interrupt_mid_skill_is_reraised_after_a_cancelled_result() -> None:
+    sk, drv, ctx = _fake_rig([FaultSpec("interrupt", 0.4)])
+    with pytest.raises(KeyboardInterrupt):
+        sk.run(ctx)  # type: ignore[attr-defined]
+    assert sk.result.status == "CANCELLED"  # type: ignore[attr-defined]
+    assert drv.stop_times[0] == pytest.approx(ctx.camera.interrupted_at)  # type: ignore[attr-defined]

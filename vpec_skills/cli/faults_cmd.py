@@ -1,4 +1,4 @@
-"""``vpec faults``: the fault-injection campaign as a table or JSON; exit 1 if an invariant fails."""
+"""``vpec faults``: the fault-injection campaign, a table or JSON; exit 1 if an invariant fails."""
 
 from __future__ import annotations
 
