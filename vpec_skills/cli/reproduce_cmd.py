@@ -1,0 +1,71 @@
+"""``vpec reproduce``: re-run the paper's four experiments in the simulated world."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from vpec_skills.cli.base import Command, add_json_flag, emit_json
+from vpec_skills.errors import InvalidInputError
+
+
+class ReproduceCommand(Command):
+    """Reproduce the paper's experiments (Table I, Fig. 5, Fig. 6, Table II) in simulation."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        from vpec_skills.experiments.common import ESTIMATORS, EXPERIMENTS
+
+        parser.add_argument("--quick", action="store_true",
+                            help="the reduced version (CI, under 5 minutes on 2 cores)")
+        parser.add_argument("--out", default="reproduce_report",
+                            help="report folder (report.md, report.json, plots)")
+        parser.add_argument("--seed", type=int, default=0, help="seeds every trial")
+        parser.add_argument("--scene", default=None,
+                            help="scene preset or YAML file replacing the experiments' worlds")
+        parser.add_argument("--estimator", default="vpecnet", choices=ESTIMATORS,
+                            help="the estimator evaluated (the oracle runs beside vpecnet)")
+        parser.add_argument("--variant", default="light", choices=("light", "full"),
+                            help="vpecnet model variant")
+        parser.add_argument("--no-oracle", action="store_true",
+                            help="skip the oracle upper bound beside the learned model")
+        parser.add_argument("--only", default=None,
+                            help=f"comma-separated subset of {','.join(EXPERIMENTS)}")
+        parser.add_argument("--rate", type=float, default=None,
+                            help="camera/control rate in Hz (default 12, the paper's)")
+        parser.add_argument("--workers", type=int, default=1,
+                            help="parallel worker processes for the trials")
+        parser.add_argument("--trials", type=int, default=None,
+                            help="override trials per force target and per grasped object")
+        add_json_flag(parser)
+
+    def run(self, args: argparse.Namespace) -> int:
+        from vpec_skills.experiments import reproduce
+        from vpec_skills.experiments.common import EXPERIMENTS, ReproduceConfig
+
+        if args.scene is not None and args.scene.endswith((".yaml", ".yml")) \
+                and not Path(args.scene).exists():
+            raise InvalidInputError(f"scene file {args.scene!r} does not exist")
+        only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only \
+            else EXPERIMENTS
+        over = {"seed": args.seed, "scene": args.scene, "estimator": args.estimator,
+                "variant": args.variant, "with_oracle": not args.no_oracle,
+                "experiments": only, "rate": args.rate, "workers": args.workers}
+        if args.trials is not None:
+            if args.trials < 1:
+                raise InvalidInputError(f"--trials must be at least 1, got {args.trials}")
+            over.update(force_trials=args.trials, grasp_trials=args.trials)
+        cfg = ReproduceConfig.preset(args.quick, **over)
+
+        def log(msg: str) -> None:
+            print(msg, file=sys.stderr, flush=True)
+
+        doc = reproduce.run(cfg, args.out, show_progress=not args.json, log=log)
+        if args.json:
+            emit_json({k: doc[k] for k in ("headline", "timing_s", "estimators", "unavailable",
+                                           "machine", "config")}
+                      | {"report": str(Path(args.out) / "report.md")})
+        else:
+            print(reproduce.headline_text(doc))
+            print(f"\nreport: {Path(args.out) / 'report.md'} (+ report.json, plots)")
+        return 0

@@ -1,0 +1,173 @@
+"""Force control (the paper's Fig. 5): MakeContact to a target force, truth read when it says so.
+
+Each trial starts the gripper 3-5 cm above the sensor at a random spot, runs MakeContact with one
+camera, and reads the world's true normal force on the frame the skill reports the target. A
+0 N target is "first contact": the trial ends on the first frame the skill reports contact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.experiments.common import (
+    ReproduceConfig,
+    finite,
+    make_estimator,
+    run_trials,
+    sim_world,
+    stats,
+    trial_seed,
+)
+from vpec_skills.skills import MakeContact, SkillContext, Status
+
+SCENE = "tendon_sensor"
+CENTRE = (0.1156, 0.0656)
+"""Middle of the sensor (surface m)."""
+
+GOAL_MAE = 0.3
+
+
+@dataclass(frozen=True)
+class ForceTrial:
+    """One MakeContact trial."""
+
+    estimator: str
+    target: float
+    index: int
+    seed: int
+    scene: str | None
+    rate: float
+    view: int
+    width: int
+    height: int
+    variant: str = "light"
+
+
+def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
+    """The trials for one estimator: ``force_trials`` per target."""
+    out = []
+    for ti, target in enumerate(cfg.force_targets):
+        for k in range(cfg.force_trials):
+            out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
+                                  cfg.scene, cfg.rate, cfg.view, cfg.width, cfg.height,
+                                  cfg.variant))
+    return out
+
+
+def run_trial(t: ForceTrial) -> dict[str, Any]:
+    """Run one trial; the true force when the skill reports its target (or first contact)."""
+    rng = np.random.default_rng(t.seed)
+    height = float(rng.uniform(0.03, 0.05))
+    x = CENTRE[0] + float(rng.uniform(-0.015, 0.015))
+    y = CENTRE[1] + float(rng.uniform(-0.01, 0.01))
+    robot = {"x": x, "y": y, "height": height, "gripper": 0.04}
+    scene = t.scene or SCENE
+    with sim_world(scene, t.seed, t.rate, t.view, t.width, t.height, robot=robot) as (drv, cam):
+        est = make_estimator(t.estimator, drv, cam, t.variant)
+        ctx = SkillContext(drv, cam, est)
+        rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
+                               "seed": t.seed, "start_height": height}
+        if t.target <= 0.0:
+            skill = MakeContact(target_force=1.0, timeout=20.0)
+            skill.start(ctx)
+            while skill.tick() is Status.RUNNING and skill.phase != "regulate":
+                pass
+            obs = ctx.last
+            reported = skill.phase == "regulate"
+            skill.cancel()
+            rec.update(status="SUCCEEDED" if reported else "FAILED",
+                       reason="OK" if reported else str(skill.result.reason if skill.result
+                                                        else "NO_CONTACT"),
+                       est_force=finite(obs.state.force) if obs else None,
+                       gt_force=finite(obs.truth.force) if obs and obs.truth else None,
+                       time=finite(obs.t) if obs else None)
+        else:
+            r = MakeContact(target_force=t.target, timeout=30.0).run(ctx)
+            rec.update(status=str(r.status), reason=str(r.reason),
+                       est_force=finite(r.metrics.get("force")),
+                       gt_force=finite(r.metrics.get("gt_force")),
+                       time=finite(r.duration),
+                       time_to_contact=finite(r.metrics.get("time_to_contact")),
+                       stiffness=finite(r.metrics.get("stiffness")))
+        rec["reported"] = rec["status"] == "SUCCEEDED"
+        rec["frames"] = len(ctx.trace)
+        return rec
+
+
+def summarise(records: list[dict[str, Any]], targets: tuple[float, ...]) -> dict[str, Any]:
+    """Per-target true force (mean, spread), absolute error and how many reported the target."""
+    per: dict[str, Any] = {}
+    for target in targets:
+        mine = [r for r in records if r.get("target") == target]
+        ok = [r for r in mine if r.get("reported") and r.get("gt_force") is not None]
+        gt = [r["gt_force"] for r in ok]
+        err = [abs(g - target) for g in gt]
+        per[f"{target:g}"] = {
+            "target": target,
+            "trials": len(mine),
+            "reported": len(ok),
+            "gt_force": stats(gt),
+            "mae": stats(err)["mean"],
+            "bias": float(np.mean(gt) - target) if gt else None,
+            "failures": sorted({str(r.get("reason") or r.get("error")) for r in mine
+                                if r not in ok}),
+        }
+    goal = [v for v in per.values() if v["target"] >= 1.0]
+    meets = bool(goal) and all(v["mae"] is not None and v["mae"] <= GOAL_MAE
+                               and v["reported"] == v["trials"] for v in goal)
+    all_err = [abs(r["gt_force"] - r["target"]) for r in records
+               if r.get("reported") and r.get("gt_force") is not None and r["target"] >= 1.0]
+    return {"per_target": per, "mae_1_to_5": stats(all_err)["mean"], "goal_mae": GOAL_MAE,
+            "meets_goal": meets}
+
+
+def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True
+        ) -> dict[str, Any]:
+    """All force-control trials for each estimator, with their summary."""
+    out: dict[str, Any] = {}
+    for est in estimators:
+        recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"force [{est}]",
+                          show_progress)
+        out[est] = {"trials": recs, "summary": summarise(recs, cfg.force_targets)}
+    return out
+
+
+def plot(result: dict[str, Any], path: str) -> None:
+    """Target against true force with each target's spread, per estimator (Fig. 5)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 4.5), dpi=110)
+    try:
+        marks = {"vpecnet": ("o", "tab:green"), "oracle": ("s", "tab:gray")}
+        hi = 1.0
+        for k, (est, res) in enumerate(result.items()):
+            m, c = marks.get(est, ("^", f"C{k}"))
+            off = (k - (len(result) - 1) / 2) * 0.12
+            xs, ys = [], []
+            for r in res["trials"]:
+                if r.get("reported") and r.get("gt_force") is not None:
+                    xs.append(r["target"] + off)
+                    ys.append(r["gt_force"])
+            ax.scatter(xs, ys, marker=m, s=14, alpha=0.45, color=c)
+            per = res["summary"]["per_target"]
+            tx = [v["target"] + off for v in per.values() if v["gt_force"]["n"]]
+            mu = [v["gt_force"]["mean"] for v in per.values() if v["gt_force"]["n"]]
+            sd = [v["gt_force"]["std"] for v in per.values() if v["gt_force"]["n"]]
+            ax.errorbar(tx, mu, yerr=sd, fmt=m + "-", color=c, capsize=4, label=est)
+            hi = max([hi, *ys, *[t for t in tx]])
+        ax.plot([0, hi], [0, hi], "k--", linewidth=1, label="ideal")
+        ax.set_xlabel("target force (N)")
+        ax.set_ylabel("true force when the skill reports the target (N)")
+        ax.set_title("MakeContact: target vs actual (mean ± std, trials)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path)
+    finally:
+        plt.close(fig)

@@ -1,0 +1,221 @@
+"""Grasping (the paper's Table II): the 11 small objects, random pose, plain table, hold 5 s.
+
+Each trial puts one object at a random position and orientation on the plain table (no sensor),
+in a 4 x 3 cm region 1.5-4.5 cm in front of the gripper (on the camera's side, so the gripper
+does not hide it), finds it with the ``color`` detector, and runs GraspSmallObject. Success =
+the skill holds it up for 5 s *and* the world agrees the gripper holds it; an actuator over its
+effort limit is a failure (the skill's guard stops the trial).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.errors import PluginLoadError, PluginNotFoundError
+from vpec_skills.experiments.common import (
+    TABLE_II,
+    ReproduceConfig,
+    finite,
+    make_estimator,
+    run_trials,
+    sim_world,
+    trial_seed,
+)
+from vpec_skills.interfaces import ObjectDetector, RobotDriver
+from vpec_skills.pressure import apply_homography
+from vpec_skills.registry import load_detector
+from vpec_skills.skills import GraspSmallObject, SkillContext
+from vpec_skills.types import Detection, Frame
+
+SCENE = "tendon_table"
+START = (0.1156, 0.0656)
+"""Where the gripper starts, above the table (surface m)."""
+PLACE_X = (-0.02, 0.02)
+PLACE_Y = (0.015, 0.045)
+"""Object placement relative to the start point (m)."""
+GOAL_SUCCESSES = 105
+PAPER_SUCCESSES = sum(v[1] for v in TABLE_II.values())
+
+
+class TruthDetector(ObjectDetector):
+    """Fallback when the ``color`` detector plugin cannot load: the object's true position
+    projected into the frame (an upper bound on detection, reported as such)."""
+
+    def __init__(self, driver: RobotDriver, label: str) -> None:
+        self.driver, self.label = driver, label
+
+    def detect(self, frame: Frame) -> list[Detection]:
+        truth = getattr(self.driver, "ground_truth", None)
+        if truth is None or frame.homography is None:
+            return []
+        pose = truth().objects.get(self.label)
+        if pose is None:
+            return []
+        uv = apply_homography(frame.homography, [[pose[0], pose[1]]])[0]
+        return [Detection(self.label, (float(uv[0]), float(uv[1])), 1.0)]
+
+
+def detector_for(kind: str, driver: RobotDriver) -> tuple[ObjectDetector, str]:
+    """The ``color`` detector with the object's preset, else the truth fallback; and its name."""
+    try:
+        return load_detector("color", preset=kind), "color"
+    except (PluginNotFoundError, PluginLoadError) as exc:
+        return TruthDetector(driver, kind), f"truth (color detector unavailable: {exc})"
+
+
+def _detection_error(det: ObjectDetector, frame: Frame, label: str, xy: tuple[float, float]
+                     ) -> float | None:
+    """Pixels between the detector's centroid and the true object position (None = missed)."""
+    found = [d for d in det.detect(frame) if d.label == label]
+    if not found or frame.homography is None:
+        return None
+    uv = apply_homography(frame.homography, [list(xy)])[0]
+    return float(np.hypot(found[0].centroid[0] - uv[0], found[0].centroid[1] - uv[1]))
+
+
+def aperture_for(kind: str) -> float:
+    """Open the fingertips wider than the object's width (paper's L x W x H) with margin."""
+    dims = [float(v) for v in TABLE_II[kind][0].split(" x ")]
+    width = min(dims[0], dims[1]) / 1000.0
+    return float(min(0.08, max(0.045, width + 0.025)))
+
+
+@dataclass(frozen=True)
+class GraspTrial:
+    """One grasp of one object."""
+
+    estimator: str
+    kind: str
+    index: int
+    seed: int
+    scene: str | None
+    rate: float
+    view: int
+    width: int
+    height: int
+    timeout: float = 75.0
+    variant: str = "light"
+
+
+def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
+    """``grasp_trials`` per object; object poses are shared across estimators (same seeds)."""
+    return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, cfg.rate,
+                       cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant)
+            for oi, kind in enumerate(cfg.grasp_objects) for k in range(cfg.grasp_trials)]
+
+
+def run_trial(t: GraspTrial) -> dict[str, Any]:
+    """Place the object, grasp it, judge the outcome with the world's ground truth."""
+    rng = np.random.default_rng(t.seed)
+    ox = START[0] + float(rng.uniform(*PLACE_X))
+    oy = START[1] + float(rng.uniform(*PLACE_Y))
+    yaw = float(rng.uniform(0, 2 * math.pi))
+    ap = aperture_for(t.kind)
+    overrides: dict[str, Any] = {
+        "sensor": False,
+        "objects": [{"kind": t.kind, "x": ox, "y": oy, "yaw": yaw}],
+        "robot": {"x": START[0], "y": START[1], "height": 0.03, "gripper": ap},
+    }
+    with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
+                   **overrides) as (drv, cam):
+        est = make_estimator(t.estimator, drv, cam, t.variant)
+        det, det_name = detector_for(t.kind, drv)
+        det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
+        ctx = SkillContext(drv, cam, est, detector=det)
+        skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
+                                 open_aperture=ap)
+        r = skill.run(ctx)
+        truth = ctx.last.truth if ctx.last is not None else None
+        held = bool(truth.held.get(t.kind)) if truth is not None else None
+        z = finite(truth.objects[t.kind][2]) if truth is not None and t.kind in truth.objects \
+            else None
+        success = r.succeeded and bool(held)
+        if success:
+            reason = "OK"
+        elif r.succeeded:
+            reason = "NOT_HELD_GT"
+        else:
+            reason = str(r.reason)
+        efforts = [row.get("faults") for row in r.trace if row.get("faults")]
+        return {
+            "estimator": t.estimator, "object": t.kind, "index": t.index, "seed": t.seed,
+            "object_pose": [ox, oy, yaw], "success": success, "reason": reason,
+            "skill_status": str(r.status), "skill_reason": str(r.reason),
+            "message": r.message.splitlines()[0] if r.message else "",
+            "phase_reached": r.metrics.get("phase_reached"), "gt_held": held, "gt_object_z": z,
+            "servo_error_px": finite(r.metrics.get("servo_error_px")),
+            "detection_error_px": det_err,
+            "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),
+            "duration": finite(r.duration), "frames": len(ctx.trace), "detector": det_name,
+        }
+
+
+def summarise(records: list[dict[str, Any]], objects: tuple[str, ...], trials_each: int
+              ) -> dict[str, Any]:
+    """Successes per object with failure reasons, the total, and the goal check."""
+    per: dict[str, Any] = {}
+    for kind in objects:
+        mine = [r for r in records if r.get("object") == kind]
+        reasons: dict[str, int] = {}
+        for r in mine:
+            if not r.get("success"):
+                key = str(r.get("reason") or r.get("error") or "ERROR")
+                reasons[key] = reasons.get(key, 0) + 1
+        per[kind] = {"dims_mm": TABLE_II[kind][0], "successes": sum(bool(r.get("success"))
+                                                                   for r in mine),
+                     "trials": len(mine), "paper": TABLE_II[kind][1], "failures": reasons}
+    total = sum(v["successes"] for v in per.values())
+    n = sum(v["trials"] for v in per.values())
+    full = len(objects) == len(TABLE_II) and trials_each == 10
+    detectors = sorted({str(r.get("detector")) for r in records if r.get("detector")})
+    return {"per_object": per, "successes": total, "trials": n,
+            "rate": total / n if n else None, "goal": GOAL_SUCCESSES if full else None,
+            "meets_goal": (total >= GOAL_SUCCESSES) if full else None,
+            "paper_successes": PAPER_SUCCESSES, "detectors": detectors}
+
+
+def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True
+        ) -> dict[str, Any]:
+    """Every grasp trial for each estimator, with its summary."""
+    out: dict[str, Any] = {}
+    for est in estimators:
+        recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"grasping [{est}]",
+                          show_progress)
+        out[est] = {"trials": recs,
+                    "summary": summarise(recs, cfg.grasp_objects, cfg.grasp_trials)}
+    return out
+
+
+def plot(result: dict[str, Any], path: str) -> None:
+    """Successes per object, per estimator, beside the paper's."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    objs = list(next(iter(result.values()))["summary"]["per_object"]) if result else []
+    fig, ax = plt.subplots(figsize=(9, 4), dpi=110)
+    try:
+        x = np.arange(len(objs))
+        series = [("paper", [TABLE_II[o][1] / 10 for o in objs], "tab:gray")]
+        for k, (est, res) in enumerate(result.items()):
+            per = res["summary"]["per_object"]
+            series.append((est, [per[o]["successes"] / max(per[o]["trials"], 1) for o in objs],
+                           "tab:green" if est == "vpecnet" else f"C{k + 1}"))
+        w = 0.8 / len(series)
+        for i, (name, vals, c) in enumerate(series):
+            ax.bar(x + (i - (len(series) - 1) / 2) * w, vals, w, label=name, color=c)
+        ax.set_xticks(x, [o.replace("_", " ") for o in objs], rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel("success rate")
+        ax.set_ylim(0, 1.05)
+        ax.set_title("Grasping small objects: success per object")
+        ax.grid(True, axis="y", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(path)
+    finally:
+        plt.close(fig)

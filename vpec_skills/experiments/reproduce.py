@@ -1,0 +1,299 @@
+"""``vpec reproduce``: the paper's four experiments in the simulated world, and their report.
+
+1. estimation (Table I), 2. force control (Fig. 5), 3. spatial trajectory (Fig. 6),
+4. grasping (Table II). The learned model (``vpecnet``, the bundled light models) is what is
+evaluated; the ``oracle`` (ground-truth pressure) runs beside it as the upper bound. Everything is
+loaded through the registry. The report is ``report.json`` (every trial) and ``report.md`` (the
+tables, with the plots as PNGs beside it) under the output folder.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from vpec_skills.experiments import estimation, force, grasping, trajectory
+from vpec_skills.experiments.common import ReproduceConfig, estimator_available
+
+
+def _machine() -> dict[str, Any]:
+    from vpec_skills.bench import machine
+
+    return machine()
+
+
+def resolve_estimators(cfg: ReproduceConfig) -> tuple[list[str], dict[str, str]]:
+    """The estimators that can run for the robot experiments (tendon gripper unless the scene
+    says otherwise), and why any asked-for one cannot."""
+    gripper = "tendon"
+    if cfg.scene:
+        try:
+            import yaml
+
+            p = Path(cfg.scene)
+            if p.suffix in (".yaml", ".yml") and p.exists():
+                doc = yaml.safe_load(p.read_text()) or {}
+                gripper = str(doc.get("gripper", gripper))
+            elif cfg.scene.startswith("pneumatic"):
+                gripper = "pneumatic"
+        except (OSError, ValueError, yaml.YAMLError):
+            pass
+    ok, missing = [], {}
+    for est in cfg.estimators():
+        why = estimator_available(est, gripper, cfg.variant)
+        if why is None:
+            ok.append(est)
+        else:
+            missing[est] = why
+    return ok, missing
+
+
+def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: bool = True,
+        log: Any = None) -> dict[str, Any]:
+    """Run the configured experiments; write the report when ``out_dir`` is given."""
+    out = Path(out_dir) if out_dir is not None else None
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    estimators, missing = resolve_estimators(cfg)
+    doc: dict[str, Any] = {
+        "config": cfg.to_dict(),
+        "machine": _machine(),
+        "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "estimators": estimators,
+        "unavailable": missing,
+        "timing_s": {},
+    }
+    runners = {
+        "estimation": lambda: estimation.run(cfg, str(out) if out else None, show_progress),
+        "force": lambda: force.run(cfg, estimators, show_progress),
+        "trajectory": lambda: trajectory.run(cfg, estimators, show_progress),
+        "grasping": lambda: grasping.run(cfg, estimators, show_progress),
+    }
+    for name in cfg.experiments:
+        t0 = time.perf_counter()
+        if log is not None:
+            log(f"{name} ...")
+        doc[name] = runners[name]()
+        doc["timing_s"][name] = round(time.perf_counter() - t0, 1)
+        if out is not None:
+            _write_json(out / "report.json", doc)
+    doc["timing_s"]["total"] = round(time.perf_counter() - t_start, 1)
+    doc["finished"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    doc["headline"] = headline(doc)
+    if out is not None:
+        plots(doc, out)
+        _write_json(out / "report.json", doc)
+        (out / "report.md").write_text(markdown(doc))
+    return doc
+
+
+def _write_json(path: Path, doc: dict[str, Any]) -> None:
+    from vpec_skills.cli.base import _jsonable
+
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=1, default=_jsonable))
+    tmp.replace(path)
+
+
+def plots(doc: dict[str, Any], out: Path) -> dict[str, str]:
+    """Write the figures; returns name -> file name."""
+    made: dict[str, str] = {}
+    if doc.get("force"):
+        force.plot(doc["force"], str(out / "results_force.png"))
+        made["force"] = "results_force.png"
+    if doc.get("trajectory"):
+        trajectory.plot(doc["trajectory"], str(out / "results_trajectory.png"))
+        made["trajectory"] = "results_trajectory.png"
+    if doc.get("grasping"):
+        grasping.plot(doc["grasping"], str(out / "results_grasping.png"))
+        made["grasping"] = "results_grasping.png"
+    doc["plots"] = made
+    return made
+
+
+def _pct(x: Any) -> str:
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
+def _n(x: Any, fmt: str = ".2f", scale: float = 1.0) -> str:
+    return "-" if x is None else format(x * scale, fmt)
+
+
+def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    """One row per (experiment, estimator): the number that matters and the goal."""
+    rows: list[dict[str, Any]] = []
+    for g, e in doc.get("estimation", {}).get("grippers", {}).items():
+        m = e.get("metrics")
+        rows.append({"experiment": f"estimation ({g})", "estimator": "vpecnet",
+                     "value": (f"temporal {_pct(m['temporal_accuracy'])}, contact IoU "
+                               f"{_pct(m['contact_iou'])}, volumetric IoU "
+                               f"{_pct(m['volumetric_iou'])}, MAE {m['mae_pa']:.1f} Pa")
+                     if m else f"unavailable: {e.get('reason', e.get('errors'))}",
+                     "goal": "paper Table I", "meets": None})
+    for est, r in doc.get("force", {}).items():
+        s = r["summary"]
+        worst = max((v["mae"] for v in s["per_target"].values()
+                     if v["target"] >= 1 and v["mae"] is not None), default=None)
+        rows.append({"experiment": "force control", "estimator": est,
+                     "value": f"MAE 1-5 N {_n(s['mae_1_to_5'])} N (worst target {_n(worst)} N)",
+                     "goal": "MAE <= 0.3 N per target 1-5 N", "meets": s["meets_goal"]})
+    for est, r in doc.get("trajectory", {}).items():
+        s = r["summary"]
+        ol, cl = s["per_mode"]["open_loop"], s["per_mode"]["ibvs"]
+        rows.append({"experiment": "trajectory", "estimator": est,
+                     "value": (f"RMS open loop {_n(ol['rms_m'], '.1f', 1000)} mm, IBVS "
+                               f"{_n(cl['rms_m'], '.1f', 1000)} mm (max "
+                               f"{_n(cl['max_m'], '.1f', 1000)} mm), IBVS completed "
+                               f"{_pct(cl['completed'])}"),
+                     "goal": "IBVS RMS <= 3 mm and < 1/3 open loop", "meets": s["meets_goal"]})
+    for est, r in doc.get("grasping", {}).items():
+        s = r["summary"]
+        rows.append({"experiment": "grasping", "estimator": est,
+                     "value": f"{s['successes']}/{s['trials']}",
+                     "goal": ">= 105/110 (paper 102/110)" if s["goal"] else "(reduced run)",
+                     "meets": s["meets_goal"]})
+    return rows
+
+
+def headline_text(doc: dict[str, Any]) -> str:
+    """The headline table as plain text."""
+    rows = doc.get("headline") or headline(doc)
+    lines = [f"{'experiment':<24} {'estimator':<9} {'meets':<5}  result  [goal]"]
+    for r in rows:
+        meets = {True: "yes", False: "NO", None: "-"}[r["meets"]]
+        lines.append(f"{r['experiment']:<24} {r['estimator']:<9} {meets:<5}  {r['value']}  "
+                     f"[{r['goal']}]")
+    for est, why in doc.get("unavailable", {}).items():
+        lines.append(f"(estimator {est} unavailable: {why})")
+    return "\n".join(lines)
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    """The report as markdown (plots referenced by file name, beside it)."""
+    cfg, m = doc["config"], doc["machine"]
+    L: list[str] = []
+    L.append("# vpec reproduce: the paper's experiments in the simulated world\n")
+    L.append(f"- run: {'quick (reduced)' if cfg['quick'] else 'full'}, seed {cfg['seed']}, "
+             f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate {cfg['rate']:g} Hz, "
+             f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
+    L.append(f"- estimators: {', '.join(doc['estimators']) or 'none'} "
+             f"(vpecnet = bundled {cfg['variant']} models; oracle = ground truth, upper bound)")
+    for est, why in doc.get("unavailable", {}).items():
+        L.append(f"- **{est} unavailable**: {why}")
+    L.append(f"- machine: {m.get('cpu')}, {m.get('cores')} cores, python {m.get('python')}, "
+             f"torch {m.get('torch')}")
+    L.append(f"- started {doc['started']}, finished {doc.get('finished', '?')}; wall time "
+             + ", ".join(f"{k} {v:.0f} s" for k, v in doc["timing_s"].items()))
+    L.append("\n## Headline\n")
+    L.append("| experiment | estimator | result | goal | met |")
+    L.append("|---|---|---|---|---|")
+    for r in doc.get("headline", []):
+        met = {True: "yes", False: "**no**", None: "-"}[r["meets"]]
+        L.append(f"| {r['experiment']} | {r['estimator']} | {r['value']} | {r['goal']} | {met} |")
+    if "estimation" in doc:
+        L += _md_estimation(doc["estimation"])
+    if "force" in doc:
+        L += _md_force(doc["force"], doc.get("plots", {}).get("force"))
+    if "trajectory" in doc:
+        L += _md_trajectory(doc["trajectory"], doc.get("plots", {}).get("trajectory"))
+    if "grasping" in doc:
+        L += _md_grasping(doc["grasping"], doc.get("plots", {}).get("grasping"))
+    return "\n".join(L) + "\n"
+
+
+def _md_estimation(e: dict[str, Any]) -> list[str]:
+    L = ["\n## 1. Estimation (Table I)\n",
+         "Held-out simulated sequences (seeds disjoint from training), one random rig camera and "
+         "lighting each; metrics in VPEC's evaluation region (sensor box x 1.1), contact at "
+         "1 kPa, dataset-level sums. The oracle is the ground truth itself (100 %, MAE 0).\n",
+         "| gripper | source | frames | temporal acc. | contact IoU | volumetric IoU | MAE (Pa) |",
+         "|---|---|---|---|---|---|---|"]
+    for g, entry in e.get("grippers", {}).items():
+        mm = entry.get("metrics")
+        if mm:
+            L.append(f"| {g} | vpecnet (sim) | {int(mm['frames'])} | "
+                     f"{_pct(mm['temporal_accuracy'])} | {_pct(mm['contact_iou'])} | "
+                     f"{_pct(mm['volumetric_iou'])} | {mm['mae_pa']:.1f} |")
+        else:
+            L.append(f"| {g} | vpecnet (sim) | - | unavailable: "
+                     f"{entry.get('reason') or entry.get('errors')} | | | |")
+        p = e.get("paper", {}).get(g)
+        if p:
+            L.append(f"| {g} | paper (real) | | {_pct(p['temporal_accuracy'])} | "
+                     f"{_pct(p['contact_iou'])} | {_pct(p['volumetric_iou'])} | {p['mae_pa']} |")
+    for g, entry in e.get("grippers", {}).items():
+        if entry.get("example"):
+            L.append(f"\n![{g} example]({entry['example']})")
+    return L
+
+
+def _md_force(f: dict[str, Any], png: str | None) -> list[str]:
+    L = ["\n## 2. Force control (Fig. 5)\n",
+         "MakeContact from 3-5 cm above the sensor, one camera; the true force is read on the "
+         "frame the skill reports its target (0 N = the frame it first reports contact). MAE "
+         "over the trials that reported the target; trials that failed are counted apart.\n"]
+    for est, r in f.items():
+        L.append(f"\n**{est}** (goal MAE <= 0.3 N for 1-5 N: "
+                 f"{'met' if r['summary']['meets_goal'] else 'not met'})\n")
+        L.append("| target (N) | reported/trials | true force mean ± std (N) | MAE (N) | "
+                 "bias (N) | failures |")
+        L.append("|---|---|---|---|---|---|")
+        for v in r["summary"]["per_target"].values():
+            gf = v["gt_force"]
+            L.append(f"| {v['target']:g} | {v['reported']}/{v['trials']} | "
+                     f"{_n(gf['mean'])} ± {_n(gf['std'])} | {_n(v['mae'])} | {_n(v['bias'])} | "
+                     f"{', '.join(v['failures']) or '-'} |")
+    if png:
+        L.append(f"\n![force]({png})")
+    return L
+
+
+def _md_trajectory(t: dict[str, Any], png: str | None) -> list[str]:
+    L = ["\n## 3. Spatial trajectory (Fig. 6)\n",
+         "An 8 cm square (quick: smaller) traced in contact with the closed fingertips at 2 N, "
+         "open loop vs IBVS on the estimated pressure maximum; the true path is the ground-truth "
+         "centre of pressure, errors are distances to the reference square.\n",
+         "| estimator | mode | runs ok | RMS (mm) | max (mm) | completed | failures |",
+         "|---|---|---|---|---|---|---|"]
+    for est, r in t.items():
+        for mode, v in r["summary"]["per_mode"].items():
+            L.append(f"| {est} | {mode} | {v['succeeded']}/{v['runs']} | "
+                     f"{_n(v['rms_m'], '.1f', 1000)} | {_n(v['max_m'], '.1f', 1000)} | "
+                     f"{_pct(v['completed'])} | {', '.join(v['failures']) or '-'} |")
+    if png:
+        L.append(f"\n![trajectory]({png})")
+    return L
+
+
+def _md_grasping(g: dict[str, Any], png: str | None) -> list[str]:
+    ests = list(g)
+    L = ["\n## 4. Grasping (Table II)\n",
+         "Plain table (no sensor); each trial the object lies at a random position (within 3 cm "
+         "of the point under the gripper) and orientation; success = held 5 s and the world "
+         "agrees it is held; an actuator over its effort limit = failure.\n",
+         "| object | L x W x H (mm) | paper | " + " | ".join(ests) + " | failure reasons |",
+         "|---|---|---|" + "---|" * len(ests) + "---|"]
+    objs = list(g[ests[0]]["summary"]["per_object"]) if ests else []
+    for o in objs:
+        cells, reasons = [], []
+        for est in ests:
+            v = g[est]["summary"]["per_object"][o]
+            cells.append(f"{v['successes']}/{v['trials']}")
+            if v["failures"]:
+                reasons.append(f"{est}: " + ", ".join(f"{k} x{n}" for k, n in
+                                                       v["failures"].items()))
+        p = g[ests[0]]["summary"]["per_object"][o]
+        L.append(f"| {o.replace('_', ' ')} | {p['dims_mm']} | {p['paper']}/10 | "
+                 + " | ".join(cells) + f" | {'; '.join(reasons) or '-'} |")
+    tot = [f"{g[e]['summary']['successes']}/{g[e]['summary']['trials']}" for e in ests]
+    L.append("| **total** | | 102/110 | " + " | ".join(tot) + " | |")
+    dets = sorted({d for e in ests for d in g[e]["summary"].get("detectors", [])})
+    if dets:
+        L.append(f"\nDetector: {', '.join(dets)}.")
+    if png:
+        L.append(f"\n![grasping]({png})")
+    return L
