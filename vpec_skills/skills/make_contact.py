@@ -54,7 +54,7 @@ class ForceParams:
     controller: str = "bangbang"
     deadband: float | None = None
     fine_step: float | None = None
-    coarse_step: float = 0.001
+    coarse_step: float = 0.0004
     coarse_band: float = 0.8
     stiffness: float | None = None
     lift_tau: float = 0.1
@@ -76,7 +76,7 @@ class ForceRegulator:
     ``max_lead`` of the measured lift, so a lagging or loaded lift neither winds up nor drifts.
     """
 
-    DEFAULT_STIFFNESS = 500.0
+    DEFAULT_STIFFNESS = 1000.0
 
     def __init__(self, skill: Skill[Any], params: ForceParams, tolerance: float) -> None:
         self.skill = skill
