@@ -95,7 +95,10 @@ def bench_estimator(
     threads: int | None = None,
     device: str | None = None,
 ) -> dict[str, Any]:
-    """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant."""
+    """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
+
+    Each variant runs the bundled tendon model; a variant without one is reported as an error.
+    """
     import torch
 
     if threads:
@@ -108,7 +111,11 @@ def bench_estimator(
     frame = Frame(img, 0.0, "bench", homography=H)
     out: dict[str, Any] = {}
     for variant in variants:
-        est = load_estimator("vpecnet", variant=variant, model=None, device=device)
+        try:
+            est = load_estimator("vpecnet", variant=variant, model="tendon", device=device)
+        except Exception as exc:  # no bundled model of this variant: report it, bench the rest
+            out[variant] = {"error": f"{type(exc).__name__}: {exc}"}
+            continue
         with est:
             r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
         r["device"] = str(getattr(est, "device", device or "cpu"))

@@ -61,7 +61,9 @@ def _print(doc: dict[str, Any]) -> None:
     if "loop" in doc:
         rows.append(("control loop (no network)", doc["loop"]))
     for k, v in doc.get("estimator", {}).items():
-        if isinstance(v, dict):
+        if isinstance(v, dict) and "error" in v:
+            print(f"estimator {k}: {v['error']}")
+        elif isinstance(v, dict):
             rows.append((f"estimator {k} ({v.get('device')})", v))
     print(f"{'what':<40} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8}")
     for name, r in rows:
