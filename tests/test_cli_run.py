@@ -1,0 +1,75 @@
+"""Tests of ``vpec run`` (vpec_skills.cli.run_cmd) in the simulated world."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from vpec_skills.cli.main import main
+from vpec_skills.cli.run_cmd import default_scene, load_rig, parse_options
+from vpec_skills.errors import InvalidInputError
+
+pytest.importorskip("mujoco")
+
+
+def test_parse_options_and_rig(tmp_path: Path) -> None:
+    assert parse_options(["a=1", "b=x", "c=[1, 2]", "d=true"]) == {
+        "a": 1, "b": "x", "c": [1, 2], "d": True,
+    }
+    with pytest.raises(InvalidInputError, match="key=value"):
+        parse_options(["oops"])
+    rig = tmp_path / "rig.yaml"
+    rig.write_text("driver: {name: sim, options: {seed: 3}}\nestimator: oracle\n")
+    specs = load_rig(rig)
+    assert specs["driver"] is not None and specs["driver"].options == {"seed": 3}
+    assert specs["estimator"] is not None and specs["estimator"].name == "oracle"
+    rig.write_text("drivr: sim\n")
+    with pytest.raises(InvalidInputError, match="unknown key"):
+        load_rig(rig)
+
+
+def test_default_scenes_put_the_object_near_the_robot() -> None:
+    sc = default_scene("grasp", "washer")
+    assert sc["objects"][0]["kind"] == "washer"
+    assert abs(sc["objects"][0]["x"] - sc["robot"]["x"]) < 0.05
+
+
+@pytest.mark.slow
+def test_run_make_contact_writes_a_run_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    rc = main(["run", "make-contact", "--driver", "sim", "--estimator", "oracle", "--force", "2",
+               "--out", str(out), "--json", "--no-video"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["status"] == "SUCCEEDED"
+    assert abs(doc["ground_truth"]["force"] - 2.0) <= 0.3
+    assert doc["plugins"]["estimator"] == "oracle"
+    for name in ("result.json", "telemetry.json", "telemetry.csv", "force.png",
+                 "still_first.png"):
+        assert (out / name).exists(), name
+    rows = json.loads((out / "telemetry.json").read_text())
+    assert rows and "gt_force" in rows[0]
+    header = (out / "telemetry.csv").read_text().splitlines()[0]
+    assert "force" in header and "gt_force" in header
+
+
+@pytest.mark.slow
+def test_run_with_a_timeout_reports_it(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["run", "make-contact", "--timeout", "0.5", "--estimator", "oracle",
+               "--out", str(tmp_path / "r"), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 1 and doc["reason"] == "TIMEOUT"
+    assert (tmp_path / "r" / "overlay.mp4").stat().st_size > 0
+
+
+def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    rc = main(["run", "make-contact", "--driver-opt", "seed=1", "--driver", "nosuch",
+               "--camera", "sim", "--out", str(tmp_path / "x")])
+    assert rc == 1
+    assert "nosuch" in capsys.readouterr().err
+    rc = main(["run", "make-contact", "--estimator-opt", "a=1", "--out", str(tmp_path / "y")])
+    assert rc == 1
+    assert "--estimator-opt given without --estimator" in capsys.readouterr().err
