@@ -15,6 +15,12 @@ class _Parser(argparse.ArgumentParser):
     """argparse that exits with code 2 and one clear line naming the command."""
 
 
+def one_line(exc: BaseException, limit: int = 400) -> str:
+    """An error as one line for people: its text with newlines folded, cut at ``limit``."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     """The top-level parser and the command objects by name."""
     from stevedore import _cache
@@ -62,13 +68,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(cmd.run(args) or 0)  # type: ignore[attr-defined]
     except VpecError as exc:
-        print(f"vpec {args.command}: error: {exc}", file=sys.stderr)
+        print(f"vpec {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"vpec {args.command}: interrupted", file=sys.stderr)
         return 130
     except (OSError, ValueError) as exc:
-        print(f"vpec {args.command}: error: {exc}", file=sys.stderr)
+        print(f"vpec {args.command}: error: {one_line(exc)}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        if os.environ.get("VPEC_DEBUG"):
+            raise
+        print(
+            f"vpec {args.command}: internal error: {type(exc).__name__}: {one_line(exc)} "
+            "(set VPEC_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
         return 1
 
 
