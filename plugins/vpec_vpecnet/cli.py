@@ -45,6 +45,8 @@ class TrainCommand(Command):
         parser.add_argument("--seed", type=int, default=0)
         parser.add_argument("--no-augment", action="store_true")
         parser.add_argument("--input-size", type=_size, help="light variant input, e.g. 240x192")
+        parser.add_argument("--patch", type=_size, help="train on WxH windows of each crop "
+                            "(e.g. 128x96: a cheaper step on a CPU)")
         parser.add_argument("--model-out", help="also write the deployable model here")
         parser.add_argument("--time-limit", type=float, help="stop after this many seconds")
         add_json_flag(parser)
@@ -57,7 +59,8 @@ class TrainCommand(Command):
             steps=args.steps, batch_size=args.batch_size, lr=args.lr, val_every=args.val_every,
             val_frames=args.val_frames, ckpt_every=args.ckpt_every, resume=args.resume,
             device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
-            augment=not args.no_augment, input_size=args.input_size, model_out=args.model_out,
+            augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
+            model_out=args.model_out,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )
         summary = train(cfg)
@@ -133,12 +136,12 @@ class EvaluateCommand(Command):
                 if gripper is None:
                     raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
                 if args.data:
-                    seqs = [s for d in args.data for s in split_sequences(d, "test")]
+                    seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
                 else:
                     per = max(1, -(-args.frames // (4 * args.sequences)))
                     root = fresh_heldout(gripper, Path(tmp) / gripper, args.sequences, per,
                                          args.seed)
-                    seqs = split_sequences(root, "test")
+                    seqs = split_sequences(root, "test", gripper)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
                                      show_progress=not args.json)

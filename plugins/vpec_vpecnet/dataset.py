@@ -14,8 +14,15 @@ from torch.utils.data import Dataset
 
 from vpec_skills.data.sequence import SequenceReader, find_sequences
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import pressure_to_class
-from vpec_vpecnet.preprocess import VAL_SCALE, crop_for, crop_image, crop_sensor_pressure, normalise
+from vpec_skills.pressure import apply_homography, pressure_to_class
+from vpec_vpecnet.preprocess import (
+    VAL_SCALE,
+    Crop,
+    crop_for,
+    crop_image,
+    crop_sensor_pressure,
+    normalise,
+)
 
 SPLIT_FILE = "split.json"
 
@@ -63,16 +70,22 @@ def read_split(root: str | os.PathLike[str]) -> dict[str, list[str]]:
     return {"train": list(doc.get("train", [])), "test": list(doc.get("test", []))}
 
 
-def split_sequences(root: str | os.PathLike[str], part: str) -> list[Path]:
+def split_sequences(
+    root: str | os.PathLike[str], part: str, gripper: str | None = None
+) -> list[Path]:
     """Finished sequences of one part ("train" / "test") of a campaign folder.
 
-    Without a split file, every sequence under ``root`` is taken.
+    Without a split file, every sequence under ``root`` is taken. With ``gripper``, only that
+    gripper's sequences.
     """
     r = Path(root)
     if not (r / SPLIT_FILE).is_file():
-        return find_sequences(r)
-    names = read_split(r)[part]
-    return [r / n for n in names if (r / n / "metadata.json").is_file()]
+        seqs = find_sequences(r)
+    else:
+        seqs = [r / n for n in read_split(r)[part] if (r / n / "metadata.json").is_file()]
+    if gripper is not None:
+        seqs = [p for p in seqs if SequenceReader(p).gripper == gripper]
+    return seqs
 
 
 class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
@@ -88,6 +101,10 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         cameras: the cameras to use; default all.
         target_size: (width, height) of the un-augmented pressure target, when it differs from
             ``size`` (evaluation at VPEC's 480 x 384 for a smaller network).
+        patch: train on (width, height) windows of the augmented crop instead of all of it. The
+            network is fully convolutional, so this is another random crop; it makes a step
+            several times cheaper on a CPU.
+        patch_contact: probability that a window is centred near a pressed taxel (when any).
     """
 
     def __init__(
@@ -100,9 +117,13 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         frame_step: int = 1,
         cameras: list[int] | None = None,
         target_size: tuple[int, int] | None = None,
+        patch: tuple[int, int] | None = None,
+        patch_contact: float = 0.7,
     ) -> None:
         self.size = size
         self.target_size = target_size or size
+        self.patch = patch
+        self.patch_contact = patch_contact
         self.augment = augment
         self.seed = seed
         self.readers = [SequenceReader(p) for p in sequences]
@@ -144,6 +165,8 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             translate=(float(rng.uniform(-a.translate, a.translate)),
                        float(rng.uniform(-a.translate, a.translate))),
         )
+        if self.patch is not None:
+            crop = self._window(crop, cal.homography, pressure, r.pitch, rng)
         rgb = crop_image(img, crop)
         p = crop_sensor_pressure(pressure, r.pitch, cal.homography, crop)
         if rng.random() < a.hflip:
@@ -156,6 +179,25 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             float(rng.uniform(1 - a.contrast, 1 + a.contrast)),
         )
         return rgb, np.ascontiguousarray(p)
+
+    def _window(self, crop: Crop, homography: npt.NDArray[np.float64],
+                pressure: npt.NDArray[np.float64], pitch: float,
+                rng: np.random.Generator) -> Crop:
+        assert self.patch is not None
+        pw, ph = self.patch
+        W, H = crop.size
+        rows, cols = np.nonzero(pressure > 0)
+        if len(rows) and rng.random() < self.patch_contact:
+            k = int(rng.integers(len(rows)))
+            xy = np.array([[(cols[k] + 0.5) * pitch, (rows[k] + 0.5) * pitch]])
+            c = apply_homography(crop.surface_homography(homography), xy)[0]
+            c = c + rng.uniform(-0.3, 0.3, 2) * np.array([pw, ph])
+        else:
+            c = rng.uniform([0, 0], [W, H])
+        u0 = float(np.clip(round(c[0] - pw / 2), 0, max(0, W - pw)))
+        v0 = float(np.clip(round(c[1] - ph / 2), 0, max(0, H - ph)))
+        T = np.array([[1, 0, -u0], [0, 1, -v0], [0, 0, 1]], dtype=np.float64)
+        return Crop(A=T @ crop.A, size=(pw, ph), frame_size=crop.frame_size)
 
     def gripper_of(self, index: int) -> str:
         """The gripper whose bins label item ``index``."""

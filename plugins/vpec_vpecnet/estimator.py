@@ -16,7 +16,7 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
-from vpec_vpecnet.model import FPN, VARIANTS
+from vpec_vpecnet.model import FPN, VARIANTS, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 
 
@@ -111,6 +111,7 @@ class VpecNetEstimator(PressureEstimator):
         checkpoint: dict[str, Any],
     ) -> None:
         self.device = pick_device(device)
+        fuse_batchnorm(net.eval())
         self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
         self.gripper = check_gripper(gripper)
         self.variant = self.net.variant

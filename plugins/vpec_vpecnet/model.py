@@ -10,6 +10,7 @@ on a smaller crop.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import OrderedDict
 from typing import Any
@@ -375,3 +376,34 @@ def build_model(variant: str = "light", classes: int = NUM_CLASSES, **overrides:
     if variant == "light":
         return build_light(classes, **overrides)
     raise ValueError(f"unknown VPEC-Net variant {variant!r}; variants: {', '.join(VARIANTS)}")
+
+
+def _fused(conv: nn.Conv2d, bn: nn.BatchNorm2d) -> nn.Conv2d:
+    """``conv`` followed by ``bn`` (in eval mode) as one convolution."""
+    assert bn.running_var is not None and bn.running_mean is not None
+    scale = bn.weight.detach() / torch.sqrt(bn.running_var + bn.eps)
+    fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size,  # type: ignore[arg-type]
+                      conv.stride, conv.padding, conv.dilation, conv.groups,  # type: ignore[arg-type]
+                      bias=True)
+    fused.weight.data = conv.weight.detach() * scale.reshape(-1, 1, 1, 1)
+    b = conv.bias.detach() if conv.bias is not None else torch.zeros_like(bn.running_mean)
+    fused.bias.data = (b - bn.running_mean) * scale + bn.bias.detach()
+    return fused
+
+
+def fuse_batchnorm(model: nn.Module) -> nn.Module:
+    """Fold every Conv2d -> BatchNorm2d pair inside an ``nn.Sequential`` into one conv.
+
+    For inference only (the model must be in eval mode; parameter names change). The light
+    encoder is built of such pairs, so this saves a pass over each of its feature maps.
+    """
+    for mod in model.modules():
+        if not isinstance(mod, nn.Sequential):
+            continue
+        names = list(mod._modules)
+        for a, b in itertools.pairwise(names):
+            conv, bn = mod._modules[a], mod._modules[b]
+            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                mod._modules[a] = _fused(conv, bn)
+                mod._modules[b] = nn.Identity()
+    return model

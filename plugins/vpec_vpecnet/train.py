@@ -53,6 +53,7 @@ class TrainConfig:
         seed: seeds the batches and the augmentation.
         augment: use the training augmentation.
         input_size: (width, height) override of the light variant's input size.
+        patch: train on (width, height) windows of each augmented crop (a cheaper step).
         model_out: also write the deployable fp16 model here.
         time_limit_s: stop early (and save) after this many seconds of training.
     """
@@ -75,6 +76,7 @@ class TrainConfig:
     seed: int = 0
     augment: bool = True
     input_size: tuple[int, int] | None = None
+    patch: tuple[int, int] | None = None
     model_out: str | None = None
     time_limit_s: float | None = None
     show_progress: bool = True
@@ -110,12 +112,12 @@ def _dist_info() -> tuple[int, int, int]:
     return world, rank, local
 
 
-def _gather_sequences(data: list[str], part: str) -> list[Path]:
+def _gather_sequences(data: list[str], part: str, gripper: str | None) -> list[Path]:
     seqs: list[Path] = []
     for d in data:
         if not Path(d).exists():
             raise InvalidInputError(f"training data folder {d} does not exist")
-        seqs += split_sequences(d, part)
+        seqs += split_sequences(d, part, gripper)
     return seqs
 
 
@@ -157,13 +159,14 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     if cfg.input_size and cfg.variant == "light":
         overrides["input_size"] = tuple(cfg.input_size)
     model: FPN = build_model(cfg.variant, **overrides)
-    train_seqs = _gather_sequences(cfg.data, "train")
+    train_seqs = _gather_sequences(cfg.data, "train", cfg.gripper)
     if not train_seqs:
         raise InvalidInputError(f"no training sequences under {', '.join(cfg.data)}")
     aug = Augment() if cfg.augment else None
-    train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed)
+    train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed,
+                             patch=tuple(cfg.patch) if cfg.patch else None)  # type: ignore[arg-type]
     gripper = cfg.gripper or _infer_gripper(train_ds)
-    test_seqs = _gather_sequences(cfg.data, "test")
+    test_seqs = _gather_sequences(cfg.data, "test", gripper)
     val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
 
     model.to(device)

@@ -50,3 +50,16 @@ def test_learning_rate_drops_after_a_sixth() -> None:
     cfg = TrainConfig(data=[], out="", steps=600)
     assert lr_at(0, cfg) == 1e-3 and lr_at(99, cfg) == 1e-3
     assert lr_at(100, cfg) == pytest.approx(1e-4) and lr_at(599, cfg) == pytest.approx(1e-4)
+
+
+def test_patches_are_windows_of_the_crop_centred_on_contact(data: Path) -> None:
+    from vpec_vpecnet.dataset import Augment, PressureCrops, split_sequences
+
+    seqs = split_sequences(data, "train")
+    ds = PressureCrops(seqs, (64, 48), "tendon", Augment(), patch=(32, 16), patch_contact=1.0)
+    x, y = ds[0]
+    assert tuple(x.shape) == (3, 16, 32) and tuple(y.shape) == (16, 32)
+    pressed = [i for i in range(len(ds)) if ds.readers[ds.items[i][0]].pressure_kpa(
+        ds.items[i][1]).max() > 0]
+    hits = sum(ds.sample(i)[1].max() > 1000 for i in pressed)
+    assert hits >= 0.8 * len(pressed)
