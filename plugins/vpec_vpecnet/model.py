@@ -385,9 +385,10 @@ def _fused(conv: nn.Conv2d, bn: nn.BatchNorm2d) -> nn.Conv2d:
     fused = nn.Conv2d(conv.in_channels, conv.out_channels, conv.kernel_size,  # type: ignore[arg-type]
                       conv.stride, conv.padding, conv.dilation, conv.groups,  # type: ignore[arg-type]
                       bias=True)
-    fused.weight.data = conv.weight.detach() * scale.reshape(-1, 1, 1, 1)
     b = conv.bias.detach() if conv.bias is not None else torch.zeros_like(bn.running_mean)
-    fused.bias.data = (b - bn.running_mean) * scale + bn.bias.detach()
+    with torch.no_grad():
+        fused.weight.copy_(conv.weight.detach() * scale.reshape(-1, 1, 1, 1))
+        fused.bias.copy_((b - bn.running_mean) * scale + bn.bias.detach())  # type: ignore[union-attr]
     return fused
 
 
