@@ -9,6 +9,7 @@ process and the report is built from the dicts alone.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 from collections.abc import Callable, Iterator, Sequence
@@ -44,6 +45,8 @@ TABLE_II: dict[str, tuple[str, int]] = {
 """The paper's Table II: object -> (L x W x H in mm, grasp successes out of 10)."""
 
 QUICK_OBJECTS = ("penny", "screw", "bottle_cap")
+DEFAULT_RATES = {"estimation": 30.0, "force": 12.0, "trajectory": 12.0, "grasping": 30.0}
+"""Camera/control rate per experiment (Hz) unless ``--rate`` sets one for all."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +54,8 @@ class ReproduceConfig:
     """One ``vpec reproduce`` run.
 
     Attributes:
-        quick: the reduced CI version (fewer trials, shorter paths).
+        quick: the reduced CI version (fewer trials, shorter paths, no oracle beside the
+            learned model).
         seed: seeds every trial (each trial derives its own seed from it and its index).
         scene: a scene (preset name or YAML file) replacing each robot experiment's default
             world; the experiments override only what their protocol fixes (start pose,
@@ -59,7 +63,9 @@ class ReproduceConfig:
         estimator: the estimator evaluated: "vpecnet" (learned) or "oracle".
         variant: vpecnet model variant ("light" bundled, or "full").
         with_oracle: also run the oracle beside the learned model, as the upper bound.
-        rate: camera / control rate (Hz); the paper ran VPEC-Net on one camera at 12 Hz.
+        rate: camera / control rate (Hz) for every experiment, or None for each one's default:
+            12 Hz (the paper's VPEC-Net rate) for force control and the trajectory, 30 Hz for
+            grasping (the rate the grasp skill is tuned at; at 12 Hz its close phase overshoots).
         width, height: camera image size (px).
         view: which rig camera the robot experiments use.
         workers: parallel worker processes for the trials (1 = in this process).
@@ -82,7 +88,7 @@ class ReproduceConfig:
     estimator: str = "vpecnet"
     variant: str = "light"
     with_oracle: bool = True
-    rate: float = 12.0
+    rate: float | None = None
     width: int = 480
     height: int = 384
     view: int = 0
@@ -110,7 +116,7 @@ class ReproduceConfig:
             raise InvalidInputError(
                 f"unknown experiment(s) {', '.join(bad)}; experiments: {', '.join(EXPERIMENTS)}"
             )
-        if not (1.0 <= self.rate <= 60.0):
+        if self.rate is not None and not (1.0 <= self.rate <= 60.0):
             raise InvalidInputError(f"rate must be within 1-60 Hz, got {self.rate}")
         if self.workers < 1:
             raise InvalidInputError(f"workers must be at least 1, got {self.workers}")
@@ -136,12 +142,19 @@ class ReproduceConfig:
                 traj_side=0.04,
                 traj_speed=0.015,
                 traj_trials=1,
-                grasp_objects=QUICK_OBJECTS[:2],
+                grasp_objects=QUICK_OBJECTS[:1],
                 grasp_trials=1,
                 grasp_timeout=45.0,
+                with_oracle=False,
             )
         base.update({k: v for k, v in overrides.items() if v is not None})
         return cls(**base)
+
+    def rate_for(self, experiment: str) -> float:
+        """The camera/control rate (Hz) an experiment runs at."""
+        if self.rate is not None:
+            return float(self.rate)
+        return DEFAULT_RATES[experiment]
 
     def estimators(self) -> list[str]:
         """The estimators to run, the evaluated one first."""
@@ -263,18 +276,28 @@ def run_trials(
     workers: int = 1,
     desc: str = "trials",
     show_progress: bool = True,
+    log_path: str | os.PathLike[str] | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``fn`` on every spec (in ``workers`` processes when > 1); results in spec order.
 
     A trial that raises becomes ``{"error": "..."}`` so one broken trial never loses the rest.
+    With ``log_path`` each result is appended there as one JSON line the moment it is known, so
+    a run stopped half-way keeps what it measured.
     """
     out: list[dict[str, Any] | None] = [None] * len(specs)
+
+    def keep(i: int, rec: dict[str, Any]) -> None:
+        out[i] = rec
+        if log_path is not None:
+            with open(log_path, "a", encoding="utf-8") as f:
+                f.write(json.dumps(rec, default=str) + "\n")
+
     bar = progress(total=len(specs), desc=desc, unit="trial",
                    disable=None if show_progress else True)
     try:
         if workers <= 1 or len(specs) <= 1:
             for i, s in enumerate(specs):
-                out[i] = _safe(fn, s)
+                keep(i, _safe(fn, s))
                 bar.update(1)
         else:
             ctx = get_context("spawn")
@@ -282,7 +305,7 @@ def run_trials(
                                      initializer=_worker_init) as pool:
                 futs = {pool.submit(_safe, fn, s): i for i, s in enumerate(specs)}
                 for fut in as_completed(futs):
-                    out[futs[fut]] = fut.result()
+                    keep(futs[fut], fut.result())
                     bar.update(1)
     finally:
         bar.close()

@@ -47,13 +47,13 @@ class ForceTrial:
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
-    """The trials for one estimator: ``force_trials`` per target."""
+    """The trials for one estimator: ``force_trials`` per target, the targets interleaved."""
     out = []
-    for ti, target in enumerate(cfg.force_targets):
-        for k in range(cfg.force_trials):
+    rate = cfg.rate_for("force")
+    for k in range(cfg.force_trials):
+        for ti, target in enumerate(cfg.force_targets):
             out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
-                                  cfg.scene, cfg.rate, cfg.view, cfg.width, cfg.height,
-                                  cfg.variant))
+                                  cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant))
     return out
 
 
@@ -124,13 +124,17 @@ def summarise(records: list[dict[str, Any]], targets: tuple[float, ...]) -> dict
             "meets_goal": meets}
 
 
-def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True
-        ) -> dict[str, Any]:
+def _log(log_dir: str | None, est: str) -> str | None:
+    return None if log_dir is None else f"{log_dir}/trials_force_{est}.jsonl"
+
+
+def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True,
+        log_dir: str | None = None) -> dict[str, Any]:
     """All force-control trials for each estimator, with their summary."""
     out: dict[str, Any] = {}
     for est in estimators:
         recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"force [{est}]",
-                          show_progress)
+                          show_progress, _log(log_dir, est))
         out[est] = {"trials": recs, "summary": summarise(recs, cfg.force_targets)}
     return out
 

@@ -102,10 +102,12 @@ class GraspTrial:
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
-    """``grasp_trials`` per object; object poses are shared across estimators (same seeds)."""
-    return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, cfg.rate,
+    """``grasp_trials`` per object, objects interleaved (a stopped run covers them evenly);
+    object poses are shared across estimators (same seeds)."""
+    rate = cfg.rate_for("grasping")
+    return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
                        cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant)
-            for oi, kind in enumerate(cfg.grasp_objects) for k in range(cfg.grasp_trials)]
+            for k in range(cfg.grasp_trials) for oi, kind in enumerate(cfg.grasp_objects)]
 
 
 def run_trial(t: GraspTrial) -> dict[str, Any]:
@@ -178,13 +180,17 @@ def summarise(records: list[dict[str, Any]], objects: tuple[str, ...], trials_ea
             "paper_successes": PAPER_SUCCESSES, "detectors": detectors}
 
 
-def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True
-        ) -> dict[str, Any]:
+def _log(log_dir: str | None, est: str) -> str | None:
+    return None if log_dir is None else f"{log_dir}/trials_grasping_{est}.jsonl"
+
+
+def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True,
+        log_dir: str | None = None) -> dict[str, Any]:
     """Every grasp trial for each estimator, with its summary."""
     out: dict[str, Any] = {}
     for est in estimators:
         recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"grasping [{est}]",
-                          show_progress)
+                          show_progress, _log(log_dir, est))
         out[est] = {"trials": recs,
                     "summary": summarise(recs, cfg.grasp_objects, cfg.grasp_trials)}
     return out

@@ -27,7 +27,7 @@ def _machine() -> dict[str, Any]:
 
 def resolve_estimators(cfg: ReproduceConfig) -> tuple[list[str], dict[str, str]]:
     """The estimators that can run for the robot experiments (tendon gripper unless the scene
-    says otherwise), and why any asked-for one cannot."""
+    says otherwise), and why any asked-for one cannot; the oracle stands in when none can."""
     gripper = "tendon"
     if cfg.scene:
         try:
@@ -41,13 +41,16 @@ def resolve_estimators(cfg: ReproduceConfig) -> tuple[list[str], dict[str, str]]
                 gripper = "pneumatic"
         except (OSError, ValueError, yaml.YAMLError):
             pass
-    ok, missing = [], {}
+    ok: list[str] = []
+    missing: dict[str, str] = {}
     for est in cfg.estimators():
         why = estimator_available(est, gripper, cfg.variant)
         if why is None:
             ok.append(est)
         else:
             missing[est] = why
+    if not ok:
+        ok = ["oracle"]
     return ok, missing
 
 
@@ -57,6 +60,8 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
+        for stale in out.glob("trials_*.jsonl"):
+            stale.unlink()
     t_start = time.perf_counter()
     estimators, missing = resolve_estimators(cfg)
     doc: dict[str, Any] = {
@@ -67,11 +72,12 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "unavailable": missing,
         "timing_s": {},
     }
+    logs = str(out) if out is not None else None
     runners = {
         "estimation": lambda: estimation.run(cfg, str(out) if out else None, show_progress),
-        "force": lambda: force.run(cfg, estimators, show_progress),
-        "trajectory": lambda: trajectory.run(cfg, estimators, show_progress),
-        "grasping": lambda: grasping.run(cfg, estimators, show_progress),
+        "force": lambda: force.run(cfg, estimators, show_progress, logs),
+        "trajectory": lambda: trajectory.run(cfg, estimators, show_progress, logs),
+        "grasping": lambda: grasping.run(cfg, estimators, show_progress, logs),
     }
     for name in cfg.experiments:
         t0 = time.perf_counter()
@@ -113,6 +119,14 @@ def plots(doc: dict[str, Any], out: Path) -> dict[str, str]:
         made["grasping"] = "results_grasping.png"
     doc["plots"] = made
     return made
+
+
+def _rates(cfg: dict[str, Any]) -> str:
+    from vpec_skills.experiments.common import DEFAULT_RATES
+
+    if cfg.get("rate"):
+        return f"{cfg['rate']:g} Hz"
+    return ", ".join(f"{k} {v:g} Hz" for k, v in DEFAULT_RATES.items() if k != "estimation")
 
 
 def _pct(x: Any) -> str:
@@ -178,7 +192,8 @@ def markdown(doc: dict[str, Any]) -> str:
     L: list[str] = []
     L.append("# vpec reproduce: the paper's experiments in the simulated world\n")
     L.append(f"- run: {'quick (reduced)' if cfg['quick'] else 'full'}, seed {cfg['seed']}, "
-             f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate {cfg['rate']:g} Hz, "
+             f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate "
+             f"{_rates(cfg)}, "
              f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
     L.append(f"- estimators: {', '.join(doc['estimators']) or 'none'} "
              f"(vpecnet = bundled {cfg['variant']} models; oracle = ground truth, upper bound)")

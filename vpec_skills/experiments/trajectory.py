@@ -2,7 +2,8 @@
 
 The gripper is closed so its fingertips meet and press as one contact, lowered onto the sensor
 and held at the force while TracePath moves it around the square: open loop (joint path from the
-probed image Jacobian, no feedback) or closed loop (IBVS on the estimated pressure maximum). The
+probed image Jacobian, no feedback) or closed loop (IBVS on the estimated contact: the mean of the
+fingertip pressure peaks, which for closed tips is their one contact). The
 true path is the ground-truth centre of pressure, as the paper measured it with the sensor;
 errors are its distances to the reference square on the surface.
 """
@@ -54,8 +55,9 @@ class TraceTrial:
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
     """``traj_trials`` runs per mode; the two modes share seeds (same start, same carpet)."""
+    rate = cfg.rate_for("trajectory")
     return [TraceTrial(estimator, mode, k, trial_seed(cfg.seed, 6, k), cfg.traj_side,
-                       cfg.traj_speed, cfg.scene, cfg.rate, cfg.view, cfg.width, cfg.height,
+                       cfg.traj_speed, cfg.scene, rate, cfg.view, cfg.width, cfg.height,
                        cfg.variant)
             for k in range(cfg.traj_trials) for mode in MODES]
 
@@ -77,7 +79,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         est = make_estimator(t.estimator, drv, cam, t.variant)
         ctx = SkillContext(drv, cam, est)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
-                          open_loop=t.mode == "open_loop",
+                          open_loop=t.mode == "open_loop", point="fingertips",
                           timeout=30.0 + 8 * t.side / t.speed)
         r = skill.run(ctx)
         rec: dict[str, Any] = {"estimator": t.estimator, "mode": t.mode, "index": t.index,
@@ -138,13 +140,17 @@ def summarise(records: list[dict[str, Any]]) -> dict[str, Any]:
             "meets_goal": bool(meets)}
 
 
-def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True
-        ) -> dict[str, Any]:
+def _log(log_dir: str | None, est: str) -> str | None:
+    return None if log_dir is None else f"{log_dir}/trials_trajectory_{est}.jsonl"
+
+
+def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True,
+        log_dir: str | None = None) -> dict[str, Any]:
     """Every run for each estimator, with its summary."""
     out: dict[str, Any] = {}
     for est in estimators:
         recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"trajectory [{est}]",
-                          show_progress)
+                          show_progress, _log(log_dir, est))
         out[est] = {"trials": recs, "summary": summarise(recs)}
     return out
 
