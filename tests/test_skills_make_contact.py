@@ -39,3 +39,53 @@ def test_already_in_contact_regulates_down() -> None:
     assert w.force() == pytest.approx(6.0)
     r = MakeContact(target_force=2.0).run(ctx)
     assert r.succeeded and abs(w.force() - 2.0) <= 0.3
+
+
+def _sim_context(scene: str | dict = "tendon_table"):  # type: ignore[no-untyped-def]
+    pytest.importorskip("mujoco")
+    from vpec_skills.registry import load_camera, load_driver, load_estimator
+    from vpec_skills.skills import SkillContext
+
+    drv = load_driver("sim", scene=scene, seed=0)
+    cam = load_camera("sim", driver=drv, view=0)
+    est = load_estimator("oracle", driver=drv, camera=cam)
+    return drv, SkillContext(drv, cam, est)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", [1.0, 3.0, 5.0])
+def test_sim_reaches_target_with_true_force_within_0p3(target: float) -> None:
+    drv, ctx = _sim_context()
+    r = MakeContact(target_force=target, tolerance=0.3).run(ctx)
+    assert r.succeeded, r.message
+    assert abs(drv.ground_truth().force - target) <= 0.3  # type: ignore[attr-defined]
+    assert abs(r.metrics["gt_force_error"]) <= 0.3  # type: ignore[arg-type]
+    assert drv.state().ok
+
+
+@pytest.mark.slow
+def test_sim_cancel_mid_skill_stops_the_robot() -> None:
+    drv, ctx = _sim_context()
+    sk = MakeContact(target_force=3.0)
+    sk.start(ctx)
+    for _ in range(15):
+        assert sk.tick() is Status.RUNNING
+    assert drv.state().moving
+    sk.cancel()
+    assert sk.status is Status.CANCELLED
+    drv.step(3)  # type: ignore[attr-defined]
+    lift = drv.state().positions["lift"]
+    drv.step(15)  # type: ignore[attr-defined]
+    assert not drv.state().moving
+    assert drv.state().positions["lift"] == pytest.approx(lift, abs=1e-4)
+
+
+@pytest.mark.slow
+def test_sim_timeout_returns_timeout() -> None:
+    from vpec_skills.skills import Safety
+
+    drv, ctx = _sim_context()
+    r = MakeContact(target_force=3.0, safety=Safety(timeout=1.0)).run(ctx)
+    assert r.reason is Reason.TIMEOUT
+    drv.step(5)  # type: ignore[attr-defined]
+    assert not drv.state().moving
