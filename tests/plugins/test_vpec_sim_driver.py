@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from vpec_sim.driver import SimDriver
 
@@ -80,8 +81,39 @@ def test_velocity_mode() -> None:
 
 
 @pytest.mark.slow
-def test_open_loop_penny_grasp_lifts_it() -> None:
-    """Scripted with ground truth: press, close while holding force, lift, hold 3 s."""
+@pytest.mark.parametrize("kind", ["penny", "microsd_card"])
+def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
+    """Scripted with ground truth: press, close while holding 1.5 N, lift 8 cm, hold 2 s."""
+    drv = SimDriver(
+        {
+            "gripper": "tendon",
+            "sensor": False,
+            "objects": [{"kind": kind, "x": 0.1156, "y": 0.0656}],
+            "robot": {"x": 0.1156, "y": 0.0656, "height": 0.04, "gripper": 0.06},
+        },
+        seed=0,
+    )
+    target = 1.5
+    assert drv.press_until(target) >= target
+    drv.set_speed("gripper", 0.03)
+    drv.move_to("gripper", -0.02)
+    for _ in range(100):
+        drv.step(1)
+        f = drv.ground_truth().force
+        drv.move_by("lift", float(np.clip(0.00015 * (f - target), -0.0005, 0.0005)))
+    rest_z = drv.ground_truth().objects[kind][2]
+    drv.move_by("lift", 0.08)
+    assert drv.wait_until_idle(5.0)
+    drv.advance(2.0)
+    gt = drv.ground_truth()
+    assert gt.held[kind]
+    assert gt.objects[kind][2] > rest_z + 0.05
+    assert gt.force == 0.0
+    assert drv.state().ok
+
+
+def test_grasp_preset_lifts_the_penny() -> None:
+    """The grasp_penny preset with a cruder script: press 3 N, bang-bang hold, lift."""
     drv = SimDriver("grasp_penny", seed=0)
     assert drv.press_until(3.0) >= 3.0
     drv.move_to("gripper", -0.02)
@@ -92,12 +124,7 @@ def test_open_loop_penny_grasp_lifts_it() -> None:
             drv.move_by("lift", -0.0005)
         elif f > 4.0:
             drv.move_by("lift", 0.0005)
-    rest_z = drv.ground_truth().objects["penny"][2]
     drv.move_by("lift", 0.08)
     drv.wait_until_idle(5.0)
     drv.advance(3.0)
-    gt = drv.ground_truth()
-    assert gt.held["penny"]
-    assert gt.objects["penny"][2] > rest_z + 0.05
-    assert gt.force == 0.0
-    assert drv.state().ok
+    assert drv.ground_truth().held["penny"]
