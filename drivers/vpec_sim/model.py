@@ -21,6 +21,7 @@ import numpy as np
 
 from vpec_sim.objects import object_geoms
 from vpec_sim.scene import SENSOR_H, SENSOR_W, Scene
+from vpec_skills.errors import InvalidInputError
 
 SENSOR_THICKNESS = 0.0065
 TABLE_HEIGHT = 0.74
@@ -381,6 +382,15 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     start = scene.robot
     lift0 = start.height + info.tip_drop + WRIST_DROP - floor_z
     arm0 = start.y - BASE_Y - ARM_OFFSET
+    if not (0.0 <= arm0 <= ARM_MAX):
+        lo, hi = BASE_Y + ARM_OFFSET, BASE_Y + ARM_OFFSET + ARM_MAX
+        raise InvalidInputError(
+            f"robot.y = {start.y:.3f} m is out of the arm's reach ({lo:.3f} .. {hi:.3f} m)"
+        )
+    if not (0.0 <= lift0 <= LIFT_MAX):
+        raise InvalidInputError(
+            f"robot.height = {start.height:.3f} m is out of the lift's range for this table"
+        )
 
     assets = [
         _texture_xml(scene),

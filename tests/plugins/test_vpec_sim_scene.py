@@ -86,3 +86,12 @@ def test_round_trip_and_switch_off() -> None:
     assert again == sc
     off = scene_from_dict({"imperfections": False}).imperfections
     assert off == Imperfections.off()
+
+
+def test_unreachable_start_is_rejected() -> None:
+    from vpec_sim.model import build_mjcf
+
+    with pytest.raises(InvalidInputError, match=r"robot\.y"):
+        build_mjcf(scene_from_dict({"robot": {"y": 0.5}}))
+    with pytest.raises(InvalidInputError, match=r"robot\.height"):
+        build_mjcf(scene_from_dict({"robot": {"height": 0.5}}))
