@@ -121,21 +121,6 @@ class _TipFriction:
     last_xy: tuple[float, float] = (0.0, 0.0)
 
 
-def _bisect_inverse(fn: Any, value: float, lo: float, hi: float) -> float:
-    """x in [lo, hi] with fn(x) = value for a monotone fn (clamped at the ends)."""
-    flo, fhi = fn(lo), fn(hi)
-    inc = fhi > flo
-    if (value <= min(flo, fhi)) or (value >= max(flo, fhi)):
-        return lo if (value <= flo) == inc else hi
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if (fn(mid) < value) == inc:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
 def _table(fn: Any, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
     xs = np.linspace(lo, hi, 801)
     ys = np.array([fn(x) for x in xs])
@@ -238,8 +223,8 @@ class World:
                 s.lo = pneumatic_aperture(1.0)
                 s.hi = pneumatic_aperture(-0.45)
             elif name == "gripper":
-                s.lo = tendon_aperture(0.55)
-                s.hi = tendon_aperture(-0.55)
+                s.lo = max(-0.03, tendon_aperture(0.55))
+                s.hi = min(0.12, tendon_aperture(-0.55))
             pos = {
                 "lift": start["lift"],
                 "arm": start["arm"],
@@ -441,9 +426,10 @@ class World:
         ax.faulted = False
         self.faults.discard(f"{joint}:effort_limit")
         ax.effort = 0.0 if abs(ax.effort) > ax.limit else ax.effort
+        goal = float(np.clip(goal, ax.spec.lo, ax.spec.hi))
         if joint == "base":
             self._start_base_move(goal)
-        ax.goal = float(np.clip(goal, ax.spec.lo, ax.spec.hi))
+        ax.goal = goal
 
     def _start_base_move(self, goal: float) -> None:
         imp = self.scene.imperfections
