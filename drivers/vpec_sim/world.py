@@ -200,6 +200,15 @@ class World:
         self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
         self._tip_site = [m.site(f"{s}_tip_site").id for s in ("r", "l")]
         self._palm = int(m.body("palm").id)
+        self._lips: list[tuple[int, int, np.ndarray]] = []
+        self._ribs: list[tuple[int, np.ndarray]] = []
+        for g in range(m.ngeom):
+            name = m.geom(g).name
+            if name.endswith("_lip"):
+                cup = int(m.geom(name.replace("_lip", "_cup")).id)
+                self._lips.append((cup, g, m.geom_size[g].copy()))
+            elif "_rib" in name:
+                self._ribs.append((g, m.geom_size[g].copy()))
         self._stick_slip = bool(self.scene.imperfections.stick_slip)
         if self.info.gripper == "tendon":
             self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
@@ -270,6 +279,7 @@ class World:
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
         d.time = 0.0
+        self._update_visuals()
 
     @staticmethod
     def _tendon_theta(aperture: float) -> float:
@@ -293,10 +303,28 @@ class World:
                 on_substep(i)
         self.tick += 1
         self._gt_cache = None
+        self._update_visuals()
         if self.keep_history:
             gt = self.ground_truth()
             self.history[self.tick] = gt
             self.history.pop(self.tick - 16, None)
+
+    def _update_visuals(self) -> None:
+        """Visual-only deformation cues: the rubber cup lips spread under load; the pneumatic
+        fingers' bellows swell with inflation (collision geometry is unchanged)."""
+        m = self.model
+        if self.info.gripper == "tendon":
+            forces = self.pressure_model.contacts()
+            for cup, lip, size0 in self._lips:
+                f = forces.get(cup, (0.0,))[0]
+                squash = min(f, 20.0) / 20.0
+                m.geom_size[lip, 0] = size0[0] * (1.0 + 0.12 * squash)
+                m.geom_size[lip, 1] = size0[1] * (1.0 - 0.5 * squash)
+        else:
+            p = max(0.0, float(self.data.ctrl[self._grip_act[0]]))
+            for rib, size0 in self._ribs:
+                m.geom_size[rib, 0] = size0[0] * (1.0 + 0.4 * p)
+                m.geom_size[rib, 1] = size0[1] * (1.0 + 0.15 * p)
 
     def advance_to_tick(self, k: int) -> None:
         """Step until the clock reads tick ``k`` (no-op if already there or past)."""
