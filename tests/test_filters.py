@@ -86,7 +86,7 @@ def test_two_tracks_keep_identity_when_one_disappears_and_returns() -> None:
 
 
 def test_gating_rejects_a_far_jump_and_track_times_out() -> None:
-    f = PressureFilter(track_timeout=0.2)
+    f = PressureFilter(track_timeout=0.2, partner_timeout=0.0)
     for k in range(20):
         s = f.update(blob_image([(40, 60), (100, 60)], [1.0, 1.0], timestamp=k / 30))
     s = f.update(blob_image([(40, 60), (100, 110)], [1.0, 1.0], timestamp=20 / 30))
@@ -135,3 +135,17 @@ def test_latency_is_update_time_minus_frame_time() -> None:
     f = PressureFilter()
     f.update(blob_image([(50, 60)], [1.0], timestamp=1.0), timestamp=1.08)
     assert f.stats.latency_s == pytest.approx(0.08)
+
+
+def test_a_lifted_tip_rides_along_with_its_partner() -> None:
+    f = PressureFilter(track_timeout=0.2, partner_timeout=1.0)
+    for k in range(20):
+        s = f.update(blob_image([(40 + k, 60), (100 + k, 60)], [1.0, 1.0], timestamp=k / 30))
+    for k in range(20, 40):
+        s = f.update(blob_image([(40 + k, 60)], [2.0], timestamp=k / 30))
+    assert s.right is not None and s.right.missed == 20
+    assert s.right.position[0] == pytest.approx(40 + 39 + 60, abs=2)
+    assert s.fingertip_mean == pytest.approx((40 + 39 + 30, 60), abs=2)
+    for k in range(40, 80):
+        s = f.update(blob_image([(40 + k, 60)], [2.0], timestamp=k / 30))
+    assert s.right is None

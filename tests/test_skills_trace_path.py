@@ -74,3 +74,13 @@ def test_path_helpers() -> None:
     assert np.allclose(point_along(path, 100.0), [0.0, 0.0])
     d = polyline_distance([[5.0, 1.0], [12.0, 5.0]], path)
     assert np.allclose(d, [1.0, 2.0])
+
+
+def test_open_loop_by_segments_sends_one_move_per_waypoint() -> None:
+    _w, d, ctx = make_context(object_xy=None)
+    r = TracePath(waypoints=square(0.03), force=2.0, jacobian=KIN, open_loop=True,
+                  open_loop_mode="segments", point="fingertips").run(ctx)
+    assert r.succeeded, r.message
+    moves = [c for c in d.commands if c[0] == "move_to" and c[1] in ("base", "arm")]
+    assert len(moves) == 8  # 4 segments x 2 joints
+    assert r.metrics["rms_error_px"] < 1.0

@@ -34,6 +34,8 @@ class FilterConfig:
         peak_accel_std: process noise of a peak, white acceleration (px/s^2).
         gate: Mahalanobis distance beyond which a peak cannot update a track.
         track_timeout: seconds without a matching peak before a track is dropped.
+        partner_timeout: seconds a vanished tip is carried at its last spacing from the other
+            tip (0 disables it), so the fingertip mean does not jump when one tip lifts.
         contact_on: filtered force (N) above which contact switches on.
         contact_off: filtered force (N) below which it switches off.
         peak_threshold: minimum blurred pressure (Pa) of a fingertip peak.
@@ -48,6 +50,7 @@ class FilterConfig:
     peak_accel_std: float = 400.0
     gate: float = 5.0
     track_timeout: float = 0.5
+    partner_timeout: float = 2.0
     contact_on: float = 0.25
     contact_off: float = 0.12
     peak_threshold: float = CONTACT_THRESHOLD_PA
@@ -92,6 +95,7 @@ class _PeakTrack:
     kf: KalmanFilter
     born: float
     last_seen: float
+    last_real: float = 0.0
     age: int = 1
     missed: int = 0
 
@@ -143,6 +147,7 @@ class PressureFilter:
         kf.R = np.array([[self.config.force_std**2]])
         self._force_kf = kf
         self._slots = _Slots()
+        self._offset: FloatArray | None = None
         self._t: float | None = None
         self._t_meas: float | None = None
         self._contact = False
@@ -239,7 +244,7 @@ class PressureFilter:
         kf.P = np.diag([cfg.peak_std**2, 100.0**2, cfg.peak_std**2, 100.0**2])
         kf.H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
         kf.R = np.eye(2) * cfg.peak_std**2
-        return _PeakTrack(kf=kf, born=t, last_seen=t)
+        return _PeakTrack(kf=kf, born=t, last_seen=t, last_real=t)
 
     @staticmethod
     def _mahalanobis(tr: _PeakTrack, z: FloatArray) -> float:
@@ -270,19 +275,47 @@ class PressureFilter:
         for n, i in best:
             tr: _PeakTrack = getattr(slots, n)
             tr.kf.update(meas[i].reshape(2, 1))
-            tr.last_seen = t
+            tr.last_seen = tr.last_real = t
             tr.age += 1
             tr.missed = 0
             used.add(i)
+        seen = {p[0] for p in best}
         for n in names:
-            if n not in {p[0] for p in best}:
+            if n not in seen:
                 getattr(slots, n).missed += 1
+        self._partner(seen, t)
         self._coast_tracks(t)
         fresh = [meas[i] for i in idx if i not in used]
         free = [n for n in ("left", "right") if getattr(slots, n) is None]
         if fresh and len(free) < len(fresh):
             self.stats.rejected_peaks += len(fresh) - len(free)
         self._birth(fresh[: len(free)], t)
+
+    def _partner(self, seen: set[str], t: float) -> None:
+        """Keep the tip separation; a tip that vanished while its partner is seen rides along.
+
+        The two fingertips of a gripper keep their spacing, so when one stops pressing (load
+        moves to the other tip) its track is carried at the last separation from the partner
+        instead of coasting away, and the fingertip mean does not jump by half the spacing.
+        """
+        s = self._slots
+        if s.left is None or s.right is None or not s.confirmed:
+            return
+        lp, rp = np.array(s.left.position), np.array(s.right.position)
+        if seen == {"left", "right"}:
+            off = rp - lp
+            self._offset = off if self._offset is None else 0.7 * self._offset + 0.3 * off
+            return
+        if self._offset is None or len(seen) != 1:
+            return
+        src, dst = (s.left, s.right) if "left" in seen else (s.right, s.left)
+        if t - dst.last_real > self.config.partner_timeout:
+            return
+        sign = 1.0 if "left" in seen else -1.0
+        pos = np.array(src.position) + sign * self._offset
+        dst.kf.x[0, 0], dst.kf.x[2, 0] = pos
+        dst.kf.x[1, 0], dst.kf.x[3, 0] = src.kf.x[1, 0], src.kf.x[3, 0]
+        dst.last_seen = t
 
     def _birth(self, fresh: list[FloatArray], t: float) -> None:
         slots = self._slots
