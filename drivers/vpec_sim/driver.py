@@ -44,9 +44,8 @@ class SimDriver(RobotDriver):
                 scene = f"{gripper}_sensor"
             overrides["gripper"] = gripper
         self.world = World(scene, seed=seed, control_rate=control_rate, **overrides)
-        self.realtime = bool(realtime)
+        self.world.realtime = bool(realtime)
         self.connected = False
-        self._wall0: float | None = None
 
     # ------------------------------------------------------------- lifecycle
     def connect(self) -> None:
@@ -55,6 +54,11 @@ class SimDriver(RobotDriver):
     def close(self) -> None:
         self.stop()
         self.connected = False
+
+    @property
+    def realtime(self) -> bool:
+        """Whether stepping is paced to the wall clock (for watching)."""
+        return bool(self.world.realtime)
 
     @property
     def sim_time(self) -> float:
@@ -172,30 +176,16 @@ class SimDriver(RobotDriver):
         end = w.time + max(0.0, float(timeout))
         while w.moving and w.time < end - 1e-9:
             w.step_tick()
-            self._pace()
         return not w.moving
 
     def step(self, n: int = 1) -> None:
         """Advance ``n`` control ticks (sim-only helper)."""
         for _ in range(int(n)):
             self.world.step_tick()
-            self._pace()
 
     def advance(self, seconds: float) -> None:
         """Advance simulated time by ``seconds`` (sim-only helper)."""
         self.world.advance(seconds)
-
-    def _pace(self) -> None:
-        if not self.realtime:
-            return
-        import time as _time
-
-        now = _time.monotonic()
-        if self._wall0 is None:
-            self._wall0 = now - self.world.time
-        lag = self.world.time - (now - self._wall0)
-        if lag > 0:
-            _time.sleep(lag)
 
     def press_until(self, force: float, step: float = 0.0005, max_travel: float = 0.1) -> float:
         """Lower the lift in small steps until the true force reaches ``force`` (N); sim-only

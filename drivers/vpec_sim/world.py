@@ -170,6 +170,8 @@ class World:
         self._pressure: Any = None
         self.keep_history = False
         self.history: dict[int, Any] = {}
+        self.realtime = False
+        self._wall0: float | None = None
         self._ids()
         self.reset(sc.seed)
 
@@ -304,10 +306,23 @@ class World:
         self.tick += 1
         self._gt_cache = None
         self._update_visuals()
+        if self.realtime:
+            self._pace()
         if self.keep_history:
             gt = self.ground_truth()
             self.history[self.tick] = gt
             self.history.pop(self.tick - 16, None)
+
+    def _pace(self) -> None:
+        """Real-time mode only: sleep until the wall clock catches up with simulated time."""
+        import time as _time
+
+        now = _time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self.time
+        lag = self.time - (now - self._wall0)
+        if lag > 0:
+            _time.sleep(lag)
 
     def _update_visuals(self) -> None:
         """Visual-only deformation cues: the rubber cup lips spread under load; the pneumatic
