@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import dataclasses
 import datetime as _dt
 import inspect
 import json
@@ -188,7 +189,9 @@ class RunCommand(Command):
             ctx.observers.append(recorder.observe)
             result = self._run_with_progress(skill, ctx, quiet=args.json)
             recorder.finish(result, skill)
+            stats = dataclasses.asdict(ctx.filter.stats)
         doc = result.to_dict()
+        doc["filter"] = stats
         doc["run_dir"] = str(out)
         doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
         if notes:
