@@ -487,13 +487,16 @@ class World:
         c, s = math.cos(yaw), math.sin(yaw)
         start = (bm.start_xy[0] + c * along - s * side, bm.start_xy[1] + s * along + c * side)
         if imp.carpet and abs(total) > 1e-6:
+            # Additive noise and drift grow like a random walk with the move's length
+            # (full sigma at 5 cm), so many small steps are not each as noisy as a long move.
+            walk = min(1.0, math.sqrt(abs(total) / 0.05))
             new = _BaseMove(
                 ax.motor,
                 start,
                 total,
                 float(self.rng.normal(0.0, imp.carpet_scale_sigma)),
-                float(self.rng.normal(0.0, imp.carpet_noise_sigma)),
-                float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * min(1.0, abs(total) / 0.05),
+                float(self.rng.normal(0.0, imp.carpet_noise_sigma)) * walk,
+                float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * walk,
             )
         else:
             new = _BaseMove(ax.motor, start, total)
