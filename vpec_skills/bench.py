@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from vpec_skills.errors import CheckpointError
 from vpec_skills.registry import load_camera, load_driver, load_estimator
 
 
@@ -97,7 +98,8 @@ def bench_estimator(
 ) -> dict[str, Any]:
     """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
 
-    Each variant runs the bundled tendon model; a variant without one is reported as an error.
+    Each variant runs the bundled tendon model, or, where none ships (the full model is too
+    large to bundle), an untrained network of the same architecture: the speed is the same.
     """
     import torch
 
@@ -111,14 +113,16 @@ def bench_estimator(
     frame = Frame(img, 0.0, "bench", homography=H)
     out: dict[str, Any] = {}
     for variant in variants:
+        weights = "bundled tendon model"
         try:
             est = load_estimator("vpecnet", variant=variant, model="tendon", device=device)
-        except Exception as exc:  # no bundled model of this variant: report it, bench the rest
-            out[variant] = {"error": f"{type(exc).__name__}: {exc}"}
-            continue
+        except CheckpointError:
+            weights = "untrained (no bundled model of this variant; timing only)"
+            est = load_estimator("vpecnet", variant=variant, model="untrained", device=device)
         with est:
             r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
         r["device"] = str(getattr(est, "device", device or "cpu"))
+        r["weights"] = weights
         out[variant] = r
     out["target_fps_light"] = 30.0
     return out

@@ -16,8 +16,12 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
-from vpec_vpecnet.model import FPN, VARIANTS, fuse_batchnorm
+from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
+
+UNTRAINED = "untrained"
+"""Model name for an untrained network of the chosen variant: for timing only, its output
+is meaningless."""
 
 
 def _gripper_from_name(path: Path) -> str | None:
@@ -43,8 +47,9 @@ class VpecNetEstimator(PressureEstimator):
     """VPEC-Net: per-pixel pressure of a soft gripper on a surface from one RGB image.
 
     Args:
-        model: a bundled model by gripper name ("tendon", "pneumatic") or a checkpoint path
-            (ours, or one of VPEC's released state dicts such as ``stretch_nopinch_59.pt``).
+        model: a bundled model by gripper name ("tendon", "pneumatic"), a checkpoint path
+            (ours, or one of VPEC's released state dicts such as ``stretch_nopinch_59.pt``), or
+            ``"untrained"`` (random weights of ``variant``; for benchmarks only).
         variant: "light" (bundled, real-time on a CPU) or "full" (the paper's network); only
             used with a bundled name.
         device: torch device; default CUDA when present, else CPU.
@@ -66,6 +71,12 @@ class VpecNetEstimator(PressureEstimator):
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
         name = str(model)
+        if name == UNTRAINED:
+            if threads is not None:
+                torch.set_num_threads(int(threads))
+            net = build_model(variant)
+            self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {})
+            return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
             if not path.is_file():

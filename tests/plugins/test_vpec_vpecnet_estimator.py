@@ -89,3 +89,16 @@ def test_bare_full_state_dict_loads(tmp_path: Path) -> None:
     torch.save(build_full().state_dict(), tmp_path / "soft_nopinch_59.pt")
     est = VpecNetEstimator(str(tmp_path / "soft_nopinch_59.pt"))
     assert (est.variant, est.gripper, est.input_size) == ("full", "pneumatic", (480, 384))
+
+
+def test_untrained_model_for_benchmarks_keeps_the_interface() -> None:
+    import numpy as np
+
+    from vpec_skills.registry import load_estimator
+    from vpec_skills.types import Frame
+
+    est = load_estimator("vpecnet", model="untrained", variant="light")
+    H = np.array([[1500.0, 0, 20], [0, 1500.0, 20], [0, 0, 1]])
+    frame = Frame(np.zeros((96, 120, 3), np.uint8), 0.0, homography=H)
+    out = est.estimate(frame)
+    assert out.pressure.shape == (96, 120) and est.variant == "light"
