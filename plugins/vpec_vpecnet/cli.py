@@ -47,6 +47,8 @@ class TrainCommand(Command):
         parser.add_argument("--input-size", type=_size, help="light variant input, e.g. 240x192")
         parser.add_argument("--patch", type=_size, help="train on WxH windows of each crop "
                             "(e.g. 128x96: a cheaper step on a CPU)")
+        parser.add_argument("--nonzero-weight", type=float, default=1.0,
+                            help="loss weight of the pressure classes 1-8 against class 0")
         parser.add_argument("--model-out", help="also write the deployable model here")
         parser.add_argument("--time-limit", type=float, help="stop after this many seconds")
         add_json_flag(parser)
@@ -60,6 +62,7 @@ class TrainCommand(Command):
             val_frames=args.val_frames, ckpt_every=args.ckpt_every, resume=args.resume,
             device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
+            nonzero_weight=args.nonzero_weight,
             model_out=args.model_out,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )
@@ -107,6 +110,8 @@ class EvaluateCommand(Command):
         parser.add_argument("--frames", type=int, default=400, help="frames per gripper at most")
         parser.add_argument("--sequences", type=int, default=4, help="fresh sequences per gripper")
         parser.add_argument("--seed", type=int, default=90_001, help="seed of fresh frames")
+        parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
+                            "of a few pressed frames into this folder")
         parser.add_argument("--device")
         add_json_flag(parser)
 
@@ -120,6 +125,7 @@ class EvaluateCommand(Command):
             evaluate_model,
             format_table,
             meets_table_i,
+            save_figures,
         )
 
         models = args.model or [g for g in GRIPPERS if bundled_path(g, args.variant).is_file()]
@@ -145,6 +151,8 @@ class EvaluateCommand(Command):
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
                                      show_progress=not args.json)
+                if args.figures:
+                    save_figures(model, ds, gripper, args.figures)
                 rows[gripper] = {**res, "model": str(path), "sequences": len(seqs),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}

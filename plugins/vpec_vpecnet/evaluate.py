@@ -112,3 +112,57 @@ def format_table(rows: dict[str, dict[str, Any]]) -> str:
                 f"{ref['mae_pa']:>9.1f}"
             )
     return "\n".join(lines)
+
+
+def save_figures(
+    model: FPN,
+    dataset: PressureCrops,
+    gripper: str,
+    out_dir: str | Path,
+    n: int = 4,
+    prefix: str = "",
+) -> list[Path]:
+    """Write ``n`` pictures (image | truth overlay | estimate overlay) of pressed frames.
+
+    Frames are spread over the dataset, taking those whose true peak pressure is highest in each
+    stretch, so the pictures show contact.
+    """
+    from vpec_skills import viz
+
+    out = Path(out_dir)
+    dev = next(model.parameters()).device
+    values = torch.as_tensor(class_values(gripper), dtype=torch.float32)
+    chunks = np.array_split(np.arange(len(dataset)), n)
+    paths = []
+    was_training = model.training
+    model.eval()
+    try:
+        for k, chunk in enumerate(chunks):
+            if len(chunk) == 0:
+                continue
+            step = max(1, len(chunk) // 12)
+            cand = chunk[::step]
+            peaks = [dataset.raw(int(i))[1].max().item() for i in cand]
+            j = int(cand[int(np.argmax(peaks))])
+            x, gt = dataset.raw(j)
+            with torch.inference_mode():
+                logits = resize_logits(model(x[None].to(dev)), (gt.shape[-1], gt.shape[-2]))
+            pred = values[logits.argmax(dim=1)[0].cpu()].numpy()
+            rgb = _denormalise(x.numpy(), (gt.shape[-1], gt.shape[-2]))
+            vmax = float(max(gt.max().item(), pred.max(), 1.0))
+            a = viz.put_text(viz.overlay(rgb, gt.numpy(), vmax_pa=vmax), "truth", (8, 20))
+            b = viz.put_text(viz.overlay(rgb, pred, vmax_pa=vmax), "VPEC-Net", (8, 20))
+            paths.append(viz.save_png(out / f"{prefix}{gripper}_{k}.png", viz.hstack([rgb, a, b])))
+    finally:
+        model.train(was_training)
+    return paths
+
+
+def _denormalise(x: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    import cv2
+
+    from vpec_vpecnet.preprocess import IMAGENET_MEAN, IMAGENET_STD
+
+    rgb = (x.transpose(1, 2, 0) * IMAGENET_STD + IMAGENET_MEAN) * 255.0
+    img = np.clip(rgb, 0, 255).astype(np.uint8)
+    return np.ascontiguousarray(cv2.resize(img, size, interpolation=cv2.INTER_LINEAR))

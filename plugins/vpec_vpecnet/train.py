@@ -54,6 +54,8 @@ class TrainConfig:
         augment: use the training augmentation.
         input_size: (width, height) override of the light variant's input size.
         patch: train on (width, height) windows of each augmented crop (a cheaper step).
+        nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
+            ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         model_out: also write the deployable fp16 model here.
         time_limit_s: stop early (and save) after this many seconds of training.
     """
@@ -77,6 +79,7 @@ class TrainConfig:
     augment: bool = True
     input_size: tuple[int, int] | None = None
     patch: tuple[int, int] | None = None
+    nonzero_weight: float = 1.0
     model_out: str | None = None
     time_limit_s: float | None = None
     show_progress: bool = True
@@ -186,7 +189,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         net = nn.parallel.DistributedDataParallel(
             model, device_ids=[device.index] if device.type == "cuda" else None
         )
-    loss_fn = nn.CrossEntropyLoss()
+    weights = torch.ones(model.classes)
+    weights[1:] = cfg.nonzero_weight
+    loss_fn = nn.CrossEntropyLoss(weight=weights.to(device))
     sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
     loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
                         persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
