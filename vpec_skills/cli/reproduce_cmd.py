@@ -37,6 +37,10 @@ class ReproduceCommand(Command):
                             help="parallel worker processes for the trials")
         parser.add_argument("--trials", type=int, default=None,
                             help="override trials per force target and per grasped object")
+        parser.add_argument("--grasp-trials", type=int, default=None,
+                            help="override trials per grasped object")
+        parser.add_argument("--oracle-grasp-trials", type=int, default=None,
+                            help="fewer grasp trials per object for the oracle upper bound")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -55,6 +59,12 @@ class ReproduceCommand(Command):
             if args.trials < 1:
                 raise InvalidInputError(f"--trials must be at least 1, got {args.trials}")
             over.update(force_trials=args.trials, grasp_trials=args.trials)
+        for name in ("grasp_trials", "oracle_grasp_trials"):
+            v = getattr(args, name)
+            if v is not None:
+                if v < 1:
+                    raise InvalidInputError(f"--{name.replace('_', '-')} must be at least 1")
+                over[name] = v
         cfg = ReproduceConfig.preset(args.quick, **over)
 
         def log(msg: str) -> None:

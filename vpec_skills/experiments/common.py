@@ -79,6 +79,7 @@ class ReproduceConfig:
         traj_trials: runs per mode (open loop, IBVS).
         grasp_objects: objects to grasp.
         grasp_trials: trials per object.
+        oracle_grasp_trials: trials per object for the oracle upper bound (None = as many).
         grasp_timeout: frame-time budget of one grasp (s).
     """
 
@@ -103,6 +104,7 @@ class ReproduceConfig:
     traj_trials: int = 1
     grasp_objects: tuple[str, ...] = tuple(TABLE_II)
     grasp_trials: int = 10
+    oracle_grasp_trials: int | None = None
     grasp_timeout: float = 75.0
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -139,8 +141,8 @@ class ReproduceConfig:
                 est_frames=12,
                 force_targets=(0.0, 1.0, 3.0, 5.0),
                 force_trials=1,
-                traj_side=0.04,
-                traj_speed=0.015,
+                traj_side=0.03,
+                traj_speed=0.02,
                 traj_trials=1,
                 grasp_objects=QUICK_OBJECTS[:1],
                 grasp_trials=1,

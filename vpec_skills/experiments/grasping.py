@@ -34,6 +34,7 @@ from vpec_skills.types import Detection, Frame
 SCENE = "tendon_table"
 START = (0.1156, 0.0656)
 """Where the gripper starts, above the table (surface m)."""
+START_HEIGHT = 0.02
 PLACE_X = (-0.02, 0.02)
 PLACE_Y = (0.015, 0.045)
 """Object placement relative to the start point (m)."""
@@ -99,15 +100,19 @@ class GraspTrial:
     height: int
     timeout: float = 75.0
     variant: str = "light"
+    max_force: float = 8.0
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
     """``grasp_trials`` per object, objects interleaved (a stopped run covers them evenly);
     object poses are shared across estimators (same seeds)."""
     rate = cfg.rate_for("grasping")
+    n = cfg.grasp_trials
+    if estimator == "oracle" and cfg.estimator != "oracle" and cfg.oracle_grasp_trials is not None:
+        n = min(n, cfg.oracle_grasp_trials)
     return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
                        cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant)
-            for k in range(cfg.grasp_trials) for oi, kind in enumerate(cfg.grasp_objects)]
+            for k in range(n) for oi, kind in enumerate(cfg.grasp_objects)]
 
 
 def run_trial(t: GraspTrial) -> dict[str, Any]:
@@ -120,7 +125,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
     overrides: dict[str, Any] = {
         "sensor": False,
         "objects": [{"kind": t.kind, "x": ox, "y": oy, "yaw": yaw}],
-        "robot": {"x": START[0], "y": START[1], "height": 0.03, "gripper": ap},
+        "robot": {"x": START[0], "y": START[1], "height": START_HEIGHT, "gripper": ap},
     }
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    **overrides) as (drv, cam):
@@ -129,7 +134,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det)
         skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
-                                 open_aperture=ap)
+                                 open_aperture=ap, max_force=t.max_force)
         r = skill.run(ctx)
         truth = ctx.last.truth if ctx.last is not None else None
         held = bool(truth.held.get(t.kind)) if truth is not None else None
@@ -189,10 +194,11 @@ def run(cfg: ReproduceConfig, estimators: list[str], show_progress: bool = True,
     """Every grasp trial for each estimator, with its summary."""
     out: dict[str, Any] = {}
     for est in estimators:
-        recs = run_trials(run_trial, trials(cfg, est), cfg.workers, f"grasping [{est}]",
+        todo = trials(cfg, est)
+        recs = run_trials(run_trial, todo, cfg.workers, f"grasping [{est}]",
                           show_progress, _log(log_dir, est))
-        out[est] = {"trials": recs,
-                    "summary": summarise(recs, cfg.grasp_objects, cfg.grasp_trials)}
+        each = len(todo) // max(1, len(cfg.grasp_objects))
+        out[est] = {"trials": recs, "summary": summarise(recs, cfg.grasp_objects, each)}
     return out
 
 

@@ -79,7 +79,9 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "trajectory": lambda: trajectory.run(cfg, estimators, show_progress, logs),
         "grasping": lambda: grasping.run(cfg, estimators, show_progress, logs),
     }
-    for name in cfg.experiments:
+    # estimation last: it needs both grippers' models, the robot experiments only the tendon's
+    order = [n for n in ("force", "trajectory", "grasping", "estimation") if n in cfg.experiments]
+    for name in order:
         t0 = time.perf_counter()
         if log is not None:
             log(f"{name} ...")
@@ -269,9 +271,10 @@ def _md_force(f: dict[str, Any], png: str | None) -> list[str]:
 
 def _md_trajectory(t: dict[str, Any], png: str | None) -> list[str]:
     L = ["\n## 3. Spatial trajectory (Fig. 6)\n",
-         "An 8 cm square (quick: smaller) traced in contact with the closed fingertips at 2 N, "
-         "open loop vs IBVS on the estimated pressure maximum; the true path is the ground-truth "
-         "centre of pressure, errors are distances to the reference square.\n",
+         "An 8 cm square (quick: smaller) traced in contact with the closed fingertips (one "
+         "contact) at 2 N, open loop vs IBVS on the estimated contact (fingertip peak mean); the "
+         "true path is the ground-truth centre of pressure, errors are its distances to the "
+         "square on the surface, anchored where tracing started.\n",
          "| estimator | mode | runs ok | RMS (mm) | max (mm) | completed | failures |",
          "|---|---|---|---|---|---|---|"]
     for est, r in t.items():
@@ -287,9 +290,9 @@ def _md_trajectory(t: dict[str, Any], png: str | None) -> list[str]:
 def _md_grasping(g: dict[str, Any], png: str | None) -> list[str]:
     ests = list(g)
     L = ["\n## 4. Grasping (Table II)\n",
-         "Plain table (no sensor); each trial the object lies at a random position (within 3 cm "
-         "of the point under the gripper) and orientation; success = held 5 s and the world "
-         "agrees it is held; an actuator over its effort limit = failure.\n",
+         "Plain table (no sensor); each trial the object lies at a random position (a 4 x 3 cm "
+         "region 1.5-4.5 cm in front of the gripper, on the camera's side) and orientation; "
+         "success = held 5 s and the world agrees it is held; an actuator over its effort limit = failure.\n",
          "| object | L x W x H (mm) | paper | " + " | ".join(ests) + " | failure reasons |",
          "|---|---|---|" + "---|" * len(ests) + "---|"]
     objs = list(g[ests[0]]["summary"]["per_object"]) if ests else []

@@ -95,9 +95,11 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         if path_px is None or H is None or not rows:
             rec.update(completed=0.0, rms_m=None, max_m=None, ref_m=[], gt_m=[])
             return rec
-        ref = apply_homography(np.linalg.inv(H), path_px)
+        skill_ref = apply_homography(np.linalg.inv(H), path_px)
+        ref = np.asarray(square(t.side), dtype=np.float64) + skill_ref[0]
         gt = np.array([[row["gt_cop_x"], row["gt_cop_y"]] for row in rows], dtype=np.float64)
         d = polyline_distance(gt, ref)
+        d_skill = polyline_distance(gt, skill_ref)
         seg = np.linalg.norm(np.diff(ref, axis=0), axis=1)
         along = np.concatenate([[0.0], np.cumsum(seg)])
         dense = np.concatenate([np.linspace(ref[i], ref[i + 1], 50) for i in range(len(ref) - 1)])
@@ -111,7 +113,10 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
             rms_m=float(np.sqrt(np.mean(d**2))),
             max_m=float(d.max()),
             end_error_m=float(np.linalg.norm(gt[-1] - ref[-1])),
+            rms_vs_skill_path_m=float(np.sqrt(np.mean(d_skill**2))),
+            skill_path_distortion_m=float(polyline_distance(skill_ref, ref).max()),
             ref_m=_thin(ref),
+            skill_ref_m=_thin(skill_ref),
             gt_m=_thin(gt),
         )
         return rec
