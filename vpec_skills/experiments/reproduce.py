@@ -292,7 +292,8 @@ def _md_grasping(g: dict[str, Any], png: str | None) -> list[str]:
     L = ["\n## 4. Grasping (Table II)\n",
          "Plain table (no sensor); each trial the object lies at a random position (a 4 x 3 cm "
          "region 1.5-4.5 cm in front of the gripper, on the camera's side) and orientation; "
-         "success = held 5 s and the world agrees it is held; an actuator over its effort limit = failure.\n",
+         "success = held 5 s and the world agrees it is held; an actuator over its effort limit "
+         "= failure.\n",
          "| object | L x W x H (mm) | paper | " + " | ".join(ests) + " | failure reasons |",
          "|---|---|---|" + "---|" * len(ests) + "---|"]
     objs = list(g[ests[0]]["summary"]["per_object"]) if ests else []
