@@ -84,3 +84,24 @@ def test_open_loop_by_segments_sends_one_move_per_waypoint() -> None:
     moves = [c for c in d.commands if c[0] == "move_to" and c[1] in ("base", "arm")]
     assert len(moves) == 8  # 4 segments x 2 joints
     assert r.metrics["rms_error_px"] < 1.0
+
+
+@pytest.mark.slow
+def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
+    pytest.importorskip("mujoco")
+    from vpec_skills.cli.run_cmd import TRACE_START, default_scene
+    from vpec_skills.registry import load_camera, load_driver, load_estimator
+    from vpec_skills.skills import SkillContext
+    from vpec_skills.skills.trace_path import kinematic_jacobian
+
+    rms = {}
+    for open_loop in (True, False):
+        drv = load_driver("sim", scene=default_scene("trace-path", None), seed=0)
+        cam = load_camera("sim", driver=drv, view=0)
+        ctx = SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam))
+        J = kinematic_jacobian(cam.read().homography, TRACE_START)
+        r = TracePath(waypoints=square(0.08), units="m", force=2.0, speed=0.01,
+                      point="fingertips", open_loop=open_loop, jacobian=J.tolist()).run(ctx)
+        assert r.succeeded, r.message
+        rms[open_loop] = r.metrics["gt_rms_error_m"]
+    assert rms[False] < rms[True] / 3, rms
