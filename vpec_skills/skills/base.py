@@ -139,9 +139,11 @@ class Safety:
         timeout: frame-time budget of the skill (s).
         stale_after: frame time without a pressure measurement before stopping (s).
         max_frozen_frames: frames in a row whose timestamp does not advance before stopping.
-        max_identical_frames: frames in a row whose image is byte-identical to the previous one
-            (a frozen camera repeating its last image under new timestamps) before stopping;
-            None turns the check off (for test worlds that draw a static image).
+        max_identical_frames: frames in a row whose image is byte-identical to the previous
+            one although the lift, arm or base moved more than :data:`MOVED_M` since it (a
+            frozen camera repeating its last image under new timestamps) before stopping; a
+            still robot may see identical images (a renderer does), so those frames reset the
+            count. None turns the check off (for test worlds that draw a static image).
         effort_limits: joint -> effort fraction set on the driver while the skill runs.
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
             hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
@@ -212,6 +214,21 @@ def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -
     return box.get("value")
 
 
+MOVED_M = 2e-4
+"""Lift, arm or base travel (m) between two frames that must show in the image."""
+
+
+def _moved(before: RobotState | None, now: RobotState) -> bool:
+    """Whether a linear joint travelled more than :data:`MOVED_M` between two states."""
+    if before is None:
+        return False
+    return any(
+        abs(now.positions[j] - before.positions[j]) > MOVED_M
+        for j in ("lift", "arm", "base")
+        if j in now.positions and j in before.positions
+    )
+
+
 def _unusable(pimg: PressureImage, frame: Frame) -> str | None:
     """Why an estimate cannot be used as a measurement (None if it can)."""
     w, h = frame.size
@@ -266,7 +283,7 @@ class SkillContext:
         prev = self.last.t if self.last is not None else None
         t = frame.timestamp
         digest = zlib.crc32(np.ascontiguousarray(frame.image).data)
-        self._identical = self._identical + 1 if digest == self._digest else 0
+        same_image = digest == self._digest
         self._digest = digest
         if prev is not None and t <= prev:
             self._frozen += 1
@@ -290,6 +307,8 @@ class SkillContext:
             pimg = None
         state = self.filter.update(pimg, t)
         robot = self.driver.state()
+        moved = _moved(self.last.robot if self.last is not None else None, robot)
+        self._identical = self._identical + 1 if same_image and moved else 0
         truth = self.truth_source.ground_truth() if self.truth_source is not None else None
         obs = Observation(
             index=self._index,
