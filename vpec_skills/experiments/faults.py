@@ -30,7 +30,7 @@ import numpy as np
 from vpec_skills.faults import FaultSpec, FaultyCamera, FaultyDriver, FaultyEstimator, wrap_faults
 from vpec_skills.interfaces import Camera, GroundTruthSource, ObjectDetector, RobotDriver
 from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
-from vpec_skills.skills.base import Safety, Skill, SkillContext, SkillResult, Status
+from vpec_skills.skills.base import MOVED_M, Safety, Skill, SkillContext, SkillResult, Status
 from vpec_skills.types import Detection, Frame
 
 FORCE_MARGIN = 1.0
@@ -297,23 +297,39 @@ def _build(rig: Rig, skill: str, seed: int, faults: Sequence[FaultSpec]) -> _Bui
     return _Built(fd, fc, fe, det, cam, drv)
 
 
-def detectable_at(kind: str, b: _Built, safety: Safety, cancel_at: float | None) -> float | None:
+def detectable_at(
+    kind: str,
+    b: _Built,
+    safety: Safety,
+    cancel_at: float | None,
+    trace: Sequence[dict[str, Any]] = (),
+) -> float | None:
     """When (true frame time) a monitor could first act on the fault, from the wrappers' logs.
 
     drop: the camera gave up (its read timeout); freeze: ``max_identical_frames`` identical
-    images in a row; delay: ``max_frozen_frames`` non-advancing timestamps in a row; nan: no
-    usable estimate for ``stale_after``; driver faults: the first raising/hanging call or the
-    first state() showing the flag; cancel/interrupt: when it was issued. For faults no monitor
-    can see in the estimate (empty, bias, spurious, base slip, short drops), the first robot
-    fault flag (the motor's guarded contact) if there is one, else None.
+    images in a row while a linear joint moved more than ``MOVED_M`` a frame (``trace`` holds
+    the joint positions, one row per frame served); delay: ``max_frozen_frames``
+    non-advancing timestamps in a row; nan: no usable estimate for ``stale_after``; driver
+    faults: the first raising/hanging call or the first state() showing the flag;
+    cancel/interrupt: when it was issued. For faults no monitor can see in the estimate (empty,
+    bias, spurious, base slip, short drops), the first robot fault flag (the motor's guarded
+    contact) if there is one, else None.
     """
     log = b.camera.log
     if kind == "drop" and b.camera.gave_up_at is not None:
         return b.camera.gave_up_at
     if kind == "freeze" and safety.max_identical_frames is not None:
         n = 0
-        for now, _, same in log:
-            n = n + 1 if same else 0
+        prev: dict[str, Any] | None = None
+        for (now, _, same), row in zip(log, trace, strict=False):
+            moved = prev is not None and any(
+                row.get(j) is not None
+                and prev.get(j) is not None
+                and abs(row[j] - prev[j]) > MOVED_M
+                for j in ("lift", "arm", "base")
+            )
+            prev = row
+            n = n + 1 if same and moved else 0
             if n >= safety.max_identical_frames:
                 return now
     if kind == "delay":
@@ -375,6 +391,7 @@ def run_one(
     result: SkillResult | None = None
     cancel_at: float | None = None
     settle: list[float] = []
+    trace: list[dict[str, Any]] = []
     sk: Skill[Any] | None = None
     try:
         with contextlib.ExitStack() as stack:
@@ -384,6 +401,7 @@ def run_one(
             if b.detector is not None:
                 stack.enter_context(b.detector)
             ctx = SkillContext(b.driver, b.camera, b.estimator, b.detector)
+            trace = ctx.trace
             sk = make_skill(skill, safety, cfg.quick, jacobian, b.detector)
             try:
                 result, cancel_at = _drive(sk, ctx, kind, t0, safety, period)
@@ -406,7 +424,7 @@ def run_one(
         rec.status, rec.reason, rec.message = str(result.status), str(result.reason), result.message
         rec.duration = result.duration
     rec.peak_gt_force = _peak_truth(result, settle)
-    rec.detectable_at = detectable_at(kind, b, safety, cancel_at)
+    rec.detectable_at = detectable_at(kind, b, safety, cancel_at, trace)
     stops = [t for t in b.driver.stop_times if math.isfinite(t)]
     if rec.detectable_at is not None:
         after = [t for t in stops if t >= rec.detectable_at - 1e-9]
