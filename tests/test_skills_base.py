@@ -149,3 +149,13 @@ def test_observers_see_annotated_rows() -> None:
     MakeContact(target_force=2.0).run(ctx)
     assert rows and all("phase" in r for r in rows[:-1])
     assert rows[-1]["target_force"] == 2.0
+
+
+def test_effort_limits_are_tightened_never_loosened() -> None:
+    w, _d, ctx = make_context()
+    w.limits["lift"], w.limits["arm"] = 0.5, 1.0
+    seen = []
+    ctx.observers.append(lambda obs, row: seen.append(dict(w.limits)))
+    assert MakeContact(target_force=2.0).run(ctx).succeeded
+    assert seen[0]["lift"] == 0.5 and seen[0]["arm"] == 0.8
+    assert w.limits["lift"] == 0.5 and w.limits["arm"] == 1.0

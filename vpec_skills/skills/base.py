@@ -144,7 +144,8 @@ class Safety:
             frozen camera repeating its last image under new timestamps) before stopping; a
             still robot may see identical images (a renderer does), so those frames reset the
             count. None turns the check off (for test worlds that draw a static image).
-        effort_limits: joint -> effort fraction set on the driver while the skill runs.
+        effort_limits: joint -> effort fraction set on the driver while the skill runs (never
+            looser than a limit the driver already has).
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
             hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
     """
@@ -618,7 +619,7 @@ class Skill(abc.ABC, Generic[P]):
         self._saved_limits = dict(drv.effort_limits())
         for joint, frac in self.safety.effort_limits.items():
             if joint in self._saved_limits:
-                drv.set_effort_limit(joint, frac)  # type: ignore[arg-type]
+                drv.set_effort_limit(joint, min(frac, self._saved_limits[joint]))  # type: ignore[arg-type]
 
     def _restore_limits(self) -> None:
         if self.ctx is None:
