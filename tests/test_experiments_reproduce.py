@@ -159,3 +159,27 @@ def test_quick_reproduce_writes_a_real_report(tmp_path: Path) -> None:
     args = parser.parse_args(["--quick", "--out", str(tmp_path / "x"), "--seed", "4",
                               "--estimator", "oracle", "--only", "force,grasping"])
     assert args.quick and args.seed == 4 and args.only == "force,grasping"
+
+
+def _doc(est: str, mae_force: float) -> dict[str, Any]:
+    cfg = ReproduceConfig.preset(True, estimator=est, experiments=("force",))
+    recs = [{"estimator": est, "target": 1.0, "reported": True, "gt_force": 1.0 + mae_force}]
+    return {"config": cfg.to_dict(), "machine": {"cpu": "x", "cores": 2}, "started": "s",
+            "finished": "f", "estimators": [est], "unavailable": {},
+            "timing_s": {"force": 1.0, "total": 1.0},
+            "force": {est: {"trials": recs, "summary": force.summarise(recs, (1.0,))}}}
+
+
+def test_merge_combines_runs_per_estimator(tmp_path: Path) -> None:
+    paths = []
+    for est, err in (("vpecnet", 0.2), ("oracle", 0.05)):
+        p = tmp_path / est / "report.json"
+        p.parent.mkdir()
+        p.write_text(json.dumps(_doc(est, err)))
+        paths.append(p)
+    doc = reproduce.merge(paths, tmp_path / "merged")
+    assert list(doc["force"]) == ["vpecnet", "oracle"]
+    assert doc["force"]["vpecnet"]["summary"]["mae_1_to_5"] == pytest.approx(0.2)
+    md = (tmp_path / "merged" / "report.md").read_text()
+    assert "run 2: estimator oracle" in md and "| force control | vpecnet |" in md
+    assert (tmp_path / "merged" / "results_force.png").stat().st_size > 1000

@@ -41,6 +41,8 @@ class ReproduceCommand(Command):
                             help="override trials per grasped object")
         parser.add_argument("--oracle-grasp-trials", type=int, default=None,
                             help="fewer grasp trials per object for the oracle upper bound")
+        parser.add_argument("--merge", nargs="+", default=None, metavar="REPORT_JSON",
+                            help="instead of running, merge these runs' report.json into --out")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -70,7 +72,13 @@ class ReproduceCommand(Command):
         def log(msg: str) -> None:
             print(msg, file=sys.stderr, flush=True)
 
-        doc = reproduce.run(cfg, args.out, show_progress=not args.json, log=log)
+        if args.merge:
+            missing = [p for p in args.merge if not Path(p).is_file()]
+            if missing:
+                raise InvalidInputError(f"no such report: {', '.join(missing)}")
+            doc = reproduce.merge(args.merge, args.out)
+        else:
+            doc = reproduce.run(cfg, args.out, show_progress=not args.json, log=log)
         if args.json:
             emit_json({k: doc[k] for k in ("headline", "timing_s", "estimators", "unavailable",
                                            "machine", "config")}

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from vpec_skills.experiments import estimation, force, grasping, trajectory
-from vpec_skills.experiments.common import ReproduceConfig, estimator_available
+from vpec_skills.experiments.common import EXPERIMENTS, ReproduceConfig, estimator_available
 
 
 def _machine() -> dict[str, Any]:
@@ -96,6 +96,48 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         plots(doc, out)
         _write_json(out / "report.json", doc)
         (out / "report.md").write_text(markdown(doc))
+    return doc
+
+
+def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
+    """Combine the reports of several runs (e.g. the learned model's and the oracle's, run as
+    separate processes) into one: per experiment, per estimator, the first report wins."""
+    docs = [json.loads(Path(p).read_text()) for p in paths]
+    if not docs:
+        raise ValueError("nothing to merge")
+    doc: dict[str, Any] = {k: v for k, v in docs[0].items()
+                           if k not in ("headline", "plots", *EXPERIMENTS)}
+    doc["merged_from"] = [str(p) for p in paths]
+    doc["runs"] = [{"config": d["config"], "started": d.get("started"),
+                    "finished": d.get("finished"), "timing_s": d.get("timing_s")} for d in docs]
+    doc["estimators"] = list(dict.fromkeys(e for d in docs for e in d.get("estimators", [])))
+    doc["unavailable"] = {k: v for d in docs for k, v in d.get("unavailable", {}).items()
+                          if k not in doc["estimators"]}
+    doc["finished"] = max(str(d.get("finished", "")) for d in docs)
+    doc["timing_s"] = {f"run {i + 1}": d.get("timing_s", {}).get("total", 0.0)
+                       for i, d in enumerate(docs)}
+    for name in EXPERIMENTS:
+        parts = [d[name] for d in docs if name in d]
+        if not parts:
+            continue
+        if name == "estimation":
+            doc[name] = next((p for p in parts if any(g.get("metrics") for g in
+                                                      p.get("grippers", {}).values())), parts[0])
+            continue
+        merged: dict[str, Any] = {}
+        for p in parts:
+            for est, res in p.items():
+                merged.setdefault(est, res)
+        doc[name] = merged
+    doc["headline"] = headline(doc)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for p in paths:
+        for png in Path(p).parent.glob("results_estimation_*.png"):
+            (out / png.name).write_bytes(png.read_bytes())
+    plots(doc, out)
+    _write_json(out / "report.json", doc)
+    (out / "report.md").write_text(markdown(doc))
     return doc
 
 
@@ -205,6 +247,11 @@ def markdown(doc: dict[str, Any]) -> str:
              f"torch {m.get('torch')}")
     L.append(f"- started {doc['started']}, finished {doc.get('finished', '?')}; wall time "
              + ", ".join(f"{k} {v:.0f} s" for k, v in doc["timing_s"].items()))
+    for i, r in enumerate(doc.get("runs", [])):
+        c = r["config"]
+        L.append(f"- run {i + 1}: estimator {c['estimator']}, experiments "
+                 f"{', '.join(c['experiments'])}, grasp trials/object {c['grasp_trials']}, "
+                 f"workers {c['workers']}, {r.get('started')} - {r.get('finished')}")
     L.append("\n## Headline\n")
     L.append("| experiment | estimator | result | goal | met |")
     L.append("|---|---|---|---|---|")
