@@ -177,9 +177,16 @@ def test_merge_combines_runs_per_estimator(tmp_path: Path) -> None:
         p.parent.mkdir()
         p.write_text(json.dumps(_doc(est, err)))
         paths.append(p)
+    # the oracle run was stopped during grasping: its trial log holds two grasps
+    log = tmp_path / "oracle" / "trials_grasping_oracle.jsonl"
+    log.write_text("".join(json.dumps({"object": "penny", "success": ok, "reason": r}) + "\n"
+                           for ok, r in ((True, "OK"), (False, "DROPPED"))))
     doc = reproduce.merge(paths, tmp_path / "merged")
+    assert doc["grasping"]["oracle"]["summary"]["per_object"]["penny"]["successes"] == 1
+    assert doc["partial"] == {"run 2: grasping [oracle]": 2}
     assert list(doc["force"]) == ["vpecnet", "oracle"]
     assert doc["force"]["vpecnet"]["summary"]["mae_1_to_5"] == pytest.approx(0.2)
     md = (tmp_path / "merged" / "report.md").read_text()
     assert "run 2: estimator oracle" in md and "| force control | vpecnet |" in md
+    assert "stopped part-way" in md and "DROPPED x1" in md
     assert (tmp_path / "merged" / "results_force.png").stat().st_size > 1000

@@ -12,6 +12,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -79,8 +80,9 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "trajectory": lambda: trajectory.run(cfg, estimators, show_progress, logs),
         "grasping": lambda: grasping.run(cfg, estimators, show_progress, logs),
     }
-    # estimation last: it needs both grippers' models, the robot experiments only the tendon's
-    order = [n for n in ("force", "trajectory", "grasping", "estimation") if n in cfg.experiments]
+    # estimation after the robot experiments (they need only the tendon model, it needs both);
+    # grasping last, the longest: a run stopped during it keeps the rest (see recover()).
+    order = [n for n in ("force", "trajectory", "estimation", "grasping") if n in cfg.experiments]
     for name in order:
         t0 = time.perf_counter()
         if log is not None:
@@ -99,10 +101,43 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
     return doc
 
 
+def recover(path: str | Path) -> dict[str, Any]:
+    """A run's report, completed from its per-trial logs where it stopped before the end.
+
+    ``path`` is a report folder or its report.json. Experiments that finished come from the
+    report; one that was still running is rebuilt from ``trials_<experiment>_<estimator>.jsonl``
+    and listed in ``partial`` (experiment -> trials done).
+    """
+    folder = Path(path)
+    if folder.suffix == ".json":
+        folder = folder.parent
+    doc: dict[str, Any] = json.loads((folder / "report.json").read_text())
+    kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                          for k, v in doc["config"].items()}
+    cfg = ReproduceConfig(**kw)
+    summarisers: dict[str, Callable[[list[dict[str, Any]]], dict[str, Any]]] = {
+        "force": lambda recs: force.summarise(recs, cfg.force_targets),
+        "trajectory": trajectory.summarise,
+        "grasping": lambda recs: grasping.summarise(recs, cfg.grasp_objects, 0),
+    }
+    for log in sorted(folder.glob("trials_*_*.jsonl")):
+        name, est = log.stem.split("_", 2)[1:]
+        if name in doc and est in doc[name]:
+            continue
+        recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        if not recs:
+            continue
+        doc.setdefault(name, {})[est] = {"trials": recs, "summary": summarisers[name](recs)}
+        doc.setdefault("partial", {})[f"{name} [{est}]"] = len(recs)
+    doc["headline"] = headline(doc)
+    return doc
+
+
 def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
     """Combine the reports of several runs (e.g. the learned model's and the oracle's, run as
-    separate processes) into one: per experiment, per estimator, the first report wins."""
-    docs = [json.loads(Path(p).read_text()) for p in paths]
+    separate processes) into one: per experiment, per estimator, the first report wins. Runs
+    stopped part-way are completed from their trial logs (:func:`recover`)."""
+    docs = [recover(p) for p in paths]
     if not docs:
         raise ValueError("nothing to merge")
     doc: dict[str, Any] = {k: v for k, v in docs[0].items()
@@ -114,8 +149,12 @@ def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
     doc["unavailable"] = {k: v for d in docs for k, v in d.get("unavailable", {}).items()
                           if k not in doc["estimators"]}
     doc["finished"] = max(str(d.get("finished", "")) for d in docs)
-    doc["timing_s"] = {f"run {i + 1}": d.get("timing_s", {}).get("total", 0.0)
-                       for i, d in enumerate(docs)}
+    doc["timing_s"] = {f"run {i + 1}": d.get("timing_s", {}).get("total")
+                       or sum(d.get("timing_s", {}).values()) for i, d in enumerate(docs)}
+    partial = {f"run {i + 1}: {k}": v for i, d in enumerate(docs)
+               for k, v in d.get("partial", {}).items()}
+    if partial:
+        doc["partial"] = partial
     for name in EXPERIMENTS:
         parts = [d[name] for d in docs if name in d]
         if not parts:
@@ -252,6 +291,8 @@ def markdown(doc: dict[str, Any]) -> str:
         L.append(f"- run {i + 1}: estimator {c['estimator']}, experiments "
                  f"{', '.join(c['experiments'])}, grasp trials/object {c['grasp_trials']}, "
                  f"workers {c['workers']}, {r.get('started')} - {r.get('finished')}")
+    for k, v in doc.get("partial", {}).items():
+        L.append(f"- **stopped part-way**: {k}: only {v} trials finished (summarised as they are)")
     L.append("\n## Headline\n")
     L.append("| experiment | estimator | result | goal | met |")
     L.append("|---|---|---|---|---|")
