@@ -443,7 +443,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         )
 
     lamp = (
-        'diffuse="0.55 0.55 0.52" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"'
+        'diffuse="0.38 0.38 0.36" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"'
     )
     lights = {
         "left": f'<light name="light_left" pos="{_f(cx - 0.45, cy + 0.25, 0.75)}" '
