@@ -28,6 +28,10 @@ if TYPE_CHECKING:
 
 SPACING = 0.0005
 DELTA0 = 0.0003
+WIDE_ORIGIN = (-0.25, -0.2)
+"""Surface point (m) of the wide grid's (row 0, col 0) corner."""
+WIDE_SHAPE = (400, 560)
+"""Wide grid (rows, cols) at the taxel pitch: 0.7 x 0.5 m of table around the sensor."""
 LAYER_K = {"tendon": 1500.0, "pneumatic": 900.0, "object": 20000.0}
 
 
@@ -159,12 +163,13 @@ class PressureModel:
             out[g] = (f0 + fn, max(p0, -float(c.dist)), s0, pts)
         return out
 
-    def field(
+    def patches(
         self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]
-    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
-        """Pressure image (Pa, rows x cols) and each geom's patch centroid (x, y) on the surface."""
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[int, np.ndarray]]:
+        """Each touching geom's patch as (surface points (N, 2) m, force per point (N,) N), and
+        the patch centroids (x, y)."""
         d = self.world.data
-        grid = np.zeros(self.rows * self.cols)
+        out: list[tuple[np.ndarray, np.ndarray]] = []
         centroids: dict[int, np.ndarray] = {}
         kind = self.world.info.gripper
         for g, (fn, pen, s, _pts) in contacts.items():
@@ -185,32 +190,58 @@ class PressureModel:
             xy = P[keep, :2]
             wsum = float(w.sum())
             centroids[g] = (xy * w[:, None]).sum(axis=0) / wsum
-            col = np.floor(xy[:, 0] / self.pitch).astype(np.int64)
-            row = np.floor(xy[:, 1] / self.pitch).astype(np.int64)
-            inside = (col >= 0) & (col < self.cols) & (row >= 0) & (row < self.rows)
-            if not np.any(inside):
-                continue
-            idx = row[inside] * self.cols + col[inside]
-            grid += np.bincount(
-                idx, weights=w[inside] * (fn / (wsum * self.pitch**2)), minlength=grid.size
+            out.append((xy, w * (fn / wsum)))
+        return out, centroids
+
+    def rasterize(
+        self,
+        patches: list[tuple[np.ndarray, np.ndarray]],
+        origin: tuple[float, float] = (0.0, 0.0),
+        shape: tuple[int, int] | None = None,
+    ) -> np.ndarray:
+        """Pressure (Pa) on a grid of ``shape`` (rows, cols) at the taxel pitch whose (0, 0)
+        corner is at surface point ``origin``; force outside the grid is dropped."""
+        rows, cols = shape or (self.rows, self.cols)
+        grid = np.zeros(rows * cols)
+        for xy, f in patches:
+            col = np.floor((xy[:, 0] - origin[0]) / self.pitch).astype(np.int64)
+            row = np.floor((xy[:, 1] - origin[1]) / self.pitch).astype(np.int64)
+            inside = (col >= 0) & (col < cols) & (row >= 0) & (row < rows)
+            if np.any(inside):
+                idx = row[inside] * cols + col[inside]
+                grid += np.bincount(idx, weights=f[inside] / self.pitch**2, minlength=grid.size)
+        img = grid.reshape(rows, cols)
+        nz_r = np.flatnonzero(img.any(axis=1))
+        if nz_r.size:
+            nz_c = np.flatnonzero(img.any(axis=0))
+            r0, r1 = max(0, nz_r[0] - 3), min(rows, nz_r[-1] + 4)
+            c0, c1 = max(0, nz_c[0] - 3), min(cols, nz_c[-1] + 4)
+            win = img[r0:r1, c0:c1]
+            total = win.sum()
+            blurred = np.asarray(
+                cv2.GaussianBlur(win, (5, 5), 0.7, borderType=cv2.BORDER_CONSTANT), np.float64
             )
-        img = grid.reshape(self.rows, self.cols)
-        if img.any():
-            total = img.sum()
-            img = np.asarray(
-                cv2.GaussianBlur(img, (5, 5), 0.7, borderType=cv2.BORDER_CONSTANT), np.float64
-            )
-            s = img.sum()
+            s = blurred.sum()
             if s > 0:
-                img *= total / s
-        return img, centroids
+                img[r0:r1, c0:c1] = blurred * (total / s)
+        return img
+
+    def field(
+        self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]
+    ) -> tuple[np.ndarray, dict[int, np.ndarray]]:
+        """Pressure image (Pa) on the sensor grid and each geom's patch centroid (x, y)."""
+        patches, centroids = self.patches(contacts)
+        return self.rasterize(patches), centroids
 
 
-def compute_ground_truth(world: World) -> GroundTruth:
-    """The world's :class:`GroundTruth` now."""
+def compute_ground_truth(world: World, wide: bool = False) -> tuple[GroundTruth, np.ndarray | None]:
+    """The world's :class:`GroundTruth` now, and (if ``wide``) the pressure on the wide grid
+    (:data:`WIDE_ORIGIN`, :data:`WIDE_SHAPE`) that covers the table around the sensor."""
     pm: PressureModel = world.pressure_model
     contacts = pm.contacts()
-    img, centroids = pm.field(contacts)
+    patches, centroids = pm.patches(contacts)
+    img = pm.rasterize(patches)
+    wide_img = pm.rasterize(patches, WIDE_ORIGIN, WIDE_SHAPE) if wide else None
     force = float(sum(v[0] for v in contacts.values()))
     t = world.time
     tips = []
@@ -235,7 +266,7 @@ def compute_ground_truth(world: World) -> GroundTruth:
         cop = (float(c[0]), float(c[1]))
     objects = {name: world.object_pose(name) for name in world.info.object_bodies}
     held = held_objects(world)
-    return GroundTruth(
+    gt = GroundTruth(
         timestamp=t,
         force=force,
         pressure=SensorFrame(img, SENSOR_PITCH, t),
@@ -244,6 +275,7 @@ def compute_ground_truth(world: World) -> GroundTruth:
         objects=objects,
         held=held,
     )
+    return gt, wide_img
 
 
 def held_objects(world: World) -> dict[str, bool]:

@@ -1,7 +1,9 @@
 """The ``oracle`` estimator: the world's ground-truth surface pressure warped into a frame.
 
 It takes the same path real sensor labels take in VPEC (a taxel image warped through the
-surface -> image homography), so skills can be tested end to end without a network.
+surface -> image homography), so skills can be tested end to end without a network. The taxel
+image is the wide ground-truth grid (0.7 x 0.5 m around the sensor, same 1.25 mm pitch), so
+contacts off the sensor area (on a plain table) are seen too.
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from vpec_sim.groundtruth import WIDE_ORIGIN
+from vpec_sim.scene import SENSOR_PITCH
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import pixel_area_map, warp_to_image
@@ -44,15 +48,17 @@ class OracleEstimator(PressureEstimator):
 
     def ground_truth_at(self, timestamp: float) -> GroundTruth:
         """The world's ground truth at ``timestamp`` (now, or one of the last 15 ticks)."""
+        return self._at(timestamp)[0]
+
+    def _at(self, timestamp: float) -> tuple[GroundTruth, np.ndarray]:
         w = self.world
         tick = round(timestamp * w.control_rate)
         if abs(tick / w.control_rate - timestamp) > 1e-6:
             raise InvalidInputError(f"timestamp {timestamp} is not a tick of the sim clock")
         if tick == w.tick:
-            gt: GroundTruth = w.ground_truth()
-            return gt
+            return w.ground_truth(), w.wide_pressure()
         if tick in w.history:
-            old: GroundTruth = w.history[tick]
+            old: tuple[GroundTruth, np.ndarray] = w.history[tick]
             return old
         raise InvalidInputError(
             f"no ground truth for t={timestamp:.4f} s (world at {w.time:.4f} s; only the last 15 "
@@ -64,10 +70,11 @@ class OracleEstimator(PressureEstimator):
             raise InvalidInputError(
                 "the oracle needs a frame with a homography (a sim camera frame)"
             )
-        gt = self.ground_truth_at(frame.timestamp)
+        _, wide = self._at(frame.timestamp)
         w, h = frame.size
-        assert gt.pressure is not None
-        p = warp_to_image(gt.pressure.pressure, gt.pressure.pitch, frame.homography, w, h)
+        x0, y0 = WIDE_ORIGIN
+        shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
+        p = warp_to_image(wide, SENSOR_PITCH, frame.homography @ shift, w, h)
         key = (frame.homography.tobytes(), w, h)
         area = self._areas.get(key)
         if area is None:

@@ -309,8 +309,7 @@ class World:
         if self.realtime:
             self._pace()
         if self.keep_history:
-            gt = self.ground_truth()
-            self.history[self.tick] = gt
+            self.history[self.tick] = (self.ground_truth(), self.wide_pressure())
             self.history.pop(self.tick - 16, None)
 
     def _pace(self) -> None:
@@ -623,11 +622,23 @@ class World:
 
     def ground_truth(self) -> Any:
         """The world's true state now (cached per tick); see :mod:`vpec_sim.groundtruth`."""
-        if self._gt_cache is None:
+        return self._fields()[0]
+
+    def wide_pressure(self) -> np.ndarray:
+        """Ground-truth pressure (Pa) now on the wide grid covering the table around the sensor
+        (:data:`vpec_sim.groundtruth.WIDE_ORIGIN`, ``WIDE_SHAPE``), for the oracle."""
+        wide = self._fields(wide=True)[1]
+        assert wide is not None
+        return wide
+
+    def _fields(self, wide: bool = False) -> tuple[Any, np.ndarray | None]:
+        wide = wide or self.keep_history
+        if self._gt_cache is None or (wide and self._gt_cache[1] is None):
             from vpec_sim.groundtruth import compute_ground_truth
 
-            self._gt_cache = compute_ground_truth(self)
-        return self._gt_cache
+            self._gt_cache = compute_ground_truth(self, wide=wide)
+        out: tuple[Any, np.ndarray | None] = self._gt_cache
+        return out
 
     @property
     def pressure_model(self) -> Any:

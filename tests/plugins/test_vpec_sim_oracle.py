@@ -32,3 +32,18 @@ def test_oracle_checks_gripper() -> None:
     drv = load_driver("sim", scene="tendon_table")
     with pytest.raises(Exception, match="pneumatic"):
         load_estimator("oracle", driver=drv, gripper="pneumatic")
+
+
+def test_oracle_sees_contacts_off_the_sensor_area() -> None:
+    """On a plain table the oracle covers the table around the sensor, not only its 23 x 13 cm."""
+    drv = load_driver(
+        "sim", scene={"gripper": "tendon", "sensor": False, "robot": {"x": 0.12, "y": 0.2}}
+    )
+    cam = load_camera("sim", driver=drv, view=0, width=240, height=192)
+    est = load_estimator("oracle", driver=drv, camera=cam)
+    drv.press_until(3.0)  # type: ignore[attr-defined]
+    gt = drv.ground_truth()  # type: ignore[attr-defined]
+    assert gt.fingertips[:, 1].min() > 0.14  # off the sensor-sized grid
+    assert gt.pressure.force < 0.5 * gt.force
+    pimg = est.estimate(cam.read())
+    assert pimg.force == pytest.approx(gt.force, rel=0.06)
