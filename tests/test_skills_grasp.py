@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from fake_world import make_context
 
 from vpec_skills.skills import GraspSmallObject, Reason, Status
@@ -47,3 +48,37 @@ def test_needs_a_detector() -> None:
     _w, _d, ctx = make_context(detector=False)
     r = GraspSmallObject(force=2.0).run(ctx)
     assert r.reason is Reason.BAD_INPUT and "detector" in r.message
+
+
+def _sim_grasp(kind: str, hold_time: float = 5.0):  # type: ignore[no-untyped-def]
+    pytest.importorskip("mujoco")
+    from vpec_skills.cli.run_cmd import default_scene
+    from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
+    from vpec_skills.skills import SkillContext
+
+    drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)
+    cam = load_camera("sim", driver=drv, view=0)
+    est = load_estimator("oracle", driver=drv, camera=cam)
+    ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind))
+    r = GraspSmallObject(force=3.0, radius=4.0, lift_height=0.05, hold_time=hold_time).run(ctx)
+    return drv, r
+
+
+@pytest.mark.slow
+def test_sim_grasp_lifts_and_holds_the_penny() -> None:
+    drv, r = _sim_grasp("penny")
+    assert r.succeeded, r.message
+    gt = drv.ground_truth()
+    assert gt.held["penny"] and gt.objects["penny"][2] > 0.03
+    assert r.metrics["gt_held"] is True
+    assert drv.state().ok
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(reason="sim physics: 1 mm objects cannot be pinched yet (SIM_FEEDBACK.md, "
+                   "14:35 item 1)", strict=False)
+@pytest.mark.parametrize("kind", ["washer", "microsd_card"])
+def test_sim_grasp_thin_objects(kind: str) -> None:
+    drv, r = _sim_grasp(kind, hold_time=2.0)
+    assert r.succeeded, r.message
+    assert drv.ground_truth().held[kind]

@@ -400,6 +400,7 @@ class Recorder:
         self._vmax = 5000.0
         self._object: tuple[float, float] | None = None
         self._hooks: list[Callable[[Any, dict[str, Any]], None]] = []
+        self._last: tuple[Any, dict[str, Any]] | None = None
 
     def __enter__(self) -> Recorder:
         from vpec_skills import viz
@@ -445,6 +446,7 @@ class Recorder:
 
     def observe(self, obs: Any, row: dict[str, Any]) -> None:
         """Observer hook of the SkillContext: one video frame per control step, a few stills."""
+        self._last = (obs, row)
         need_still = (
             "first" not in self.snapshots
             or (row.get("contact") and "contact" not in self.snapshots)
@@ -494,5 +496,7 @@ class Recorder:
         if path is not None:
             paths = {"reference": path, "estimated contact": skill.measured_px}
             viz.path_plot(self.out / "path.png", paths, title=result.skill)
+        if self._last is not None:
+            self.snapshots["last"] = self.render(*self._last)
         for name, img in self.snapshots.items():
             viz.save_png(self.out / f"still_{name}.png", img)

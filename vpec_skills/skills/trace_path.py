@@ -338,6 +338,9 @@ class TracePathParams:
         point: servoed image point ("peak", "fingertips", "cop"); the paper uses the maximum.
         relative: translate the path so it starts where the contact is.
         open_loop: command the joint path from the Jacobian alone, no feedback (Fig. 6).
+        open_loop_mode: "stream" sends the joint path point by point at ``speed`` (the same
+            timing as the closed loop); "segments" sends one joint move per waypoint, as a
+            planner without feedback would, at the driver's own speed.
         jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
         gain: IBVS lambda (1/s).
         feedforward: add J^+ dT/dt for the moving target (closed loop only).
@@ -361,6 +364,7 @@ class TracePathParams:
     point: str = "peak"
     relative: bool = True
     open_loop: bool = False
+    open_loop_mode: str = "stream"
     jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
     gain: float = 2.0
     feedforward: bool = True
@@ -380,6 +384,10 @@ class TracePathParams:
             raise InvalidInputError(f"waypoints must be at least two (a, b) pairs, got {wp.shape}")
         if not np.all(np.isfinite(wp)):
             raise InvalidInputError("waypoints contain NaN or infinity")
+        if self.open_loop_mode not in ("stream", "segments"):
+            raise InvalidInputError(
+                f"open_loop_mode must be 'stream' or 'segments', got {self.open_loop_mode!r}"
+            )
         if self.units not in ("px", "m"):
             raise InvalidInputError(f"units must be 'px' or 'm', got {self.units!r}")
         if self.point not in POINTS:
@@ -442,6 +450,9 @@ class TracePath(Skill[TracePathParams]):
         self._lag: list[float] = []
         self._homography: FloatArray | None = None
         self._t_end: float | None = None
+        self._seg_q: list[FloatArray] | None = None
+        self._seg_i = 0
+        self._seg_sent = False
         self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
         if p.jacobian is not None:
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
@@ -561,7 +572,13 @@ class TracePath(Skill[TracePathParams]):
         else:
             self._no_contact_since = None
         q = self._joint_positions(obs)
-        if p.open_loop:
+        if p.open_loop and p.open_loop_mode == "segments":
+            done, T = self._segment_step(q)
+            if done:
+                err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
+                self._record(obs, M, T)
+                return succeed(f"path sent as joint moves; end error {err_end:.1f} px")
+        elif p.open_loop:
             self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
         elif M is not None:
             if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
@@ -577,17 +594,12 @@ class TracePath(Skill[TracePathParams]):
                 dq = dq + self.jacobian.pinv() @ (T_next - T)
             lead = 0.01
             self._q_ref = np.clip(self._q_ref + dq, q - lead, q + lead)
-        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
-            self.command(j, float(v))  # type: ignore[arg-type]
-        if M is not None:
-            self._meas.append(M)
-            self._targets.append((float(T[0]), float(T[1])))
-            self._lag.append(float(np.hypot(*(T - np.asarray(M)))))
-        gt = truth_point(obs, p.point, M)
-        if gt is not None:
-            self._gt.append(gt)
-        if self.ctx is not None:
-            self.ctx.annotate(target_u=float(T[0]), target_v=float(T[1]))
+        if not (p.open_loop and p.open_loop_mode == "segments"):
+            for j, v in zip(p.probe.joints, self._q_ref, strict=True):
+                self.command(j, float(v))  # type: ignore[arg-type]
+        self._record(obs, M, T)
+        if p.open_loop and p.open_loop_mode == "segments":
+            return None
         if s >= self._path_len:
             if self._t_end is None:
                 self._t_end = obs.t
@@ -597,6 +609,37 @@ class TracePath(Skill[TracePathParams]):
             if obs.t - self._t_end > p.final_dwell:
                 return succeed(f"path traced; end error {err_end:.1f} px after the dwell")
         return None
+
+    def _record(self, obs: Observation, M: tuple[float, float] | None, T: FloatArray) -> None:
+        if M is not None:
+            self._meas.append(M)
+            self._targets.append((float(T[0]), float(T[1])))
+            self._lag.append(float(np.hypot(*(T - np.asarray(M)))))
+        gt = truth_point(obs, self.params.point, M)
+        if gt is not None:
+            self._gt.append(gt)
+        if self.ctx is not None:
+            self.ctx.annotate(target_u=float(T[0]), target_v=float(T[1]))
+
+    def _segment_step(self, q: FloatArray) -> tuple[bool, FloatArray]:
+        """Open loop by segments: one joint move per waypoint; True once the last is reached."""
+        assert self._path_px is not None and self._q0 is not None and self.jacobian is not None
+        assert self._T0 is not None
+        if self._seg_q is None:
+            Jp = self.jacobian.pinv()
+            self._seg_q = [self._q0 + Jp @ (P - self._T0) for P in self._path_px[1:]]
+            self._seg_i, self._seg_sent = 0, False
+        if self._seg_i >= len(self._seg_q):
+            return True, self._path_px[-1]
+        goal = self._seg_q[self._seg_i]
+        if not self._seg_sent:
+            for j, v in zip(self.params.probe.joints, goal, strict=True):
+                self.command(j, float(v))  # type: ignore[arg-type]
+            self._seg_sent = True
+        elif float(np.max(np.abs(q - goal))) < 1e-3:
+            self._seg_i += 1
+            self._seg_sent = False
+        return False, self._path_px[min(self._seg_i + 1, len(self._path_px) - 1)]
 
     def _metrics(self) -> dict[str, Metric]:
         m: dict[str, Metric] = {"open_loop": self.params.open_loop, "point": self.params.point}
