@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from vpec_skills.calibration import REFERENCE_BOARD, load_calibration
-from vpec_skills.cli.calibrate_cmd import parse_options
+from vpec_skills.cli.base import parse_options
 from vpec_skills.cli.main import main
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import apply_homography

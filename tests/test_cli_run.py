@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from vpec_skills.cli.base import parse_options
 from vpec_skills.cli.main import main
-from vpec_skills.cli.run_cmd import default_scene, load_rig, parse_options
+from vpec_skills.cli.run_cmd import default_scene, load_rig
 from vpec_skills.errors import InvalidInputError
 
 pytest.importorskip("mujoco")

@@ -8,6 +8,10 @@ import json
 import sys
 from typing import Any
 
+import yaml
+
+from vpec_skills.errors import InvalidInputError
+
 
 class Command(abc.ABC):
     """A ``vpec`` subcommand, registered in the ``vpec_skills.commands`` entry-point namespace.
@@ -22,6 +26,20 @@ class Command(abc.ABC):
     @abc.abstractmethod
     def run(self, args: argparse.Namespace) -> int:
         """Do the work; return the exit code. Raise VpecError for a clear, one-line failure."""
+
+
+def parse_options(pairs: list[str] | None) -> dict[str, Any]:
+    """``["key=value", ...]`` -> dict, values parsed as YAML scalars (numbers, true, lists...)."""
+    out: dict[str, Any] = {}
+    for pair in pairs or []:
+        if "=" not in pair:
+            raise InvalidInputError(f"option {pair!r} must look like key=value")
+        key, value = pair.split("=", 1)
+        try:
+            out[key.strip()] = yaml.safe_load(value) if value != "" else ""
+        except yaml.YAMLError:
+            out[key.strip()] = value
+    return out
 
 
 def add_json_flag(parser: argparse.ArgumentParser) -> None:

@@ -12,25 +12,10 @@ from typing import Any
 
 import cv2
 import numpy as np
-import yaml
 
-from vpec_skills.cli.base import Command, add_json_flag, emit_json
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import UInt8Array
-
-
-def parse_options(pairs: list[str] | None) -> dict[str, Any]:
-    """``["key=value", ...]`` -> dict, values parsed as YAML scalars (numbers, true, null...)."""
-    out: dict[str, Any] = {}
-    for pair in pairs or []:
-        if "=" not in pair:
-            raise InvalidInputError(f"option {pair!r} must look like key=value")
-        key, value = pair.split("=", 1)
-        try:
-            out[key.strip()] = yaml.safe_load(value) if value != "" else ""
-        except yaml.YAMLError:
-            out[key.strip()] = value
-    return out
 
 
 def read_image(path: str | Path) -> UInt8Array:

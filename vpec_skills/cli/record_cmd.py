@@ -28,8 +28,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
-from vpec_skills.cli.calibrate_cmd import parse_options
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame
 

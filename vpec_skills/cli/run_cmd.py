@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import InvalidInputError, PluginError, VpecError
 
 SKILLS = ("make-contact", "trace-path", "grasp")
@@ -53,20 +53,6 @@ class PluginSpec:
 
     name: str
     options: dict[str, Any] = field(default_factory=dict)
-
-
-def parse_options(pairs: list[str] | None) -> dict[str, Any]:
-    """``["key=value", ...]`` -> dict, values parsed as YAML scalars (numbers, true, lists...)."""
-    out: dict[str, Any] = {}
-    for pair in pairs or []:
-        if "=" not in pair:
-            raise InvalidInputError(f"option {pair!r} must look like key=value")
-        key, value = pair.split("=", 1)
-        try:
-            out[key.strip()] = yaml.safe_load(value) if value != "" else ""
-        except yaml.YAMLError:
-            out[key.strip()] = value
-    return out
 
 
 def _spec(d: Any, what: str) -> PluginSpec | None:
