@@ -178,12 +178,15 @@ _ESTIMATOR_CACHE: dict[tuple[str, str], PressureEstimator] = {}
 
 
 def learned_estimator(gripper: str, variant: str = "light") -> PressureEstimator:
-    """The bundled VPEC-Net model for ``gripper``, loaded once per process (CPU, 1-2 threads)."""
+    """The bundled VPEC-Net model for ``gripper``, loaded once per process.
+
+    One torch thread: the sim renders on the same cores, and on a busy 2-core box two threads
+    were 18x slower per frame than one (3 s vs 0.17 s for the light model).
+    """
     key = (gripper, variant)
     est = _ESTIMATOR_CACHE.get(key)
     if est is None:
-        threads = 1 if os.environ.get("VPEC_WORKER") else min(2, os.cpu_count() or 1)
-        est = load_estimator("vpecnet", model=gripper, variant=variant, threads=threads)
+        est = load_estimator("vpecnet", model=gripper, variant=variant, threads=1)
         _ESTIMATOR_CACHE[key] = est
     return est
 
