@@ -42,7 +42,9 @@ class ReproduceCommand(Command):
         parser.add_argument("--oracle-grasp-trials", type=int, default=None,
                             help="fewer grasp trials per object for the oracle upper bound")
         parser.add_argument("--merge", nargs="+", default=None, metavar="REPORT_JSON",
-                            help="instead of running, merge these runs' report.json into --out")
+                            help="instead of running, merge these runs' reports (folders or "
+                            "report.json; runs stopped part-way are completed from their trial "
+                            "logs) into --out")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -73,7 +75,8 @@ class ReproduceCommand(Command):
             print(msg, file=sys.stderr, flush=True)
 
         if args.merge:
-            missing = [p for p in args.merge if not Path(p).is_file()]
+            missing = [p for p in args.merge
+                       if not (Path(p).is_file() or (Path(p) / "report.json").is_file())]
             if missing:
                 raise InvalidInputError(f"no such report: {', '.join(missing)}")
             doc = reproduce.merge(args.merge, args.out)

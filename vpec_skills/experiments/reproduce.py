@@ -17,7 +17,12 @@ from pathlib import Path
 from typing import Any
 
 from vpec_skills.experiments import estimation, force, grasping, trajectory
-from vpec_skills.experiments.common import EXPERIMENTS, ReproduceConfig, estimator_available
+from vpec_skills.experiments.common import (
+    EXPERIMENTS,
+    ReproduceConfig,
+    estimator_available,
+    stats,
+)
 
 
 def _machine() -> dict[str, Any]:
@@ -363,13 +368,22 @@ def _md_trajectory(t: dict[str, Any], png: str | None) -> list[str]:
          "contact) at 2 N, open loop vs IBVS on the estimated contact (fingertip peak mean); the "
          "true path is the ground-truth centre of pressure, errors are its distances to the "
          "square on the surface, anchored where tracing started.\n",
-         "| estimator | mode | runs ok | RMS (mm) | max (mm) | completed | failures |",
-         "|---|---|---|---|---|---|---|"]
+         "| estimator | mode | runs ok | RMS (mm) | max (mm) | RMS vs the skill's own path (mm) "
+         "| completed | failures |",
+         "|---|---|---|---|---|---|---|---|"]
     for est, r in t.items():
         for mode, v in r["summary"]["per_mode"].items():
+            own = [x.get("rms_vs_skill_path_m") for x in r["trials"] if x.get("mode") == mode]
             L.append(f"| {est} | {mode} | {v['succeeded']}/{v['runs']} | "
                      f"{_n(v['rms_m'], '.1f', 1000)} | {_n(v['max_m'], '.1f', 1000)} | "
+                     f"{_n(stats(own)['mean'], '.1f', 1000)} | "
                      f"{_pct(v['completed'])} | {', '.join(v['failures']) or '-'} |")
+    dist = stats([x.get("skill_path_distortion_m") for r in t.values() for x in r["trials"]])
+    worst = dist["max"]
+    if worst is not None:
+        L.append(f"\nThe skill's own path is the square projected into the image and shifted "
+                 f"there, which perspective bends by up to {worst * 1000:.1f} mm "
+                 "from the true square; the first RMS column judges against the true square.")
     if png:
         L.append(f"\n![trajectory]({png})")
     return L
