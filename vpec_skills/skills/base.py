@@ -140,10 +140,11 @@ class Safety:
         stale_after: frame time without a pressure measurement before stopping (s).
         max_frozen_frames: frames in a row whose timestamp does not advance before stopping.
         max_identical_frames: frames in a row whose image is byte-identical to the previous
-            one although the lift, arm or base moved more than :data:`MOVED_M` since it (a
-            frozen camera repeating its last image under new timestamps) before stopping; a
-            still robot may see identical images (a renderer does), so those frames reset the
-            count. None turns the check off (for test worlds that draw a static image).
+            one, with the lift, arm or base moved more than :data:`MOVED_M` since the image
+            last changed (a frozen camera repeating its last image under new timestamps),
+            before stopping; a still robot may see identical images (a renderer does), so
+            those do not count. None turns the check off (for test worlds that draw a static
+            image).
         effort_limits: joint -> effort fraction set on the driver while the skill runs (never
             looser than a limit the driver already has).
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
@@ -215,18 +216,18 @@ def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -
     return box.get("value")
 
 
-MOVED_M = 2e-4
-"""Lift, arm or base travel (m) between two frames that must show in the image."""
+MOVED_M = 5e-4
+"""Lift, arm or base travel (m) that must change the image: more while it stays identical
+means the camera is frozen."""
 
 
-def _moved(before: RobotState | None, now: RobotState) -> bool:
-    """Whether a linear joint travelled more than :data:`MOVED_M` between two states."""
+def travel(before: dict[str, float] | None, now: dict[str, float]) -> float:
+    """Largest lift, arm or base displacement (m) between two sets of joint positions."""
     if before is None:
-        return False
-    return any(
-        abs(now.positions[j] - before.positions[j]) > MOVED_M
-        for j in ("lift", "arm", "base")
-        if j in now.positions and j in before.positions
+        return 0.0
+    return max(
+        (abs(now[j] - before[j]) for j in ("lift", "arm", "base") if j in now and j in before),
+        default=0.0,
     )
 
 
@@ -275,6 +276,7 @@ class SkillContext:
         self._frozen = 0
         self._digest: int | None = None
         self._identical = 0
+        self._pose_at_change: dict[str, float] | None = None
         self._pending: dict[str, Any] | None = None
 
     def step(self) -> Observation:
@@ -308,8 +310,10 @@ class SkillContext:
             pimg = None
         state = self.filter.update(pimg, t)
         robot = self.driver.state()
-        moved = _moved(self.last.robot if self.last is not None else None, robot)
-        self._identical = self._identical + 1 if same_image and moved else 0
+        self._identical = self._identical + 1 if same_image else 0
+        if not same_image or self._pose_at_change is None:
+            self._pose_at_change = dict(robot.positions)
+        moved = travel(self._pose_at_change, robot.positions) > MOVED_M
         truth = self.truth_source.ground_truth() if self.truth_source is not None else None
         obs = Observation(
             index=self._index,
@@ -321,7 +325,7 @@ class SkillContext:
             robot=robot,
             truth=truth,
             frozen_frames=self._frozen,
-            identical_frames=self._identical,
+            identical_frames=self._identical if moved else 0,
         )
         self._index += 1
         self.last = obs
