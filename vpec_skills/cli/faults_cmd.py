@@ -96,6 +96,7 @@ class FaultsCommand(Command):
             CampaignConfig,
             RunRecord,
             campaign_runs,
+            format_summary,
             run_campaign,
             sim_rig,
             summary,
@@ -146,15 +147,7 @@ class FaultsCommand(Command):
         else:
             print(format_table(rows))
             print()
-            mts = summ["max_time_to_stop_s"]
-            over = summ["max_gt_force_over_ceiling_n"]
-            print(
-                f"{summ['runs']} runs, {summ['invariant_failures']} with a failed invariant; "
-                f"max time to stop {'-' if mts is None else f'{1000 * mts:.0f} ms'} "
-                f"(control period {1000 * summ['control_period_s']:.0f} ms); max GT force over "
-                f"the ceiling {'-' if over is None else f'{over:+.2f} N'} "
-                f"(margin {summ['force_margin_n']:.1f} N); {summ['wall_s']} s"
-            )
+            print(f"{format_summary(summ)}; {summ['wall_s']} s on {summ['machine']}")
         if summ["invariant_failures"]:
             print(
                 f"vpec faults: invariants failed in {', '.join(summ['failed_runs'])}",

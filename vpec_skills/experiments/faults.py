@@ -30,7 +30,15 @@ import numpy as np
 from vpec_skills.faults import FaultSpec, FaultyCamera, FaultyDriver, FaultyEstimator, wrap_faults
 from vpec_skills.interfaces import Camera, GroundTruthSource, ObjectDetector, RobotDriver
 from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
-from vpec_skills.skills.base import MOVED_M, Safety, Skill, SkillContext, SkillResult, Status
+from vpec_skills.skills.base import (
+    MOVED_M,
+    Safety,
+    Skill,
+    SkillContext,
+    SkillResult,
+    Status,
+    travel,
+)
 from vpec_skills.types import Detection, Frame
 
 FORCE_MARGIN = 1.0
@@ -307,30 +315,26 @@ def detectable_at(
     """When (true frame time) a monitor could first act on the fault, from the wrappers' logs.
 
     drop: the camera gave up (its read timeout); freeze: ``max_identical_frames`` identical
-    images in a row while a linear joint moved more than ``MOVED_M`` a frame (``trace`` holds
-    the joint positions, one row per frame served); delay: ``max_frozen_frames``
-    non-advancing timestamps in a row; nan: no usable estimate for ``stale_after``; driver
-    faults: the first raising/hanging call or the first state() showing the flag;
-    cancel/interrupt: when it was issued. For faults no monitor can see in the estimate (empty,
-    bias, spurious, base slip, short drops), the first robot fault flag (the motor's guarded
-    contact) if there is one, else None.
+    images in a row, the lift, arm or base having moved more than ``MOVED_M`` since the image
+    last changed (``trace`` holds the joint positions, one row per frame served); delay:
+    ``max_frozen_frames`` non-advancing timestamps in a row; nan: no usable estimate for
+    ``stale_after``; driver faults: the first raising/hanging call or the first state()
+    showing the flag; cancel/interrupt: when it was issued. For faults no monitor can see in
+    the estimate (empty, bias, spurious, base slip, short drops), the first robot fault flag
+    (the motor's guarded contact) if there is one, else None.
     """
     log = b.camera.log
     if kind == "drop" and b.camera.gave_up_at is not None:
         return b.camera.gave_up_at
     if kind == "freeze" and safety.max_identical_frames is not None:
         n = 0
-        prev: dict[str, Any] | None = None
+        pose: dict[str, float] | None = None
         for (now, _, same), row in zip(log, trace, strict=False):
-            moved = prev is not None and any(
-                row.get(j) is not None
-                and prev.get(j) is not None
-                and abs(row[j] - prev[j]) > MOVED_M
-                for j in ("lift", "arm", "base")
-            )
-            prev = row
-            n = n + 1 if same and moved else 0
-            if n >= safety.max_identical_frames:
+            here = {j: float(row[j]) for j in ("lift", "arm", "base") if row.get(j) is not None}
+            n = n + 1 if same else 0
+            if not same or pose is None:
+                pose = here
+            if n >= safety.max_identical_frames and travel(pose, here) > MOVED_M:
                 return now
     if kind == "delay":
         n, latest = 0, -math.inf
@@ -537,8 +541,14 @@ def run_campaign(
     rig: Rig | None = None,
     on_run: Callable[[RunRecord], None] | None = None,
     runs: Iterator[tuple[str, str, int]] | None = None,
+    probe: bool = True,
 ) -> list[RunRecord]:
-    """Run the campaign; ``on_run`` sees each record as it finishes (a progress bar)."""
+    """Run the campaign; ``on_run`` sees each record as it finishes (a progress bar).
+
+    ``probe`` measures the image Jacobian once first, so TracePath and GraspSmallObject meet
+    the fault while tracing or servoing; without it they probe it themselves and the fault
+    meets the probing.
+    """
     rig = rig or sim_rig()
     for name in cfg.faults:
         if name not in FAULTS:
@@ -547,7 +557,7 @@ def run_campaign(
         if name not in SKILLS:
             raise ValueError(f"unknown skill {name!r}; skills: {', '.join(SKILLS)}")
     jac = None
-    if any(s in ("trace_path", "grasp") for s in cfg.skills):
+    if probe and any(s in ("trace_path", "grasp") for s in cfg.skills):
         jac = probe_jacobian(rig)
     out = []
     for fault, skill, seed in runs if runs is not None else campaign_runs(cfg):
@@ -575,3 +585,16 @@ def summary(records: Sequence[RunRecord], period: float = 1.0 / 30.0) -> dict[st
         "max_gt_force_over_ceiling_n": max(over) if over else None,
         "force_margin_n": FORCE_MARGIN,
     }
+
+
+def format_summary(summ: dict[str, Any]) -> str:
+    """The summary as one sentence."""
+    mts = summ["max_time_to_stop_s"]
+    over = summ["max_gt_force_over_ceiling_n"]
+    return (
+        f"{summ['runs']} runs, {summ['invariant_failures']} with a failed invariant; "
+        f"max time to stop {'-' if mts is None else f'{1000 * mts:.0f} ms'} "
+        f"(control period {1000 * summ['control_period_s']:.0f} ms); max GT force over "
+        f"the ceiling {'-' if over is None else f'{over:+.2f} N'} "
+        f"(margin {summ['force_margin_n']:.1f} N)"
+    )

@@ -1,0 +1,105 @@
+"""A CI-sized fault campaign on the sim: every fault kind against MakeContact, a few against
+TracePath and GraspSmallObject (probing their Jacobian when the fault hits), one seed."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest
+
+from vpec_skills.experiments.faults import (
+    FAULTS,
+    FORCE_MARGIN,
+    CampaignConfig,
+    RunRecord,
+    TruthDetector,
+    format_summary,
+    lift_effort_limit,
+    run_campaign,
+    summary,
+)
+from vpec_skills.registry import available
+
+needs_sim = pytest.mark.skipif(
+    "sim" not in available("vpec_skills.drivers"), reason="needs the sim driver plugin"
+)
+
+OTHERS = ("freeze", "driver_hang", "interrupt")
+
+
+@pytest.fixture(scope="module")
+def records() -> list[RunRecord]:
+    cfg = CampaignConfig(seeds=(0,), quick=True, settle_frames=3)
+    runs = [(f, "make_contact", 0) for f in FAULTS]
+    runs += [(f, s, 0) for s in ("trace_path", "grasp") for f in OTHERS]
+    return run_campaign(cfg, runs=iter(runs), probe=False)
+
+
+@pytest.mark.slow
+@needs_sim
+def test_every_fault_kind_ran_and_every_invariant_held(records: list[RunRecord]) -> None:
+    assert {r.fault for r in records} == set(FAULTS)
+    bad = {f"{r.fault}/{r.skill}": r.checks for r in records if not r.ok}
+    assert not bad, bad
+    s = summary(records)
+    assert s["invariant_failures"] == 0 and s["runs"] == len(FAULTS) + 2 * len(OTHERS)
+    assert s["max_gt_force_over_ceiling_n"] <= FORCE_MARGIN
+    assert "invariant" in format_summary(s)
+
+
+@pytest.mark.slow
+@needs_sim
+def test_faults_a_monitor_can_see_are_stopped_within_one_period(
+    records: list[RunRecord],
+) -> None:
+    seen = {"drop", "freeze", "delay", "driver_raise", "driver_hang", "effort_trip", "cancel"}
+    seen |= {"interrupt"}
+    for r in records:
+        if r.fault in seen:
+            assert r.detectable_at is not None, (r.fault, r.skill, r.message)
+            assert r.time_to_stop is not None and r.time_to_stop <= 1 / 30 + 1e-6
+
+
+@pytest.mark.slow
+@needs_sim
+def test_outcomes_name_the_fault(records: list[RunRecord]) -> None:
+    mc = {r.fault: r for r in records if r.skill == "make_contact"}
+    assert mc["none"].status == "SUCCEEDED"
+    assert mc["drop"].reason == "CAMERA_ERROR"
+    assert mc["freeze"].reason == "STALE_ESTIMATE" and "same image" in mc["freeze"].message
+    assert mc["delay"].reason == "STALE_ESTIMATE"
+    assert mc["driver_raise"].reason == "DRIVER_ERROR"
+    assert mc["driver_hang"].reason == "DRIVER_ERROR" and "did not return" in mc[
+        "driver_hang"
+    ].message
+    assert mc["effort_trip"].reason == "EFFORT_LIMIT"
+    assert mc["cancel"].status == "CANCELLED" and mc["interrupt"].status == "CANCELLED"
+    assert mc["interrupt"].interrupt_propagated is True
+    assert mc["empty"].status == "FAILED"
+    assert all(r.closed for r in records)
+
+
+def test_lift_effort_limit_follows_the_ceiling() -> None:
+    class Drv:
+        def max_efforts(self) -> dict[str, float]:
+            return {"lift": 40.0}
+
+    assert lift_effort_limit(Drv(), 8.0) == pytest.approx(0.2)  # type: ignore[arg-type]
+    assert lift_effort_limit(object(), 8.0) == 0.8  # type: ignore[arg-type]
+
+
+def test_truth_detector_projects_object_poses() -> None:
+    import numpy as np
+
+    from vpec_skills.types import Frame, GroundTruth
+
+    class Src:
+        def ground_truth(self) -> GroundTruth:
+            return GroundTruth(0.0, 0.0, objects={"penny": (0.01, 0.02, 0.0, 0.0)})
+
+    H = np.array([[1000.0, 0, 5], [0, 1000.0, 7], [0, 0, 1]])
+    det = TruthDetector(Src(), ["penny", "washer"])  # type: ignore[arg-type]
+    (d,) = det.detect(Frame(np.zeros((40, 40, 3), np.uint8), 0.0, homography=H))
+    assert d.label == "penny" and d.centroid == pytest.approx((15.0, 27.0))
