@@ -33,6 +33,7 @@ ARM_MAX = 0.52
 LIFT_MAX = 1.1
 
 OBJ_SOFT = 'solref="0.004 1" solimp="0.95 0.99 0.0005"'
+GRIP_SOFT = 'solref="0.004 1" solimp="0.99 0.999 0.0005"'
 BIT_SURFACE, BIT_LINK, BIT_OBJECT, BIT_LEFT, BIT_RIGHT = 1, 2, 4, 8, 16
 
 # Tendon gripper: rest shape of one finger in its own plane, (outward, down) metres from the root.
@@ -42,6 +43,7 @@ CUP_OFFSET = (-0.013, -0.009)
 CUP_RADIUS = 0.0095
 CUP_HALF_HEIGHT = 0.0035
 CUP_DEPTH = 0.0015
+CUP_PIVOT = 0.004
 TENDON_FLEX_K = 4.5
 TENDON_FLEX_K_OUT = 6.0
 TENDON_FLEX_DAMP = 0.06
@@ -232,14 +234,17 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
     x3, z3 = pts[-1]
     x2, z2 = pts[-2]
     cx, cz = CUP_OFFSET
+    # The rubber cup tilts about a point just above its rim, so a pinch force at the rim
+    # barely tilts it while a load on one side of the rim levels it.
+    pivot = _f(side * cx, 0, cz - CUP_HALF_HEIGHT + CUP_PIVOT)
     geom = f"{name}_cup"
     xml.append(f'<body name="{name}_tip" pos="{_f(side * (x3 - x2), 0, z3 - z2)}">')
     xml.append(
-        f'<joint name="{name}_tipy" axis="0 1 0" stiffness="{TENDON_TIP_K}" '
+        f'<joint name="{name}_tipy" axis="0 1 0" pos="{pivot}" stiffness="{TENDON_TIP_K}" '
         f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>'
     )
     xml.append(
-        f'<joint name="{name}_tipx" axis="1 0 0" stiffness="{TENDON_TIP_K}" '
+        f'<joint name="{name}_tipx" axis="1 0 0" pos="{pivot}" stiffness="{TENDON_TIP_K}" '
         f'damping="{TENDON_TIP_DAMP}" armature="1e-5" range="-0.7 0.7"/>'
     )
     xml.append(
@@ -531,7 +536,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             for t in info.contact_geoms:
                 pairs.append(
                     f'<pair geom1="{t}" geom2="{gname}" condim="4" '
-                    f'friction="1.1 1.1 0.01 0.001 0.001" {OBJ_SOFT}/>'
+                    f'friction="1.1 1.1 0.01 0.001 0.001" {GRIP_SOFT}/>'
                 )
     imp = scene.imperfections
     mu = imp.static_friction if imp.stick_slip else (imp.static_friction + imp.kinetic_friction) / 2

@@ -81,7 +81,7 @@ def test_velocity_mode() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["penny", "microsd_card"])
+@pytest.mark.parametrize("kind", ["penny", "microsd_card", "washer"])
 def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
     """Scripted with ground truth: press, close while holding 1.5 N, lift 8 cm, hold 2 s."""
     drv = SimDriver(
