@@ -105,3 +105,13 @@ def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
         assert r.succeeded, r.message
         rms[open_loop] = r.metrics["gt_rms_error_m"]
     assert rms[False] < rms[True] / 3, rms
+
+
+def test_kinematic_jacobian_from_the_homography_at_the_contact() -> None:
+    _w, _d, ctx = make_context(object_xy=None)
+    sk = TracePath(waypoints=square(0.02), force=2.0, jacobian="kinematic", point="fingertips")
+    r = sk.run(ctx)
+    assert r.succeeded and [c.skill for c in r.children] == ["make_contact"]
+    assert sk.jacobian is not None and np.allclose(sk.jacobian.J0, np.array(KIN), atol=1e-3)
+    with pytest.raises(InvalidInputError, match="kinematic"):
+        TracePath(waypoints=square(), jacobian="rigid")

@@ -153,6 +153,13 @@ class RunCommand(Command):
         parser.add_argument("--waypoints", help="trace-path waypoints as JSON [[a, b], ...]")
         parser.add_argument("--units", choices=("m", "px"), default="m")
         parser.add_argument("--open-loop", action="store_true", help="trace-path without IBVS")
+        parser.add_argument("--open-loop-mode", choices=("stream", "segments"), default="stream",
+                            help="open loop: stream the joint path, or one move per side")
+        parser.add_argument(
+            "--jacobian", choices=("probe", "kinematic"), default="probe",
+            help="image Jacobian: probe it, or take the rigid-robot one from the homography "
+            "(base = +x, arm = +y on the surface)",
+        )
         parser.add_argument("--radius", type=float, default=4.0, help="grasp radius (px)")
         parser.add_argument("--lift-height", type=float, default=0.05, help="grasp lift (m)")
         parser.add_argument("--hold-time", type=float, default=5.0, help="grasp hold (s)")
@@ -309,11 +316,15 @@ class RunCommand(Command):
                     raise InvalidInputError(f"--waypoints must be JSON: {exc}") from None
             else:
                 wps = square(args.side)
+            if args.jacobian == "kinematic":
+                extra["jacobian"] = "kinematic"
             return TracePath(
                 waypoints=wps, units=args.units, force=args.force or 2.0,
                 max_force=args.max_force, speed=args.speed, open_loop=args.open_loop,
-                point="fingertips", force_params=fp, **extra,
+                open_loop_mode=args.open_loop_mode, point="fingertips", force_params=fp, **extra,
             )
+        if args.jacobian == "kinematic":
+            extra["jacobian"] = "kinematic"
         return GraspSmallObject(
             ctx.detector, force=args.force or 3.0, radius=args.radius,
             lift_height=args.lift_height, hold_time=args.hold_time, max_force=args.max_force,

@@ -28,7 +28,7 @@ from vpec_skills.skills.base import (
     succeed,
 )
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
-from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams
+from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, kinematic_at_contact
 from vpec_skills.types import Detection, FloatArray
 
 
@@ -54,7 +54,8 @@ class GraspParams:
             "where it lay".
         max_force: safety ceiling (N).
         force_tolerance: tolerance for the initial contact (N).
-        jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
+        jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
+            the homography at the contact; None = probe it.
         gain: IBVS lambda (1/s).
         max_speed: largest joint speed while servoing (m/s).
         broyden_alpha: online Jacobian update rate (0 disables it).
@@ -80,7 +81,7 @@ class GraspParams:
     drop_zone_px: float = 25.0
     max_force: float = 8.0
     force_tolerance: float = 0.4
-    jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
+    jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
     gain: float = 1.5
     max_speed: float = 0.02
     broyden_alpha: float = 0.1
@@ -119,7 +120,9 @@ class GraspSmallObject(Skill[GraspParams]):
         safety: Safety | None = None,
         **kw: Any,
     ) -> None:
-        if params is None and kw.get("jacobian") is not None:
+        if params is None and kw.get("jacobian") is not None and not isinstance(
+            kw["jacobian"], str
+        ):
             kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
         if safety is None:
@@ -139,7 +142,9 @@ class GraspSmallObject(Skill[GraspParams]):
         self.detection: Detection | None = None
         self._child: Skill[Any] | None = None
         self.jacobian: ImageJacobian | None = (
-            ImageJacobian(np.asarray(p.jacobian, dtype=np.float64)) if p.jacobian else None
+            ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
+            if p.jacobian is not None and not isinstance(p.jacobian, str)
+            else None
         )
         self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
         self._q_ref: FloatArray | None = None
@@ -239,6 +244,8 @@ class GraspSmallObject(Skill[GraspParams]):
             return r  # type: ignore[return-value]
         assert self._child is not None
         self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
+        if self.params.jacobian == "kinematic":
+            self.jacobian = kinematic_at_contact(obs, "fingertips", self.params.probe.joints)
         if self.jacobian is None:
             self._enter("probe")
             self._child = self.start_child(

@@ -143,6 +143,18 @@ def kinematic_jacobian(
     return np.asarray(np.stack(cols, axis=1), dtype=np.float64)
 
 
+def kinematic_at_contact(
+    obs: Observation, point: str = "fingertips", joints: tuple[str, str] = ("base", "arm")
+) -> ImageJacobian:
+    """:func:`kinematic_jacobian` at the current contact point (needs a homography)."""
+    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+    M = servo_point(obs.state, point) or obs.state.cop
+    if H is None or M is None:
+        raise InvalidInputError("a kinematic Jacobian needs a calibrated camera and a contact")
+    xy = apply_homography(np.linalg.inv(H), M)[0]
+    return ImageJacobian(kinematic_jacobian(H, xy), joints)
+
+
 @dataclass(frozen=True)
 class ProbeParams:
     """Parameters of :class:`ProbeJacobian`.
@@ -341,7 +353,8 @@ class TracePathParams:
         open_loop_mode: "stream" sends the joint path point by point at ``speed`` (the same
             timing as the closed loop); "segments" sends one joint move per waypoint, as a
             planner without feedback would, at the driver's own speed.
-        jacobian: a known image Jacobian (2 x 2, px/m), else one is probed.
+        jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
+            the homography at the contact (see :func:`kinematic_jacobian`); None = probe it.
         gain: IBVS lambda (1/s).
         feedforward: add J^+ dT/dt for the moving target (closed loop only).
         max_speed: largest joint speed (m/s).
@@ -365,7 +378,7 @@ class TracePathParams:
     relative: bool = True
     open_loop: bool = False
     open_loop_mode: str = "stream"
-    jacobian: tuple[tuple[float, float], tuple[float, float]] | None = None
+    jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
     gain: float = 2.0
     feedforward: bool = True
     max_speed: float = 0.03
@@ -384,6 +397,9 @@ class TracePathParams:
             raise InvalidInputError(f"waypoints must be at least two (a, b) pairs, got {wp.shape}")
         if not np.all(np.isfinite(wp)):
             raise InvalidInputError("waypoints contain NaN or infinity")
+        if isinstance(self.jacobian, str) and self.jacobian != "kinematic":
+            raise InvalidInputError(f"jacobian must be a 2x2 matrix or 'kinematic', got "
+                                    f"{self.jacobian!r}")
         if self.open_loop_mode not in ("stream", "segments"):
             raise InvalidInputError(
                 f"open_loop_mode must be 'stream' or 'segments', got {self.open_loop_mode!r}"
@@ -423,7 +439,7 @@ class TracePath(Skill[TracePathParams]):
     ) -> None:
         if params is None and "waypoints" in kw:
             kw["waypoints"] = tuple(tuple(map(float, w)) for w in kw["waypoints"])
-            if kw.get("jacobian") is not None:
+            if kw.get("jacobian") is not None and not isinstance(kw["jacobian"], str):
                 kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
         if safety is None:
@@ -454,7 +470,7 @@ class TracePath(Skill[TracePathParams]):
         self._seg_i = 0
         self._seg_sent = False
         self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
-        if p.jacobian is not None:
+        if p.jacobian is not None and not isinstance(p.jacobian, str):
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
     def _known_force_params(self) -> ForceParams:
@@ -504,6 +520,8 @@ class TracePath(Skill[TracePathParams]):
                     return out
                 self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
             self._child = None
+            if p.jacobian == "kinematic":
+                self.jacobian = kinematic_at_contact(obs, p.point, p.probe.joints)
             self.phase = "probe" if self.jacobian is None else "start"
             if self.phase == "probe":
                 self._child = self.start_child(
