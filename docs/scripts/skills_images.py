@@ -21,7 +21,6 @@ from vpec_skills.cli.run_cmd import Recorder, default_scene
 from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
 from vpec_skills.skills import GraspSmallObject, MakeContact, SkillContext, TracePath, square
-from vpec_skills.skills.trace_path import kinematic_jacobian
 
 OUT = Path("docs/images")
 TMP = Path("runs/docs")
@@ -70,9 +69,9 @@ def trace() -> dict[str, Any]:
     for mode in ("open", "closed"):
         _drv, ctx = _ctx(default_scene("trace-path", None))
         f = ctx.camera.read()
-        J = kinematic_jacobian(f.homography, (0.0756, 0.0256))
         sk = TracePath(waypoints=square(0.08), units="m", force=2.0, speed=0.01,
-                       point="fingertips", open_loop=(mode == "open"), jacobian=J.tolist())
+                       point="fingertips", open_loop=(mode == "open"),
+                       open_loop_mode="segments", jacobian="kinematic")
         r = sk.run(ctx)
         out[mode] = r.to_dict()
         Hinv = np.linalg.inv(f.homography)
