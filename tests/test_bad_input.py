@@ -140,18 +140,10 @@ def checkpoints(tmp_path: Path) -> dict[str, Path]:
             "mismatched": other}
 
 
-GARBLED = pytest.mark.xfail(
-    strict=True,
-    reason="plugins/vpec_vpecnet/checkpoint.py read_checkpoint catches only RuntimeError, "
-    "UnpicklingError, EOFError, BadZipFile and OSError from torch.load; these bytes make "
-    "torch raise IndexError ('pop from empty list'), which escapes untyped: catch Exception",
-)
-
-
 @needs_net
 @pytest.mark.parametrize(("which", "words"), [
     ("missing", "does not exist"), ("corrupt", "corrupt"), ("mismatched", "match"),
-    pytest.param("garbled", "corrupt", marks=GARBLED),
+    ("garbled", "corrupt"),
 ])
 def test_bad_checkpoints_raise_checkpoint_errors(
     checkpoints: dict[str, Path], which: str, words: str
@@ -164,7 +156,7 @@ def test_bad_checkpoints_raise_checkpoint_errors(
 
 @needs_net
 @pytest.mark.parametrize(
-    "which", ["missing", "corrupt", "mismatched", pytest.param("garbled", marks=GARBLED)]
+    "which", ["missing", "corrupt", "mismatched", "garbled"]
 )
 def test_vpec_estimate_with_a_bad_checkpoint_prints_one_line(
     checkpoints: dict[str, Path], which: str, capsys: pytest.CaptureFixture[str], tmp_path: Path

@@ -8,8 +8,6 @@ saves (``stretch_nopinch_59.pt``), is taken as the ``full`` variant.
 from __future__ import annotations
 
 import os
-import pickle
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -46,7 +44,7 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
         raise CheckpointError(f"checkpoint {p} does not exist")
     try:
         obj = torch.load(p, map_location="cpu", weights_only=True)
-    except (RuntimeError, pickle.UnpicklingError, EOFError, zipfile.BadZipFile, OSError) as exc:
+    except Exception as exc:  # torch.load raises many types on garbage (IndexError included)
         raise CheckpointError(
             f"checkpoint {p} is corrupt or not a torch file: {type(exc).__name__}: {exc}"
         ) from exc
