@@ -91,7 +91,8 @@ class Rig:
 
 
 def sim_rig() -> Rig:
-    """The default rig: the sim world, gripper starting 6 mm above the surface, a distractor."""
+    """The default rig: the sim world, the gripper starting 6 mm above the surface; for the
+    grasp a penny 2.5 cm off the start and a washer 4 cm beyond it (the distractor)."""
     start = {"height": 0.006}
     return Rig(
         skill_options={
@@ -102,8 +103,8 @@ def sim_rig() -> Rig:
                     "gripper": "tendon",
                     "sensor": False,
                     "objects": [
-                        {"kind": "penny", "x": 0.1156, "y": 0.0656},
-                        {"kind": "washer", "x": 0.1556, "y": 0.0656},
+                        {"kind": "penny", "x": 0.1356, "y": 0.0506},
+                        {"kind": "washer", "x": 0.1356, "y": 0.0906},
                     ],
                     "robot": {"x": 0.1156, "y": 0.0656, "height": 0.006, "gripper": 0.05},
                 }
@@ -185,7 +186,7 @@ class CampaignConfig:
     seeds: tuple[int, ...] = (0, 1, 2)
     quick: bool = False
     settle_frames: int = 6
-    call_timeout: float = 0.25
+    call_timeout: float = 0.5
     max_identical_frames: int = 5
     force_ceiling: float = 8.0
 
