@@ -27,6 +27,8 @@ class ReproduceCommand(Command):
                             help="the estimator evaluated (the oracle runs beside vpecnet)")
         parser.add_argument("--variant", default="light", choices=("light", "full"),
                             help="vpecnet model variant")
+        parser.add_argument("--model", action="append", default=None, metavar="GRIPPER=PATH",
+                            help="use this checkpoint instead of the bundled model for GRIPPER")
         parser.add_argument("--no-oracle", action="store_true",
                             help="skip the oracle upper bound beside the learned model")
         parser.add_argument("--only", default=None,
@@ -69,6 +71,15 @@ class ReproduceCommand(Command):
                 if v < 1:
                     raise InvalidInputError(f"--{name.replace('_', '-')} must be at least 1")
                 over[name] = v
+        if args.model:
+            pairs = []
+            for item in args.model:
+                g, sep, path = item.partition("=")
+                if not sep or g not in ("tendon", "pneumatic") or not Path(path).is_file():
+                    raise InvalidInputError(
+                        f"--model {item!r}: expected tendon=PATH or pneumatic=PATH to a file")
+                pairs.append((g, path))
+            over["models"] = tuple(pairs)
         cfg = ReproduceConfig.preset(args.quick, **over)
 
         def log(msg: str) -> None:

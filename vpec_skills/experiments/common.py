@@ -62,6 +62,7 @@ class ReproduceConfig:
             objects, the sensor for grasping).
         estimator: the estimator evaluated: "vpecnet" (learned) or "oracle".
         variant: vpecnet model variant ("light" bundled, or "full").
+        models: (gripper, checkpoint path) pairs replacing the bundled vpecnet models.
         with_oracle: also run the oracle beside the learned model, as the upper bound.
         rate: camera / control rate (Hz) for every experiment, or None for each one's default:
             12 Hz (the paper's VPEC-Net rate) for force control and the trajectory, 30 Hz for
@@ -88,6 +89,7 @@ class ReproduceConfig:
     scene: str | None = None
     estimator: str = "vpecnet"
     variant: str = "light"
+    models: tuple[tuple[str, str], ...] = ()
     with_oracle: bool = True
     rate: float | None = None
     width: int = 480
@@ -177,16 +179,19 @@ def trial_seed(seed: int, *keys: int) -> int:
 _ESTIMATOR_CACHE: dict[tuple[str, str], PressureEstimator] = {}
 
 
-def learned_estimator(gripper: str, variant: str = "light") -> PressureEstimator:
+def learned_estimator(
+    gripper: str, variant: str = "light", models: tuple[tuple[str, str], ...] = ()
+) -> PressureEstimator:
     """The bundled VPEC-Net model for ``gripper``, loaded once per process.
 
     One torch thread: the sim renders on the same cores, and on a busy 2-core box two threads
     were 18x slower per frame than one (3 s vs 0.17 s for the light model).
     """
-    key = (gripper, variant)
+    model = dict(models).get(gripper, gripper)
+    key = (model, variant)
     est = _ESTIMATOR_CACHE.get(key)
     if est is None:
-        est = load_estimator("vpecnet", model=gripper, variant=variant, threads=1)
+        est = load_estimator("vpecnet", model=model, variant=variant, gripper=gripper, threads=1)
         _ESTIMATOR_CACHE[key] = est
     return est
 
@@ -197,22 +202,25 @@ def gripper_of(driver: RobotDriver) -> str:
 
 
 def make_estimator(
-    kind: str, driver: RobotDriver, camera: Camera, variant: str = "light"
+    kind: str, driver: RobotDriver, camera: Camera, variant: str = "light",
+    models: tuple[tuple[str, str], ...] = (),
 ) -> PressureEstimator:
     """``kind`` = "vpecnet" (the bundled model for the world's gripper) or "oracle"."""
     if kind == "oracle":
         return load_estimator("oracle", driver=driver, camera=camera)
     if kind == "vpecnet":
-        return learned_estimator(gripper_of(driver), variant)
+        return learned_estimator(gripper_of(driver), variant, models)
     raise InvalidInputError(f"unknown estimator {kind!r}; choose one of {', '.join(ESTIMATORS)}")
 
 
-def estimator_available(kind: str, gripper: str, variant: str = "light") -> str | None:
+def estimator_available(
+    kind: str, gripper: str, variant: str = "light", models: tuple[tuple[str, str], ...] = ()
+) -> str | None:
     """None when ``kind`` can be loaded for ``gripper``, else the reason it cannot."""
     if kind == "oracle":
         return None
     try:
-        learned_estimator(gripper, variant)
+        learned_estimator(gripper, variant, models)
     except Exception as exc:  # a missing or broken checkpoint is reported, not fatal
         return f"{type(exc).__name__}: {exc}"
     return None

@@ -55,6 +55,7 @@ class EstimationSequence:
     width: int
     height: int
     example_png: str | None = None
+    models: tuple[tuple[str, str], ...] = ()
 
 
 def sequences(cfg: ReproduceConfig, out_dir: str | None) -> list[EstimationSequence]:
@@ -65,7 +66,8 @@ def sequences(cfg: ReproduceConfig, out_dir: str | None) -> list[EstimationSeque
             png = (str(Path(out_dir) / f"results_estimation_{g}.png")
                    if out_dir is not None and i == 0 else None)
             out.append(EstimationSequence(g, i, trial_seed(cfg.seed, 4, gi, i), cfg.est_frames,
-                                          cfg.scene, cfg.variant, cfg.width, cfg.height, png))
+                                          cfg.scene, cfg.variant, cfg.width, cfg.height, png,
+                                          cfg.models))
     return out
 
 
@@ -119,7 +121,7 @@ def run_sequence(s: EstimationSequence) -> dict[str, Any]:
     overrides: dict[str, Any] = {"robot": robot, "lighting": lighting}
     if s.scene is not None:
         overrides["gripper"] = s.gripper
-    net = learned_estimator(s.gripper, s.variant)
+    net = learned_estimator(s.gripper, s.variant, s.models)
     metrics = PressureMetrics()
     forces: list[float] = []
     best: tuple[float, Any, Any, Any] | None = None
@@ -181,7 +183,7 @@ def run(cfg: ReproduceConfig, out_dir: str | None, show_progress: bool = True
     out: dict[str, Any] = {"paper": PAPER_TABLE_I, "grippers": {}}
     todo = []
     for s in sequences(cfg, out_dir):
-        why = estimator_available("vpecnet", s.gripper, cfg.variant)
+        why = estimator_available("vpecnet", s.gripper, cfg.variant, cfg.models)
         if why is not None:
             out["grippers"].setdefault(s.gripper, {"available": False, "reason": why})
             continue

@@ -44,6 +44,7 @@ class ForceTrial:
     width: int
     height: int
     variant: str = "light"
+    models: tuple[tuple[str, str], ...] = ()
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
@@ -53,7 +54,8 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
     for k in range(cfg.force_trials):
         for ti, target in enumerate(cfg.force_targets):
             out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
-                                  cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant))
+                                  cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant,
+                                  cfg.models))
     return out
 
 
@@ -66,7 +68,7 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
     robot = {"x": x, "y": y, "height": height, "gripper": 0.04}
     scene = t.scene or SCENE
     with sim_world(scene, t.seed, t.rate, t.view, t.width, t.height, robot=robot) as (drv, cam):
-        est = make_estimator(t.estimator, drv, cam, t.variant)
+        est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         ctx = SkillContext(drv, cam, est)
         rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
                                "seed": t.seed, "start_height": height}

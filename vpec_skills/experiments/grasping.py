@@ -100,6 +100,7 @@ class GraspTrial:
     height: int
     timeout: float = 75.0
     variant: str = "light"
+    models: tuple[tuple[str, str], ...] = ()
     max_force: float = 8.0
 
 
@@ -111,7 +112,8 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
     if estimator == "oracle" and cfg.estimator != "oracle" and cfg.oracle_grasp_trials is not None:
         n = min(n, cfg.oracle_grasp_trials)
     return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
-                       cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant)
+                       cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant,
+                       models=cfg.models)
             for k in range(n) for oi, kind in enumerate(cfg.grasp_objects)]
 
 
@@ -129,7 +131,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
     }
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    **overrides) as (drv, cam):
-        est = make_estimator(t.estimator, drv, cam, t.variant)
+        est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         det, det_name = detector_for(t.kind, drv)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det)

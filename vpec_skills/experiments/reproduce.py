@@ -50,7 +50,7 @@ def resolve_estimators(cfg: ReproduceConfig) -> tuple[list[str], dict[str, str]]
     ok: list[str] = []
     missing: dict[str, str] = {}
     for est in cfg.estimators():
-        why = estimator_available(est, gripper, cfg.variant)
+        why = estimator_available(est, gripper, cfg.variant, cfg.models)
         if why is None:
             ok.append(est)
         else:
@@ -117,8 +117,8 @@ def recover(path: str | Path) -> dict[str, Any]:
     if folder.suffix == ".json":
         folder = folder.parent
     doc: dict[str, Any] = json.loads((folder / "report.json").read_text())
-    kw: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
-                          for k, v in doc["config"].items()}
+    kw: dict[str, Any] = {k: tuple(tuple(x) if isinstance(x, list) else x for x in v)
+                          if isinstance(v, list) else v for k, v in doc["config"].items()}
     cfg = ReproduceConfig(**kw)
     summarisers: dict[str, Callable[[list[dict[str, Any]]], dict[str, Any]]] = {
         "force": lambda recs: force.summarise(recs, cfg.force_targets),
@@ -283,8 +283,10 @@ def markdown(doc: dict[str, Any]) -> str:
              f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate "
              f"{_rates(cfg)}, "
              f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
+    models = ", ".join(f"{g}: {p}" for g, p in cfg.get("models") or ()) or "bundled"
     L.append(f"- estimators: {', '.join(doc['estimators']) or 'none'} "
-             f"(vpecnet = bundled {cfg['variant']} models; oracle = ground truth, upper bound)")
+             f"(vpecnet = {cfg['variant']} models: {models}; oracle = ground truth, upper "
+             "bound)")
     for est, why in doc.get("unavailable", {}).items():
         L.append(f"- **{est} unavailable**: {why}")
     L.append(f"- machine: {m.get('cpu')}, {m.get('cores')} cores, python {m.get('python')}, "

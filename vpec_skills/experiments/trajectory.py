@@ -51,6 +51,7 @@ class TraceTrial:
     width: int
     height: int
     variant: str = "light"
+    models: tuple[tuple[str, str], ...] = ()
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
@@ -58,7 +59,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
     rate = cfg.rate_for("trajectory")
     return [TraceTrial(estimator, mode, k, trial_seed(cfg.seed, 6, k), cfg.traj_side,
                        cfg.traj_speed, cfg.scene, rate, cfg.view, cfg.width, cfg.height,
-                       cfg.variant)
+                       cfg.variant, cfg.models)
             for k in range(cfg.traj_trials) for mode in MODES]
 
 
@@ -76,7 +77,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
     robot = {"x": x0, "y": y0, "height": 0.03, "gripper": 0.0}
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    robot=robot) as (drv, cam):
-        est = make_estimator(t.estimator, drv, cam, t.variant)
+        est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         ctx = SkillContext(drv, cam, est)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
                           open_loop=t.mode == "open_loop", point="fingertips",
