@@ -172,6 +172,7 @@ class World:
         self.history: dict[int, Any] = {}
         self.realtime = False
         self._wall0: float | None = None
+        self.substep_hooks: list[Callable[[float], None]] = []
         self._ids()
         self.reset(sc.seed)
 
@@ -277,6 +278,7 @@ class World:
         self._set_friction()
         self._gt_cache = None
         self.history = {}
+        self._wall0 = None
         # Let the fingers and objects settle without advancing the clock's tick count.
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
@@ -301,6 +303,10 @@ class World:
         """Advance one control tick (``n_sub`` physics steps); ``on_substep(i)`` runs after each."""
         for i in range(self.n_sub):
             self._physics_step(advance_profiles=True)
+            if self.substep_hooks:
+                t = (self.tick + (i + 1) / self.n_sub) / self.control_rate
+                for hook in self.substep_hooks:
+                    hook(t)
             if on_substep is not None:
                 on_substep(i)
         self.tick += 1

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import pytest
 
 from vpec_skills.interfaces import PressureSensor
@@ -24,3 +26,21 @@ def test_no_sensor_in_scene() -> None:
     drv = load_driver("sim", scene="tendon_table")
     with pytest.raises(Exception, match="no sensor"):
         load_sensor("sim", driver=drv)
+
+
+def test_sensor_on_its_own_100_hz_clock() -> None:
+    from vpec_sim.driver import SimDriver
+    from vpec_sim.sensor import SimSensor
+
+    drv = SimDriver("tendon_sensor", seed=0)
+    sen = SimSensor(drv, rate=100.0)
+    stamps = []
+    for _ in range(6):
+        drv.step(1)
+        stamps.append(sen.read().timestamp)
+    assert all(b > a for a, b in itertools.pairwise(stamps))
+    assert 0 <= drv.sim_time - stamps[-1] < 0.0105
+    gaps = [b - a for a, b in itertools.pairwise(stamps)]
+    assert all(0.02 < g < 0.045 for g in gaps)
+    sen.close()
+    assert not drv.world.substep_hooks
