@@ -198,11 +198,6 @@ def test_cli_unknown_estimator_is_named(capsys: pytest.CaptureFixture[str]) -> N
 
 
 @needs_sim
-@pytest.mark.xfail(
-    strict=True,
-    reason="vpec_skills/cli/run_cmd.py asks for --camera before checking that the driver "
-    "name is registered, so a typo gets 'name a --camera for a real driver'",
-)
 def test_cli_unknown_driver_is_named(capsys: pytest.CaptureFixture[str]) -> None:
     code, err = cli(["run", "make-contact", "--driver", "stretc"], capsys)
     assert code == 1 and "'stretc'" in one_error_line(err)

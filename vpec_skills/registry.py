@@ -66,6 +66,16 @@ def available(namespace: str) -> list[str]:
     return sorted({ep.name for ep in _cache.get_group_all(namespace)})
 
 
+def require(namespace: str, name: str) -> None:
+    """Raise :class:`PluginNotFoundError`, listing what is there, unless ``name`` is registered."""
+    names = available(namespace)
+    if name not in names:
+        listing = ", ".join(names) if names else "none installed"
+        raise PluginNotFoundError(
+            f"no {_short(namespace)[:-1]} plugin named {name!r}; available: {listing}"
+        )
+
+
 def load_plugin_class(namespace: str, name: str) -> Any:
     """Import and return the object registered as ``name`` in ``namespace``.
 

@@ -35,6 +35,7 @@ import yaml
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import InvalidInputError, PluginError, VpecError
+from vpec_skills.registry import require
 
 SKILLS = ("make-contact", "trace-path", "grasp")
 
@@ -222,6 +223,9 @@ class RunCommand(Command):
                 specs[key].options.update(opts)  # type: ignore[union-attr]
         if specs["driver"] is None:
             specs["driver"] = PluginSpec("sim")
+        for key, spec in specs.items():
+            if spec is not None:
+                require(f"vpec_skills.{key}s", spec.name)
         drv = specs["driver"]
         assert drv is not None
         if drv.name == "sim":
