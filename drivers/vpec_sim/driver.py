@@ -187,25 +187,24 @@ class SimDriver(RobotDriver):
         """Advance simulated time by ``seconds`` (sim-only helper)."""
         self.world.advance(seconds)
 
-    def press_until(self, force: float, step: float = 0.0005, max_travel: float = 0.1) -> float:
-        """Lower the lift in small steps until the true force reaches ``force`` (N); sim-only
-        helper for scripted tests and pictures. Returns the force reached."""
+    def press_until(self, force: float, step: float = 0.0005, max_travel: float = 0.12) -> float:
+        """Lower the lift until the true force reaches ``force`` (N): straight to 1 mm above
+        the surface (from the fingertips' true height), then steps of at most ``step`` (smaller
+        for light targets), each finished and given 0.05 s to settle. Sim-only helper for
+        scripted tests and pictures; stops early on a fault. Returns the force reached."""
         w = self.world
+        gap = float(w.tip_positions()[:, 2].min())
+        if gap > 0.001 and w.ground_truth().force <= 0.0:
+            self.move_by("lift", -(gap - 0.001))
+            self.wait_until_idle(5.0)
+        fine = min(step, max(force, 0.2) / 4000.0)
         travelled = 0.0
-        while w.ground_truth().force < force and travelled < max_travel:
-            if w.faults:
-                break
-            self.move_by("lift", -step)
-            travelled += step
-            for _ in range(3):
-                w.step_tick()
-        self.wait_until_idle(1.0)
+        while w.ground_truth().force < force and travelled < max_travel and not w.faults:
+            self.move_by("lift", -fine)
+            travelled += fine
+            self.wait_until_idle(1.0)
+            w.advance(0.05)
         return float(w.ground_truth().force)
-
-    @property
-    def fault_specs(self) -> list[dict[str, Any]]:
-        """The scene file's ``faults:`` entries (see :func:`vpec_skills.faults.wrap_faults`)."""
-        return [dict(f) for f in self.world.scene.faults]
 
     def ground_truth(self) -> GroundTruth:
         """The world's true force, pressure, fingertip contacts and objects now."""

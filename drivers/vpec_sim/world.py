@@ -356,8 +356,9 @@ class World:
         self.advance_to_tick(math.ceil(t * self.control_rate - 1e-9))
 
     def advance(self, dt: float) -> None:
-        """Step ``dt`` seconds of simulated time (rounded to ticks)."""
-        self.advance_to_tick(self.tick + max(0, round(dt * self.control_rate)))
+        """Step ``dt`` seconds of simulated time (rounded to ticks, at least one if dt > 0)."""
+        n = round(dt * self.control_rate)
+        self.advance_to_tick(self.tick + (max(1, n) if dt > 0 else 0))
 
     # ----------------------------------------------------------------- control
     def _apply_ctrl(self) -> None:
