@@ -32,7 +32,7 @@ WIDE_ORIGIN = (-0.25, -0.2)
 """Surface point (m) of the wide grid's (row 0, col 0) corner."""
 WIDE_SHAPE = (400, 560)
 """Wide grid (rows, cols) at the taxel pitch: 0.7 x 0.5 m of table around the sensor."""
-LAYER_K = {"tendon": 1500.0, "pneumatic": 900.0, "object": 20000.0}
+LAYER_K = {"tendon": 1500.0, "pneumatic": 300.0, "object": 20000.0}
 
 
 def _disc(radius: float, spacing: float) -> np.ndarray:
