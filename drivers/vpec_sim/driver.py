@@ -21,7 +21,7 @@ class SimDriver(RobotDriver):
     Args:
         scene: preset name, YAML path, dict or :class:`~vpec_sim.scene.Scene` (default
             ``tendon_sensor``, or ``<gripper>_sensor`` when only ``gripper`` is given).
-        seed: seeds the world's random imperfections.
+        seed: seeds the world's random imperfections (replaces the scene file's seed).
         gripper: "tendon" or "pneumatic", overriding the scene's.
         control_rate: control ticks per second.
         realtime: when True, :meth:`wait_until_idle` and camera reads pace simulated time to the
@@ -124,6 +124,9 @@ class SimDriver(RobotDriver):
 
     # ------------------------------------------------------------- state
     def state(self) -> RobotState:
+        """Encoder positions (motor side; base = odometry), efforts as signed fractions of each
+        joint's full-scale effort (:meth:`max_efforts`; a fault trips when one passes its
+        :meth:`effort_limits` fraction), fault flags and whether any motion is running."""
         w = self.world
         faults = set(w.faults)
         if w.runstop:
