@@ -497,10 +497,38 @@ class TracePath(Skill[TracePathParams]):
                             f"{self._child.name}: {res.message}")
         return None
 
+    def _off_view(self, px: FloatArray, w: int, h: int) -> _Outcome | None:
+        """BAD_INPUT when a waypoint (as image points ``px``) lies outside the camera's view."""
+        off = np.flatnonzero(
+            (px[:, 0] < 0) | (px[:, 0] > w - 1) | (px[:, 1] < 0) | (px[:, 1] > h - 1)
+        )
+        if off.size == 0:
+            return None
+        i = int(off[0])
+        wp = self.params.waypoints[i]
+        return fail(
+            Reason.BAD_INPUT,
+            f"waypoint {i} {tuple(float(x) for x in wp)} {self.params.units} lies off the "
+            f"surface in view (image point {tuple(round(float(x), 1) for x in px[i])}, "
+            f"frame {w}x{h})",
+        )
+
+    def _absolute_off_view(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        if p.relative or (p.units == "m" and H is None):
+            return None
+        wp = np.asarray(p.waypoints, dtype=np.float64)
+        px = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
+        return self._off_view(px, *obs.frame.size)
+
     def _step(self, obs: Observation) -> _Outcome | None:
         p = self.params
         if self.phase == "contact":
             if self._child is None:
+                bad = self._absolute_off_view(obs)
+                if bad is not None:
+                    return bad
                 if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
                     self._child = None
                 else:
@@ -559,9 +587,16 @@ class TracePath(Skill[TracePathParams]):
         if H is None and p.units == "m":
             return fail(Reason.BAD_INPUT, "surface waypoints need a calibrated camera (homography)")
         wp = np.asarray(p.waypoints, dtype=np.float64)
-        path = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
-        if p.relative:
-            path = path - path[0] + np.asarray(M)
+        if p.units == "m" and H is not None:
+            if p.relative:
+                start = apply_homography(np.linalg.inv(H), M)[0]
+                wp = wp - wp[0] + start
+            path = apply_homography(H, wp)
+        else:
+            path = wp - wp[0] + np.asarray(M) if p.relative else wp
+        bad = self._off_view(path, *obs.frame.size)
+        if bad is not None:
+            return bad
         self._homography = None if H is None else np.asarray(H)
         self._path_px = path
         self._path_len = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
