@@ -209,6 +209,11 @@ class SimDriver(RobotDriver):
             w.advance(0.05)
         return float(w.ground_truth().force)
 
+    @property
+    def fault_specs(self) -> list[dict[str, Any]]:
+        """The scene file's ``faults:`` entries (see :func:`vpec_skills.faults.wrap_faults`)."""
+        return [dict(f) for f in self.world.scene.faults]
+
     def ground_truth(self) -> GroundTruth:
         """The world's true force, pressure, fingertip contacts and objects now."""
         gt: GroundTruth = self.world.ground_truth()
