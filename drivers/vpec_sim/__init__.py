@@ -17,7 +17,10 @@ Time only moves when a camera is read or the driver is told to wait/step (``drv.
 ``drv.advance(s)``), so runs are deterministic for a seed. Presets: tendon_sensor, tendon_table,
 pneumatic_sensor, pneumatic_table, grasp_penny, grasp_objects (``vpec_sim.scene.presets()``);
 scene files are YAML (see docs/simulation.md). Sim-only helpers: ``drv.world.set_object_pose``,
-``drv.reset(seed)``, ``drv.set_speed``, ``drv.runstop()``, ``drv.clear_faults()``.
+``drv.reset(seed)``, ``drv.set_speed``, ``drv.runstop()``, ``drv.clear_faults()``,
+``drv.press_until(force_n)``, ``drv.world.fingertip_deflection(...)``,
+``drv.world.wide_pressure()``; ``SimSensor(drv, rate=100.0)`` for a sensor on its own clock.
+Thin objects (1 mm) need a light (about 1.5 N), slow (``set_speed("gripper", 0.03)``) pinch.
 Surface frame: origin at the sensor's (row 0, col 0) corner, x along the 185-taxel side, y along
 the 105-taxel side, z = 0 on the pressed surface; the same frame on a plain table.
 """
