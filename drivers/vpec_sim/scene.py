@@ -318,6 +318,8 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
         imp = doc["imperfections"]
         if imp is False or imp == "off":
             kw["imperfections"] = Imperfections.off()
+        elif imp is True or imp == "on":
+            kw["imperfections"] = Imperfections()
         else:
             imp = _check_keys(imp, set(_IMP_KEYS), f"{where}.imperfections")
             ik: dict[str, Any] = {}

@@ -89,3 +89,25 @@ def test_ground_truth_on_plain_table_and_objects_on_sensor() -> None:
     assert obj.ground_truth().force == 0.0
     weight = sensor_pressure(obj.world).sum() * SENSOR_PITCH**2
     assert weight == pytest.approx(0.023 * 9.81, rel=0.05)
+
+
+def test_patches_move_as_the_tips_slide() -> None:
+    drv = SimDriver("tendon_sensor", seed=0, imperfections=False)
+    drv.press_until(2.0)
+    before = drv.ground_truth()
+    assert before.cop is not None
+    drv.set_speed("base", 0.02)
+    drv.move_by("base", 0.03)
+    drv.wait_until_idle(5.0)
+    drv.advance(0.5)
+    after = drv.ground_truth()
+    assert after.force > 0.5 and len(after.fingertips) == 2
+    dx = after.fingertips[:, 0].mean() - before.fingertips[:, 0].mean()
+    assert 0.015 < dx < 0.032  # the tips follow the base, lagging by the flexures' bend
+    assert abs(after.fingertips[:, 1].mean() - before.fingertips[:, 1].mean()) < 0.005
+    # The patches moved with the tips: pressure sits under the new tip positions.
+    assert after.pressure is not None
+    p = after.pressure.pressure
+    for x, y in after.fingertips:
+        r, c = int(y / SENSOR_PITCH), int(x / SENSOR_PITCH)
+        assert p[r - 8 : r + 9, c - 8 : c + 9].sum() > 0.04 * p.sum()

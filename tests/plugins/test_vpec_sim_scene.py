@@ -86,6 +86,7 @@ def test_round_trip_and_switch_off() -> None:
     assert again == sc
     off = scene_from_dict({"imperfections": False}).imperfections
     assert off == Imperfections.off()
+    assert scene_from_dict({"imperfections": True}).imperfections == Imperfections()
 
 
 def test_unreachable_start_is_rejected() -> None:
