@@ -1,8 +1,9 @@
 """``vpec reproduce``: the report's structure, numbers from ground truth, and the CLI.
 
 The end-to-end test runs ``vpec reproduce --quick`` in-process on a smaller budget (one trial per
-experiment, the oracle as the estimator when no bundled model is present) and checks that the
-report holds real, finite numbers measured from the world's ground truth.
+experiment, every experiment at 12 Hz, the oracle as the estimator when no bundled model is
+present) and checks that the report holds real, finite numbers measured from the world's ground
+truth.
 """
 
 from __future__ import annotations
@@ -119,7 +120,7 @@ def test_quick_reproduce_writes_a_real_report(tmp_path: Path) -> None:
     cfg = ReproduceConfig.preset(
         True, estimator=est, with_oracle=False, force_targets=(2.0,), est_sequences=1,
         est_frames=4, traj_side=0.02, traj_speed=0.02, grasp_objects=("penny",),
-        grasp_timeout=25.0,
+        grasp_timeout=15.0, rate=12.0,
     )
     doc = reproduce.run(cfg, tmp_path, show_progress=False)
 
