@@ -34,7 +34,8 @@ class ReproduceCommand(Command):
         parser.add_argument("--only", default=None,
                             help=f"comma-separated subset of {','.join(EXPERIMENTS)}")
         parser.add_argument("--rate", type=float, default=None,
-                            help="camera/control rate in Hz (default 12, the paper's)")
+                            help="camera/control rate in Hz for all experiments (default: 12 Hz, "
+                            "the paper's, for force and trajectory; 30 Hz for grasping)")
         parser.add_argument("--workers", type=int, default=1,
                             help="parallel worker processes for the trials")
         parser.add_argument("--trials", type=int, default=None,
