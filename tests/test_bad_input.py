@@ -304,12 +304,6 @@ def test_grasp_rejects_a_force_above_the_ceiling() -> None:
         GraspSmallObject(None, force=-1.0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="TracePath does not check its waypoints against the surface/image: "
-    "vpec_skills/skills/trace_path.py should fail BAD_INPUT when a waypoint maps outside "
-    "the frame (px: outside 0..W-1 x 0..H-1; m: through the frame homography)",
-)
 def test_trace_path_rejects_a_waypoint_off_the_surface() -> None:
     from fake_world import make_context
 
