@@ -203,7 +203,9 @@ class _Built:
 
 def lift_effort_limit(driver: RobotDriver, ceiling: float, default: float = 0.8) -> float:
     """The lift effort fraction that trips at ``ceiling`` N of press force, where the driver
-    tells its full-scale efforts (``max_efforts()``, N); else ``default``.
+    tells its full-scale efforts (``max_efforts()``, N); else ``default``. Pressing down
+    lowers the lift's effort from its idle (holding) value, so a positive idle effort is taken
+    off the limit.
 
     The force ceiling is otherwise enforced on the *estimate* only; this makes the motor's
     guarded contact enforce it too, so an estimate that reads low (bias, empty) cannot drive the
@@ -216,7 +218,11 @@ def lift_effort_limit(driver: RobotDriver, ceiling: float, default: float = 0.8)
         full = math.nan
     if not (math.isfinite(full) and full > 0):
         return default
-    return float(min(default, max(0.02, ceiling / full)))
+    try:
+        idle = max(0.0, float(driver.state().efforts.get("lift", 0.0)))
+    except Exception:
+        idle = 0.0
+    return float(min(default, max(0.02, ceiling / full - idle)))
 
 
 def skill_safety(cfg: CampaignConfig, skill: str, driver: RobotDriver) -> Safety:
@@ -234,7 +240,7 @@ def skill_safety(cfg: CampaignConfig, skill: str, driver: RobotDriver) -> Safety
 
 def fault_start(skill: str) -> float:
     """Frame time the fault begins: in the skill's pressing phase."""
-    return {"make_contact": 0.9, "trace_path": 1.5, "grasp": 1.5}[skill]
+    return {"make_contact": 0.5, "trace_path": 1.5, "grasp": 1.5}[skill]
 
 
 def make_skill(
