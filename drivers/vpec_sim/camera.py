@@ -160,6 +160,7 @@ class SimCamera(Camera):
             w.advance_to_tick(k)
             img = self._render().copy()
         self._last_tick = w.tick
+        w.remember()
         return Frame(
             image=img,
             timestamp=w.time,

@@ -47,7 +47,8 @@ class OracleEstimator(PressureEstimator):
         self._areas: dict[tuple[bytes, int, int], np.ndarray] = {}
 
     def ground_truth_at(self, timestamp: float) -> GroundTruth:
-        """The world's ground truth at ``timestamp`` (now, or one of the last 15 ticks)."""
+        """The world's ground truth at ``timestamp`` (now, or a camera frame of the last 15
+        ticks)."""
         return self._at(timestamp)[0]
 
     def _at(self, timestamp: float) -> tuple[GroundTruth, np.ndarray]:

@@ -314,9 +314,6 @@ class World:
         self._update_visuals()
         if self.realtime:
             self._pace()
-        if self.keep_history:
-            self.history[self.tick] = (self.ground_truth(), self.wide_pressure())
-            self.history.pop(self.tick - 16, None)
 
     def _pace(self) -> None:
         """Real-time mode only: sleep until the wall clock catches up with simulated time."""
@@ -345,6 +342,14 @@ class World:
             for rib, size0 in self._ribs:
                 m.geom_size[rib, 0] = size0[0] * (1.0 + 0.4 * p)
                 m.geom_size[rib, 1] = size0[1] * (1.0 + 0.15 * p)
+
+    def remember(self) -> None:
+        """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask
+        for it later; cameras call it for every frame when an oracle is attached."""
+        if self.keep_history and self.tick not in self.history:
+            self.history[self.tick] = (self.ground_truth(), self.wide_pressure())
+            for old in [t for t in self.history if t < self.tick - 15]:
+                del self.history[old]
 
     def advance_to_tick(self, k: int) -> None:
         """Step until the clock reads tick ``k`` (no-op if already there or past)."""
