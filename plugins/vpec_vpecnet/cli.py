@@ -47,6 +47,8 @@ class TrainCommand(Command):
         parser.add_argument("--input-size", type=_size, help="light variant input, e.g. 240x192")
         parser.add_argument("--patch", type=_size, help="train on WxH windows of each crop "
                             "(e.g. 128x96: a cheaper step on a CPU)")
+        parser.add_argument("--patch-contact", type=float, default=0.7,
+                            help="probability that a window is centred near contact")
         parser.add_argument("--nonzero-weight", type=float, default=1.0,
                             help="loss weight of the pressure classes 1-8 against class 0")
         parser.add_argument("--model-out", help="also write the deployable model here")
@@ -62,7 +64,7 @@ class TrainCommand(Command):
             val_frames=args.val_frames, ckpt_every=args.ckpt_every, resume=args.resume,
             device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
-            nonzero_weight=args.nonzero_weight,
+            nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
             model_out=args.model_out,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )

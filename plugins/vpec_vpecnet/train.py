@@ -54,6 +54,7 @@ class TrainConfig:
         augment: use the training augmentation.
         input_size: (width, height) override of the light variant's input size.
         patch: train on (width, height) windows of each augmented crop (a cheaper step).
+        patch_contact: probability that a window is centred near a pressed taxel.
         nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         model_out: also write the deployable fp16 model here.
@@ -79,6 +80,7 @@ class TrainConfig:
     augment: bool = True
     input_size: tuple[int, int] | None = None
     patch: tuple[int, int] | None = None
+    patch_contact: float = 0.7
     nonzero_weight: float = 1.0
     model_out: str | None = None
     time_limit_s: float | None = None
@@ -135,6 +137,15 @@ def _infer_gripper(ds: PressureCrops) -> str:
     return check_gripper(g)
 
 
+def _stop(local: bool, distributed: bool, device: torch.device) -> bool:
+    """Whether to stop; under DDP every rank stops when any rank wants to (same step count)."""
+    if not distributed:
+        return local
+    flag = torch.tensor([1.0 if local else 0.0], device=device)
+    dist.all_reduce(flag, op=dist.ReduceOp.MAX)
+    return bool(flag.item() > 0)
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
     world, rank, local = _dist_info()
@@ -167,7 +178,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         raise InvalidInputError(f"no training sequences under {', '.join(cfg.data)}")
     aug = Augment() if cfg.augment else None
     train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed,
-                             patch=tuple(cfg.patch) if cfg.patch else None)  # type: ignore[arg-type]
+                             patch=tuple(cfg.patch) if cfg.patch else None,  # type: ignore[arg-type]
+                             patch_contact=cfg.patch_contact)
     gripper = cfg.gripper or _infer_gripper(train_ds)
     test_seqs = _gather_sequences(cfg.data, "test", gripper)
     val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
@@ -251,7 +263,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                 save_last(step)
             if cfg.val_every and step % cfg.val_every == 0 and step < cfg.steps:
                 validate(step)
-            if cfg.time_limit_s is not None and time.time() - t0 > cfg.time_limit_s:
+            if cfg.time_limit_s is not None and _stop(time.time() - t0 > cfg.time_limit_s,
+                                                      distributed, device):
                 break
     finally:
         bar.close()
