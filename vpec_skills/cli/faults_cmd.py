@@ -27,6 +27,22 @@ def _names(text: str) -> list[str]:
     return [t for t in (s.strip() for s in text.split(",")) if t]
 
 
+def machine() -> str:
+    """CPU model and core count, for the record."""
+    import os
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores"
+
+
 def format_table(rows: list[dict[str, Any]]) -> str:
     """The campaign table: one line per run."""
     head = ("fault", "skill", "seed", "outcome", "reason", "peak GT N", "stop ms", "invariants")
@@ -139,7 +155,7 @@ class FaultsCommand(Command):
         rows = [r.to_dict() for r in records]
         summ = summary(records)
         summ["wall_s"] = round(time.monotonic() - t0, 1)
-        summ["machine"] = f"{platform.machine()} {platform.processor() or ''}".strip()
+        summ["machine"] = machine()
         summ["python"] = platform.python_version()
         summ["date"] = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
         if args.json:
