@@ -408,4 +408,8 @@ def wrap_faults(
     The camera's clock is the frame clock; the driver's clock is the wrapped driver's state.
     """
     specs = list(faults) + (driver_faults(driver) if from_driver else [])
-    return FaultyDriver(driver, specs), FaultyCamera(camera, specs), FaultyEstimator(estimator, specs)
+    return (
+        FaultyDriver(driver, specs),
+        FaultyCamera(camera, specs),
+        FaultyEstimator(estimator, specs),
+    )
