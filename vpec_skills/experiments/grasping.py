@@ -179,7 +179,8 @@ def summarise(records: list[dict[str, Any]], objects: tuple[str, ...], trials_ea
                      "trials": len(mine), "paper": TABLE_II[kind][1], "failures": reasons}
     total = sum(v["successes"] for v in per.values())
     n = sum(v["trials"] for v in per.values())
-    full = len(objects) == len(TABLE_II) and trials_each == 10
+    full = len(objects) == len(TABLE_II) and all(v["trials"] >= max(trials_each, 10)
+                                                 for v in per.values())
     detectors = sorted({str(r.get("detector")) for r in records if r.get("detector")})
     return {"per_object": per, "successes": total, "trials": n,
             "rate": total / n if n else None, "goal": GOAL_SUCCESSES if full else None,

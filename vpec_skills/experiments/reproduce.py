@@ -138,10 +138,36 @@ def recover(path: str | Path) -> dict[str, Any]:
     return doc
 
 
+def _unique(recs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Trials once each: the same trial (same seed and condition) from a later run is dropped."""
+    seen: set[str] = set()
+    out = []
+    for r in recs:
+        key = json.dumps([r.get(k) for k in ("seed", "target", "mode", "object")], default=str)
+        if "seed" in r and key in seen:
+            continue
+        seen.add(key)
+        out.append(r)
+    return out
+
+
+def _summarise(name: str, recs: list[dict[str, Any]], docs: list[dict[str, Any]]
+               ) -> dict[str, Any]:
+    if name == "force":
+        targets = tuple(dict.fromkeys(t for d in docs for t in d["config"]["force_targets"]))
+        return force.summarise(recs, targets)
+    if name == "grasping":
+        objects = tuple(dict.fromkeys(o for d in docs for o in d["config"]["grasp_objects"]))
+        return grasping.summarise(recs, objects, 0)
+    return trajectory.summarise(recs)
+
+
 def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
     """Combine the reports of several runs (e.g. the learned model's and the oracle's, run as
-    separate processes) into one: per experiment, per estimator, the first report wins. Runs
-    stopped part-way are completed from their trial logs (:func:`recover`)."""
+    separate processes, or runs with different seeds) into one: per experiment and estimator
+    the trials are pooled and summarised again; a trial repeated by a later run (same seed and
+    condition) is dropped, so list the run to keep first. Runs stopped part-way are completed
+    from their trial logs (:func:`recover`); estimation comes from the first run that has it."""
     docs = [recover(p) for p in paths]
     if not docs:
         raise ValueError("nothing to merge")
@@ -171,13 +197,15 @@ def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
         merged: dict[str, Any] = {}
         for p in parts:
             for est, res in p.items():
-                merged.setdefault(est, res)
-        doc[name] = merged
+                merged.setdefault(est, []).extend(res["trials"])
+        doc[name] = {est: {"trials": (u := _unique(recs)), "summary": _summarise(name, u, docs)}
+                     for est, recs in merged.items()}
     doc["headline"] = headline(doc)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for p in paths:
-        for png in Path(p).parent.glob("results_estimation_*.png"):
+        folder = Path(p) if Path(p).is_dir() else Path(p).parent
+        for png in folder.glob("results_estimation_*.png"):
             (out / png.name).write_bytes(png.read_bytes())
     plots(doc, out)
     _write_json(out / "report.json", doc)
