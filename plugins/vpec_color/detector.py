@@ -2,9 +2,9 @@
 
 The paper found its objects by colour thresholding. This detector thresholds the frame in HSV
 (OpenCV: H 0-179, S and V 0-255), opens and closes the mask, drops the gripper's own pixels
-(large dark components - the suction cups and wrist - and anything touching them, plus an
-optional caller-given exclusion mask), labels the connected components and returns the blobs
-whose size fits, best first, each with its centroid, box and mask.
+(large components of dark or flexure-grey pixels - suction cups, flexures, wrist - and anything
+touching them, plus an optional caller-given exclusion mask), labels the connected components
+and returns the blobs whose size fits, best first, each with its centroid, box and mask.
 
 When the frame has a surface homography and the object's size is known (every preset knows it),
 blobs are scored by how well their area *on the surface* matches the object's footprint, which
@@ -55,10 +55,13 @@ class Preset:
 
 
 DARK: tuple[HSV, HSV] = ((0, 0, 0), (179, 110, 70))
+FLEXURE: tuple[HSV, HSV] = ((95, 12, 60), (130, 70, 225))
+"""The simulated tendon gripper's blue-grey spring-steel flexures (the table is cream, hue ~30)."""
+GRIPPER: tuple[tuple[HSV, HSV], ...] = (DARK, FLEXURE)
 
 PRESETS: dict[str, Preset] = {
     "penny": Preset((((5, 120, 90), (19, 255, 255)),), (0.019, 0.019), round=True),
-    "washer": Preset((((0, 0, 233), (179, 22, 243)),), (0.010, 0.010), round=True),
+    "washer": Preset((((0, 0, 120), (179, 9, 210)),), (0.010, 0.010), round=True),
     "microsd_card": Preset((DARK,), (0.015, 0.011)),
     "small_green_pill": Preset((((45, 100, 50), (80, 255, 255)),), (0.010, 0.006), round=True),
     "large_pill": Preset((((18, 18, 90), (35, 70, 255)),), (0.021, 0.008), round=True),
@@ -130,7 +133,8 @@ class ColorDetector(ObjectDetector):
         open_px, close_px: kernel sizes of the morphological opening and closing.
         exclude_mask: boolean (H, W) mask of pixels never to report (e.g. the robot).
         exclude_gripper: drop large dark components (suction cups, wrist) and blobs touching them.
-        gripper_min_area_px: dark components at least this big count as the gripper.
+        gripper_min_area_px: gripper-coloured components at least this big count as the gripper.
+        gripper_ranges: HSV ranges of the gripper's own colours (default dark + flexure grey).
         gripper_margin_px: how far around the gripper blobs are dropped.
         max_detections: at most this many detections, best first.
         roi_m: (x0, y0, x1, y1) surface rectangle (m) the centroid must lie in (needs the
@@ -154,6 +158,7 @@ class ColorDetector(ObjectDetector):
         exclude_gripper: bool | str = True,
         gripper_min_area_px: int = 350,
         gripper_margin_px: int = 2,
+        gripper_ranges: Any = None,
         max_detections: int = 5,
         roi_m: Sequence[float] | str | None = None,
         border_px: int = 3,
@@ -187,6 +192,7 @@ class ColorDetector(ObjectDetector):
         self.exclude_gripper = _as_bool(exclude_gripper)
         self.gripper_min_area_px = int(gripper_min_area_px)
         self.gripper_margin_px = int(gripper_margin_px)
+        self.gripper_ranges = GRIPPER if gripper_ranges is None else _parse_ranges(gripper_ranges)
         self.max_detections = int(max_detections)
         if isinstance(roi_m, str):
             roi_m = [float(s) for s in roi_m.split(",")]
@@ -215,8 +221,9 @@ class ColorDetector(ObjectDetector):
         return self._area_cache[2]
 
     def gripper_mask(self, image_rgb: npt.ArrayLike) -> npt.NDArray[np.bool_]:
-        """Pixels taken to be the gripper: large dark components, dilated by the margin."""
-        dark = hsv_mask(image_rgb, (DARK,)).astype(np.uint8)
+        """Pixels taken to be the gripper: large components of dark or flexure-coloured pixels
+        (suction cups joined to their flexures, the wrist), dilated by the margin."""
+        dark = hsv_mask(image_rgb, self.gripper_ranges).astype(np.uint8)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
         big = np.zeros(dark.shape, bool)
         for i in range(1, n):
