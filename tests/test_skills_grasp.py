@@ -75,10 +75,9 @@ def test_sim_grasp_lifts_and_holds_the_penny() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="sim physics: 1 mm objects cannot be pinched yet (SIM_FEEDBACK.md, "
-                   "14:35 item 1)", strict=False)
 @pytest.mark.parametrize("kind", ["washer", "microsd_card"])
 def test_sim_grasp_thin_objects(kind: str) -> None:
     drv, r = _sim_grasp(kind, hold_time=2.0)
     assert r.succeeded, r.message
-    assert drv.ground_truth().held[kind]
+    gt = drv.ground_truth()
+    assert gt.held[kind] and gt.objects[kind][2] > 0.03
