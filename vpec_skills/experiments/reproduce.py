@@ -31,6 +31,21 @@ def _machine() -> dict[str, Any]:
     return machine()
 
 
+def _code_version() -> str | None:
+    """The git commit of the code that ran (with "+dirty" for uncommitted changes), if known."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, text=True,
+                              capture_output=True, timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=root, text=True, capture_output=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head + ("+dirty" if dirty.strip() else "")
+
+
 def resolve_estimators(cfg: ReproduceConfig) -> tuple[list[str], dict[str, str]]:
     """The estimators that can run for the robot experiments (tendon gripper unless the scene
     says otherwise), and why any asked-for one cannot; the oracle stands in when none can."""
@@ -73,6 +88,7 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
     doc: dict[str, Any] = {
         "config": cfg.to_dict(),
         "machine": _machine(),
+        "code": _code_version(),
         "started": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "estimators": estimators,
         "unavailable": missing,
@@ -174,7 +190,7 @@ def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
     doc: dict[str, Any] = {k: v for k, v in docs[0].items()
                            if k not in ("headline", "plots", *EXPERIMENTS)}
     doc["merged_from"] = [str(p) for p in paths]
-    doc["runs"] = [{"config": d["config"], "started": d.get("started"),
+    doc["runs"] = [{"config": d["config"], "started": d.get("started"), "code": d.get("code"),
                     "finished": d.get("finished"), "timing_s": d.get("timing_s")} for d in docs]
     doc["estimators"] = list(dict.fromkeys(e for d in docs for e in d.get("estimators", [])))
     doc["unavailable"] = {k: v for d in docs for k, v in d.get("unavailable", {}).items()
@@ -318,14 +334,15 @@ def markdown(doc: dict[str, Any]) -> str:
     for est, why in doc.get("unavailable", {}).items():
         L.append(f"- **{est} unavailable**: {why}")
     L.append(f"- machine: {m.get('cpu')}, {m.get('cores')} cores, python {m.get('python')}, "
-             f"torch {m.get('torch')}")
+             f"torch {m.get('torch')}; code {doc.get('code') or '?'}")
     L.append(f"- started {doc['started']}, finished {doc.get('finished', '?')}; wall time "
              + ", ".join(f"{k} {v:.0f} s" for k, v in doc["timing_s"].items()))
     for i, r in enumerate(doc.get("runs", [])):
         c = r["config"]
         L.append(f"- run {i + 1}: estimator {c['estimator']}, experiments "
                  f"{', '.join(c['experiments'])}, grasp trials/object {c['grasp_trials']}, "
-                 f"workers {c['workers']}, {r.get('started')} - {r.get('finished')}")
+                 f"seed {c['seed']}, workers {c['workers']}, code {r.get('code') or '?'}, "
+                 f"{r.get('started')} - {r.get('finished')}")
     for k, v in doc.get("partial", {}).items():
         L.append(f"- **stopped part-way**: {k}: only {v} trials finished (summarised as they are)")
     L.append("\n## Headline\n")
