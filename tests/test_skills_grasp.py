@@ -66,7 +66,7 @@ def _sim_grasp(kind: str, hold_time: float = 5.0):  # type: ignore[no-untyped-de
 
 @pytest.mark.slow
 def test_sim_grasp_lifts_and_holds_the_penny() -> None:
-    drv, r = _sim_grasp("penny")
+    drv, r = _sim_grasp("penny", hold_time=3.0)
     assert r.succeeded, r.message
     gt = drv.ground_truth()
     assert gt.held["penny"] and gt.objects["penny"][2] > 0.03

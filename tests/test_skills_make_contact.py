@@ -41,7 +41,11 @@ def test_already_in_contact_regulates_down() -> None:
     assert r.succeeded and abs(w.force() - 2.0) <= 0.3
 
 
-def _sim_context(scene: str | dict = "tendon_table"):  # type: ignore[no-untyped-def]
+NEAR_TABLE = {"gripper": "tendon", "sensor": False, "robot": {"height": 0.012, "gripper": 0.04}}
+"""The tendon gripper 1.2 cm above a plain table (a short approach keeps the tests fast)."""
+
+
+def _sim_context(scene: str | dict = NEAR_TABLE):  # type: ignore[no-untyped-def, type-arg]
     pytest.importorskip("mujoco")
     from vpec_skills.registry import load_camera, load_driver, load_estimator
     from vpec_skills.skills import SkillContext
