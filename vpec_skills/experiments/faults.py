@@ -521,7 +521,8 @@ def _join_call_threads(timeout: float = 2.0) -> None:
 def probe_jacobian(
     rig: Rig, skill: str = "trace_path", seed: int = 0
 ) -> tuple[tuple[float, float], tuple[float, float]] | None:
-    """Probe the image Jacobian once on a fault-free rig, so each run starts at the fault."""
+    """Probe the image Jacobian once on a fault-free rig in ``skill``'s scene (it depends on
+    where the gripper is in the image), so each run meets its fault while moving."""
     from vpec_skills.skills import MakeContact, ProbeJacobian
 
     b = _build(rig, skill, seed, [])
@@ -552,9 +553,9 @@ def run_campaign(
 ) -> list[RunRecord]:
     """Run the campaign; ``on_run`` sees each record as it finishes (a progress bar).
 
-    ``probe`` measures the image Jacobian once first, so TracePath and GraspSmallObject meet
-    the fault while tracing or servoing; without it they probe it themselves and the fault
-    meets the probing.
+    ``probe`` measures the image Jacobian once per skill first, so TracePath and
+    GraspSmallObject meet the fault while tracing or servoing; without it they probe it
+    themselves and the fault meets the probing.
     """
     rig = rig or sim_rig()
     for name in cfg.faults:
@@ -563,12 +564,14 @@ def run_campaign(
     for name in cfg.skills:
         if name not in SKILLS:
             raise ValueError(f"unknown skill {name!r}; skills: {', '.join(SKILLS)}")
-    jac = None
-    if probe and any(s in ("trace_path", "grasp") for s in cfg.skills):
-        jac = probe_jacobian(rig)
+    jacs = {
+        s: probe_jacobian(rig, s)
+        for s in cfg.skills
+        if probe and s in ("trace_path", "grasp")
+    }
     out = []
     for fault, skill, seed in runs if runs is not None else campaign_runs(cfg):
-        rec = run_one(fault, skill, seed, rig, cfg, jac)
+        rec = run_one(fault, skill, seed, rig, cfg, jacs.get(skill))
         out.append(rec)
         if on_run is not None:
             on_run(rec)
