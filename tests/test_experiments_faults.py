@@ -3,6 +3,7 @@ TracePath and GraspSmallObject (probing their Jacobian when the fault hits), one
 
 from __future__ import annotations
 
+import json
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
@@ -103,3 +104,25 @@ def test_truth_detector_projects_object_poses() -> None:
     det = TruthDetector(Src(), ["penny", "washer"])  # type: ignore[arg-type]
     (d,) = det.detect(Frame(np.zeros((40, 40, 3), np.uint8), 0.0, homography=H))
     assert d.label == "penny" and d.centroid == pytest.approx((15.0, 27.0))
+
+
+def test_cli_prints_the_table_and_exits_1_when_an_invariant_fails(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import vpec_skills.experiments.faults as campaign
+    from vpec_skills.cli.main import main
+
+    good = RunRecord("none", "make_contact", 0, "SUCCEEDED", "OK", checks={"stop": True})
+    good.peak_gt_force = 3.1
+    bad = RunRecord("freeze", "make_contact", 0, "SUCCEEDED", "OK", checks={"stop": False})
+    bad.time_to_stop = 0.1
+    monkeypatch.setattr(campaign, "run_campaign", lambda cfg, rig, on_run: [good, bad])
+    code = main(["faults", "--seeds", "1", "--skills", "make_contact", "--faults", "none,freeze"])
+    out, err = capsys.readouterr()
+    assert code == 1 and "freeze/make_contact/seed0" in err
+    assert "FAIL stop" in out and "3.10" in out and "100" in out
+    assert "2 runs, 1 with a failed invariant" in out
+    monkeypatch.setattr(campaign, "run_campaign", lambda cfg, rig, on_run: [good])
+    assert main(["faults", "--json", "--seeds", "1"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["summary"]["invariant_failures"] == 0 and doc["runs"][0]["ok"] is True
