@@ -28,6 +28,8 @@ CENTRE = (0.1156, 0.0656)
 """Middle of the sensor (surface m)."""
 
 GOAL_MAE = 0.3
+NO_CONTACT_N = 0.05
+"""A reported target with less true force than this was reported in the air."""
 
 
 @dataclass(frozen=True)
@@ -114,6 +116,7 @@ def summarise(records: list[dict[str, Any]], targets: tuple[float, ...]) -> dict
             "gt_force": stats(gt),
             "mae": stats(err)["mean"],
             "bias": float(np.mean(gt) - target) if gt else None,
+            "no_true_contact": sum(g < NO_CONTACT_N for g in gt),
             "failures": sorted({str(r.get("reason") or r.get("error")) for r in mine
                                 if r not in ok}),
         }

@@ -397,13 +397,13 @@ def _md_force(f: dict[str, Any], png: str | None) -> list[str]:
         L.append(f"\n**{est}** (goal MAE <= 0.3 N for 1-5 N: "
                  f"{'met' if r['summary']['meets_goal'] else 'not met'})\n")
         L.append("| target (N) | reported/trials | true force mean ± std (N) | MAE (N) | "
-                 "bias (N) | failures |")
-        L.append("|---|---|---|---|---|---|")
+                 "bias (N) | reported with no true contact | failures |")
+        L.append("|---|---|---|---|---|---|---|")
         for v in r["summary"]["per_target"].values():
             gf = v["gt_force"]
             L.append(f"| {v['target']:g} | {v['reported']}/{v['trials']} | "
                      f"{_n(gf['mean'])} ± {_n(gf['std'])} | {_n(v['mae'])} | {_n(v['bias'])} | "
-                     f"{', '.join(v['failures']) or '-'} |")
+                     f"{v.get('no_true_contact', '-')} | {', '.join(v['failures']) or '-'} |")
     if png:
         L.append(f"\n![force]({png})")
     return L
