@@ -75,6 +75,7 @@ class ReproduceConfig:
         est_frames: frames per held-out sequence.
         force_targets: target forces (N).
         force_trials: trials per target.
+        force_timeout: frame-time budget of one MakeContact trial (s).
         traj_side: square side (m).
         traj_speed: tracing speed (m/s).
         traj_trials: runs per mode (open loop, IBVS).
@@ -101,6 +102,7 @@ class ReproduceConfig:
     est_frames: int = 40
     force_targets: tuple[float, ...] = (0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
     force_trials: int = 10
+    force_timeout: float = 30.0
     traj_side: float = 0.08
     traj_speed: float = 0.01
     traj_trials: int = 1
@@ -143,12 +145,13 @@ class ReproduceConfig:
                 est_frames=12,
                 force_targets=(0.0, 1.0, 3.0, 5.0),
                 force_trials=1,
+                force_timeout=12.0,
                 traj_side=0.03,
                 traj_speed=0.02,
                 traj_trials=1,
                 grasp_objects=QUICK_OBJECTS[:1],
                 grasp_trials=1,
-                grasp_timeout=45.0,
+                grasp_timeout=22.0,
                 with_oracle=False,
             )
         base.update({k: v for k, v in overrides.items() if v is not None})

@@ -46,6 +46,7 @@ class ForceTrial:
     width: int
     height: int
     variant: str = "light"
+    timeout: float = 30.0
     models: tuple[tuple[str, str], ...] = ()
 
 
@@ -57,7 +58,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
         for ti, target in enumerate(cfg.force_targets):
             out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
                                   cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant,
-                                  cfg.models))
+                                  cfg.force_timeout, cfg.models))
     return out
 
 
@@ -75,7 +76,7 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
         rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
                                "seed": t.seed, "start_height": height}
         if t.target <= 0.0:
-            skill = MakeContact(target_force=1.0, timeout=20.0)
+            skill = MakeContact(target_force=1.0, timeout=t.timeout)
             skill.start(ctx)
             while skill.tick() is Status.RUNNING and skill.phase != "regulate":
                 pass
@@ -89,7 +90,7 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
                        gt_force=finite(obs.truth.force) if obs and obs.truth else None,
                        time=finite(obs.t) if obs else None)
         else:
-            r = MakeContact(target_force=t.target, timeout=30.0).run(ctx)
+            r = MakeContact(target_force=t.target, timeout=t.timeout).run(ctx)
             rec.update(status=str(r.status), reason=str(r.reason),
                        est_force=finite(r.metrics.get("force")),
                        gt_force=finite(r.metrics.get("gt_force")),

@@ -81,7 +81,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         ctx = SkillContext(drv, cam, est)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
                           open_loop=t.mode == "open_loop", point="fingertips",
-                          timeout=30.0 + 8 * t.side / t.speed)
+                          timeout=20.0 + 8 * t.side / t.speed)
         r = skill.run(ctx)
         rec: dict[str, Any] = {"estimator": t.estimator, "mode": t.mode, "index": t.index,
                                "seed": t.seed, "status": str(r.status), "reason": str(r.reason),
