@@ -427,7 +427,7 @@ def _md_trajectory(t: dict[str, Any], png: str | None) -> list[str]:
                      f"{_pct(v['completed'])} | {', '.join(v['failures']) or '-'} |")
     dist = stats([x.get("skill_path_distortion_m") for r in t.values() for x in r["trials"]])
     worst = dist["max"]
-    if worst is not None:
+    if worst is not None and worst > 5e-4:
         L.append(f"\nThe skill's own path is the square projected into the image and shifted "
                  f"there, which perspective bends by up to {worst * 1000:.1f} mm "
                  "from the true square; the first RMS column judges against the true square.")
