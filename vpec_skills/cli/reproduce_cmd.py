@@ -29,8 +29,11 @@ class ReproduceCommand(Command):
                             help="vpecnet model variant")
         parser.add_argument("--model", action="append", default=None, metavar="GRIPPER=PATH",
                             help="use this checkpoint instead of the bundled model for GRIPPER")
-        parser.add_argument("--no-oracle", action="store_true",
-                            help="skip the oracle upper bound beside the learned model")
+        parser.add_argument("--oracle", dest="oracle", action="store_true", default=None,
+                            help="run the oracle upper bound beside the learned model "
+                            "(default in the full run)")
+        parser.add_argument("--no-oracle", dest="oracle", action="store_false",
+                            help="skip the oracle upper bound (default with --quick)")
         parser.add_argument("--only", default=None,
                             help=f"comma-separated subset of {','.join(EXPERIMENTS)}")
         parser.add_argument("--rate", type=float, default=None,
@@ -60,7 +63,7 @@ class ReproduceCommand(Command):
         only = tuple(x.strip() for x in args.only.split(",") if x.strip()) if args.only \
             else EXPERIMENTS
         over = {"seed": args.seed, "scene": args.scene, "estimator": args.estimator,
-                "variant": args.variant, "with_oracle": not args.no_oracle,
+                "variant": args.variant, "with_oracle": args.oracle,
                 "experiments": only, "rate": args.rate, "workers": args.workers}
         if args.trials is not None:
             if args.trials < 1:

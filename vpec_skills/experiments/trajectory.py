@@ -191,7 +191,10 @@ def plot(result: dict[str, Any], path: str) -> None:
             ax.set_ylabel("surface y (cm)")
             ax.set_title(f"true centre of pressure [{est}]")
             ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7, loc="best")
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7, loc="best")
+            else:
+                ax.text(0.5, 0.5, "no run reached tracing", ha="center", transform=ax.transAxes)
         fig.tight_layout()
         fig.savefig(path)
     finally:
