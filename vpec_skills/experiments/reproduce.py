@@ -94,6 +94,8 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "unavailable": missing,
         "timing_s": {},
     }
+    if out is not None:
+        _write_json(out / "report.json", doc)
     logs = str(out) if out is not None else None
     runners = {
         "estimation": lambda: estimation.run(cfg, str(out) if out else None, show_progress),
