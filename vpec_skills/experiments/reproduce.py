@@ -325,7 +325,10 @@ def markdown(doc: dict[str, Any]) -> str:
     cfg, m = doc["config"], doc["machine"]
     L: list[str] = []
     L.append("# vpec reproduce: the paper's experiments in the simulated world\n")
-    L.append(f"- run: {'quick (reduced)' if cfg['quick'] else 'full'}, seed {cfg['seed']}, "
+    kind = "quick (reduced)" if cfg["quick"] else "full"
+    if doc.get("runs"):
+        kind = f"merged from {len(doc['runs'])} runs (listed below; the first one's settings)"
+    L.append(f"- run: {kind}, seed {cfg['seed']}, "
              f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate "
              f"{_rates(cfg)}, "
              f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
