@@ -112,15 +112,17 @@ class CampaignConfig:
 
 def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
     """Every sequence of the campaign: the (action, force, speed) combinations in turn, the
-    lighting cycling across them, so each action meets every force, speed and lighting."""
+    lighting cycling across them, so each action meets every force, speed and lighting. Action
+    and force level both change from one sequence to the next, so even the first few sequences
+    of a small campaign span the force levels."""
     specs = []
     for gi, g in enumerate(cfg.grippers):
         check_gripper(g)
         for i in range(cfg.sequences):
             action = ACTIONS[i % len(ACTIONS)]
-            force = FORCE_LEVELS[(i // len(ACTIONS)) % len(FORCE_LEVELS)]
+            force = FORCE_LEVELS[i % len(FORCE_LEVELS)]
             speed = SPEEDS[(i // (len(ACTIONS) * len(FORCE_LEVELS))) % len(SPEEDS)]
-            lighting = LIGHTINGS[(i + i // len(ACTIONS)) % len(LIGHTINGS)]
+            lighting = LIGHTINGS[(i // len(ACTIONS)) % len(LIGHTINGS)]
             seed = int(np.random.default_rng([cfg.seed, gi, i]).integers(2**31))
             specs.append(SequenceSpec(g, i, action, force, speed, lighting, seed))
     return specs

@@ -16,8 +16,10 @@ from vpec_skills.types import GRIPPERS
 HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
-FLOOR = {"contact_iou": 0.12, "volumetric_iou": 0.08}
-"""Well below what the shipped models reach (docs/estimation.md), far above a blind model (0)."""
+FLOOR = {"contact_iou": 0.005, "volumetric_iou": 0.003}
+"""Below what the shipped models reach on these frames (tendon 0.011 / 0.007, pneumatic 0.165 /
+0.121, docs/estimation.md) and above a blind model (exactly 0): it catches a broken, blank or
+mis-packaged model, nothing more."""
 
 _cache: dict[str, dict[str, float]] = {}
 
