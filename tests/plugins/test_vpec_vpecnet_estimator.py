@@ -101,4 +101,5 @@ def test_untrained_model_for_benchmarks_keeps_the_interface() -> None:
     H = np.array([[1500.0, 0, 20], [0, 1500.0, 20], [0, 0, 1]])
     frame = Frame(np.zeros((96, 120, 3), np.uint8), 0.0, homography=H)
     out = est.estimate(frame)
-    assert out.pressure.shape == (96, 120) and est.variant == "light"
+    assert isinstance(est, VpecNetEstimator) and est.variant == "light"
+    assert out.pressure.shape == (96, 120)
