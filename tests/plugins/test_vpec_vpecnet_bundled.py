@@ -54,8 +54,8 @@ def test_bundled_model_is_not_blind(gripper: str, tmp_path_factory: pytest.TempP
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="the bundled light models were trained for about 40 "
-                   "minutes on a shared 2-core CPU and fall short of Table I; see "
+@pytest.mark.xfail(strict=False, reason="the bundled light models were trained for about an hour "
+                   "each on a shared 2-core CPU and fall short of Table I; see "
                    "docs/estimation.md. A model that reaches it turns this into XPASS.")
 @pytest.mark.parametrize("gripper", GRIPPERS)
 def test_bundled_model_meets_table_i(gripper: str,
