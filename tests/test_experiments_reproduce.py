@@ -1,9 +1,9 @@
 """``vpec reproduce``: the report's structure, numbers from ground truth, and the CLI.
 
 The end-to-end test runs ``vpec reproduce --quick`` in-process on a smaller budget (one trial per
-experiment, every experiment at 12 Hz, the oracle as the estimator when no bundled model is
-present) and checks that the report holds real, finite numbers measured from the world's ground
-truth.
+experiment, every experiment at 12 Hz, the robot experiments on the oracle, the estimation
+experiment on the bundled model when present) and checks that the report holds real, finite
+numbers measured from the world's ground truth.
 """
 
 from __future__ import annotations
@@ -115,8 +115,10 @@ def test_quick_reproduce_writes_a_real_report(tmp_path: Path) -> None:
     torch.set_num_threads(1)
     from vpec_skills.cli.reproduce_cmd import ReproduceCommand
 
+    # robot experiments on the oracle (their truth is then checkable against the targets);
+    # the estimation experiment always evaluates the bundled model when there is one
     learned = estimator_available("vpecnet", "tendon") is None
-    est = "vpecnet" if learned else "oracle"
+    est = "oracle"
     cfg = ReproduceConfig.preset(
         True, estimator=est, with_oracle=False, force_targets=(2.0,), est_sequences=1,
         est_frames=4, traj_side=0.02, traj_speed=0.02, grasp_objects=("penny",),
