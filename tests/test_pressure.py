@@ -129,3 +129,23 @@ def test_warp_to_image_preserves_force() -> None:
     area = P.pixel_area_map(H, 720, 480)
     gt = sensor.sum() * pitch**2
     assert P.total_force(img, area) == pytest.approx(gt, rel=0.02)
+
+
+def test_find_peaks_window_matches_whole_image_filtering() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        p = np.zeros((120, 160))
+        for _ in range(rng.integers(1, 4)):
+            u, v = rng.uniform(0, 160), rng.uniform(0, 120)
+            vv, uu = np.mgrid[0:120, 0:160]
+            p += rng.uniform(2e3, 2e4) * np.exp(-((uu - u) ** 2 + (vv - v) ** 2) / 40.0)
+        p += rng.normal(0, 50, p.shape)
+        blurred = cv2.blur(np.clip(p, 0, None).astype(np.float32), (7, 7))
+        dil = cv2.dilate(blurred, np.ones((15, 15), np.uint8))
+        cand = np.argwhere((blurred >= dil) & (blurred >= 1000.0))
+        best = cand[np.argsort(-blurred[cand[:, 0], cand[:, 1]], kind="stable")][:1]
+        peaks = P.find_peaks(p, threshold=1000.0, min_distance=15, blur=7, max_peaks=3)
+        if len(best):
+            np.testing.assert_allclose(peaks[0, :2], best[0][::-1])
+        else:
+            assert len(peaks) == 0

@@ -139,23 +139,35 @@ def find_peaks(
     """Local maxima (u, v) of a pressure image, strongest first.
 
     The image is box-blurred (``blur`` px, as ViPER's demo does) so one fingertip's patch gives
-    one peak; peaks closer than ``min_distance`` px to a stronger one are dropped.
+    one peak; peaks closer than ``min_distance`` px to a stronger one are dropped. Only the
+    window around pixels at or above ``threshold`` is filtered (a blurred value can pass the
+    threshold only there), which gives the same peaks as filtering the whole image.
 
     Returns:
         Array (K, 3) of (u, v, blurred pressure) with K <= ``max_peaks``.
     """
     p = np.asarray(pressure, dtype=np.float32)
-    p = np.where(p > 0, p, np.float32(0.0))
     if p.ndim != 2:
         raise InvalidInputError(f"pressure must be 2-D, got shape {p.shape}")
-    if blur > 1:
-        p = np.asarray(cv2.blur(p, (blur, blur)), dtype=np.float32)
+    hot = p >= threshold
+    rows = np.flatnonzero(hot.any(axis=1))
+    if rows.size == 0:
+        return np.zeros((0, 3))
+    cols = np.flatnonzero(hot.any(axis=0))
     k = max(3, 2 * (min_distance // 2) + 1)
-    dil = cv2.dilate(p, np.ones((k, k), np.uint8))
-    cand = np.argwhere((p >= dil) & (p >= threshold))
+    m = max(blur, 1) + k
+    r0, r1 = max(0, rows[0] - m), min(p.shape[0], rows[-1] + m + 1)
+    c0, c1 = max(0, cols[0] - m), min(p.shape[1], cols[-1] + m + 1)
+    win = p[r0:r1, c0:c1]
+    win = np.where(win > 0, win, np.float32(0.0))
+    if blur > 1:
+        win = np.asarray(cv2.blur(win, (blur, blur)), dtype=np.float32)
+    dil = cv2.dilate(win, np.ones((k, k), np.uint8))
+    cand = np.argwhere((win >= dil) & (win >= threshold))
     if len(cand) == 0:
         return np.zeros((0, 3))
-    vals = p[cand[:, 0], cand[:, 1]]
+    vals = win[cand[:, 0], cand[:, 1]]
+    cand = cand + np.array([r0, c0])
     order = np.argsort(-vals, kind="stable")
     kept: list[tuple[float, float, float]] = []
     for i in order:
