@@ -170,7 +170,7 @@ def plot(result: dict[str, Any], path: str) -> None:
             mu = [v["gt_force"]["mean"] for v in per.values() if v["gt_force"]["n"]]
             sd = [v["gt_force"]["std"] for v in per.values() if v["gt_force"]["n"]]
             ax.errorbar(tx, mu, yerr=sd, fmt=m + "-", color=c, capsize=4, label=est)
-            hi = max([hi, *ys, *[t for t in tx]])
+            hi = max([hi, *[r["target"] for r in res["trials"] if "target" in r]])
         ax.plot([0, hi], [0, hi], "k--", linewidth=1, label="ideal")
         ax.set_xlabel("target force (N)")
         ax.set_ylabel("true force when the skill reports the target (N)")
