@@ -220,7 +220,7 @@ def plot(result: dict[str, Any], path: str) -> None:
         for k, (est, res) in enumerate(result.items()):
             per = res["summary"]["per_object"]
             series.append((est, [per[o]["successes"] / max(per[o]["trials"], 1) for o in objs],
-                           "tab:green" if est == "vpecnet" else f"C{k + 1}"))
+                           {"vpecnet": "tab:green", "oracle": "tab:blue"}.get(est, f"C{k + 3}")))
         w = 0.8 / len(series)
         for i, (name, vals, c) in enumerate(series):
             ax.bar(x + (i - (len(series) - 1) / 2) * w, vals, w, label=name, color=c)
