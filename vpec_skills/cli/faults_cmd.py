@@ -29,18 +29,10 @@ def _names(text: str) -> list[str]:
 
 def machine() -> str:
     """CPU model and core count, for the record."""
-    import os
+    from vpec_skills.bench import machine as bench_machine
 
-    model = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores"
+    m = bench_machine()
+    return f"{m['cpu']}, {m['cores']} cores"
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
