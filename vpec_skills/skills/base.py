@@ -20,7 +20,7 @@ import math
 import threading
 import traceback
 import zlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Generic, TypeVar
 
@@ -43,7 +43,15 @@ from vpec_skills.interfaces import (
     PressureEstimator,
     RobotDriver,
 )
-from vpec_skills.types import Frame, GroundTruth, Joint, PressureImage, PressureState, RobotState
+from vpec_skills.types import (
+    FloatArray,
+    Frame,
+    GroundTruth,
+    Joint,
+    PressureImage,
+    PressureState,
+    RobotState,
+)
 
 
 class Status(enum.StrEnum):
@@ -229,6 +237,14 @@ def travel(before: dict[str, float] | None, now: dict[str, float]) -> float:
         (abs(now[j] - before[j]) for j in ("lift", "arm", "base") if j in now and j in before),
         default=0.0,
     )
+
+
+def joint_positions(obs: Observation, joints: Sequence[str]) -> FloatArray:
+    """The positions of ``joints`` as a vector; a clear error if the driver lacks one."""
+    try:
+        return np.array([obs.robot.positions[j] for j in joints], dtype=np.float64)
+    except KeyError as exc:
+        raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
 
 
 def _unusable(pimg: PressureImage, frame: Frame) -> str | None:

@@ -7,7 +7,6 @@ holding force; lift; verify the object stays held for ``hold_time``.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +24,7 @@ from vpec_skills.skills.base import (
     Status,
     _Outcome,
     fail,
+    joint_positions,
     succeed,
 )
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
@@ -185,18 +185,6 @@ class GraspSmallObject(Skill[GraspParams]):
             return None
         return _Outcome(st, res.reason, f"{self._child.name}: {res.message}")
 
-    def _known_force_params(self) -> ForceParams:
-        k = self.regulator.stiffness
-        fp = self.params.force_params
-        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
-
-    def _joints(self, obs: Observation) -> FloatArray:
-        js = self.params.probe.joints
-        try:
-            return np.array([obs.robot.positions[j] for j in js], dtype=np.float64)
-        except KeyError as exc:
-            raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
-
     def _step(self, obs: Observation) -> _Outcome | None:
         p = self.params
         self._last_obs = obs
@@ -248,10 +236,11 @@ class GraspSmallObject(Skill[GraspParams]):
             self.jacobian = kinematic_at_contact(obs, "fingertips", self.params.probe.joints)
         if self.jacobian is None:
             self._enter("probe")
+            known = self.regulator.known_params(self.params.force_params)
             self._child = self.start_child(
                 ProbeJacobian(ProbeParams(**{**self.params.probe.__dict__, "point": "fingertips",
                                              "force": self.params.force,
-                                             "force_params": self._known_force_params()}))
+                                             "force_params": known}))
             )
         else:
             self._enter("servo")
@@ -288,7 +277,7 @@ class GraspSmallObject(Skill[GraspParams]):
         if obs.robot.moving and self._q_ref is None:
             return None
         M = obs.state.fingertip_mean
-        q = self._joints(obs)
+        q = joint_positions(obs, self.params.probe.joints)
         if self._q_ref is None:
             self._q_ref = q.copy()
         if M is None:

@@ -6,6 +6,7 @@ hold a force while they move.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -106,6 +107,12 @@ class ForceRegulator:
             coarse_step=max(coarse, fine),
             coarse_band=self.p.coarse_band,
         )
+
+    def known_params(self, fp: ForceParams) -> ForceParams:
+        """``fp`` with the stiffness measured so far filled in, unless ``fp`` names one, so a
+        sub-skill starts from what this one has learnt."""
+        k = self.stiffness
+        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
 
     def set_stiffness(self, stiffness: float | None) -> None:
         """Use a known contact stiffness (N/m) and re-derive the controller from it."""

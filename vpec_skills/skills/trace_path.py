@@ -7,7 +7,6 @@ image point they servo (pressure maximum, fingertip mean, centre of pressure).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,6 +27,7 @@ from vpec_skills.skills.base import (
     Status,
     _Outcome,
     fail,
+    joint_positions,
     succeed,
 )
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
@@ -473,18 +473,6 @@ class TracePath(Skill[TracePathParams]):
         if p.jacobian is not None and not isinstance(p.jacobian, str):
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
-    def _known_force_params(self) -> ForceParams:
-        k = self.regulator.stiffness
-        fp = self.params.force_params
-        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
-
-    def _joint_positions(self, obs: Observation) -> FloatArray:
-        joints = self.params.probe.joints
-        try:
-            return np.array([obs.robot.positions[j] for j in joints], dtype=np.float64)
-        except KeyError as exc:
-            raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
-
     def _run_child(self, obs: Observation) -> _Outcome | None:
         assert self._child is not None
         st = self._child.advance(obs)
@@ -555,7 +543,7 @@ class TracePath(Skill[TracePathParams]):
                 self._child = self.start_child(
                     ProbeJacobian(
                         ProbeParams(**{**p.probe.__dict__, "point": p.point, "force": p.force,
-                                       "force_params": self._known_force_params()})
+                                       "force_params": self.regulator.known_params(p.force_params)})
                     )
                 )
             return None
@@ -602,7 +590,7 @@ class TracePath(Skill[TracePathParams]):
         self._path_len = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         scale = px_per_metre(H, M) if H is not None else 1000.0
         self._speed_px = p.speed * scale
-        self._q0 = self._joint_positions(obs)
+        self._q0 = joint_positions(obs, self.params.probe.joints)
         self._q_ref = self._q0.copy()
         self._T0 = path[0].copy()
         self._t_trace = obs.t
@@ -624,7 +612,7 @@ class TracePath(Skill[TracePathParams]):
                 return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
         else:
             self._no_contact_since = None
-        q = self._joint_positions(obs)
+        q = joint_positions(obs, self.params.probe.joints)
         if p.open_loop and p.open_loop_mode == "segments":
             done, T = self._segment_step(q)
             if done:
