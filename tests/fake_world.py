@@ -233,6 +233,9 @@ class FakeDriver(RobotDriver):
     def effort_limits(self) -> dict[str, float]:
         return dict(self.world.limits)
 
+    def max_efforts(self) -> dict[str, float]:
+        return {"lift": self.world.lift_max_force}
+
     def wait_until_idle(self, timeout: float) -> bool:
         return True
 

@@ -17,7 +17,6 @@ from vpec_skills.experiments.faults import (
     RunRecord,
     TruthDetector,
     format_summary,
-    lift_effort_limit,
     run_campaign,
     summary,
 )
@@ -80,15 +79,6 @@ def test_outcomes_name_the_fault(records: list[RunRecord]) -> None:
     assert mc["interrupt"].interrupt_propagated is True
     assert mc["empty"].status == "FAILED"
     assert all(r.closed for r in records)
-
-
-def test_lift_effort_limit_follows_the_ceiling() -> None:
-    class Drv:
-        def max_efforts(self) -> dict[str, float]:
-            return {"lift": 40.0}
-
-    assert lift_effort_limit(Drv(), 8.0) == pytest.approx(0.2)  # type: ignore[arg-type]
-    assert lift_effort_limit(object(), 8.0) == 0.8  # type: ignore[arg-type]
 
 
 def test_truth_detector_projects_object_poses() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -9,7 +10,8 @@ from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_co
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, Safety, SkillContext, Status
-from vpec_skills.types import Frame
+from vpec_skills.skills.base import lift_effort_limit
+from vpec_skills.types import Frame, PressureImage
 
 
 def test_run_succeeds_stops_robot_and_restores_effort_limits() -> None:
@@ -69,7 +71,8 @@ def test_effort_limit_raised_by_driver() -> None:
 
 def test_force_ceiling() -> None:
     w, _d, ctx = make_context(stiffness=30000.0)
-    r = MakeContact(target_force=3.0, max_force=4.0).run(ctx)
+    safety = Safety(max_force=4.0, lift_from_force=False)
+    r = MakeContact(target_force=3.0, max_force=4.0, safety=safety).run(ctx)
     assert r.reason is Reason.FORCE_LIMIT and w.stops == 1
 
 
@@ -157,5 +160,45 @@ def test_effort_limits_are_tightened_never_loosened() -> None:
     seen = []
     ctx.observers.append(lambda obs, row: seen.append(dict(w.limits)))
     assert MakeContact(target_force=2.0).run(ctx).succeeded
-    assert seen[0]["lift"] == 0.5 and seen[0]["arm"] == 0.8
+    assert seen[0]["lift"] == pytest.approx(8.0 / w.lift_max_force)
+    assert seen[0]["arm"] == 0.8
     assert w.limits["lift"] == 0.5 and w.limits["arm"] == 1.0
+
+
+class _LowEstimator(FakeEstimator):
+    """Reads half the true pressure (the paper's under-estimation failure)."""
+
+    def estimate(self, frame: Frame) -> PressureImage:
+        p = super().estimate(frame)
+        return dataclasses.replace(p, pressure=p.pressure * 0.5)
+
+
+def test_lift_effort_limit_follows_the_force_ceiling() -> None:
+    w, d, _ctx = make_context()
+    assert lift_effort_limit(d, 8.0) == pytest.approx(8.0 / w.lift_max_force)
+    assert lift_effort_limit(d, 100.0) == 0.8
+    assert lift_effort_limit(object(), 8.0, 0.7) == 0.7  # type: ignore[arg-type]
+
+
+def test_an_estimate_reading_low_cannot_press_past_the_ceiling() -> None:
+    w = FakeWorld()
+    d = FakeDriver(w)
+    ctx = SkillContext(d, FakeCamera(w), _LowEstimator(w))
+    peak = []
+    ctx.observers.append(lambda obs, row: peak.append(w.force()))
+    r = MakeContact(target_force=5.0, max_force=6.0, timeout=10.0).run(ctx)
+    assert r.status is Status.FAILED and r.reason is Reason.EFFORT_LIMIT
+    assert max(peak) <= 6.0 + 0.5
+    assert w.limits["lift"] == 1.0
+
+
+def test_lift_from_force_off_keeps_the_given_fraction() -> None:
+    w = FakeWorld()
+    d = FakeDriver(w)
+    ctx = SkillContext(d, FakeCamera(w), _LowEstimator(w))
+    safety = Safety(max_force=6.0, timeout=10.0, lift_from_force=False)
+    peak = []
+    ctx.observers.append(lambda obs, row: peak.append(w.force()))
+    r = MakeContact(target_force=5.0, max_force=6.0, timeout=10.0, safety=safety).run(ctx)
+    assert r.succeeded
+    assert max(peak) > 9.0

@@ -379,6 +379,9 @@ class FaultyDriver(RobotDriver):
     def effort_limits(self) -> dict[str, float]:
         return self.inner.effort_limits()
 
+    def max_efforts(self) -> dict[str, float]:
+        return self.inner.max_efforts()
+
     def wait_until_idle(self, timeout: float) -> bool:
         return self.inner.wait_until_idle(timeout)
 

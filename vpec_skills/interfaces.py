@@ -133,6 +133,14 @@ class RobotDriver(_Resource, abc.ABC):
     def effort_limits(self) -> dict[str, float]:
         """The active effort limits, as fractions of each joint's maximum."""
 
+    def max_efforts(self) -> dict[str, float]:
+        """Each joint's full-scale effort (N for the lift), where the driver knows it.
+
+        Skills use the lift's to make its guarded contact trip at their force ceiling; a driver
+        that cannot say (the default: none) keeps the effort fractions it is given.
+        """
+        return {}
+
     def supports_velocity(self, joint: Joint) -> bool:
         """Whether :meth:`set_velocity` works on ``joint``."""
         return False

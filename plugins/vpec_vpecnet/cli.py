@@ -52,6 +52,8 @@ class TrainCommand(Command):
         parser.add_argument("--nonzero-weight", type=float, default=1.0,
                             help="loss weight of the pressure classes 1-8 against class 0")
         parser.add_argument("--model-out", help="also write the deployable model here")
+        parser.add_argument("--init", help="start from this checkpoint's weights (fresh "
+                            "optimiser and schedule), e.g. a bundled model or an earlier run")
         parser.add_argument("--time-limit", type=float, help="stop after this many seconds")
         add_json_flag(parser)
 
@@ -65,7 +67,7 @@ class TrainCommand(Command):
             device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
-            model_out=args.model_out,
+            model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )
         summary = train(cfg)

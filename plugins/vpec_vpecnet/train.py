@@ -25,7 +25,14 @@ from torch.utils.data import DataLoader, Sampler
 from vpec_skills.cli.base import progress
 from vpec_skills.errors import CheckpointError, InvalidInputError
 from vpec_skills.types import check_gripper
-from vpec_vpecnet.checkpoint import FORMAT, atomic_save, model_config, save_model
+from vpec_vpecnet.checkpoint import (
+    FORMAT,
+    atomic_save,
+    model_config,
+    model_from_checkpoint,
+    read_checkpoint,
+    save_model,
+)
 from vpec_vpecnet.dataset import Augment, PressureCrops, split_sequences
 from vpec_vpecnet.evaluate import eval_dataset, evaluate_model
 from vpec_vpecnet.model import FPN, build_model
@@ -58,6 +65,9 @@ class TrainConfig:
         nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         model_out: also write the deployable fp16 model here.
+        init: start from this checkpoint's weights (a bundled model, a released VPEC state dict,
+            an earlier run), with a fresh optimiser and learning-rate schedule; ignored when
+            resuming.
         time_limit_s: stop early (and save) after this many seconds of training.
     """
 
@@ -83,6 +93,7 @@ class TrainConfig:
     patch_contact: float = 0.7
     nonzero_weight: float = 1.0
     model_out: str | None = None
+    init: str | None = None
     time_limit_s: float | None = None
     show_progress: bool = True
     extra: dict[str, Any] = field(default_factory=dict)
@@ -146,6 +157,18 @@ def _stop(local: bool, distributed: bool, device: torch.device) -> bool:
     return bool(flag.item() > 0)
 
 
+def _init_weights(model: FPN, path: str) -> None:
+    """Copy a checkpoint's weights into ``model``; its architecture must be the same."""
+    src = model_from_checkpoint(read_checkpoint(path))
+    if model_config(src) != model_config(model) or src.variant != model.variant:
+        raise CheckpointError(
+            f"cannot start from {path}: it holds a {src.variant} model configured "
+            f"{model_config(src)}, this run trains a {model.variant} model configured "
+            f"{model_config(model)}"
+        )
+    model.load_state_dict(src.state_dict(), strict=True)
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
     world, rank, local = _dist_info()
@@ -184,6 +207,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     test_seqs = _gather_sequences(cfg.data, "test", gripper)
     val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
 
+    if cfg.init and not (cfg.resume and (out / "last.pt").is_file()):
+        _init_weights(model, cfg.init)
     model.to(device)
     opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
     start, history = 0, []

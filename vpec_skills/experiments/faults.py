@@ -201,40 +201,14 @@ class _Built:
     inner_driver: RobotDriver
 
 
-def lift_effort_limit(driver: RobotDriver, ceiling: float, default: float = 0.8) -> float:
-    """The lift effort fraction that trips at ``ceiling`` N of press force, where the driver
-    tells its full-scale efforts (``max_efforts()``, N); else ``default``. Pressing down
-    lowers the lift's effort from its idle (holding) value, so a positive idle effort is taken
-    off the limit.
-
-    The force ceiling is otherwise enforced on the *estimate* only; this makes the motor's
-    guarded contact enforce it too, so an estimate that reads low (bias, empty) cannot drive the
-    gripper into the table (the paper's failure mode).
-    """
-    fn = getattr(driver, "max_efforts", None)
-    try:
-        full = float(fn()["lift"]) if callable(fn) else math.nan
-    except Exception:
-        full = math.nan
-    if not (math.isfinite(full) and full > 0):
-        return default
-    try:
-        idle = max(0.0, float(driver.state().efforts.get("lift", 0.0)))
-    except Exception:
-        idle = 0.0
-    return float(min(default, max(0.02, ceiling / full - idle)))
-
-
 def skill_safety(cfg: CampaignConfig, skill: str, driver: RobotDriver) -> Safety:
     """The safety guard every campaign skill runs under."""
     timeout = {"make_contact": 8.0, "trace_path": 14.0, "grasp": 16.0}[skill]
-    lift = lift_effort_limit(driver, cfg.force_ceiling)
     return Safety(
         max_force=cfg.force_ceiling,
         timeout=timeout,
         max_identical_frames=cfg.max_identical_frames,
         call_timeout=cfg.call_timeout,
-        effort_limits={"lift": lift, "arm": 0.8, "base": 0.8},
     )
 
 

@@ -157,6 +157,11 @@ class Safety:
             looser than a limit the driver already has).
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
             hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
+        lift_from_force: tighten the lift's effort limit so that its guarded contact trips at
+            ``max_force`` N of press, where the driver tells the lift's full-scale effort
+            (:meth:`RobotDriver.max_efforts`). The ceiling is otherwise enforced on the estimate
+            only, so an estimate that reads low (bias, empty) could drive the gripper into the
+            table until the looser limit trips (the paper's failure mode).
     """
 
     max_force: float = 8.0
@@ -168,6 +173,7 @@ class Safety:
     )
     max_identical_frames: int | None = None
     call_timeout: float | None = 1.0
+    lift_from_force: bool = True
 
     def __post_init__(self) -> None:
         if not (self.max_force > 0 and self.timeout > 0 and self.stale_after > 0):
@@ -177,6 +183,26 @@ class Safety:
         for j, f in self.effort_limits.items():
             if not 0 < f <= 1:
                 raise InvalidInputError(f"effort limit for {j!r} must lie in (0, 1], got {f}")
+
+
+def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.8) -> float:
+    """The lift effort fraction that trips at ``max_force`` N of press, never above ``default``.
+
+    Uses the driver's full-scale lift effort (``max_efforts()["lift"]``, N); without it,
+    ``default``. Pressing down lowers the lift's effort from its idle (holding) value, so a
+    positive idle effort is taken off the limit.
+    """
+    try:
+        full = float(driver.max_efforts().get("lift", math.nan))
+    except Exception:
+        full = math.nan
+    if not (math.isfinite(full) and full > 0):
+        return default
+    try:
+        idle = max(0.0, float(driver.state().efforts.get("lift", 0.0)))
+    except Exception:
+        idle = 0.0
+    return float(min(default, max(0.02, max_force / full - idle)))
 
 
 @dataclass(frozen=True)
@@ -637,7 +663,10 @@ class Skill(abc.ABC, Generic[P]):
         assert self.ctx is not None
         drv = self.ctx.driver
         self._saved_limits = dict(drv.effort_limits())
-        for joint, frac in self.safety.effort_limits.items():
+        limits = dict(self.safety.effort_limits)
+        if self.safety.lift_from_force and "lift" in limits:
+            limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"])
+        for joint, frac in limits.items():
             if joint in self._saved_limits:
                 drv.set_effort_limit(joint, min(frac, self._saved_limits[joint]))  # type: ignore[arg-type]
 
