@@ -4,9 +4,10 @@ tests/test_skills_sim.py)."""
 from __future__ import annotations
 
 import pytest
-from fake_world import make_context
+from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
 
-from vpec_skills.skills import MakeContact, Reason, Status
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills import MakeContact, Reason, SkillContext, Status
 
 
 @pytest.mark.parametrize("controller", ["bangbang", "pi"])
@@ -39,6 +40,47 @@ def test_already_in_contact_regulates_down() -> None:
     assert w.force() == pytest.approx(6.0)
     r = MakeContact(target_force=2.0).run(ctx)
     assert r.succeeded and abs(w.force() - 2.0) <= 0.3
+
+
+def test_approach_holds_the_lift_while_the_estimate_is_missing() -> None:
+    w, _d, ctx = make_context(drop=set(range(5, 12)))
+    rows: list[tuple[bool, float]] = []
+    ctx.observers.append(lambda obs, row: rows.append((obs.pressure is None, w.lift)))
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.succeeded, r.message
+    blind = [z for missing, z in rows[:20] if missing]
+    assert len(blind) == 7
+    assert max(blind) - min(blind) <= w.lift_speed / w.rate + 1e-9
+    seeing = [z for missing, z in rows[12:20]]
+    assert seeing[0] - seeing[-1] > 0.001
+
+
+def _phantom_context(force: float) -> tuple[FakeWorld, SkillContext]:
+    """A gripper in the air whose estimator sees ``force`` N of pressure (a distractor)."""
+    w, ghost = FakeWorld(), FakeWorld()
+    ghost.lift = ghost.tip_length - force / ghost.stiffness
+    return w, SkillContext(FakeDriver(w), FakeCamera(w), FakeEstimator(ghost))
+
+
+def test_pressure_without_contact_is_not_success() -> None:
+    w, ctx = _phantom_context(3.0)
+    r = MakeContact(target_force=3.0).run(ctx)
+    assert r.status is Status.FAILED and r.reason is Reason.UNCONFIRMED, r.message
+    assert w.force() == 0.0 and r.metrics["felt_force"] == pytest.approx(0.0)
+
+
+def test_effort_check_can_be_turned_off_and_is_validated() -> None:
+    _w, ctx = _phantom_context(3.0)
+    assert MakeContact(target_force=3.0, effort_check=0.0).run(ctx).succeeded
+    with pytest.raises(InvalidInputError, match="effort_check"):
+        MakeContact(target_force=3.0, effort_check=1.5)
+
+
+def test_real_contact_is_confirmed_by_the_effort() -> None:
+    w, _d, ctx = make_context()
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.succeeded
+    assert r.metrics["felt_force"] == pytest.approx(w.force(), abs=0.05)
 
 
 NEAR_TABLE = {"gripper": "tendon", "sensor": False, "robot": {"height": 0.012, "gripper": 0.04}}

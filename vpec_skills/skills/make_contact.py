@@ -162,10 +162,15 @@ class MakeContactParams:
         tolerance: success band around it (N).
         max_force: safety ceiling (N).
         settle_time: frame time the force must stay within tolerance (s).
-        approach_speed: lift descent speed before contact (m/s).
+        approach_speed: lift descent speed before contact (m/s); the lift holds still on a
+            frame with no usable estimate, so a blind approach does not keep pressing.
         max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
         timeout: frame-time budget (s).
         force: how the lift regulates force.
+        effort_check: before success, the lift's own effort must account for at least this
+            fraction of the estimated force (where the driver tells the lift's full-scale
+            effort), so pressure seen on a distractor with the gripper in the air is not
+            taken for contact (UNCONFIRMED); 0 turns the check off.
     """
 
     target_force: float = 3.0
@@ -176,8 +181,11 @@ class MakeContactParams:
     max_descent: float = 0.15
     timeout: float = 30.0
     force: ForceParams = field(default_factory=ForceParams)
+    effort_check: float = 0.3
 
     def __post_init__(self) -> None:
+        if not 0 <= self.effort_check <= 1:
+            raise InvalidInputError(f"effort_check must lie in [0, 1], got {self.effort_check}")
         if not self.target_force > 0:
             raise InvalidInputError(f"target_force must be positive, got {self.target_force} N")
         if not self.tolerance > 0:
@@ -222,6 +230,8 @@ class MakeContact(Skill[MakeContactParams]):
         self._lift_contact: float | None = None
         self._t_in_band: float | None = None
         self._last_obs: Observation | None = None
+        self._effort0: float | None = None
+        self._felt: float | None = None
         self.phase = "approach"
 
     def _step(self, obs: Observation) -> _Outcome | None:
@@ -235,6 +245,7 @@ class MakeContact(Skill[MakeContactParams]):
         if self._lift0 is None:
             self._lift0 = lift
             reg.lift_ref = lift
+            self._effort0 = obs.robot.efforts.get("lift")
         if self.phase == "approach":
             if obs.state.contact:
                 self.phase = "regulate"
@@ -250,7 +261,11 @@ class MakeContact(Skill[MakeContactParams]):
                     )
                 dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
                 assert reg.lift_ref is not None
-                reg.lift_ref = max(reg.lift_ref - p.approach_speed * dt, lift - p.force.max_lead)
+                if obs.pressure is None:
+                    reg.lift_ref = max(reg.lift_ref, lift)
+                else:
+                    reg.lift_ref = max(reg.lift_ref - p.approach_speed * dt,
+                                       lift - p.force.max_lead)
                 self.command("lift", reg.lift_ref)
                 if self.ctx is not None:
                     self.ctx.annotate(target_force=p.target_force)
@@ -262,6 +277,13 @@ class MakeContact(Skill[MakeContactParams]):
             if self._t_in_band is None:
                 self._t_in_band = self.elapsed
             if self.elapsed - self._t_in_band >= p.settle_time:
+                self._felt = self._felt_force(obs)
+                if self._felt is not None and self._felt < p.effort_check * obs.state.force:
+                    return fail(
+                        Reason.UNCONFIRMED,
+                        f"the estimate says {obs.state.force:.2f} N but the lift's effort "
+                        f"accounts for {self._felt:.2f} N: pressure seen without contact?",
+                    )
                 return succeed(
                     f"force {obs.state.force:.2f} N held within {p.tolerance} N of "
                     f"{p.target_force} N for {p.settle_time} s"
@@ -269,6 +291,19 @@ class MakeContact(Skill[MakeContactParams]):
         else:
             self._t_in_band = None
         return None
+
+    def _felt_force(self, obs: Observation) -> float | None:
+        """The press (N) the lift's effort change since the start tells, where it can."""
+        if self.params.effort_check <= 0 or self.ctx is None or self._effort0 is None:
+            return None
+        try:
+            full = float(self.ctx.driver.max_efforts().get("lift", math.nan))
+        except Exception:
+            return None
+        now = obs.robot.efforts.get("lift")
+        if now is None or not (math.isfinite(full) and full > 0):
+            return None
+        return abs(now - self._effort0) * full
 
     def _metrics(self) -> dict[str, Metric]:
         p = self.params
@@ -282,6 +317,7 @@ class MakeContact(Skill[MakeContactParams]):
                 m["gt_force"] = obs.truth.force
                 m["gt_force_error"] = obs.truth.force - p.target_force
                 m["estimate_error"] = obs.state.force - obs.truth.force
+        m["felt_force"] = self._felt
         m["time_to_contact"] = self._t_contact
         m["contact_lift"] = self._lift_contact
         m["stiffness"] = reg.stiffness if reg is not None else None
