@@ -3,8 +3,10 @@
 The paper found its objects by colour thresholding. This detector thresholds the frame in HSV
 (OpenCV: H 0-179, S and V 0-255), opens and closes the mask, drops the gripper's own pixels
 (large components of dark or flexure-grey pixels - suction cups, flexures, wrist - and anything
-touching them, plus an optional caller-given exclusion mask), labels the connected components
-and returns the blobs whose size fits, best first, each with its centroid, box and mask.
+touching them, plus an optional caller-given exclusion mask; a large dark component clear of the
+image border whose surface area fits the object's footprint is the object, e.g. an AA battery),
+labels the connected components and returns the blobs whose size fits, best first, each with
+its centroid, box and mask.
 
 When the frame has a surface homography and the object's size is known (every preset knows it),
 blobs are scored by how well their area *on the surface* matches the object's footprint, which
@@ -220,15 +222,32 @@ class ColorDetector(ObjectDetector):
             self._area_cache = (key[0], key[1], pixel_area_map(frame.homography, w, h))
         return self._area_cache[2]
 
-    def gripper_mask(self, image_rgb: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+    def gripper_mask(
+        self, image_rgb: npt.ArrayLike, areas: FloatArray | None = None
+    ) -> npt.NDArray[np.bool_]:
         """Pixels taken to be the gripper: large components of dark or flexure-coloured pixels
-        (suction cups joined to their flexures, the wrist), dilated by the margin."""
+        (suction cups joined to their flexures, the wrist), dilated by the margin.
+
+        With per-pixel surface ``areas`` and a known footprint, a large component that lies
+        clear of the image border (the robot enters the view from outside it) and whose surface
+        area fits the object's footprint is the object, not the gripper (an AA battery).
+        """
         dark = hsv_mask(image_rgb, self.gripper_ranges).astype(np.uint8)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+        H, W = dark.shape
+        want = self.area_m2
         big = np.zeros(dark.shape, bool)
         for i in range(1, n):
-            if stats[i, cv2.CC_STAT_AREA] >= self.gripper_min_area_px:
-                big |= lab == i
+            if stats[i, cv2.CC_STAT_AREA] < self.gripper_min_area_px:
+                continue
+            comp = lab == i
+            x, y, w, h = (int(stats[i, k]) for k in range(4))
+            inside = x > 0 and y > 0 and x + w < W and y + h < H
+            if inside and areas is not None and want is not None and want > 0:
+                ratio = float(areas[comp].sum()) / want
+                if 1 / self.area_tolerance <= ratio <= self.area_tolerance:
+                    continue
+            big |= comp
         if self.gripper_margin_px > 0 and big.any():
             k = 2 * self.gripper_margin_px + 1
             big = cv2.dilate(big.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
@@ -260,8 +279,8 @@ class ColorDetector(ObjectDetector):
         n, lab, stats, cents = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
         if n <= 1:
             return []
-        grip = self.gripper_mask(frame.image) if self.exclude_gripper else None
         areas = self._areas(frame)
+        grip = self.gripper_mask(frame.image, areas) if self.exclude_gripper else None
         want = self.area_m2
         cands: list[tuple[float, Detection]] = []
         for i in range(1, n):
@@ -269,8 +288,6 @@ class ColorDetector(ObjectDetector):
             if not self.min_area_px <= a_px <= self.max_area_px:
                 continue
             blob = lab == i
-            if grip is not None and a_px >= self.gripper_min_area_px and self.ranges_are_dark:
-                continue
             if grip is not None and (blob & grip).any():
                 continue
             score = min(1.0, a_px / 200.0)

@@ -53,6 +53,16 @@ def test_dark_card_told_from_the_dark_cup_by_surface_area() -> None:
     assert dets[0].centroid == pytest.approx((157, 145), abs=0.5)
 
 
+def test_a_large_dark_object_is_not_taken_for_the_gripper() -> None:
+    img = np.full((200, 300, 3), 235, np.uint8)
+    cv2.rectangle(img, (40, 150), (89, 163), (20, 20, 25), -1)  # AA battery, 50 x 14 mm
+    cv2.rectangle(img, (150, 0), (199, 13), (20, 20, 25), -1)  # as big, but entering the view
+    cv2.rectangle(img, (200, 60), (280, 140), (45, 45, 50), -1)  # a cup far too big
+    dets = ColorDetector(preset="aa_battery").detect(Frame(img, 0.0, homography=HOM))
+    assert len(dets) == 1
+    assert dets[0].centroid == pytest.approx((64.5, 156.5), abs=0.5)
+
+
 def test_size_filter_uses_the_homography() -> None:
     far = HOM.copy()
     far[:2] *= 0.5  # half the pixels per metre: the same blob covers 4x the surface
