@@ -74,7 +74,7 @@ PRESETS: dict[str, Preset] = {
     "binder_clip": Preset((((0, 0, 0), (179, 60, 130)),), (0.025, 0.024), reliable=False),
     "cable_segment": Preset((DARK,), (0.082, 0.004)),
     "screw": Preset((((0, 0, 60), (179, 15, 200)),), (0.032, 0.009), reliable=False),
-    "tape_roll": Preset((((15, 2, 246), (40, 40, 255)),), (0.036, 0.036), True, reliable=False),
+    "tape_roll": Preset((((15, 24, 226), (40, 70, 255)),), (0.036, 0.036), True, reliable=False),
     "distractor_block": Preset((((100, 150, 60), (130, 255, 255)),), (0.03, 0.02)),
     "distractor_ball": Preset((((20, 150, 80), (32, 255, 255)),), (0.02, 0.02), round=True),
 }
