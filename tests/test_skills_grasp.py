@@ -2,10 +2,23 @@
 
 from __future__ import annotations
 
-import pytest
-from fake_world import make_context
+from dataclasses import dataclass
 
+import pytest
+from fake_world import FakeWorld, make_context
+
+from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import GraspSmallObject, Reason, Status
+
+
+@dataclass
+class _PushingTips(FakeWorld):
+    """Closing fingertips dip toward the table (the tendon gripper's arc): ``dip`` m per m."""
+
+    dip: float = 0.2
+
+    def tip_z(self) -> float:
+        return super().tip_z() - self.dip * max(0.0, 0.030 - self.aperture)
 
 
 def test_grasp_lifts_and_holds() -> None:
@@ -81,3 +94,23 @@ def test_sim_grasp_thin_objects(kind: str) -> None:
     assert r.succeeded, r.message
     gt = drv.ground_truth()
     assert gt.held[kind] and gt.objects[kind][2] > 0.03
+
+
+def test_closing_is_paced_so_the_lift_takes_up_the_push() -> None:
+    def grasp(close_speed: float | None) -> tuple[Reason, float]:
+        w, _d, ctx = make_context(_PushingTips(grip_speed=0.2, lift_speed=0.01, dip=0.6))
+        peak: list[float] = []
+        ctx.observers.append(lambda obs, row: peak.append(w.force()))
+        r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, max_force=6.0,
+                             close_speed=close_speed).run(ctx)
+        return r.reason, max(peak)
+
+    reason, peak = grasp(0.03)
+    assert reason is Reason.OK and peak < 3.5
+    reason, peak = grasp(None)
+    assert reason in (Reason.EFFORT_LIMIT, Reason.FORCE_LIMIT) and peak > 5.0
+
+
+def test_close_speed_must_be_positive() -> None:
+    with pytest.raises(InvalidInputError, match="close_speed"):
+        GraspSmallObject(close_speed=0.0)

@@ -63,6 +63,10 @@ class GraspParams:
         detect_frames: frames to look for the object before NO_OBJECT.
         contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
         close_timeout: frame time allowed for the gripper to close (s).
+        close_speed: rate (m/s) at which the commanded aperture closes; it advances only while
+            the force stays below ``force + 2 * force_tolerance``, so the lift can take up the
+            push of the closing fingertips on the table (None = command the final aperture at
+            once).
         redetect: refresh the centroid while the gripper is still far from it.
         probe: probing parameters.
         force_params: lift regulation.
@@ -89,6 +93,7 @@ class GraspParams:
     detect_frames: int = 10
     contact_lost_time: float = 0.6
     close_timeout: float = 6.0
+    close_speed: float | None = 0.03
     redetect: bool = True
     probe: ProbeParams = field(default_factory=ProbeParams)
     force_params: ForceParams = field(default_factory=ForceParams)
@@ -99,6 +104,8 @@ class GraspParams:
             raise InvalidInputError("force, radius and lift_height must be > 0, hold_time >= 0")
         if self.force + self.force_tolerance >= self.max_force:
             raise InvalidInputError("force + force_tolerance must stay below max_force")
+        if self.close_speed is not None and not self.close_speed > 0:
+            raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
 
 
 class GraspSmallObject(Skill[GraspParams]):
@@ -157,6 +164,8 @@ class GraspSmallObject(Skill[GraspParams]):
         self._lift_goal: float | None = None
         self._servo_error: float | None = None
         self._closed_aperture: float | None = None
+        self._ap_goal = 0.0
+        self._ap_cmd: float | None = None
         self._gt_held: bool | None = None
         self._last_obs: Observation | None = None
         if p.open_aperture is not None:
@@ -295,7 +304,10 @@ class GraspSmallObject(Skill[GraspParams]):
                 self._q_ref = q.copy()
                 self._enter("close")
                 lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0] if self.ctx else 0
-                self.command("gripper", p.close_aperture if p.close_aperture is not None else lo)
+                self._ap_goal = p.close_aperture if p.close_aperture is not None else lo
+                self._ap_cmd = obs.robot.positions.get("gripper") if p.close_speed else None
+                if self._ap_cmd is None:
+                    self.command("gripper", self._ap_goal)
                 return None
         else:
             self._within = 0
@@ -320,8 +332,15 @@ class GraspSmallObject(Skill[GraspParams]):
         if ap is None:
             return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
         self._apertures.append(ap)
+        done = True
+        if self._ap_cmd is not None and p.close_speed is not None:
+            if self._ap_cmd > self._ap_goal and obs.state.force < p.force + 2 * p.force_tolerance:
+                dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+                self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
+                self.command("gripper", self._ap_cmd)
+            done = self._ap_cmd <= self._ap_goal or ap > self._ap_cmd + 1e-3
         recent = self._apertures[-6:]
-        settled = len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
+        settled = done and len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
         if settled or self.elapsed - self._t_phase > p.close_timeout:
             self._closed_aperture = ap
             if p.min_held_aperture is not None and ap <= p.min_held_aperture:
