@@ -137,6 +137,7 @@ class EvaluateCommand(Command):
             raise InvalidInputError("no bundled models and no --model given")
         device = pick_device(args.device)
         rows: dict[str, dict[str, Any]] = {}
+        fresh: dict[str, Path] = {}
         with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
             for spec in models:
                 path = bundled_path(spec, args.variant) if spec in GRIPPERS else Path(spec)
@@ -148,16 +149,18 @@ class EvaluateCommand(Command):
                 if args.data:
                     seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
                 else:
-                    per = max(1, -(-args.frames // (4 * args.sequences)))
-                    root = fresh_heldout(gripper, Path(tmp) / gripper, args.sequences, per,
-                                         args.seed)
-                    seqs = split_sequences(root, "test", gripper)
+                    if gripper not in fresh:
+                        per = max(1, -(-args.frames // (4 * args.sequences)))
+                        fresh[gripper] = fresh_heldout(gripper, Path(tmp) / gripper,
+                                                       args.sequences, per, args.seed)
+                    seqs = split_sequences(fresh[gripper], "test", gripper)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
                                      show_progress=not args.json)
                 if args.figures:
                     save_figures(model, ds, gripper, args.figures)
-                rows[gripper] = {**res, "model": str(path), "sequences": len(seqs),
+                key = gripper if gripper not in rows else f"{gripper} ({path.name})"
+                rows[key] = {**res, "gripper": gripper, "model": str(path), "sequences": len(seqs),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}
         if args.json:

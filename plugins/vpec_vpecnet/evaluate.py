@@ -95,19 +95,20 @@ def meets_table_i(result: dict[str, float], gripper: str) -> dict[str, bool]:
 
 def format_table(rows: dict[str, dict[str, Any]]) -> str:
     """A plain-text table of results per gripper beside the paper's Table I."""
-    head = f"{'gripper':<10} {'':<6} {'frames':>7} {'temp.acc':>9} {'cont.IoU':>9} " \
+    width = max([10, *(len(g) for g in rows)])
+    head = f"{'gripper':<{width}} {'':<6} {'frames':>7} {'temp.acc':>9} {'cont.IoU':>9} " \
            f"{'vol.IoU':>9} {'MAE (Pa)':>9}"
     lines = [head, "-" * len(head)]
     for g, r in rows.items():
         lines.append(
-            f"{g:<10} {'ours':<6} {int(r.get('frames', 0)):>7} "
+            f"{g:<{width}} {'ours':<6} {int(r.get('frames', 0)):>7} "
             f"{100 * r['temporal_accuracy']:>8.1f}% {100 * r['contact_iou']:>8.1f}% "
             f"{100 * r['volumetric_iou']:>8.1f}% {r['mae_pa']:>9.1f}"
         )
-        ref = PAPER_TABLE_I.get(g)
+        ref = PAPER_TABLE_I.get(str(r.get("gripper", g)))
         if ref:
             lines.append(
-                f"{'':<10} {'paper':<6} {'':>7} {100 * ref['temporal_accuracy']:>8.1f}% "
+                f"{'':<{width}} {'paper':<6} {'':>7} {100 * ref['temporal_accuracy']:>8.1f}% "
                 f"{100 * ref['contact_iou']:>8.1f}% {100 * ref['volumetric_iou']:>8.1f}% "
                 f"{ref['mae_pa']:>9.1f}"
             )
