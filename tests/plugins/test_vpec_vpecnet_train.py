@@ -11,6 +11,8 @@ from vpec_vpecnet.estimator import VpecNetEstimator
 from vpec_vpecnet.train import TrainConfig, lr_at, train
 from vpecnet_synthetic import make_sequences
 
+from vpec_skills.errors import CheckpointError
+
 
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
@@ -44,6 +46,16 @@ def test_resume_continues_from_the_last_step(data: Path, tmp_path: Path) -> None
     s = train(_cfg(data, out, 8, augment=False, resume=True))
     assert s["steps"] == 8
     assert torch.load(out / "last.pt", weights_only=True)["step"] == 8
+
+
+def test_init_warm_starts_from_a_checkpoint(data: Path, tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    first = train(_cfg(data, tmp_path / "a", 40))
+    warm = train(_cfg(data, tmp_path / "b", 3, init=first["model"]))
+    assert warm["first_loss"] < 0.7 * first["first_loss"]
+    with pytest.raises(CheckpointError, match="cannot start from"):
+        train(TrainConfig(data=[str(data)], out=str(tmp_path / "c"), steps=1, batch_size=2,
+                          val_every=0, show_progress=False, init=first["model"]))
 
 
 def test_learning_rate_drops_after_a_sixth() -> None:
