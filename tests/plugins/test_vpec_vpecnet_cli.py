@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import cv2
@@ -27,6 +28,13 @@ def test_train_evaluate_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[s
     rows = json.loads(capsys.readouterr().out)
     assert set(rows["tendon"]) >= {"temporal_accuracy", "contact_iou", "volumetric_iou",
                                    "mae_pa", "meets_paper"}
+
+    other = tmp_path / "other.pt"
+    shutil.copy(summary["model"], other)
+    assert main(["evaluate", "--model", summary["model"], "--model", str(other),
+                 "--data", str(data)]) == 0
+    table = capsys.readouterr().out
+    assert "tendon (other.pt)" in table and table.count("paper") == 2
 
     seq = data / "seq0"
     r = SequenceReader(seq)
