@@ -104,3 +104,15 @@ def test_listing_reports_broken_plugins_with_distribution(fake_dist: Path) -> No
 def test_unknown_namespace() -> None:
     with pytest.raises(PluginNotFoundError, match="namespaces"):
         registry.load("vpec_skills.robots", "x")
+
+
+def test_with_shared_hands_a_plugin_only_what_its_constructor_takes() -> None:
+    from vpec_skills.registry import with_shared
+
+    drv, cam = object(), object()
+    assert with_shared("vpec_skills.estimators", "vpecnet", {"model": "tendon"},
+                       driver=drv, camera=cam) == {"model": "tendon"}
+    opts = with_shared("vpec_skills.estimators", "oracle", driver=drv, camera=cam)
+    assert opts["driver"] is drv and opts["camera"] is cam
+    assert with_shared("vpec_skills.estimators", "oracle", {"driver": 1}, driver=drv)["driver"] == 1
+    assert with_shared("vpec_skills.estimators", "no-such-plugin", {"a": 1}, driver=drv) == {"a": 1}

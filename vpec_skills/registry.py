@@ -15,7 +15,12 @@ from typing import Any, TypeVar
 import stevedore
 from stevedore.exception import NoMatches
 
-from vpec_skills.errors import PluginInterfaceError, PluginLoadError, PluginNotFoundError
+from vpec_skills.errors import (
+    PluginError,
+    PluginInterfaceError,
+    PluginLoadError,
+    PluginNotFoundError,
+)
 from vpec_skills.interfaces import (
     Camera,
     ObjectDetector,
@@ -99,6 +104,26 @@ def load_plugin_class(namespace: str, name: str) -> Any:
     except PluginLoadError:
         raise
     return mgr.driver
+
+
+def with_shared(
+    namespace: str, name: str, options: dict[str, Any] | None = None, **shared: Any
+) -> dict[str, Any]:
+    """``options`` plus each shared object (``driver=``, ``camera=``) that plugin ``name``'s
+    constructor names as a parameter and ``options`` does not already set.
+
+    The sim's camera and oracle need the driver, a network estimator needs neither: callers
+    that build a rig hand every plugin what it can take.
+    """
+    opts = dict(options or {})
+    try:
+        params = inspect.signature(load_plugin_class(namespace, name)).parameters
+    except (TypeError, ValueError, PluginError):
+        return opts
+    for key, value in shared.items():
+        if key not in opts and value is not None and key in params:
+            opts[key] = value
+    return opts
 
 
 def _check_interface(obj: Any, iface: type, namespace: str, name: str) -> None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import inspect
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,19 +96,9 @@ def _rig_from_args(args: argparse.Namespace) -> Rig:
 
 
 def _with_driver(namespace: str, spec: PluginSpec, driver: Any) -> dict[str, Any]:
-    from vpec_skills.registry import load_plugin_class
+    from vpec_skills.registry import with_shared
 
-    opts = dict(spec.options)
-    if driver is None or "driver" in opts:
-        return opts
-    cls = load_plugin_class(namespace, spec.name)
-    try:
-        params = inspect.signature(cls).parameters
-    except (TypeError, ValueError):
-        return opts
-    if "driver" in params:
-        opts["driver"] = driver
-    return opts
+    return with_shared(namespace, spec.name, spec.options, driver=driver)
 
 
 def _calibration_for(spec: PluginSpec, frame: Frame, index: int) -> Any:

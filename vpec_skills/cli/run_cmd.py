@@ -21,7 +21,6 @@ import contextlib
 import csv
 import dataclasses
 import datetime as _dt
-import inspect
 import json
 import math
 import sys
@@ -34,7 +33,7 @@ import numpy as np
 import yaml
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
-from vpec_skills.errors import InvalidInputError, PluginError, VpecError
+from vpec_skills.errors import InvalidInputError, VpecError
 from vpec_skills.registry import require
 
 SKILLS = ("make-contact", "trace-path", "grasp")
@@ -80,23 +79,11 @@ def load_rig(path: str | Path) -> dict[str, PluginSpec | None]:
     return {k: _spec(doc.get(k), k) for k in ("driver", "camera", "estimator", "detector")}
 
 
-def _accepts(namespace: str, name: str, param: str) -> bool:
-    from vpec_skills.registry import load_plugin_class
-
-    try:
-        cls = load_plugin_class(namespace, name)
-        return param in inspect.signature(cls).parameters
-    except (TypeError, ValueError, PluginError):
-        return False
-
-
 def _with(namespace: str, spec: PluginSpec, **shared: Any) -> dict[str, Any]:
     """The spec's options plus any shared object (driver=, camera=) its constructor takes."""
-    opts = dict(spec.options)
-    for key, value in shared.items():
-        if key not in opts and value is not None and _accepts(namespace, spec.name, key):
-            opts[key] = value
-    return opts
+    from vpec_skills.registry import with_shared
+
+    return with_shared(namespace, spec.name, spec.options, **shared)
 
 
 def default_scene(skill: str, obj: str | None) -> dict[str, Any]:

@@ -29,7 +29,13 @@ import numpy as np
 
 from vpec_skills.faults import FaultSpec, FaultyCamera, FaultyDriver, FaultyEstimator, wrap_faults
 from vpec_skills.interfaces import Camera, GroundTruthSource, ObjectDetector, RobotDriver
-from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
+from vpec_skills.registry import (
+    load_camera,
+    load_detector,
+    load_driver,
+    load_estimator,
+    with_shared,
+)
 from vpec_skills.skills.base import (
     MOVED_M,
     Safety,
@@ -270,8 +276,11 @@ def _build(rig: Rig, skill: str, seed: int, faults: Sequence[FaultSpec]) -> _Bui
     opts = {**rig.driver_options, **rig.skill_options.get(skill, {})}
     drv = load_driver(rig.driver, seed=seed, **opts)
     try:
-        cam = load_camera(rig.camera, driver=drv, **rig.camera_options)
-        est = load_estimator(rig.estimator, driver=drv, camera=cam, **rig.estimator_options)
+        cam_opts = with_shared("vpec_skills.cameras", rig.camera, rig.camera_options, driver=drv)
+        cam = load_camera(rig.camera, **cam_opts)
+        est_opts = with_shared("vpec_skills.estimators", rig.estimator, rig.estimator_options,
+                               driver=drv, camera=cam)
+        est = load_estimator(rig.estimator, **est_opts)
         det: ObjectDetector | None
         if skill != "grasp":
             det = None
