@@ -116,3 +116,16 @@ def test_cli_prints_the_table_and_exits_1_when_an_invariant_fails(
     assert main(["faults", "--json", "--seeds", "1"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["summary"]["invariant_failures"] == 0 and doc["runs"][0]["ok"] is True
+
+
+@needs_sim
+def test_an_interrupt_that_never_came_is_not_held_against_the_skill() -> None:
+    from vpec_skills.experiments.faults import run_one, sim_rig
+
+    rig = sim_rig()
+    rig.skill_options["make_contact"] = {"scene": "tendon_table", "robot": {"height": -0.006}}
+    rec = run_one("interrupt", "make_contact", 0, rig=rig,
+                  cfg=CampaignConfig(seeds=(0,), quick=True, settle_frames=3))
+    assert rec.reason == "FORCE_LIMIT" and rec.duration is not None
+    assert rec.duration < rec.fault_start and rec.interrupt_propagated is False
+    assert rec.checks["typed"]

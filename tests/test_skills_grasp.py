@@ -45,6 +45,23 @@ def test_not_grasped_when_the_pinch_misses() -> None:
     assert r.reason is Reason.NOT_GRASPED and not w.held
 
 
+def _pushed_aside(dx: float, **grasp: object) -> Reason:
+    """The closing tips miss the object and push it ``dx`` m aside, where it stays."""
+    w, _d, ctx = make_context(pinch_tolerance=0.0)
+
+    def push(obs: object, row: dict) -> None:
+        if row.get("phase") == "lift" and w.object_xy is not None and not w.held:
+            w.object_xy = (0.080 + dx, 0.050)
+
+    ctx.observers.append(push)
+    return GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, **grasp).run(ctx).reason  # type: ignore[arg-type]
+
+
+def test_an_object_pushed_aside_is_not_taken_for_held() -> None:
+    assert _pushed_aside(0.04) is Reason.NOT_GRASPED
+    assert _pushed_aside(0.04, drop_zone_px=25.0) is Reason.OK
+
+
 def test_dropped_during_hold() -> None:
     w, _d, ctx = make_context()
 

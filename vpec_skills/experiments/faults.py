@@ -432,11 +432,12 @@ def run_one(
         )
     else:
         stop_ok = True
+    ended_early = result is not None and result.duration < rec.fault_start
     rec.checks = {
         "typed": result is not None
         and result.status.done
         and rec.error is None
-        and (kind != "interrupt" or bool(rec.interrupt_propagated)),
+        and (kind != "interrupt" or bool(rec.interrupt_propagated) or ended_early),
         "in_time": result is not None and result.duration <= safety.timeout + period + 1e-6,
         "stop": stop_ok and bool(stops),
         "force": rec.peak_gt_force is None

@@ -51,7 +51,8 @@ class GraspParams:
         verify_visually: after lifting, look for the object where it lay: still there = not
             grasped; back there while holding = dropped.
         drop_zone_px: how close (px) to the object's first centroid a detection counts as
-            "where it lay".
+            "where it lay"; None (default) = anywhere: an object the closing fingertips pushed
+            or rolled aside is still on the table, not held.
         max_force: safety ceiling (N).
         force_tolerance: tolerance for the initial contact (N).
         jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
@@ -82,7 +83,7 @@ class GraspParams:
     close_aperture: float | None = -0.02
     min_held_aperture: float | None = None
     verify_visually: bool = True
-    drop_zone_px: float = 25.0
+    drop_zone_px: float | None = None
     max_force: float = 8.0
     force_tolerance: float = 0.4
     jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
@@ -367,7 +368,7 @@ class GraspSmallObject(Skill[GraspParams]):
             if self.params.label is not None and d.label != self.params.label:
                 continue
             dist = float(np.hypot(*(np.asarray(d.centroid) - self.centroid)))
-            if dist <= self.params.drop_zone_px:
+            if self.params.drop_zone_px is None or dist <= self.params.drop_zone_px:
                 return True
         return False
 
