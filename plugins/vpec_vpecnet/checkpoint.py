@@ -14,6 +14,7 @@ from typing import Any
 import torch
 
 from vpec_skills.errors import CheckpointError
+from vpec_skills.types import GRIPPERS
 from vpec_vpecnet.model import FPN, LIGHT_CONFIG, VARIANTS, build_model
 
 FORMAT = "vpecnet"
@@ -23,6 +24,11 @@ MODELS_DIR = Path(__file__).resolve().parent / "models"
 def bundled_path(gripper: str, variant: str = "light") -> Path:
     """Where the bundled model for ``gripper`` / ``variant`` lies."""
     return MODELS_DIR / f"{gripper}_{variant}.pt"
+
+
+def model_path(spec: str, variant: str = "light") -> Path:
+    """A checkpoint named by gripper (the bundled model) or by path."""
+    return bundled_path(spec, variant) if spec in GRIPPERS else Path(spec).expanduser()
 
 
 def bundled_models() -> list[Path]:

@@ -120,7 +120,7 @@ class EvaluateCommand(Command):
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
-        from vpec_vpecnet.checkpoint import bundled_path, load_model
+        from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
@@ -140,7 +140,7 @@ class EvaluateCommand(Command):
         fresh: dict[str, Path] = {}
         with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
             for spec in models:
-                path = bundled_path(spec, args.variant) if spec in GRIPPERS else Path(spec)
+                path = model_path(spec, args.variant)
                 model, ck = load_model(path)
                 model.to(device)
                 gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)

@@ -24,13 +24,13 @@ from torch.utils.data import DataLoader, Sampler
 
 from vpec_skills.cli.base import progress
 from vpec_skills.errors import CheckpointError, InvalidInputError
-from vpec_skills.types import GRIPPERS, check_gripper
+from vpec_skills.types import check_gripper
 from vpec_vpecnet.checkpoint import (
     FORMAT,
     atomic_save,
-    bundled_path,
     model_config,
     model_from_checkpoint,
+    model_path,
     read_checkpoint,
     save_model,
 )
@@ -161,9 +161,7 @@ def _stop(local: bool, distributed: bool, device: torch.device) -> bool:
 def _init_weights(model: FPN, path: str) -> None:
     """Copy a checkpoint's (or a bundled model's, by gripper name) weights into ``model``; its
     architecture must be the same."""
-    if path in GRIPPERS:
-        path = str(bundled_path(path, model.variant))
-    src = model_from_checkpoint(read_checkpoint(path))
+    src = model_from_checkpoint(read_checkpoint(model_path(path, model.variant)))
     if model_config(src) != model_config(model) or src.variant != model.variant:
         raise CheckpointError(
             f"cannot start from {path}: it holds a {src.variant} model configured "

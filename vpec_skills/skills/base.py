@@ -186,18 +186,24 @@ class Safety:
                 raise InvalidInputError(f"effort limit for {j!r} must lie in (0, 1], got {f}")
 
 
-def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.8) -> float:
-    """The lift effort fraction that trips at ``max_force`` N of press, never above ``default``.
-
-    Uses the driver's full-scale lift effort (``max_efforts()["lift"]``, N); without it,
-    ``default``. Pressing down lowers the lift's effort from its idle (holding) value, so a
-    positive idle effort is taken off the limit.
-    """
+def lift_full_effort(driver: RobotDriver) -> float | None:
+    """The lift's full-scale effort (N) as the driver tells it (``max_efforts()``), else None."""
     try:
         full = float(driver.max_efforts().get("lift", math.nan))
     except Exception:
-        full = math.nan
-    if not (math.isfinite(full) and full > 0):
+        return None
+    return full if math.isfinite(full) and full > 0 else None
+
+
+def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.8) -> float:
+    """The lift effort fraction that trips at ``max_force`` N of press, never above ``default``.
+
+    Uses the driver's full-scale lift effort (:func:`lift_full_effort`); without it,
+    ``default``. Pressing down lowers the lift's effort from its idle (holding) value, so a
+    positive idle effort is taken off the limit.
+    """
+    full = lift_full_effort(driver)
+    if full is None:
         return default
     try:
         idle = max(0.0, float(driver.state().efforts.get("lift", 0.0)))

@@ -29,6 +29,7 @@ from vpec_skills.skills.base import (
     Skill,
     _Outcome,
     fail,
+    lift_full_effort,
     succeed,
 )
 
@@ -296,12 +297,9 @@ class MakeContact(Skill[MakeContactParams]):
         """The press (N) the lift's effort change since the start tells, where it can."""
         if self.params.effort_check <= 0 or self.ctx is None or self._effort0 is None:
             return None
-        try:
-            full = float(self.ctx.driver.max_efforts().get("lift", math.nan))
-        except Exception:
-            return None
+        full = lift_full_effort(self.ctx.driver)
         now = obs.robot.efforts.get("lift")
-        if now is None or not (math.isfinite(full) and full > 0):
+        if now is None or full is None:
             return None
         return abs(now - self._effort0) * full
 
