@@ -77,6 +77,8 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
 def model_from_checkpoint(ck: dict[str, Any]) -> FPN:
     """Build the model a checkpoint describes and load its weights strictly (as float32)."""
     cfg = {k: v for k, v in dict(ck.get("config") or {}).items() if k in LIGHT_CONFIG}
+    if ck["variant"] == "light":
+        cfg.setdefault("fine_channels", 0)
     model = build_model(ck["variant"], **(cfg if ck["variant"] == "light" else {}))
     sd = {k: v.float() if v.is_floating_point() else v for k, v in ck["state_dict"].items()}
     try:
@@ -113,6 +115,7 @@ def model_config(model: FPN) -> dict[str, Any]:
         "dropout": float(dec.dropout.p),
         "gn_groups": int(dec.seg_blocks[3].block[0].block[1].num_groups),
         "input_size": list(model.input_size),
+        "fine_channels": model.fine.hidden if model.fine is not None else 0,
     }
 
 

@@ -45,6 +45,8 @@ class TrainCommand(Command):
         parser.add_argument("--seed", type=int, default=0)
         parser.add_argument("--no-augment", action="store_true")
         parser.add_argument("--input-size", type=_size, help="light variant input, e.g. 240x192")
+        parser.add_argument("--fine-channels", type=int, help="light variant: width of the "
+                            "block that brings logits to 1/2 resolution (0: the 1/4 layout)")
         parser.add_argument("--patch", type=_size, help="train on WxH windows of each crop "
                             "(e.g. 128x96: a cheaper step on a CPU)")
         parser.add_argument("--patch-contact", type=float, default=0.7,
@@ -66,6 +68,7 @@ class TrainCommand(Command):
             val_frames=args.val_frames, ckpt_every=args.ckpt_every, resume=args.resume,
             device=args.device, threads=args.threads, workers=args.workers, seed=args.seed,
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
+            fine_channels=args.fine_channels,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,

@@ -61,6 +61,8 @@ class TrainConfig:
         seed: seeds the batches and the augmentation.
         augment: use the training augmentation.
         input_size: (width, height) override of the light variant's input size.
+        fine_channels: the light variant's fine block width (0: logits at 1/4 resolution, the
+            first layout); default the current layout's.
         patch: train on (width, height) windows of each augmented crop (a cheaper step).
         patch_contact: probability that a window is centred near a pressed taxel.
         nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
@@ -90,6 +92,7 @@ class TrainConfig:
     seed: int = 0
     augment: bool = True
     input_size: tuple[int, int] | None = None
+    fine_channels: int | None = None
     patch: tuple[int, int] | None = None
     patch_contact: float = 0.7
     nonzero_weight: float = 1.0
@@ -159,16 +162,24 @@ def _stop(local: bool, distributed: bool, device: torch.device) -> bool:
 
 
 def _init_weights(model: FPN, path: str) -> None:
-    """Copy a checkpoint's (or a bundled model's, by gripper name) weights into ``model``; its
-    architecture must be the same."""
+    """Copy a checkpoint's (or a bundled model's, by gripper name) weights into ``model``.
+
+    The architecture must be the same, except that a light model without the fine block may
+    start a run of one with it: the block starts as the identity, so training begins from the
+    source model's own predictions.
+    """
     src = model_from_checkpoint(read_checkpoint(model_path(path, model.variant)))
-    if model_config(src) != model_config(model) or src.variant != model.variant:
+    a, b = model_config(src), model_config(model)
+    grows_fine = a.get("fine_channels") == 0 and {**a, "fine_channels": b.get("fine_channels")} == b
+    if src.variant != model.variant or (a != b and not grows_fine):
         raise CheckpointError(
             f"cannot start from {path}: it holds a {src.variant} model configured "
-            f"{model_config(src)}, this run trains a {model.variant} model configured "
-            f"{model_config(model)}"
+            f"{a}, this run trains a {model.variant} model configured {b}"
         )
-    model.load_state_dict(src.state_dict(), strict=True)
+    missing, unexpected = model.load_state_dict(src.state_dict(), strict=not grows_fine)
+    if unexpected or any(not k.startswith("fine.") for k in missing):
+        raise CheckpointError(f"cannot start from {path}: keys missing {missing[:3]}, "
+                              f"unexpected {unexpected[:3]}")
 
 
 def train(cfg: TrainConfig) -> dict[str, Any]:
@@ -197,6 +208,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     overrides: dict[str, Any] = {}
     if cfg.input_size and cfg.variant == "light":
         overrides["input_size"] = tuple(cfg.input_size)
+    if cfg.fine_channels is not None and cfg.variant == "light":
+        overrides["fine_channels"] = int(cfg.fine_channels)
     model: FPN = build_model(cfg.variant, **overrides)
     train_seqs = _gather_sequences(cfg.data, "train", cfg.gripper)
     if not train_seqs:

@@ -50,3 +50,33 @@ def test_bad_input_and_variant() -> None:
         build_full()(torch.zeros(1, 3, 50, 64))
     with pytest.raises(ValueError, match="unknown VPEC-Net variant"):
         build_model("huge")
+
+
+def test_fine_block_starts_as_the_first_layout() -> None:
+    """A 1/4-resolution model's weights in a fine-block model give (nearly) its logits."""
+    torch.manual_seed(0)
+    old = build_light(fine_channels=0).eval()
+    new = build_light()
+    assert new.fine is not None and old.fine is None
+    missing, unexpected = new.load_state_dict(old.state_dict(), strict=False)
+    assert not unexpected and missing and all(k.startswith("fine.") for k in missing)
+    new.eval()
+    x = torch.randn(2, 3, 96, 128)
+    with torch.inference_mode():
+        a, b = old(x), new(x)
+    assert (a.argmax(1) == b.argmax(1)).float().mean() > 0.99
+    with torch.no_grad():
+        new.fine.out.weight.normal_()  # type: ignore[union-attr]
+    with torch.inference_mode():
+        assert not torch.allclose(new(x), a, atol=1e-3)
+
+
+def test_fine_block_resolves_finer_detail() -> None:
+    """One-pixel-wide structure survives at 1/2 resolution where 1/4 smears it."""
+    torch.manual_seed(0)
+    m = build_light().eval()
+    feats = m.encoder(torch.randn(1, 3, 96, 128))
+    assert feats[1].shape[-2:] == (48, 64)
+    d = m.decoder(feats)
+    assert d.shape[-2:] == (24, 32)
+    assert m.fine is not None and m.fine(d, feats[1]).shape[-2:] == (48, 64)

@@ -58,6 +58,20 @@ def test_init_warm_starts_from_a_checkpoint(data: Path, tmp_path: Path) -> None:
                           val_every=0, show_progress=False, init=first["model"]))
 
 
+def test_init_grows_the_fine_block_from_a_first_layout_model(data: Path, tmp_path: Path) -> None:
+    """A bundled model of the 1/4-resolution layout may start a run of the fine-block layout,
+    not the other way round."""
+    torch.manual_seed(0)
+    old = train(_cfg(data, tmp_path / "a", 30, fine_channels=0))
+    est = VpecNetEstimator(old["model"])
+    assert est.net.fine is None
+    warm = train(_cfg(data, tmp_path / "b", 2, init=old["model"]))
+    assert warm["first_loss"] < 0.8 * old["first_loss"]
+    assert VpecNetEstimator(warm["model"]).net.fine is not None
+    with pytest.raises(CheckpointError, match="cannot start from"):
+        train(_cfg(data, tmp_path / "c", 1, init=warm["model"], fine_channels=0))
+
+
 def test_learning_rate_drops_after_a_sixth() -> None:
     cfg = TrainConfig(data=[], out="", steps=600)
     assert lr_at(0, cfg) == 1e-3 and lr_at(99, cfg) == 1e-3
