@@ -55,6 +55,20 @@ def test_approach_holds_the_lift_while_the_estimate_is_missing() -> None:
     assert seeing[0] - seeing[-1] > 0.001
 
 
+def test_regulation_holds_the_lift_while_the_estimate_is_missing() -> None:
+    """In contact, a frame without an estimate does not move the lift (the filter's prediction
+    is not pressed on): TracePath and the grasp regulate through the same ForceRegulator."""
+    w, _d, ctx = make_context(lift=0.285, drop=set(range(3, 9)))
+    rows: list[tuple[bool, float]] = []
+    ctx.observers.append(lambda obs, row: rows.append((obs.pressure is None, w.targets["lift"])))
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert r.succeeded, r.message
+    blind = [z for missing, z in rows[:12] if missing]
+    assert len(blind) == 6
+    assert max(blind) == pytest.approx(min(blind))
+    assert rows[10][1] - rows[0][1] > 0.001
+
+
 def _phantom_context(force: float) -> tuple[FakeWorld, SkillContext]:
     """A gripper in the air whose estimator sees ``force`` N of pressure (a distractor)."""
     w, ghost = FakeWorld(), FakeWorld()

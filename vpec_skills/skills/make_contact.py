@@ -76,6 +76,8 @@ class ForceRegulator:
 
     The lift target is kept here (not re-read from the robot each step), bounded to stay within
     ``max_lead`` of the measured lift, so a lagging or loaded lift neither winds up nor drifts.
+    On a frame with no usable estimate (``raw_force`` is nan) the lift holds its reference: the
+    filter's prediction is not a measurement to press on.
     """
 
     DEFAULT_STIFFNESS = 1000.0
@@ -145,6 +147,9 @@ class ForceRegulator:
         if self.lift_ref is None:
             self.lift_ref = lift
         self.observe_stiffness(obs)
+        if math.isnan(obs.state.raw_force):
+            self.skill.command("lift", self.lift_ref)
+            return 0.0
         dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
         delta = self.controller.update(target, obs.state.force, dt)
         ref = self.lift_ref + delta
