@@ -15,7 +15,7 @@ import torch
 
 from vpec_skills.cli.base import progress
 from vpec_skills.metrics import PressureMetrics
-from vpec_skills.pressure import class_values
+from vpec_skills.pressure import class_values, pressure_to_class
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
 from vpec_vpecnet.model import FPN, FULL_INPUT_SIZE
 
@@ -85,6 +85,37 @@ def evaluate_model(
         model.train(was_training)
     res = metrics.result()
     return {k: float(v) for k, v in res.items()}
+
+
+def resolution_bound(
+    dataset: PressureCrops,
+    gripper: str,
+    grid: tuple[int, int],
+    max_frames: int | None = None,
+) -> dict[str, float]:
+    """The metrics of a perfect model whose logits live on a ``grid`` (width, height) lattice.
+
+    The true class map of each evaluation frame is one-hot encoded, area-averaged onto ``grid``
+    and upsampled bilinearly to the 480 x 384 target, as a network's coarse logits are: the
+    argmax of that is the best such a network can do. The light layout without the fine block
+    puts its logits on a 60 x 48 grid, with it on 120 x 96.
+    """
+    n = len(dataset)
+    if n == 0:
+        raise ValueError("no frames to evaluate")
+    idx = np.arange(n)
+    if max_frames is not None and max_frames < n:
+        idx = np.linspace(0, n - 1, max_frames).round().astype(int)
+    values = torch.as_tensor(class_values(gripper), dtype=torch.float32)
+    metrics = PressureMetrics()
+    for j in idx:
+        _, p = dataset.raw(int(j))
+        y = torch.from_numpy(pressure_to_class(p.numpy(), gripper))
+        onehot = torch.nn.functional.one_hot(y, len(values)).permute(2, 0, 1)[None].float()
+        coarse = torch.nn.functional.adaptive_avg_pool2d(onehot, (grid[1], grid[0]))
+        pred = values[resize_logits(coarse, (p.shape[-1], p.shape[-2])).argmax(dim=1)]
+        metrics.update(pred.numpy(), p[None].numpy())
+    return {k: float(v) for k, v in metrics.result().items()}
 
 
 def meets_table_i(result: dict[str, float], gripper: str) -> dict[str, bool]:

@@ -15,6 +15,7 @@ from vpec_vpecnet.evaluate import (
     evaluate_model,
     format_table,
     meets_table_i,
+    resolution_bound,
 )
 from vpec_vpecnet.model import FPN, build_light
 from vpecnet_synthetic import make_sequences
@@ -73,3 +74,14 @@ def test_table_i_comparison() -> None:
     assert "95.9%" in text and "70.0%" in text and "paper" in text
     assert PAPER_TABLE_I["pneumatic"]["contact_iou"] == pytest.approx(0.633)
     assert np.isfinite(PAPER_TABLE_I["tendon"]["mae_pa"])
+
+
+def test_resolution_bound_falls_with_the_logit_grid(tmp_path: Path) -> None:
+    """A full-resolution grid reproduces the truth's contact; coarse grids lose the fingertips."""
+    seqs = split_sequences(make_sequences(tmp_path), "test")
+    ds = eval_dataset(seqs, build_light(input_size=(64, 48)), "tendon")
+    fine = resolution_bound(ds, "tendon", (480, 384))
+    assert fine["contact_iou"] == pytest.approx(1.0) and fine["temporal_accuracy"] == 1.0
+    ious = [resolution_bound(ds, "tendon", g)["contact_iou"]
+            for g in ((120, 96), (60, 48), (15, 12))]
+    assert 1.0 >= ious[0] >= ious[1] > ious[2]
