@@ -17,8 +17,8 @@ HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
 FLOOR = {"contact_iou": 0.005, "volumetric_iou": 0.003}
-"""Below what the shipped models reach on these frames (tendon 0.024 / 0.010, pneumatic 0.176 /
-0.150, docs/estimation.md) and above a blind model (exactly 0): it catches a broken, blank or
+"""Below what the shipped models reach on these frames (tendon 0.281 / 0.143, pneumatic 0.174 /
+0.124, docs/estimation.md) and above a blind model (exactly 0): it catches a broken, blank or
 mis-packaged model, nothing more."""
 
 _cache: dict[str, dict[str, float]] = {}
@@ -54,8 +54,8 @@ def test_bundled_model_is_not_blind(gripper: str, tmp_path_factory: pytest.TempP
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="the bundled light models were trained for 1-2 hours "
-                   "each on a 2-core CPU and fall short of Table I; see "
+@pytest.mark.xfail(strict=False, reason="the bundled light models were trained for a few "
+                   "hours each on a 2-core CPU and fall short of Table I; see "
                    "docs/estimation.md. A model that reaches it turns this into XPASS.")
 @pytest.mark.parametrize("gripper", GRIPPERS)
 def test_bundled_model_meets_table_i(gripper: str,
