@@ -30,6 +30,15 @@ PAPER_TABLE_I: dict[str, dict[str, float]] = {
 METRIC_KEYS = ("temporal_accuracy", "contact_iou", "volumetric_iou", "mae_pa")
 
 
+def frame_indices(n: int, max_frames: int | None = None) -> np.ndarray:
+    """Indices of up to ``max_frames`` of ``n`` frames, evenly spread; refuses an empty set."""
+    if n == 0:
+        raise ValueError("no frames to evaluate")
+    if max_frames is not None and max_frames < n:
+        return np.linspace(0, n - 1, max_frames).round().astype(int)
+    return np.arange(n)
+
+
 def eval_dataset(
     sequences: list[Path], model: FPN, gripper: str | None = None, frame_step: int = 1,
     cameras: list[int] | None = None,
@@ -58,12 +67,7 @@ def evaluate_model(
         (cross-entropy at the network's own resolution is not computed here).
     """
     dev = device or next(model.parameters()).device
-    n = len(dataset)
-    if n == 0:
-        raise ValueError("no frames to evaluate")
-    idx = np.arange(n)
-    if max_frames is not None and max_frames < n:
-        idx = np.linspace(0, n - 1, max_frames).round().astype(int)
+    idx = frame_indices(len(dataset), max_frames)
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
     metrics = PressureMetrics()
     was_training = model.training
@@ -100,12 +104,7 @@ def resolution_bound(
     argmax of that is the best such a network can do. The light layout without the fine block
     puts its logits on a 60 x 48 grid, with it on 120 x 96.
     """
-    n = len(dataset)
-    if n == 0:
-        raise ValueError("no frames to evaluate")
-    idx = np.arange(n)
-    if max_frames is not None and max_frames < n:
-        idx = np.linspace(0, n - 1, max_frames).round().astype(int)
+    idx = frame_indices(len(dataset), max_frames)
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32)
     metrics = PressureMetrics()
     for j in idx:
