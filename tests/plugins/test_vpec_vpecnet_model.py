@@ -71,8 +71,9 @@ def test_fine_block_starts_as_the_first_layout() -> None:
         assert not torch.allclose(new(x), a, atol=1e-3)
 
 
-def test_fine_block_resolves_finer_detail() -> None:
-    """One-pixel-wide structure survives at 1/2 resolution where 1/4 smears it."""
+def test_fine_block_works_at_the_encoders_stride_2_resolution() -> None:
+    """The decoder's output is at 1/4 of the input; the fine block brings it to the stride-2
+    features' 1/2 (the IoU this buys is measured by evaluate.resolution_bound)."""
     torch.manual_seed(0)
     m = build_light().eval()
     feats = m.encoder(torch.randn(1, 3, 96, 128))
