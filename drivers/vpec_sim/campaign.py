@@ -45,6 +45,8 @@ DEPTH_M: dict[str, dict[str, tuple[float, float]]] = {
 LIFT_SPEED = {"slow": (0.01, 0.025), "fast": (0.04, 0.09)}
 PLANAR_SPEED = {"slow": (0.01, 0.02), "fast": (0.03, 0.05)}
 WORKSPACE = ((0.07, 0.16), (0.045, 0.085))
+MAX_CLEARANCE_M = 0.1
+SURFACES = ("pad", "table")
 """Where the gripper centre may go over the sensor (x, y ranges in m), so both tips stay on it."""
 
 APERTURE_M = {
@@ -65,13 +67,18 @@ class SequenceSpec:
     speed: str
     lighting: str
     seed: int
+    approach_m: tuple[float, float] = (0.004, 0.015)
+    hover_m: tuple[float, float] = (0.002, 0.012)
+    surface: str = "pad"
 
     @property
     def name(self) -> str:
-        """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left``."""
+        """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left`` (``..._table`` when the
+        sensor is drawn as the table)."""
+        tail = "_table" if self.surface == "table" else ""
         return (
             f"{self.gripper}/{self.index:03d}_{self.action}_{self.force}_{self.speed}_"
-            f"{self.lighting}"
+            f"{self.lighting}{tail}"
         )
 
 
@@ -91,6 +98,13 @@ class CampaignConfig:
         workers: parallel worker processes.
         seed: seeds every sequence's randomness.
         test_fraction: fraction of each gripper's sequences held out (the paper: 20%).
+        approach_m: range (m) of the heights above first contact that the gripper starts from
+            and returns to between episodes; the skills start 3-5 cm up, so a campaign meant
+            for closed-loop use should reach that high.
+        hover_m: range (m) of the no-contact action's hover heights above first contact.
+        surface: how the sensor looks: ``pad`` (the Sensel Morph) or ``table`` (drawn as the
+            table, colour and texture varied per sequence), so a model also learns the table
+            of the robot experiments.
         resume: keep finished sequences already in ``out``.
         show_progress: show a progress bar.
     """
@@ -106,6 +120,9 @@ class CampaignConfig:
     workers: int = 1
     seed: int = 0
     test_fraction: float = 0.2
+    approach_m: tuple[float, float] = (0.004, 0.015)
+    hover_m: tuple[float, float] = (0.002, 0.012)
+    surface: str = "pad"
     resume: bool = False
     show_progress: bool = True
 
@@ -124,7 +141,20 @@ def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
             speed = SPEEDS[(i // (len(ACTIONS) * len(FORCE_LEVELS))) % len(SPEEDS)]
             lighting = LIGHTINGS[(i // len(ACTIONS)) % len(LIGHTINGS)]
             seed = int(np.random.default_rng([cfg.seed, gi, i]).integers(2**31))
-            specs.append(SequenceSpec(g, i, action, force, speed, lighting, seed))
+            specs.append(
+                SequenceSpec(
+                    g,
+                    i,
+                    action,
+                    force,
+                    speed,
+                    lighting,
+                    seed,
+                    approach_m=cfg.approach_m,
+                    hover_m=cfg.hover_m,
+                    surface=cfg.surface,
+                )
+            )
     return specs
 
 
@@ -184,7 +214,7 @@ def _script(
         ny = float(np.clip(y + rng.uniform(-0.015, 0.015), *WORKSPACE[1]))
         base, arm = base + (nx - x), arm + (ny - y)
         x, y = nx, ny
-        above = contact_lift + float(rng.uniform(0.004, 0.015))
+        above = contact_lift + float(rng.uniform(*spec.approach_m))
         open_ap = float(rng.uniform(*ap["open"]))
         yield _Move(
             {
@@ -197,7 +227,7 @@ def _script(
             {"lift": 0.1, "base": 0.05, "arm": 0.1, "wrist_yaw": 1.0},
         )
         if spec.action == "no-contact":
-            hover = contact_lift + float(rng.uniform(0.002, 0.012))
+            hover = contact_lift + float(rng.uniform(*spec.hover_m))
             yield _Move({"lift": hover}, {"lift": vz}, hold=int(rng.integers(2, 10)))
             dx, dy = rng.uniform(-0.02, 0.02, 2)
             yield _Move(
@@ -224,6 +254,21 @@ def _script(
         yield _Move({"lift": above}, {"lift": max(vz, 0.05)})
 
 
+def _surface_overrides(spec: SequenceSpec) -> dict[str, Any]:
+    """Scene keys for the sequence's surface; the table look varies colour and texture around
+    the robot experiments' table (its own generator, so pad sequences stay as they were)."""
+    if spec.surface == "pad":
+        return {}
+    rng = np.random.default_rng([spec.seed, 11])
+    base = np.array([0.86, 0.86, 0.84])
+    color = np.clip(base + rng.uniform(-0.12, 0.06) + rng.uniform(-0.03, 0.03, 3), 0.3, 1.0)
+    texture = str(rng.choice(["noise", "noise", "plain", "wood"]))
+    return {
+        "sensor_look": "table",
+        "table": {"color": [float(c) for c in color], "texture": texture},
+    }
+
+
 def record_sequence(
     spec: SequenceSpec,
     path: str | os.PathLike[str],
@@ -241,7 +286,7 @@ def record_sequence(
 
     rng = np.random.default_rng(spec.seed)
     start_xy = (float(rng.uniform(*WORKSPACE[0])), float(rng.uniform(*WORKSPACE[1])))
-    start_h = float(rng.uniform(0.004, 0.015))
+    start_h = float(rng.uniform(*spec.approach_m))
     robot = {
         "x": start_xy[0],
         "y": start_xy[1],
@@ -250,7 +295,11 @@ def record_sequence(
         "gripper": 0.05,
     }
     driver = SimDriver(
-        f"{spec.gripper}_sensor", seed=spec.seed, lighting=spec.lighting, robot=robot
+        f"{spec.gripper}_sensor",
+        seed=spec.seed,
+        lighting=spec.lighting,
+        robot=robot,
+        **_surface_overrides(spec),
     )
     driver.connect()
     cams = [
@@ -267,6 +316,7 @@ def record_sequence(
         "speed": spec.speed,
         "lighting": spec.lighting,
         "seed": spec.seed,
+        "surface": spec.surface,
         "simulated": True,
         "cameras": [c.name for c in cams],
         "stride_ticks": stride,
@@ -335,18 +385,32 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         raise InvalidInputError("--sequences and --frames must be positive")
     if not 0.0 <= cfg.test_fraction <= 1.0:
         raise InvalidInputError("test_fraction must lie in [0, 1]")
+    if cfg.surface not in SURFACES:
+        raise InvalidInputError(
+            f"--surface must be one of {', '.join(SURFACES)}, got {cfg.surface!r}"
+        )
+    for label, (lo, hi) in (("approach", cfg.approach_m), ("hover", cfg.hover_m)):
+        if not (0.0 < lo <= hi <= MAX_CLEARANCE_M):
+            raise InvalidInputError(
+                f"--{label}-m must be 0 < LO <= HI <= {MAX_CLEARANCE_M} m, got {lo} {hi}"
+            )
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
     specs = plan(cfg)
-    doc = {
-        k: v
-        for k, v in asdict(cfg).items()
-        if k not in ("out", "resume", "workers", "show_progress")
-    }
+    doc = json.loads(
+        json.dumps(
+            {
+                k: v
+                for k, v in asdict(cfg).items()
+                if k not in ("out", "resume", "workers", "show_progress")
+            }
+        )
+    )
     camp = root / "campaign.json"
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
-        if old.get("config") != doc:
+        defaults = {"approach_m": [0.004, 0.015], "hover_m": [0.002, 0.012], "surface": "pad"}
+        if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
                 "resume with the same --gripper/--sequences/--frames/--seed or use a new --out"
@@ -440,6 +504,28 @@ class DataCommand(Command):
         s.add_argument("--workers", type=int, default=1)
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--test-fraction", type=float, default=0.2)
+        s.add_argument(
+            "--approach-m",
+            type=float,
+            nargs=2,
+            default=(0.004, 0.015),
+            metavar=("LO", "HI"),
+            help="start and between-episode heights above first contact (m)",
+        )
+        s.add_argument(
+            "--hover-m",
+            type=float,
+            nargs=2,
+            default=(0.002, 0.012),
+            metavar=("LO", "HI"),
+            help="no-contact hover heights above first contact (m)",
+        )
+        s.add_argument(
+            "--surface",
+            choices=SURFACES,
+            default="pad",
+            help="draw the sensor as its pad or as the table (colour and texture varied)",
+        )
         s.add_argument("--resume", action="store_true", help="keep finished sequences")
         add_json_flag(s)
         i = sub.add_parser("info", help="sequences and frames of a campaign folder")
@@ -469,6 +555,9 @@ class DataCommand(Command):
             workers=args.workers,
             seed=args.seed,
             test_fraction=args.test_fraction,
+            approach_m=(float(args.approach_m[0]), float(args.approach_m[1])),
+            hover_m=(float(args.hover_m[0]), float(args.hover_m[1])),
+            surface=args.surface,
             resume=args.resume,
             show_progress=not args.json,
         )

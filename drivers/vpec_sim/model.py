@@ -430,15 +430,19 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             )
     info.surface_geoms.append("table")
     if scene.sensor:
-        world += [
+        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else 'material="table_mat"'
+        world.append(
             f'<geom name="sensor" type="box" pos="{_f(cx, cy + 0.008, -SENSOR_THICKNESS / 2)}" '
             f'size="{_f(SENSOR_W / 2 + 0.005, SENSOR_H / 2 + 0.019, SENSOR_THICKNESS / 2)}" '
-            f'rgba="0.16 0.16 0.17 1" contype="{BIT_SURFACE}" conaffinity="0" '
-            f'friction="{scene.table_friction} 0.01 0.001"/>',
-            f'<geom name="sensor_area" type="box" pos="{_f(cx, cy, 0.00005)}" '
-            f'size="{_f(SENSOR_W / 2, SENSOR_H / 2, 0.00005)}" rgba="0.22 0.22 0.24 1" '
-            'contype="0" conaffinity="0"/>',
-        ]
+            f'{look} contype="{BIT_SURFACE}" conaffinity="0" '
+            f'friction="{scene.table_friction} 0.01 0.001"/>'
+        )
+        if scene.sensor_look == "pad":
+            world.append(
+                f'<geom name="sensor_area" type="box" pos="{_f(cx, cy, 0.00005)}" '
+                f'size="{_f(SENSOR_W / 2, SENSOR_H / 2, 0.00005)}" rgba="0.22 0.22 0.24 1" '
+                'contype="0" conaffinity="0"/>'
+            )
         info.surface_geoms.append("sensor")
         info.sensor_geom = "sensor"
     for i, (mx, my) in enumerate(scene.markers):

@@ -28,6 +28,7 @@ SENSOR_W = SENSOR_COLS * SENSOR_PITCH
 SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
 LIGHTINGS = ("both", "left", "right")
 TEXTURES = ("plain", "wood", "checker", "noise")
+SENSOR_LOOKS = ("pad", "table")
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,10 @@ class Scene:
     name: str = "custom"
     gripper: str = "tendon"
     sensor: bool = True
+    sensor_look: str = "pad"
+    """How the sensor is drawn: ``pad`` (the Sensel Morph's dark pad) or ``table`` (under the
+    table's own material, like a pressure mat under a tablecloth: pressure truth on a surface
+    that looks like the robot experiments' table)."""
     seed: int = 0
     control_rate: float = 30.0
     timestep: float = 0.002
@@ -141,6 +146,7 @@ _TOP_KEYS = {
     "name",
     "gripper",
     "sensor",
+    "sensor_look",
     "seed",
     "control_rate",
     "timestep",
@@ -227,6 +233,13 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
         kw["gripper"] = doc["gripper"]
     if "sensor" in doc:
         kw["sensor"] = _bool(doc["sensor"], f"{where}.sensor")
+    if "sensor_look" in doc:
+        if doc["sensor_look"] not in SENSOR_LOOKS:
+            raise InvalidInputError(
+                f"{where}.sensor_look: {doc['sensor_look']!r} is not one of "
+                f"{', '.join(SENSOR_LOOKS)}"
+            )
+        kw["sensor_look"] = doc["sensor_look"]
     if "seed" in doc:
         if isinstance(doc["seed"], bool) or not isinstance(doc["seed"], int):
             raise InvalidInputError(f"{where}.seed: expected an integer, got {doc['seed']!r}")
@@ -361,6 +374,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "name": scene.name,
         "gripper": scene.gripper,
         "sensor": scene.sensor,
+        "sensor_look": scene.sensor_look,
         "seed": scene.seed,
         "control_rate": scene.control_rate,
         "timestep": scene.timestep,

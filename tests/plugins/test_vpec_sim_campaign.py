@@ -59,6 +59,67 @@ def test_records_readable_sequences_and_resumes(tmp_path: Path) -> None:
         run_campaign(cfg)
     cfg.resume = True
     assert run_campaign(cfg)["skipped"] == 2
+    camp = tmp_path / "campaign.json"
+    doc = json.loads(camp.read_text())
+    for k in ("approach_m", "hover_m"):
+        del doc["config"][k]
+    camp.write_text(json.dumps(doc))
+    assert run_campaign(cfg)["skipped"] == 2, "a campaign from before the height options resumes"
+    cfg.hover_m = (0.01, 0.02)
+    with pytest.raises(InvalidInputError, match="other settings"):
+        run_campaign(cfg)
+    cfg.hover_m = (0.002, 0.012)
     cfg.frames = 5
     with pytest.raises(InvalidInputError, match="other settings"):
         run_campaign(cfg)
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("approach_m", (0.0, 0.01)), ("approach_m", (0.03, 0.02)), ("hover_m", (0.01, 0.5))],
+)
+def test_bad_heights_are_refused_by_name(tmp_path: Path, field: str, value: tuple) -> None:
+    cfg = CampaignConfig(out=str(tmp_path), sequences=1, show_progress=False)
+    setattr(cfg, field, value)
+    with pytest.raises(InvalidInputError, match=f"--{field.split('_')[0]}-m"):
+        run_campaign(cfg)
+    assert not any(tmp_path.iterdir()), "nothing is written before the check"
+
+
+def test_bad_surface_is_refused(tmp_path: Path) -> None:
+    with pytest.raises(InvalidInputError, match="--surface"):
+        run_campaign(CampaignConfig(out=str(tmp_path), surface="glass", show_progress=False))
+
+
+@pytest.mark.slow
+def test_table_surface_records_pressure_on_a_table_look(tmp_path: Path) -> None:
+    cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=40,
+                         cameras=1, show_progress=False, test_fraction=0.0, surface="table")
+    res = run_campaign(cfg)
+    assert res["results"][0]["name"].endswith("_table")
+    assert res["results"][0]["max_force_n"] > 0.1, "the hidden sensor still measures"
+    r = SequenceReader(next(tmp_path.glob("tendon/000_*_table")))
+    assert r.extra["surface"] == "table"
+    img = r.frame(0, 0).image.astype(float)
+    h, w = img.shape[:2]
+    assert img[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3].mean() > 120, "no dark pad in view"
+
+
+def test_plan_carries_the_heights() -> None:
+    cfg = CampaignConfig(out="", sequences=2, approach_m=(0.03, 0.05), hover_m=(0.01, 0.04))
+    assert {(s.approach_m, s.hover_m) for s in plan(cfg)} == {((0.03, 0.05), (0.01, 0.04))}
+    default = plan(CampaignConfig(out="", sequences=2))
+    assert [s.seed for s in default] == [s.seed for s in plan(cfg)], "heights leave seeds alone"
+
+
+@pytest.mark.slow
+def test_high_approach_starts_the_gripper_high(tmp_path: Path) -> None:
+    """With approaches from 4-5 cm the gripper falls at least 3.5 cm before first contact."""
+    cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=60,
+                         cameras=1, show_progress=False, test_fraction=0.0,
+                         approach_m=(0.04, 0.05))
+    run_campaign(cfg)
+    r = SequenceReader(next(tmp_path.glob("tendon/000_*")))
+    info = r.frame_info
+    first = next(i for i, f in enumerate(info) if f["force_n"] > 0.05)
+    assert info[0]["positions"]["lift"] - info[first]["positions"]["lift"] > 0.035

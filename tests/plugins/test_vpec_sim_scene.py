@@ -44,6 +44,7 @@ def test_presets_cover_the_papers_setups() -> None:
         ({"timestep": 0.05}, "timestep"),
         ({"cameras": [{"pos": [0, 0, 1]}]}, "'target'"),
         ({"markers": [[0.1]]}, "markers[0]"),
+        ({"sensor_look": "glass"}, "sensor_look"),
     ],
 )
 def test_bad_scene_names_the_problem(doc: dict[str, object], needle: str) -> None:
@@ -96,3 +97,17 @@ def test_unreachable_start_is_rejected() -> None:
         build_mjcf(scene_from_dict({"robot": {"y": 0.5}}))
     with pytest.raises(InvalidInputError, match=r"robot\.height"):
         build_mjcf(scene_from_dict({"robot": {"height": 0.5}}))
+
+
+def test_sensor_drawn_as_the_table_still_senses() -> None:
+    """The table look changes the sensor's drawing only: same geometry, no dark pad."""
+    from vpec_sim.model import build_mjcf
+
+    pad, pad_info = build_mjcf(load_scene("tendon_sensor"))
+    table, table_info = build_mjcf(scene_from_dict({"sensor_look": "table"}))
+    assert 'name="sensor_area"' in pad and 'name="sensor_area"' not in table
+    sensor = next(line for line in table.splitlines() if 'name="sensor"' in line)
+    assert 'material="table_mat"' in sensor
+    assert table_info.sensor_geom == pad_info.sensor_geom == "sensor"
+    assert scene_from_dict(scene_to_dict(scene_from_dict({"sensor_look": "table"}))).sensor_look \
+        == "table"
