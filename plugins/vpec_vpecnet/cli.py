@@ -84,6 +84,10 @@ class TrainCommand(Command):
                 print(f"held-out: temporal accuracy {100 * v['temporal_accuracy']:.1f}%, "
                       f"contact IoU {100 * v['contact_iou']:.1f}%, volumetric IoU "
                       f"{100 * v['volumetric_iou']:.1f}%, MAE {v['mae_pa']:.1f} Pa")
+            if summary.get("best"):
+                b = summary["best"]
+                print(f"best validation at step {b['step']} (contact IoU "
+                      f"{100 * b['val']['contact_iou']:.1f}%): {b['path']}")
         return 0
 
 

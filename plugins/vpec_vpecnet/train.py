@@ -45,7 +45,8 @@ class TrainConfig:
 
     Attributes:
         data: campaign folders (``vpec data synth --out``) or folders of sequences.
-        out: the run folder: ``last.pt`` (resumable), ``model.pt`` (deployable), ``log.jsonl``.
+        out: the run folder: ``last.pt`` (resumable), ``model.pt`` (deployable, the last
+            step), ``best.pt`` (deployable, the best validation so far), ``log.jsonl``.
         gripper: whose pressure bins to learn; default the sequences' own.
         variant: "light" or "full".
         steps: optimiser steps.
@@ -182,6 +183,19 @@ def _init_weights(model: FPN, path: str) -> None:
                               f"unexpected {unexpected[:3]}")
 
 
+def _best_entry(history: list[dict[str, Any]], path: Path) -> dict[str, Any] | None:
+    vals = [e for e in history if "val" in e]
+    if not vals or not path.is_file():
+        return None
+    top = max(vals, key=lambda e: val_score(e["val"]))
+    return {"step": top["step"], "val": top["val"], "path": str(path)}
+
+
+def val_score(res: dict[str, float]) -> float:
+    """One number to rank validations by: the mean of Table I's three metrics."""
+    return (res["temporal_accuracy"] + res["contact_iou"] + res["volumetric_iou"]) / 3.0
+
+
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
     world, rank, local = _dist_info()
@@ -258,6 +272,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                 last,
             )
 
+    best = {"score": max((val_score(e["val"]) for e in history if "val" in e), default=-1.0)}
+
     def validate(step: int) -> dict[str, float] | None:
         if not main or val_ds is None or len(val_ds) == 0:
             return None
@@ -265,6 +281,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                              device=device, show_progress=False)
         entry = {"step": step, "val": res}
         history.append(entry)
+        if val_score(res) > best["score"]:
+            best["score"] = val_score(res)
+            save_model(out / "best.pt", model, gripper, half=True, step=step, val=res)
         with open(out / "log.jsonl", "a") as f:
             f.write(json.dumps(entry) + "\n")
         return res
@@ -317,6 +336,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         "train_frames": len(train_ds), "first_loss": float(np.mean(first_losses or [0.0])),
         "final_loss": float(np.mean(recent or [0.0])), "elapsed_s": time.time() - t0,
         "val": val, "last": str(last),
+        "best": _best_entry(history, out / "best.pt"),
     }
     if main:
         deploy = save_model(out / "model.pt", model, gripper, half=True, train=summary)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 from pathlib import Path
 
 import pytest
 import torch
 from vpec_vpecnet.estimator import VpecNetEstimator
-from vpec_vpecnet.train import TrainConfig, lr_at, train
+from vpec_vpecnet.train import TrainConfig, lr_at, train, val_score
 from vpecnet_synthetic import make_sequences
 
 from vpec_skills.errors import CheckpointError
@@ -20,8 +21,9 @@ def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _cfg(data: Path, out: Path, steps: int, **kw: object) -> TrainConfig:
+    kw.setdefault("val_every", 0)
     return TrainConfig(data=[str(data)], out=str(out), steps=steps, batch_size=4,
-                       input_size=(64, 48), val_every=0, val_frames=8, ckpt_every=5,
+                       input_size=(64, 48), val_frames=8, ckpt_every=5,
                        threads=1, show_progress=False, **kw)  # type: ignore[arg-type]
 
 
@@ -70,6 +72,34 @@ def test_init_grows_the_fine_block_from_a_first_layout_model(data: Path, tmp_pat
     assert VpecNetEstimator(warm["model"]).net.fine is not None
     with pytest.raises(CheckpointError, match="cannot start from"):
         train(_cfg(data, tmp_path / "c", 1, init=warm["model"], fine_channels=0))
+
+
+def test_best_validation_is_kept_as_a_deployable_model(data: Path, tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    out = tmp_path / "run"
+    s = train(_cfg(data, out, 12, val_every=4))
+    vals = [e for e in _log(out) if "val" in e]
+    assert [e["step"] for e in vals] == [4, 8, 12]
+    top = max(vals, key=lambda e: val_score(e["val"]))
+    assert s["best"]["step"] == top["step"] and s["best"]["val"] == top["val"]
+    saved = torch.load(out / "best.pt", weights_only=True)
+    assert saved["step"] == top["step"] and saved["val"] == top["val"]
+    assert VpecNetEstimator(out / "best.pt").gripper == "tendon"
+    s2 = train(_cfg(data, out, 16, val_every=4, resume=True))
+    vals = [e for e in _log(out) if "val" in e]
+    assert s2["best"]["step"] == max(vals, key=lambda e: val_score(e["val"]))["step"], (
+        "resume ranks against the earlier validations"
+    )
+    assert torch.load(out / "best.pt", weights_only=True)["step"] == s2["best"]["step"]
+
+
+def _log(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (out / "log.jsonl").read_text().split("\n") if line]
+
+
+def test_val_score_is_the_mean_of_table_i_metrics() -> None:
+    r = {"temporal_accuracy": 0.9, "contact_iou": 0.6, "volumetric_iou": 0.3, "mae_pa": 5.0}
+    assert val_score(r) == pytest.approx(0.6)
 
 
 def test_learning_rate_drops_after_a_sixth() -> None:
