@@ -504,22 +504,18 @@ class DataCommand(Command):
         s.add_argument("--workers", type=int, default=1)
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--test-fraction", type=float, default=0.2)
-        s.add_argument(
-            "--approach-m",
-            type=float,
-            nargs=2,
-            default=(0.004, 0.015),
-            metavar=("LO", "HI"),
-            help="start and between-episode heights above first contact (m)",
-        )
-        s.add_argument(
-            "--hover-m",
-            type=float,
-            nargs=2,
-            default=(0.002, 0.012),
-            metavar=("LO", "HI"),
-            help="no-contact hover heights above first contact (m)",
-        )
+        for flag, default, what in (
+            ("--approach-m", (0.004, 0.015), "start and between-episode heights"),
+            ("--hover-m", (0.002, 0.012), "no-contact hover heights"),
+        ):
+            s.add_argument(
+                flag,
+                type=float,
+                nargs=2,
+                default=default,
+                metavar=("LO", "HI"),
+                help=f"{what} above first contact (m)",
+            )
         s.add_argument(
             "--surface",
             choices=SURFACES,

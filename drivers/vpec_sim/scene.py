@@ -212,6 +212,12 @@ def _vec(v: Any, n: int, where: str) -> tuple[float, ...]:
     return tuple(_num(x, f"{where}[{i}]") for i, x in enumerate(v))
 
 
+def _choice(v: Any, options: tuple[str, ...], where: str) -> str:
+    if v not in options:
+        raise InvalidInputError(f"{where}: {v!r} is not one of {', '.join(options)}")
+    return str(v)
+
+
 def _bool(v: Any, where: str) -> bool:
     if not isinstance(v, bool):
         raise InvalidInputError(f"{where}: expected true or false, got {v!r}")
@@ -234,12 +240,7 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
     if "sensor" in doc:
         kw["sensor"] = _bool(doc["sensor"], f"{where}.sensor")
     if "sensor_look" in doc:
-        if doc["sensor_look"] not in SENSOR_LOOKS:
-            raise InvalidInputError(
-                f"{where}.sensor_look: {doc['sensor_look']!r} is not one of "
-                f"{', '.join(SENSOR_LOOKS)}"
-            )
-        kw["sensor_look"] = doc["sensor_look"]
+        kw["sensor_look"] = _choice(doc["sensor_look"], SENSOR_LOOKS, f"{where}.sensor_look")
     if "seed" in doc:
         if isinstance(doc["seed"], bool) or not isinstance(doc["seed"], int):
             raise InvalidInputError(f"{where}.seed: expected an integer, got {doc['seed']!r}")
@@ -249,21 +250,13 @@ def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
     if "timestep" in doc:
         kw["timestep"] = _num(doc["timestep"], f"{where}.timestep", 1e-4, 0.005)
     if "lighting" in doc:
-        if doc["lighting"] not in LIGHTINGS:
-            raise InvalidInputError(
-                f"{where}.lighting: {doc['lighting']!r} is not one of {', '.join(LIGHTINGS)}"
-            )
-        kw["lighting"] = doc["lighting"]
+        kw["lighting"] = _choice(doc["lighting"], LIGHTINGS, f"{where}.lighting")
     if "table" in doc:
         t = _check_keys(doc["table"], _TABLE_KEYS, f"{where}.table")
         if "color" in t:
             kw["table_color"] = _vec(t["color"], 3, f"{where}.table.color")
         if "texture" in t:
-            if t["texture"] not in TEXTURES:
-                raise InvalidInputError(
-                    f"{where}.table.texture: {t['texture']!r} is not one of {', '.join(TEXTURES)}"
-                )
-            kw["table_texture"] = t["texture"]
+            kw["table_texture"] = _choice(t["texture"], TEXTURES, f"{where}.table.texture")
         if "friction" in t:
             kw["table_friction"] = _num(t["friction"], f"{where}.table.friction", 0.01, 3.0)
     if "robot" in doc:
