@@ -17,7 +17,7 @@ HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
 FLOOR = {"contact_iou": 0.005, "volumetric_iou": 0.003}
-"""Below what the shipped models reach on these frames (tendon 0.281 / 0.143, pneumatic 0.174 /
+"""Below what the shipped models reach on these frames (tendon 0.339 / 0.142, pneumatic 0.193 /
 0.124, docs/estimation.md) and above a blind model (exactly 0): it catches a broken, blank or
 mis-packaged model, nothing more."""
 
