@@ -489,6 +489,37 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
     return {"out": str(r), "parts": rows}
 
 
+def add_look_flags(parser: argparse.ArgumentParser) -> None:
+    """The flags that set how a campaign's sequences look and move: heights and surface."""
+    for flag, default, what in (
+        ("--approach-m", (0.004, 0.015), "start and between-episode heights"),
+        ("--hover-m", (0.002, 0.012), "no-contact hover heights"),
+    ):
+        parser.add_argument(
+            flag,
+            type=float,
+            nargs=2,
+            default=default,
+            metavar=("LO", "HI"),
+            help=f"{what} above first contact (m)",
+        )
+    parser.add_argument(
+        "--surface",
+        choices=SURFACES,
+        default="pad",
+        help="draw the sensor as its pad or as the table (colour and texture varied)",
+    )
+
+
+def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """:class:`CampaignConfig` keywords from :func:`add_look_flags`' flags."""
+    return {
+        "approach_m": (float(args.approach_m[0]), float(args.approach_m[1])),
+        "hover_m": (float(args.hover_m[0]), float(args.hover_m[1])),
+        "surface": args.surface,
+    }
+
+
 class DataCommand(Command):
     """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
 
@@ -504,24 +535,7 @@ class DataCommand(Command):
         s.add_argument("--workers", type=int, default=1)
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--test-fraction", type=float, default=0.2)
-        for flag, default, what in (
-            ("--approach-m", (0.004, 0.015), "start and between-episode heights"),
-            ("--hover-m", (0.002, 0.012), "no-contact hover heights"),
-        ):
-            s.add_argument(
-                flag,
-                type=float,
-                nargs=2,
-                default=default,
-                metavar=("LO", "HI"),
-                help=f"{what} above first contact (m)",
-            )
-        s.add_argument(
-            "--surface",
-            choices=SURFACES,
-            default="pad",
-            help="draw the sensor as its pad or as the table (colour and texture varied)",
-        )
+        add_look_flags(s)
         s.add_argument("--resume", action="store_true", help="keep finished sequences")
         add_json_flag(s)
         i = sub.add_parser("info", help="sequences and frames of a campaign folder")
@@ -551,9 +565,7 @@ class DataCommand(Command):
             workers=args.workers,
             seed=args.seed,
             test_fraction=args.test_fraction,
-            approach_m=(float(args.approach_m[0]), float(args.approach_m[1])),
-            hover_m=(float(args.hover_m[0]), float(args.hover_m[1])),
-            surface=args.surface,
+            **look_kwargs(args),
             resume=args.resume,
             show_progress=not args.json,
         )

@@ -91,8 +91,11 @@ class TrainCommand(Command):
         return 0
 
 
-def fresh_heldout(gripper: str, root: Path, sequences: int, frames: int, seed: int) -> Path:
-    """Generate held-out simulated sequences (seeds no training run uses) under ``root``."""
+def fresh_heldout(
+    gripper: str, root: Path, sequences: int, frames: int, seed: int, **look: Any
+) -> Path:
+    """Generate held-out simulated sequences (seeds no training run uses) under ``root``;
+    ``look`` holds the campaign's height and surface settings."""
     try:
         from vpec_sim.campaign import CampaignConfig, run_campaign
     except ImportError as exc:
@@ -100,7 +103,7 @@ def fresh_heldout(gripper: str, root: Path, sequences: int, frames: int, seed: i
             "fresh held-out frames need the simulator plugin (vpec_sim); pass --data instead"
         ) from exc
     cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
-                         workers=1, seed=seed, test_fraction=1.0, show_progress=False)
+                         workers=1, seed=seed, test_fraction=1.0, show_progress=False, **look)
     run_campaign(cfg)
     return root
 
@@ -121,6 +124,12 @@ class EvaluateCommand(Command):
         parser.add_argument("--frames", type=int, default=400, help="frames per gripper at most")
         parser.add_argument("--sequences", type=int, default=4, help="fresh sequences per gripper")
         parser.add_argument("--seed", type=int, default=90_001, help="seed of fresh frames")
+        try:
+            from vpec_sim.campaign import add_look_flags
+        except ImportError:  # no simulator: only --data works
+            pass
+        else:
+            add_look_flags(parser)
         parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
                             "of a few pressed frames into this folder")
         parser.add_argument("--device")
@@ -145,6 +154,11 @@ class EvaluateCommand(Command):
         device = pick_device(args.device)
         rows: dict[str, dict[str, Any]] = {}
         fresh: dict[str, Path] = {}
+        look: dict[str, Any] = {}
+        if hasattr(args, "surface"):
+            from vpec_sim.campaign import look_kwargs
+
+            look = look_kwargs(args)
         with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
             for spec in models:
                 path = model_path(spec, args.variant)
@@ -159,7 +173,7 @@ class EvaluateCommand(Command):
                     if gripper not in fresh:
                         per = max(1, -(-args.frames // (4 * args.sequences)))
                         fresh[gripper] = fresh_heldout(gripper, Path(tmp) / gripper,
-                                                       args.sequences, per, args.seed)
+                                                       args.sequences, per, args.seed, **look)
                     seqs = split_sequences(fresh[gripper], "test", gripper)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,

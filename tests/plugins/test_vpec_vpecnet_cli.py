@@ -58,3 +58,23 @@ def test_estimate_needs_a_calibration(tmp_path: Path, capsys: pytest.CaptureFixt
     ck = save_model(tmp_path / "m.pt", build_light(), "tendon")
     assert main(["estimate", str(img), "--model", str(ck)]) == 1
     assert "--calibration" in capsys.readouterr().err
+
+
+def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
+    """`vpec evaluate --surface table --approach-m ...` generates its fresh frames that way."""
+    import argparse
+
+    from vpec_sim.campaign import look_kwargs
+    from vpec_vpecnet.cli import EvaluateCommand, fresh_heldout
+
+    parser = argparse.ArgumentParser()
+    EvaluateCommand().add_arguments(parser)
+    args = parser.parse_args(["--surface", "table", "--approach-m", "0.03", "0.05"])
+    look = look_kwargs(args)
+    assert look == {"approach_m": (0.03, 0.05), "hover_m": (0.002, 0.012), "surface": "table"}
+    root = fresh_heldout("tendon", tmp_path / "fresh", 1, 3, 90_001, **look)
+    (seq,) = root.glob("tendon/*")
+    assert seq.name.endswith("_table")
+    assert SequenceReader(seq).extra["surface"] == "table"
+    default = look_kwargs(parser.parse_args([]))
+    assert default["surface"] == "pad", "no flags: the frames CI has always used"
