@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from vpec_sim.scene import SENSOR_LOOKS, Scene
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
 from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter, is_sequence
 from vpec_skills.errors import InvalidInputError
@@ -45,9 +46,12 @@ DEPTH_M: dict[str, dict[str, tuple[float, float]]] = {
 LIFT_SPEED = {"slow": (0.01, 0.025), "fast": (0.04, 0.09)}
 PLANAR_SPEED = {"slow": (0.01, 0.02), "fast": (0.03, 0.05)}
 WORKSPACE = ((0.07, 0.16), (0.045, 0.085))
-MAX_CLEARANCE_M = 0.1
-SURFACES = ("pad", "table")
 """Where the gripper centre may go over the sensor (x, y ranges in m), so both tips stay on it."""
+APPROACH_M = (0.004, 0.015)
+"""Default start / between-contact heights above first contact (m): the first campaigns'."""
+HOVER_M = (0.002, 0.012)
+"""Default no-contact hover heights above first contact (m)."""
+MAX_CLEARANCE_M = 0.1
 
 APERTURE_M = {
     "tendon": {"open": (0.035, 0.08), "closed": (0.0, 0.02)},
@@ -67,8 +71,8 @@ class SequenceSpec:
     speed: str
     lighting: str
     seed: int
-    approach_m: tuple[float, float] = (0.004, 0.015)
-    hover_m: tuple[float, float] = (0.002, 0.012)
+    approach_m: tuple[float, float] = APPROACH_M
+    hover_m: tuple[float, float] = HOVER_M
     surface: str = "pad"
 
     @property
@@ -120,8 +124,8 @@ class CampaignConfig:
     workers: int = 1
     seed: int = 0
     test_fraction: float = 0.2
-    approach_m: tuple[float, float] = (0.004, 0.015)
-    hover_m: tuple[float, float] = (0.002, 0.012)
+    approach_m: tuple[float, float] = APPROACH_M
+    hover_m: tuple[float, float] = HOVER_M
     surface: str = "pad"
     resume: bool = False
     show_progress: bool = True
@@ -260,7 +264,7 @@ def _surface_overrides(spec: SequenceSpec) -> dict[str, Any]:
     if spec.surface == "pad":
         return {}
     rng = np.random.default_rng([spec.seed, 11])
-    base = np.array([0.86, 0.86, 0.84])
+    base = np.array(Scene().table_color)
     color = np.clip(base + rng.uniform(-0.12, 0.06) + rng.uniform(-0.03, 0.03, 3), 0.3, 1.0)
     texture = str(rng.choice(["noise", "noise", "plain", "wood"]))
     return {
@@ -385,9 +389,9 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         raise InvalidInputError("--sequences and --frames must be positive")
     if not 0.0 <= cfg.test_fraction <= 1.0:
         raise InvalidInputError("test_fraction must lie in [0, 1]")
-    if cfg.surface not in SURFACES:
+    if cfg.surface not in SENSOR_LOOKS:
         raise InvalidInputError(
-            f"--surface must be one of {', '.join(SURFACES)}, got {cfg.surface!r}"
+            f"--surface must be one of {', '.join(SENSOR_LOOKS)}, got {cfg.surface!r}"
         )
     for label, (lo, hi) in (("approach", cfg.approach_m), ("hover", cfg.hover_m)):
         if not (0.0 < lo <= hi <= MAX_CLEARANCE_M):
@@ -409,7 +413,7 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
     camp = root / "campaign.json"
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
-        defaults = {"approach_m": [0.004, 0.015], "hover_m": [0.002, 0.012], "surface": "pad"}
+        defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad"}
         if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
@@ -492,8 +496,8 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
 def add_look_flags(parser: argparse.ArgumentParser) -> None:
     """The flags that set how a campaign's sequences look and move: heights and surface."""
     for flag, default, what in (
-        ("--approach-m", (0.004, 0.015), "start and between-episode heights"),
-        ("--hover-m", (0.002, 0.012), "no-contact hover heights"),
+        ("--approach-m", APPROACH_M, "start and between-episode heights"),
+        ("--hover-m", HOVER_M, "no-contact hover heights"),
     ):
         parser.add_argument(
             flag,
@@ -505,7 +509,7 @@ def add_look_flags(parser: argparse.ArgumentParser) -> None:
         )
     parser.add_argument(
         "--surface",
-        choices=SURFACES,
+        choices=SENSOR_LOOKS,
         default="pad",
         help="draw the sensor as its pad or as the table (colour and texture varied)",
     )
