@@ -494,7 +494,11 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def add_look_flags(parser: argparse.ArgumentParser) -> None:
-    """The flags that set how a campaign's sequences look and move: heights and surface."""
+    """The flags that set how a campaign's sequences look and move: heights and surface.
+
+    They default to None, so a caller can tell a flag given from one left out
+    (:func:`given_look_flags`); :func:`look_kwargs` fills in the defaults.
+    """
     for flag, default, what in (
         ("--approach-m", APPROACH_M, "start and between-episode heights"),
         ("--hover-m", HOVER_M, "no-contact hover heights"),
@@ -503,24 +507,33 @@ def add_look_flags(parser: argparse.ArgumentParser) -> None:
             flag,
             type=float,
             nargs=2,
-            default=default,
             metavar=("LO", "HI"),
-            help=f"{what} above first contact (m)",
+            help=f"{what} above first contact (m; default {default[0]} {default[1]})",
         )
     parser.add_argument(
         "--surface",
         choices=SENSOR_LOOKS,
-        default="pad",
-        help="draw the sensor as its pad or as the table (colour and texture varied)",
+        help="draw the sensor as its pad (default) or as the table (colour and texture varied)",
     )
 
 
+LOOK_FLAGS = {"approach_m": "--approach-m", "hover_m": "--hover-m", "surface": "--surface"}
+"""The attribute of each of :func:`add_look_flags`' flags, and the flag."""
+
+
+def given_look_flags(args: argparse.Namespace) -> list[str]:
+    """The look flags given on the command line."""
+    return [flag for key, flag in LOOK_FLAGS.items() if getattr(args, key, None) is not None]
+
+
 def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """:class:`CampaignConfig` keywords from :func:`add_look_flags`' flags."""
+    """:class:`CampaignConfig` keywords from :func:`add_look_flags`' flags, defaults filled in."""
+    approach = args.approach_m if args.approach_m is not None else APPROACH_M
+    hover = args.hover_m if args.hover_m is not None else HOVER_M
     return {
-        "approach_m": (float(args.approach_m[0]), float(args.approach_m[1])),
-        "hover_m": (float(args.hover_m[0]), float(args.hover_m[1])),
-        "surface": args.surface,
+        "approach_m": (float(approach[0]), float(approach[1])),
+        "hover_m": (float(hover[0]), float(hover[1])),
+        "surface": args.surface if args.surface is not None else "pad",
     }
 
 

@@ -91,6 +91,12 @@ class TrainCommand(Command):
         return 0
 
 
+FRESH_SEQUENCES = 4
+"""Fresh held-out sequences per gripper `vpec evaluate` generates by default."""
+FRESH_SEED = 90_001
+"""Seed of `vpec evaluate`'s fresh frames: no training campaign uses it."""
+
+
 def fresh_heldout(
     gripper: str, root: Path, sequences: int, frames: int, seed: int, **look: Any
 ) -> Path:
@@ -122,8 +128,9 @@ class EvaluateCommand(Command):
                             "is evaluated (default: freshly generated held-out sim frames)")
         parser.add_argument("--gripper", choices=GRIPPERS)
         parser.add_argument("--frames", type=int, default=400, help="frames per gripper at most")
-        parser.add_argument("--sequences", type=int, default=4, help="fresh sequences per gripper")
-        parser.add_argument("--seed", type=int, default=90_001, help="seed of fresh frames")
+        parser.add_argument("--sequences", type=int, help="fresh sequences per gripper "
+                            f"(default {FRESH_SEQUENCES})")
+        parser.add_argument("--seed", type=int, help=f"seed of fresh frames (default {FRESH_SEED})")
         try:
             from vpec_sim.campaign import add_look_flags
         except ImportError:  # no simulator: only --data works
@@ -155,10 +162,22 @@ class EvaluateCommand(Command):
         rows: dict[str, dict[str, Any]] = {}
         fresh: dict[str, Path] = {}
         look: dict[str, Any] = {}
+        fresh_flags = [f for f, v in (("--sequences", args.sequences), ("--seed", args.seed))
+                       if v is not None]
         if hasattr(args, "surface"):
-            from vpec_sim.campaign import look_kwargs
+            from vpec_sim.campaign import given_look_flags, look_kwargs
 
             look = look_kwargs(args)
+            fresh_flags += given_look_flags(args)
+        if args.data and fresh_flags:
+            raise InvalidInputError(
+                f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "
+                "with --data, which evaluates a campaign's own test split; drop one or the other"
+            )
+        sequences = args.sequences if args.sequences is not None else FRESH_SEQUENCES
+        seed = args.seed if args.seed is not None else FRESH_SEED
+        if sequences < 1:
+            raise InvalidInputError(f"--sequences must be at least 1, got {sequences}")
         with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
             for spec in models:
                 path = model_path(spec, args.variant)
@@ -171,9 +190,9 @@ class EvaluateCommand(Command):
                     seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
                 else:
                     if gripper not in fresh:
-                        per = max(1, -(-args.frames // (4 * args.sequences)))
+                        per = max(1, -(-args.frames // (4 * sequences)))
                         fresh[gripper] = fresh_heldout(gripper, Path(tmp) / gripper,
-                                                       args.sequences, per, args.seed, **look)
+                                                       sequences, per, seed, **look)
                     seqs = split_sequences(fresh[gripper], "test", gripper)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,

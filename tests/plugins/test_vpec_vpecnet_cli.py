@@ -78,3 +78,17 @@ def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
     assert SequenceReader(seq).extra["surface"] == "table"
     default = look_kwargs(parser.parse_args([]))
     assert default["surface"] == "pad", "no flags: the frames CI has always used"
+
+
+@pytest.mark.parametrize(
+    ("flags", "named"),
+    [(["--surface", "table"], "--surface"), (["--seed", "5"], "--seed"),
+     (["--approach-m", "0.03", "0.05", "--sequences", "2"], "--sequences, --approach-m")],
+)
+def test_evaluate_refuses_fresh_frame_flags_with_data(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], named: str
+) -> None:
+    """Flags that only shape fresh frames are refused beside --data instead of ignored."""
+    assert main(["evaluate", "--model", "tendon", "--data", str(tmp_path), *flags]) == 1
+    err = capsys.readouterr().err
+    assert named in err and "--data" in err
