@@ -16,10 +16,10 @@ from vpec_skills.types import GRIPPERS
 HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
-FLOOR = {"contact_iou": 0.005, "volumetric_iou": 0.003}
-"""Below what the shipped models reach on these frames (tendon 0.339 / 0.142, pneumatic 0.193 /
-0.124, docs/estimation.md) and above a blind model (exactly 0): it catches a broken, blank or
-mis-packaged model, nothing more."""
+FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
+"""About 40 % of what the shipped models reach on these frames (tendon 0.352 / 0.185, pneumatic
+0.235 / 0.156, docs/estimation.md) and far above a blind model (exactly 0): it catches a broken,
+blank, mis-packaged or badly regressed model."""
 
 _cache: dict[str, dict[str, float]] = {}
 
