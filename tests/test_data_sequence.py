@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import re
 from pathlib import Path
 
 import cv2
@@ -148,3 +149,16 @@ def test_reads_vpec_rig_extrinsics(tmp_path: Path) -> None:
     assert r.gripper == "tendon"
     assert np.allclose(r.pressure_kpa(0), 0.001)
     assert r.frame(0, 0).homography is not None
+
+
+@pytest.mark.parametrize(
+    ("h", "named"),
+    [(np.zeros((3, 3)), "H[2, 2] = 0"), (np.eye(2), "3 x 3"),
+     (np.full((3, 3), np.nan), "not finite")],
+)
+def test_a_degenerate_homography_is_refused_by_name(h: np.ndarray, named: str) -> None:
+    """A homography that cannot be normalised is refused before it becomes NaNs."""
+    entry = {"K": np.eye(3).tolist(), "dist": [0.0] * 5, "homography": h.tolist(),
+             "width": 64, "height": 48}
+    with pytest.raises(InvalidInputError, match=re.escape(named)):
+        CameraCalibration.from_json(entry)

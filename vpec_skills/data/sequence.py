@@ -228,9 +228,9 @@ class CameraCalibration:
                     dtype=np.float64,
                 )
             if "surface_homography" in d:
-                H = np.asarray(d["surface_homography"], dtype=np.float64)
+                H = _matrix3(d["surface_homography"], "surface_homography")
             elif "homography" in d:
-                H = np.asarray(d["homography"], dtype=np.float64) @ np.linalg.inv(
+                H = _matrix3(d["homography"], "homography") @ np.linalg.inv(
                     sensel_to_surface(pitch)
                 )
             elif "ModelViewMatrix" in d:
@@ -241,6 +241,11 @@ class CameraCalibration:
                 )
         except KeyError as exc:
             raise InvalidInputError(f"calibration entry lacks key {exc}") from None
+        if not np.all(np.isfinite(H)) or abs(H[2, 2]) < 1e-12:
+            raise InvalidInputError(
+                "calibration homography is not finite or has H[2, 2] = 0, so it cannot be "
+                "normalised (a degenerate surface -> image map)"
+            )
         w = int(d.get("width", width or 1920))
         h = int(d.get("height", height or 1080))
         rvec = d.get("rvec")
@@ -254,6 +259,13 @@ class CameraCalibration:
             rvec=None if rvec is None else np.asarray(rvec, dtype=np.float64),
             tvec=None if tvec is None else np.asarray(tvec, dtype=np.float64),
         )
+
+
+def _matrix3(value: Any, name: str) -> FloatArray:
+    m = np.asarray(value, dtype=np.float64)
+    if m.shape != (3, 3):
+        raise InvalidInputError(f"calibration {name} must be 3 x 3, got shape {m.shape}")
+    return m
 
 
 def _apply(H: FloatArray, pts: FloatArray) -> FloatArray:
