@@ -87,10 +87,10 @@ def _sim_grasp(kind: str, hold_time: float = 5.0):  # type: ignore[no-untyped-de
     from vpec_skills.skills import SkillContext
 
     drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)
-    cam = load_camera("sim", driver=drv, view=0)
-    est = load_estimator("oracle", driver=drv, camera=cam)
-    ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind))
-    r = GraspSmallObject(force=3.0, radius=4.0, lift_height=0.05, hold_time=hold_time).run(ctx)
+    with load_camera("sim", driver=drv, view=0) as cam:
+        est = load_estimator("oracle", driver=drv, camera=cam)
+        ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind))
+        r = GraspSmallObject(force=3.0, radius=4.0, lift_height=0.05, hold_time=hold_time).run(ctx)
     return drv, r
 
 

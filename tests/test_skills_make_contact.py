@@ -3,6 +3,8 @@ tests/test_skills_sim.py)."""
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import pytest
 from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
 
@@ -101,51 +103,52 @@ NEAR_TABLE = {"gripper": "tendon", "sensor": False, "robot": {"height": 0.012, "
 """The tendon gripper 1.2 cm above a plain table (a short approach keeps the tests fast)."""
 
 
+@contextmanager
 def _sim_context(scene: str | dict = NEAR_TABLE):  # type: ignore[no-untyped-def, type-arg]
+    """The sim driver and a skill context on it; the camera's renderer is closed afterwards."""
     pytest.importorskip("mujoco")
     from vpec_skills.registry import load_camera, load_driver, load_estimator
     from vpec_skills.skills import SkillContext
 
     drv = load_driver("sim", scene=scene, seed=0)
-    cam = load_camera("sim", driver=drv, view=0)
-    est = load_estimator("oracle", driver=drv, camera=cam)
-    return drv, SkillContext(drv, cam, est)
+    with load_camera("sim", driver=drv, view=0) as cam:
+        yield drv, SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("target", [1.0, 3.0, 5.0])
 def test_sim_reaches_target_with_true_force_within_0p3(target: float) -> None:
-    drv, ctx = _sim_context()
-    r = MakeContact(target_force=target, tolerance=0.3).run(ctx)
-    assert r.succeeded, r.message
-    assert abs(drv.ground_truth().force - target) <= 0.3  # type: ignore[attr-defined]
-    assert abs(r.metrics["gt_force_error"]) <= 0.3  # type: ignore[arg-type]
-    assert drv.state().ok
+    with _sim_context() as (drv, ctx):
+        r = MakeContact(target_force=target, tolerance=0.3).run(ctx)
+        assert r.succeeded, r.message
+        assert abs(drv.ground_truth().force - target) <= 0.3  # type: ignore[attr-defined]
+        assert abs(r.metrics["gt_force_error"]) <= 0.3  # type: ignore[arg-type]
+        assert drv.state().ok
 
 
 @pytest.mark.slow
 def test_sim_cancel_mid_skill_stops_the_robot() -> None:
-    drv, ctx = _sim_context()
-    sk = MakeContact(target_force=3.0)
-    sk.start(ctx)
-    for _ in range(15):
-        assert sk.tick() is Status.RUNNING
-    assert drv.state().moving
-    sk.cancel()
-    assert sk.status is Status.CANCELLED
-    drv.step(3)  # type: ignore[attr-defined]
-    lift = drv.state().positions["lift"]
-    drv.step(15)  # type: ignore[attr-defined]
-    assert not drv.state().moving
-    assert drv.state().positions["lift"] == pytest.approx(lift, abs=1e-4)
+    with _sim_context() as (drv, ctx):
+        sk = MakeContact(target_force=3.0)
+        sk.start(ctx)
+        for _ in range(15):
+            assert sk.tick() is Status.RUNNING
+        assert drv.state().moving
+        sk.cancel()
+        assert sk.status is Status.CANCELLED
+        drv.step(3)  # type: ignore[attr-defined]
+        lift = drv.state().positions["lift"]
+        drv.step(15)  # type: ignore[attr-defined]
+        assert not drv.state().moving
+        assert drv.state().positions["lift"] == pytest.approx(lift, abs=1e-4)
 
 
 @pytest.mark.slow
 def test_sim_timeout_returns_timeout() -> None:
     from vpec_skills.skills import Safety
 
-    drv, ctx = _sim_context()
-    r = MakeContact(target_force=3.0, safety=Safety(timeout=1.0)).run(ctx)
-    assert r.reason is Reason.TIMEOUT
-    drv.step(5)  # type: ignore[attr-defined]
-    assert not drv.state().moving
+    with _sim_context() as (drv, ctx):
+        r = MakeContact(target_force=3.0, safety=Safety(timeout=1.0)).run(ctx)
+        assert r.reason is Reason.TIMEOUT
+        drv.step(5)  # type: ignore[attr-defined]
+        assert not drv.state().moving

@@ -24,6 +24,9 @@ from vpec_sim.scene import SENSOR_H, SENSOR_W, Scene
 from vpec_skills.errors import InvalidInputError
 
 SENSOR_THICKNESS = 0.0065
+HIDDEN_GROUP = 3
+"""Geom group the cameras do not draw (MuJoCo shows groups 0-2 by default): the table look's
+sensor slab and the table's collision plane below it, which are felt but not seen."""
 TABLE_HEIGHT = 0.74
 TABLE_SIZE = (1.0, 0.7)
 BASE_Y = -0.43
@@ -409,17 +412,27 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         'rgb2="0.93 0.93 0.93" '
         'width="16" height="16"/>',
     ]
+    flush = scene.sensor and scene.sensor_look == "table"
+    hidden = f' group="{HIDDEN_GROUP}"' if flush else ""
+    z_top = 0.0 if flush else z_table
     world = [
         f'<geom name="floor" type="plane" pos="0 0 {floor_z:.6g}" size="3 3 0.1" '
         'material="floor_mat" '
         'contype="0" conaffinity="0"/>',
         f'<geom name="table" type="plane" pos="{_f(cx, cy + 0.1, z_table)}" '
         f'size="{_f(TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2, 0.05)}" material="table_mat" '
-        f'contype="{BIT_SURFACE}" conaffinity="0" friction="{scene.table_friction} 0.01 0.001"/>',
-        f'<geom name="table_body" type="box" pos="{_f(cx, cy + 0.1, z_table - 0.02)}" '
+        f'contype="{BIT_SURFACE}" conaffinity="0" friction="{scene.table_friction} 0.01 0.001"'
+        f'{hidden}/>',
+        f'<geom name="table_body" type="box" pos="{_f(cx, cy + 0.1, z_top - 0.02)}" '
         f'size="{_f(TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2, 0.0199)}" rgba="0.5 0.42 0.32 1" '
         'contype="0" conaffinity="0"/>',
     ]
+    if flush:
+        world.append(
+            f'<geom name="table_top" type="plane" pos="{_f(cx, cy + 0.1, 0.0)}" '
+            f'size="{_f(TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2, 0.05)}" material="table_mat" '
+            'contype="0" conaffinity="0"/>'
+        )
     for lx in (-1, 1):
         for ly in (-1, 1):
             world.append(
@@ -430,7 +443,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             )
     info.surface_geoms.append("table")
     if scene.sensor:
-        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else 'material="table_mat"'
+        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden.strip()
         world.append(
             f'<geom name="sensor" type="box" pos="{_f(cx, cy + 0.008, -SENSOR_THICKNESS / 2)}" '
             f'size="{_f(SENSOR_W / 2 + 0.005, SENSOR_H / 2 + 0.019, SENSOR_THICKNESS / 2)}" '

@@ -120,8 +120,8 @@ def test_finds_the_penny_in_the_sim() -> None:
     from vpec_skills.registry import load_camera, load_driver
 
     drv = load_driver("sim", scene="grasp_penny", seed=0)
-    cam = load_camera("sim", driver=drv, view=0)
-    f = cam.read()
+    with load_camera("sim", driver=drv, view=0) as cam:
+        f = cam.read()
     x, y, *_ = drv.ground_truth().objects["penny"]  # type: ignore[attr-defined]
     true = apply_homography(f.homography, [[x, y]])[0]
     dets = load_detector("color", preset="penny").detect(f)

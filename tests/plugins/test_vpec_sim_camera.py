@@ -62,12 +62,16 @@ def test_lock_step_ticks_and_shared_tick() -> None:
     assert a.read().timestamp == pytest.approx(2 / 30)
     assert fa.intrinsics is not None and fa.intrinsics.width == 96
     assert fa.homography is not None
+    a.close()
+    b.close()
 
 
 def test_lighting_and_motion_blur_change_the_image() -> None:
     drv = SimDriver("tendon_sensor", seed=0)
-    both = SimCamera(drv, view=0, width=120, height=96).read().image.astype(float)
-    left = SimCamera(drv, view=0, width=120, height=96, lighting="left").read().image.astype(float)
+    with SimCamera(drv, view=0, width=120, height=96) as cam:
+        both = cam.read().image.astype(float)
+    with SimCamera(drv, view=0, width=120, height=96, lighting="left") as cam:
+        left = cam.read().image.astype(float)
     assert abs(both.mean() - left.mean()) > 2.0
     blur_drv = SimDriver("tendon_sensor", seed=0)
     sharp_drv = SimDriver("tendon_sensor", seed=0)
@@ -80,6 +84,8 @@ def test_lighting_and_motion_blur_change_the_image() -> None:
         fb, fs = blur.read(), sharp.read()
     assert fb.timestamp == fs.timestamp
     assert np.abs(fb.image.astype(float) - fs.image.astype(float)).mean() > 0.05
+    blur.close()
+    sharp.close()
 
 
 def test_bad_camera_arguments() -> None:
@@ -90,3 +96,18 @@ def test_bad_camera_arguments() -> None:
         SimCamera(drv, lighting="disco")
     with pytest.raises(InvalidInputError, match="SimDriver"):
         SimCamera(object())  # type: ignore[arg-type]
+
+
+def test_table_look_sensor_is_drawn_as_the_bare_table() -> None:
+    """The table look shows no slab edge: it renders as the demo's table, which has no sensor."""
+    imgs = []
+    for overrides in ({"sensor_look": "table"}, {"sensor": False}):
+        drv = SimDriver("tendon_sensor", seed=0, **overrides)
+        with SimCamera(drv, view=0, width=160, height=128) as cam:
+            imgs.append(cam.read().image.astype(float))
+    pad = SimDriver("tendon_sensor", seed=0, sensor_look="table")
+    pad.world.model.geom("sensor").group = 0
+    with SimCamera(pad, view=0, width=160, height=128) as cam:
+        shown = cam.read().image.astype(float)
+    assert np.abs(imgs[0] - imgs[1]).mean() < 0.5
+    assert np.abs(shown - imgs[1]).mean() > 2 * np.abs(imgs[0] - imgs[1]).mean() + 0.5

@@ -100,14 +100,17 @@ def test_unreachable_start_is_rejected() -> None:
 
 
 def test_sensor_drawn_as_the_table_still_senses() -> None:
-    """The table look changes the sensor's drawing only: same geometry, no dark pad."""
+    """The table look changes the drawing only: same geometry, the slab hidden under a flush top."""
     from vpec_sim.model import build_mjcf
 
     pad, pad_info = build_mjcf(load_scene("tendon_sensor"))
     table, table_info = build_mjcf(scene_from_dict({"sensor_look": "table"}))
     assert 'name="sensor_area"' in pad and 'name="sensor_area"' not in table
     sensor = next(line for line in table.splitlines() if 'name="sensor"' in line)
-    assert 'material="table_mat"' in sensor
+    assert 'group="3"' in sensor and 'group="3"' not in next(
+        line for line in pad.splitlines() if 'name="sensor"' in line
+    )
+    assert 'name="table_top"' in table and 'name="table_top"' not in pad
     assert table_info.sensor_geom == pad_info.sensor_geom == "sensor"
     assert scene_from_dict(scene_to_dict(scene_from_dict({"sensor_look": "table"}))).sensor_look \
         == "table"
