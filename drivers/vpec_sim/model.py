@@ -26,7 +26,9 @@ from vpec_skills.errors import InvalidInputError
 SENSOR_THICKNESS = 0.0065
 HIDDEN_GROUP = 3
 """Geom group the cameras do not draw (MuJoCo shows groups 0-2 by default): the table look's
-sensor slab and the table's collision plane below it, which are felt but not seen."""
+sensor slab and the table's collision plane below it, which are felt but not seen. Off the
+sensor that plane lies 6.5 mm under the drawn top, so the look suits scenes that press the
+sensor (the campaigns), not objects resting beside it."""
 TABLE_HEIGHT = 0.74
 TABLE_SIZE = (1.0, 0.7)
 BASE_Y = -0.43
@@ -443,7 +445,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
             )
     info.surface_geoms.append("table")
     if scene.sensor:
-        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden.strip()
+        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden
         world.append(
             f'<geom name="sensor" type="box" pos="{_f(cx, cy + 0.008, -SENSOR_THICKNESS / 2)}" '
             f'size="{_f(SENSOR_W / 2 + 0.005, SENSOR_H / 2 + 0.019, SENSOR_THICKNESS / 2)}" '

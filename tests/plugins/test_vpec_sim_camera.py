@@ -105,9 +105,9 @@ def test_table_look_sensor_is_drawn_as_the_bare_table() -> None:
         drv = SimDriver("tendon_sensor", seed=0, **overrides)
         with SimCamera(drv, view=0, width=160, height=128) as cam:
             imgs.append(cam.read().image.astype(float))
-    pad = SimDriver("tendon_sensor", seed=0, sensor_look="table")
-    pad.world.model.geom("sensor").group = 0
-    with SimCamera(pad, view=0, width=160, height=128) as cam:
+    slab = SimDriver("tendon_sensor", seed=0, sensor_look="table")
+    slab.world.model.geom("sensor").group = 0
+    with SimCamera(slab, view=0, width=160, height=128) as cam:
         shown = cam.read().image.astype(float)
     assert np.abs(imgs[0] - imgs[1]).mean() < 0.5
     assert np.abs(shown - imgs[1]).mean() > 2 * np.abs(imgs[0] - imgs[1]).mean() + 0.5
