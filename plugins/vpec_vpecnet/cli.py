@@ -139,12 +139,20 @@ class EvaluateCommand(Command):
             add_look_flags(parser)
         parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
                             "of a few pressed frames into this folder")
+        parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
+                            "contact probability, else argmax), argmax, or a probability")
+        parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability "
+                            "that decodes the one --model best on the --data test split and "
+                            "write the checkpoint with it to OUT")
         parser.add_argument("--device")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
+        if args.tune_decode:
+            return self._tune(args)
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
+        from vpec_vpecnet.decode import describe, resolve
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
             PAPER_TABLE_I,
@@ -194,19 +202,62 @@ class EvaluateCommand(Command):
                         fresh[gripper] = fresh_heldout(gripper, Path(tmp) / gripper,
                                                        sequences, per, seed, **look)
                     seqs = split_sequences(fresh[gripper], "test", gripper)
+                rule = resolve(args.decode, ck)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
-                                     show_progress=not args.json)
+                                     show_progress=not args.json, decode=rule)
                 if args.figures:
-                    save_figures(model, ds, gripper, args.figures)
+                    save_figures(model, ds, gripper, args.figures, decode=rule)
                 key = gripper if gripper not in rows else f"{gripper} ({path.name})"
                 rows[key] = {**res, "gripper": gripper, "model": str(path), "sequences": len(seqs),
+                             "decode": describe(rule),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}
         if args.json:
             emit_json(rows)
         else:
             print(format_table(rows))
+        return 0
+
+    def _tune(self, args: argparse.Namespace) -> int:
+        from vpec_vpecnet.checkpoint import atomic_save, load_model, model_path, read_checkpoint
+        from vpec_vpecnet.dataset import split_sequences
+        from vpec_vpecnet.decode import DECODE_KEY, describe
+        from vpec_vpecnet.estimator import pick_device
+        from vpec_vpecnet.evaluate import eval_dataset, tune_decode
+
+        if not args.data or not args.model or len(args.model) != 1:
+            raise InvalidInputError("--tune-decode needs exactly one --model and the --data "
+                                    "campaigns whose test split it tunes on")
+        path = model_path(args.model[0], args.variant)
+        model, ck = load_model(path)
+        model.to(pick_device(args.device))
+        gripper = args.gripper or ck.get("gripper")
+        if gripper is None:
+            raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
+        seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
+        if not seqs:
+            raise InvalidInputError(f"no {gripper} test sequences in {', '.join(args.data)}")
+        ds = eval_dataset(seqs, model, gripper)
+        res = tune_decode(model, ds, gripper, max_frames=args.frames, show_progress=not args.json)
+        doc = {k: v for k, v in read_checkpoint(path).items() if k != "path"}
+        doc[DECODE_KEY] = {
+            "contact_probability": res["contact_probability"],
+            "score": res["score"], "metrics": res["metrics"],
+            "frames": int(res["metrics"]["frames"]), "sequences": len(seqs),
+            "data": [str(d) for d in args.data],
+        }
+        out = atomic_save(doc, args.tune_decode)
+        summary = {**res, "decode": describe(res["contact_probability"]), "model": str(path),
+                   "out": str(out), "gripper": gripper}
+        if args.json:
+            emit_json(summary)
+        else:
+            for rule, m in res["scan"].items():
+                print(f"{rule:>20}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
+                      f"{100 * m['contact_iou']:5.1f}%  volumetric IoU "
+                      f"{100 * m['volumetric_iou']:5.1f}%")
+            print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%); wrote {out}")
         return 0
 
 
@@ -249,6 +300,8 @@ class EstimateCommand(Command):
         parser.add_argument("--scene", help="sim scene, for --camera sim")
         parser.add_argument("--frames", type=int, default=30, help="frames from a camera/video")
         parser.add_argument("--out", default="estimate-out", help="output folder")
+        parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
+                            "contact probability, else argmax), argmax, or a probability")
         parser.add_argument("--device")
         add_json_flag(parser)
 
@@ -313,7 +366,7 @@ class EstimateCommand(Command):
         from vpec_vpecnet.estimator import VpecNetEstimator
 
         est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
-                               device=args.device)
+                               device=args.device, decode=args.decode)
         frames, fps = self._frames(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -16,6 +16,7 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
+from vpec_vpecnet.decode import AUTO, decode_classes, describe, resolve
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 
@@ -57,6 +58,9 @@ class VpecNetEstimator(PressureEstimator):
             or the model name.
         batch_size: frames per forward pass in :meth:`estimate_batch`.
         threads: torch CPU threads to use, when given.
+        decode: how logits become classes (:mod:`vpec_vpecnet.decode`): "auto" (the
+            checkpoint's tuned contact probability, else VPEC's argmax), "argmax", or a
+            contact probability in (0, 1).
     """
 
     def __init__(
@@ -67,6 +71,7 @@ class VpecNetEstimator(PressureEstimator):
         gripper: str | None = None,
         batch_size: int = 8,
         threads: int | None = None,
+        decode: str | float = AUTO,
     ) -> None:
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
@@ -75,7 +80,7 @@ class VpecNetEstimator(PressureEstimator):
             if threads is not None:
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
-            self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {})
+            self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -97,7 +102,7 @@ class VpecNetEstimator(PressureEstimator):
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck)
+        self._setup(net, g, device, batch_size, path, ck, decode)
 
     @classmethod
     def from_model(
@@ -106,10 +111,11 @@ class VpecNetEstimator(PressureEstimator):
         gripper: str,
         device: str | torch.device | None = None,
         batch_size: int = 8,
+        decode: str | float = AUTO,
     ) -> VpecNetEstimator:
         """Wrap an in-memory model (benchmarks, training previews)."""
         est = cls.__new__(cls)
-        est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {})
+        est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode)
         return est
 
     def _setup(
@@ -120,7 +126,9 @@ class VpecNetEstimator(PressureEstimator):
         batch_size: int,
         path: Path,
         checkpoint: dict[str, Any],
+        decode: str | float,
     ) -> None:
+        self.decode = resolve(decode, checkpoint)
         self.device = pick_device(device)
         fuse_batchnorm(net.eval())
         self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
@@ -130,6 +138,11 @@ class VpecNetEstimator(PressureEstimator):
         self.batch_size = max(1, int(batch_size))
         self._values = torch.as_tensor(class_values(self.gripper), dtype=torch.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
+
+    @property
+    def decoding(self) -> str:
+        """The decoding rule in use, in words."""
+        return describe(self.decode)
 
     def _pixel_area(self, frame: Frame) -> FloatArray:
         assert frame.homography is not None
@@ -151,7 +164,7 @@ class VpecNetEstimator(PressureEstimator):
         """Normalised crops (N, 3, H, W) -> crop-space pressure (N, H, W) in Pa."""
         x = torch.from_numpy(np.ascontiguousarray(batch)).to(self.device)
         with torch.inference_mode():
-            classes = self.net(x).argmax(dim=1).cpu()
+            classes = decode_classes(self.net(x), self.decode).cpu()
         return np.asarray(self._values[classes].numpy(), dtype=np.float64)
 
     def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:

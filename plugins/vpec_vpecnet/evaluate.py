@@ -1,12 +1,14 @@
 """The paper's metrics for VPEC-Net on held-out sequences, as VPEC computes them.
 
 As in VPEC's evaluator: the test-time crop (1.1 x the sensor's box) at 480 x 384, prediction =
-the argmax class decoded to pressure, truth = the sensor's pressure warped into the crop, and
+the decoded class (VPEC's argmax, or the checkpoint's tuned contact threshold, see
+:mod:`vpec_vpecnet.decode`) as pressure, truth = the sensor's pressure warped into the crop, and
 dataset-level sums (:class:`vpec_skills.metrics.PressureMetrics`, contact at 1 kPa).
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -17,6 +19,7 @@ from vpec_skills.cli.base import progress
 from vpec_skills.metrics import PressureMetrics
 from vpec_skills.pressure import class_values, pressure_to_class
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
+from vpec_vpecnet.decode import Decode, decode_classes, tune_contact_probability
 from vpec_vpecnet.model import FPN, FULL_INPUT_SIZE
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
@@ -50,6 +53,30 @@ def eval_dataset(
     )
 
 
+def _batches(
+    model: FPN, dataset: PressureCrops, idx: np.ndarray, batch_size: int, dev: torch.device,
+    desc: str, show_progress: bool,
+) -> Iterator[tuple[torch.Tensor, np.ndarray]]:
+    """(logits at the truth's resolution, truth in Pa) per batch of the frames ``idx``."""
+    bar = progress(total=len(idx), desc=desc, unit="frame",
+                   disable=None if show_progress else True)
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.inference_mode():
+            for i in range(0, len(idx), batch_size):
+                xs, ps = zip(*(dataset.raw(int(j)) for j in idx[i : i + batch_size]),
+                             strict=True)
+                gt = torch.stack(ps)
+                logits = resize_logits(model(torch.stack(xs).to(dev)),
+                                       (gt.shape[-1], gt.shape[-2]))
+                yield logits, gt.numpy()
+                bar.update(len(xs))
+    finally:
+        bar.close()
+        model.train(was_training)
+
+
 def evaluate_model(
     model: FPN,
     dataset: PressureCrops,
@@ -59,36 +86,39 @@ def evaluate_model(
     device: torch.device | None = None,
     seed: int = 0,
     show_progress: bool = True,
+    decode: Decode = None,
 ) -> dict[str, float]:
     """Metrics of ``model`` on (up to ``max_frames`` of, evenly spread) ``dataset``.
 
+    ``decode`` is the rule of :mod:`vpec_vpecnet.decode` (None: VPEC's argmax).
+
     Returns:
-        temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames, loss
-        (cross-entropy at the network's own resolution is not computed here).
+        temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
     """
     dev = device or next(model.parameters()).device
     idx = frame_indices(len(dataset), max_frames)
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
     metrics = PressureMetrics()
-    was_training = model.training
-    model.eval()
-    try:
-        bar = progress(total=len(idx), desc="evaluate", unit="frame",
-                       disable=None if show_progress else True)
-        with torch.inference_mode():
-            for i in range(0, len(idx), batch_size):
-                xs, ps = zip(*(dataset.raw(int(j)) for j in idx[i : i + batch_size]), strict=True)
-                x = torch.stack(xs).to(dev)
-                gt = torch.stack(ps)
-                logits = resize_logits(model(x), (gt.shape[-1], gt.shape[-2]))
-                pred = values[logits.argmax(dim=1)].cpu().numpy()
-                metrics.update(pred, gt.numpy())
-                bar.update(len(xs))
-        bar.close()
-    finally:
-        model.train(was_training)
-    res = metrics.result()
-    return {k: float(v) for k, v in res.items()}
+    for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
+        metrics.update(values[decode_classes(logits, decode)].cpu().numpy(), gt)
+    return {k: float(v) for k, v in metrics.result().items()}
+
+
+def tune_decode(
+    model: FPN,
+    dataset: PressureCrops,
+    gripper: str,
+    max_frames: int | None = None,
+    batch_size: int = 8,
+    show_progress: bool = True,
+) -> dict[str, Any]:
+    """The contact probability that decodes ``model`` best on ``dataset`` (held-out frames);
+    see :func:`vpec_vpecnet.decode.tune_contact_probability`."""
+    dev = next(model.parameters()).device
+    idx = frame_indices(len(dataset), max_frames)
+    values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
+    batches = _batches(model, dataset, idx, batch_size, dev, "tune decode", show_progress)
+    return tune_contact_probability(batches, values)
 
 
 def resolution_bound(
@@ -127,13 +157,13 @@ def format_table(rows: dict[str, dict[str, Any]]) -> str:
     """A plain-text table of results per gripper beside the paper's Table I."""
     width = max([10, *(len(g) for g in rows)])
     head = f"{'gripper':<{width}} {'':<6} {'frames':>7} {'temp.acc':>9} {'cont.IoU':>9} " \
-           f"{'vol.IoU':>9} {'MAE (Pa)':>9}"
+           f"{'vol.IoU':>9} {'MAE (Pa)':>9}  decode"
     lines = [head, "-" * len(head)]
     for g, r in rows.items():
         lines.append(
             f"{g:<{width}} {'ours':<6} {int(r.get('frames', 0)):>7} "
             f"{100 * r['temporal_accuracy']:>8.1f}% {100 * r['contact_iou']:>8.1f}% "
-            f"{100 * r['volumetric_iou']:>8.1f}% {r['mae_pa']:>9.1f}"
+            f"{100 * r['volumetric_iou']:>8.1f}% {r['mae_pa']:>9.1f}  {r.get('decode', '')}"
         )
         ref = PAPER_TABLE_I.get(str(r.get("gripper", g)))
         if ref:
@@ -152,6 +182,7 @@ def save_figures(
     out_dir: str | Path,
     n: int = 4,
     prefix: str = "",
+    decode: Decode = None,
 ) -> list[Path]:
     """Write ``n`` pictures (image | truth overlay | estimate overlay) of pressed frames.
 
@@ -178,7 +209,7 @@ def save_figures(
             x, gt = dataset.raw(j)
             with torch.inference_mode():
                 logits = resize_logits(model(x[None].to(dev)), (gt.shape[-1], gt.shape[-2]))
-            pred = values[logits.argmax(dim=1)[0].cpu()].numpy()
+            pred = values[decode_classes(logits, decode)[0].cpu()].numpy()
             rgb = _denormalise(x.numpy(), (gt.shape[-1], gt.shape[-2]))
             vmax = float(max(gt.max().item(), pred.max(), 1.0))
             a = viz.put_text(viz.overlay(rgb, gt.numpy(), vmax_pa=vmax), "truth", (8, 20))

@@ -92,3 +92,40 @@ def test_evaluate_refuses_fresh_frame_flags_with_data(
     assert main(["evaluate", "--model", "tendon", "--data", str(tmp_path), *flags]) == 1
     err = capsys.readouterr().err
     assert named in err and "--data" in err
+
+
+def test_tune_decode_writes_a_checkpoint_evaluate_uses(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from typing import Any
+
+    import torch
+    from vpec_vpecnet.checkpoint import read_checkpoint, save_model
+    from vpec_vpecnet.model import build_light
+
+    data = make_sequences(tmp_path / "data", n=2, frames=3)
+    torch.manual_seed(0)
+    net = build_light(input_size=(64, 48))
+    head: Any = net.segmentation_head
+    with torch.no_grad():
+        head[0].bias.copy_(torch.tensor([0.5, 0, 0, 0, 1.0, 0, 0, 0, 0]))
+    src = save_model(tmp_path / "m.pt", net, "tendon")
+    out = tmp_path / "tuned.pt"
+    assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
+                 str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert set(doc["scan"]) >= {"argmax", "P(contact) >= 0.9"} and doc["out"] == str(out)
+    ck = read_checkpoint(out)
+    assert ck["decode"]["contact_probability"] == doc["contact_probability"]
+    from vpec_vpecnet.dataset import split_sequences
+
+    assert ck["decode"]["sequences"] == len(split_sequences(data, "test", "tendon"))
+    assert ck["decode"]["data"] == [str(data)]
+    assert main(["evaluate", "--model", str(out), "--data", str(data), "--json"]) == 0
+    row = json.loads(capsys.readouterr().out)["tendon"]
+    assert row["decode"] == doc["decode"]
+    chosen = doc["scan"][doc["decode"]]
+    assert row["contact_iou"] == pytest.approx(chosen["contact_iou"])
+
+    assert main(["evaluate", "--model", str(src), "--tune-decode", str(out)]) == 1
+    assert "--data" in capsys.readouterr().err

@@ -60,6 +60,27 @@ def test_batch_equals_single(ckpt: Path) -> None:
     assert np.allclose(batch[1].pressure, est.estimate(frames[1]).pressure)
 
 
+def test_decodes_with_the_checkpoints_tuned_threshold(tmp_path: Path, ckpt: Path) -> None:
+    """A head that says class 6 with P(any pressure) = 0.964 everywhere: a tuned 0.97 reads no
+    contact, the argmax (asked for, or with no tuned value) and 0.9 read 24 kPa."""
+    m = build_light()
+    head: Any = m.segmentation_head
+    with torch.no_grad():
+        head[0].weight.zero_()
+        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    tuned = save_model(tmp_path / "tuned.pt", m, "tendon", decode={"contact_probability": 0.97})
+    est = VpecNetEstimator(str(tuned))
+    assert est.decode == pytest.approx(0.97) and est.decoding == "P(contact) >= 0.97"
+    assert est.estimate(_frame()).pressure.max() == 0.0
+    assert VpecNetEstimator(str(tuned), decode="argmax").estimate(_frame()).pressure.max() == \
+        pytest.approx(24000.0)
+    assert VpecNetEstimator(str(tuned), decode=0.9).estimate(_frame()).pressure.max() == \
+        pytest.approx(24000.0)
+    assert VpecNetEstimator(str(ckpt)).decode is None, "no tuned value: VPEC's argmax"
+    with pytest.raises(InvalidInputError, match="contact probability"):
+        VpecNetEstimator(str(ckpt), decode="sometimes")
+
+
 def test_frame_without_homography(ckpt: Path) -> None:
     with pytest.raises(InvalidInputError, match="no homography"):
         VpecNetEstimator(str(ckpt)).estimate(_frame(homography=False))
