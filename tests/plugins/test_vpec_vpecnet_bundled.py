@@ -9,6 +9,7 @@ import pytest
 import torch
 from vpec_vpecnet.checkpoint import bundled_path, load_model
 from vpec_vpecnet.dataset import split_sequences
+from vpec_vpecnet.decode import resolve
 from vpec_vpecnet.evaluate import PAPER_TABLE_I, eval_dataset, evaluate_model
 
 from vpec_skills.types import GRIPPERS
@@ -17,9 +18,9 @@ HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
-"""About 40 % of what the shipped models reach on these frames (tendon 0.352 / 0.185, pneumatic
-0.235 / 0.156, docs/estimation.md) and far above a blind model (exactly 0): it catches a broken,
-blank, mis-packaged or badly regressed model."""
+"""About a quarter to a half of what the shipped models reach on these frames with their tuned
+decoding (tendon 0.429 / 0.171, pneumatic 0.292 / 0.207, docs/estimation.md) and far above a
+blind model (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
 _cache: dict[str, dict[str, float]] = {}
 
@@ -41,7 +42,8 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
                                 show_progress=False))
     ds = eval_dataset(split_sequences(tmp, "test", gripper), model, gripper)
     assert len(ds) == 240
-    _cache[gripper] = evaluate_model(model, ds, gripper, show_progress=False)
+    _cache[gripper] = evaluate_model(model, ds, gripper, show_progress=False,
+                                     decode=resolve("auto", ck))
     return _cache[gripper]
 
 
