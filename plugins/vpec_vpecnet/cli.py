@@ -148,8 +148,6 @@ class EvaluateCommand(Command):
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
-        if args.tune_decode:
-            return self._tune(args)
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
         from vpec_vpecnet.decode import describe, resolve
@@ -177,11 +175,14 @@ class EvaluateCommand(Command):
 
             look = look_kwargs(args)
             fresh_flags += given_look_flags(args)
-        if args.data and fresh_flags:
+        if (args.data or args.tune_decode) and fresh_flags:
             raise InvalidInputError(
                 f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "
-                "with --data, which evaluates a campaign's own test split; drop one or the other"
+                "with --data or --tune-decode, which use a campaign's own test split; drop one "
+                "or the other"
             )
+        if args.tune_decode:
+            return self._tune(args)
         sequences = args.sequences if args.sequences is not None else FRESH_SEQUENCES
         seed = args.seed if args.seed is not None else FRESH_SEED
         if sequences < 1:

@@ -129,3 +129,6 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
 
     assert main(["evaluate", "--model", str(src), "--tune-decode", str(out)]) == 1
     assert "--data" in capsys.readouterr().err
+    assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
+                 str(out), "--seed", "5"]) == 1
+    assert "--seed" in capsys.readouterr().err
