@@ -221,7 +221,7 @@ class EvaluateCommand(Command):
         return 0
 
     def _tune(self, args: argparse.Namespace) -> int:
-        from vpec_vpecnet.checkpoint import atomic_save, load_model, model_path, read_checkpoint
+        from vpec_vpecnet.checkpoint import atomic_save, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
         from vpec_vpecnet.decode import DECODE_KEY, describe
         from vpec_vpecnet.estimator import pick_device
@@ -241,7 +241,7 @@ class EvaluateCommand(Command):
             raise InvalidInputError(f"no {gripper} test sequences in {', '.join(args.data)}")
         ds = eval_dataset(seqs, model, gripper)
         res = tune_decode(model, ds, gripper, max_frames=args.frames, show_progress=not args.json)
-        doc = {k: v for k, v in read_checkpoint(path).items() if k != "path"}
+        doc = {k: v for k, v in ck.items() if k != "path"}
         doc[DECODE_KEY] = {
             "contact_probability": res["contact_probability"],
             "score": res["score"], "metrics": res["metrics"],

@@ -68,7 +68,8 @@ def test_bad_tuned_value_in_a_checkpoint_is_refused() -> None:
 
 def test_tuning_removes_unsure_false_contact() -> None:
     """Pressed pixels are sure; empty ones lean to pressure (as a nonzero-weighted model's
-    do): the tuned threshold must drop them and beat the argmax on every metric."""
+    do): the tuned threshold must drop them, find every pressed pixel and beat the argmax's
+    mean score."""
     values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
     rng = np.random.default_rng(0)
     batches = []
