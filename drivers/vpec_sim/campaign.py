@@ -361,6 +361,7 @@ def record_sequence(
                             "force_n": sf.force,
                             "gt_force_n": gt.force,
                             "positions": driver.state().positions,
+                            "tips_m": np.round(driver.world.tip_positions(), 5).tolist(),
                         },
                     )
                 driver.step(1)

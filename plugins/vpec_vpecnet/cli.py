@@ -53,6 +53,9 @@ class TrainCommand(Command):
                             help="probability that a window is centred near contact")
         parser.add_argument("--nonzero-weight", type=float, default=1.0,
                             help="loss weight of the pressure classes 1-8 against class 0")
+        parser.add_argument("--magnitude-weight", type=float, default=0.0,
+                            help="weight of the ordinal magnitude loss on pressed pixels "
+                            "(expected vs true log2 pressure) beside the cross-entropy")
         parser.add_argument("--model-out", help="also write the deployable model here")
         parser.add_argument("--init", help="start from this checkpoint's weights (fresh "
                             "optimiser and schedule), e.g. a bundled model or an earlier run")
@@ -70,6 +73,7 @@ class TrainCommand(Command):
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
             fine_channels=args.fine_channels,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
+            magnitude_weight=args.magnitude_weight,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )

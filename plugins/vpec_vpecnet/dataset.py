@@ -104,7 +104,9 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         patch: train on (width, height) windows of the augmented crop instead of all of it. The
             network is fully convolutional, so this is another random crop; it makes a step
             several times cheaper on a CPU.
-        patch_contact: probability that a window is centred near a pressed taxel (when any).
+        patch_contact: probability that a window is centred near a pressed taxel, or, in a
+            frame without contact whose sequence recorded the fingertips (``tips_m`` in its
+            frame info), near a fingertip: the hard negatives of a tip close to the surface.
     """
 
     def __init__(
@@ -166,7 +168,7 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
                        float(rng.uniform(-a.translate, a.translate))),
         )
         if self.patch is not None:
-            crop = self._window(crop, cal.homography, pressure, r.pitch, rng)
+            crop = self._window(crop, cal.homography, pressure, r.pitch, rng, _tips(r, t))
         rgb = crop_image(img, crop)
         p = crop_sensor_pressure(pressure, r.pitch, cal.homography, crop)
         if rng.random() < a.hflip:
@@ -182,15 +184,20 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
 
     def _window(self, crop: Crop, homography: npt.NDArray[np.float64],
                 pressure: npt.NDArray[np.float64], pitch: float,
-                rng: np.random.Generator) -> Crop:
+                rng: np.random.Generator, tips: npt.NDArray[np.float64] | None = None) -> Crop:
         assert self.patch is not None
         pw, ph = self.patch
         W, H = crop.size
         rows, cols = np.nonzero(pressure > 0)
-        if len(rows) and rng.random() < self.patch_contact:
+        if len(rows):
             k = int(rng.integers(len(rows)))
-            xy = np.array([[(cols[k] + 0.5) * pitch, (rows[k] + 0.5) * pitch]])
-            c = apply_homography(crop.surface_homography(homography), xy)[0]
+            anchor = np.array([[(cols[k] + 0.5) * pitch, (rows[k] + 0.5) * pitch]])
+        elif tips is not None and len(tips):
+            anchor = tips[[int(rng.integers(len(tips)))], :2]
+        else:
+            anchor = None
+        if anchor is not None and rng.random() < self.patch_contact:
+            c = apply_homography(crop.surface_homography(homography), anchor)[0]
             c = c + rng.uniform(-0.3, 0.3, 2) * np.array([pw, ph])
         else:
             c = rng.uniform([0, 0], [W, H])
@@ -214,6 +221,13 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         """(normalised crop, crop-space pressure in Pa) for evaluation."""
         rgb, p = self.sample(index)
         return torch.from_numpy(normalise(rgb)), torch.from_numpy(p.astype(np.float32))
+
+
+def _tips(reader: SequenceReader, t: int) -> npt.NDArray[np.float64] | None:
+    """Fingertip positions (surface frame, m) of frame ``t``, when the sequence recorded them."""
+    info = reader.frame_info[t] if t < len(reader.frame_info) else {}
+    tips = info.get("tips_m")
+    return None if tips is None else np.asarray(tips, dtype=np.float64).reshape(-1, 3)
 
 
 def resize_logits(logits: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:

@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, Sampler
 
 from vpec_skills.cli.base import progress
 from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.pressure import class_values
 from vpec_skills.types import check_gripper
 from vpec_vpecnet.checkpoint import (
     FORMAT,
@@ -68,6 +69,8 @@ class TrainConfig:
         patch_contact: probability that a window is centred near a pressed taxel.
         nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
+        magnitude_weight: weight of :func:`magnitude_loss` beside the cross-entropy (0: the
+            paper's loss alone).
         model_out: also write the deployable fp16 model here.
         init: start from this checkpoint's weights (a bundled model, a released VPEC state dict,
             an earlier run), with a fresh optimiser and learning-rate schedule; ignored when
@@ -97,6 +100,7 @@ class TrainConfig:
     patch: tuple[int, int] | None = None
     patch_contact: float = 0.7
     nonzero_weight: float = 1.0
+    magnitude_weight: float = 0.0
     model_out: str | None = None
     init: str | None = None
     time_limit_s: float | None = None
@@ -191,6 +195,30 @@ def _best_entry(history: list[dict[str, Any]], path: Path) -> dict[str, Any] | N
     return {"step": top["step"], "val": top["val"], "path": str(path)}
 
 
+def magnitude_loss(logits: torch.Tensor, target: torch.Tensor,
+                   log2_values: torch.Tensor) -> torch.Tensor:
+    """Mean |expected - true| log2 pressure over the pressed pixels, in pressure classes.
+
+    Cross-entropy treats the 9 classes as unordered: a pixel at 1.5 kPa called 24 kPa costs
+    what one called 3 kPa does, so a model unsure of the magnitude settles on the commonest
+    class. This term is ordinal: the pressure classes' probabilities (renormalised without
+    "no contact") give an expected log2 pressure, the quantity the ``geometric`` magnitude
+    decoding reads, and it is pulled to the true class's. The classes are a factor of 2 apart,
+    so 1.0 means one class off on average. Zero when no pixel is pressed.
+
+    Args:
+        logits: (N, 9, H, W).
+        target: (N, H, W) class indices.
+        log2_values: (9,) log2 of the class pressures (entry 0 unused).
+    """
+    pressed = target > 0
+    if not bool(pressed.any()):
+        return logits.sum() * 0.0
+    q = logits[:, 1:].softmax(dim=1)
+    expected = (q * log2_values[1:, None, None]).sum(dim=1)
+    return (expected - log2_values[target])[pressed].abs().mean()
+
+
 def val_score(res: dict[str, float]) -> float:
     """One number to rank validations by: the mean of Table I's three metrics."""
     return (res["temporal_accuracy"] + res["contact_iou"] + res["volumetric_iou"]) / 3.0
@@ -198,6 +226,8 @@ def val_score(res: dict[str, float]) -> float:
 
 def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
+    if not (cfg.magnitude_weight >= 0 and math.isfinite(cfg.magnitude_weight)):
+        raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
     world, rank, local = _dist_info()
     distributed = world > 1
     if cfg.threads:
@@ -258,6 +288,15 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     weights = torch.ones(model.classes)
     weights[1:] = cfg.nonzero_weight
     loss_fn = nn.CrossEntropyLoss(weight=weights.to(device))
+    log2_values = torch.log2(torch.as_tensor(class_values(gripper), dtype=torch.float32)
+                             .clamp(min=1.0)).to(device)
+
+    def total_loss(logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        loss = loss_fn(logits, y)
+        if cfg.magnitude_weight > 0:
+            loss = loss + cfg.magnitude_weight * magnitude_loss(logits, y, log2_values)
+        return loss
+
     sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
     loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
                         persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
@@ -302,7 +341,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                 group["lr"] = lr_at(step, cfg)
             x = x.to(device, non_blocking=True)
             y = y.to(device, non_blocking=True)
-            loss = loss_fn(net(x), y)
+            loss = total_loss(net(x), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()

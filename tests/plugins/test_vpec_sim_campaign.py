@@ -114,7 +114,8 @@ def test_plan_carries_the_heights() -> None:
 
 @pytest.mark.slow
 def test_high_approach_starts_the_gripper_high(tmp_path: Path) -> None:
-    """With approaches from 4-5 cm the gripper falls at least 3.5 cm before first contact."""
+    """With approaches from 4-5 cm the gripper falls at least 3.5 cm before first contact, and
+    the recorded fingertips show it: 4-5 cm up at the start, at the surface in contact."""
     cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=60,
                          cameras=1, show_progress=False, test_fraction=0.0,
                          approach_m=(0.04, 0.05))
@@ -123,3 +124,7 @@ def test_high_approach_starts_the_gripper_high(tmp_path: Path) -> None:
     info = r.frame_info
     first = next(i for i, f in enumerate(info) if f["force_n"] > 0.05)
     assert info[0]["positions"]["lift"] - info[first]["positions"]["lift"] > 0.035
+    tips = [np.asarray(f["tips_m"]) for f in info]
+    assert all(t.shape == (2, 3) for t in tips)
+    assert 0.035 < tips[0][:, 2].min() < 0.055
+    assert tips[first][:, 2].min() < 0.004

@@ -119,3 +119,60 @@ def test_patches_are_windows_of_the_crop_centred_on_contact(data: Path) -> None:
         ds.items[i][1]).max() > 0]
     hits = sum(ds.sample(i)[1].max() > 1000 for i in pressed)
     assert hits >= 0.8 * len(pressed)
+
+
+def test_windows_of_frames_without_contact_find_the_recorded_fingertips(tmp_path: Path) -> None:
+    import numpy as np
+    from vpec_vpecnet.dataset import Augment, PressureCrops
+    from vpecnet_synthetic import H, W, _cal
+
+    from vpec_skills.data.sequence import SequenceWriter
+    from vpec_skills.pressure import apply_homography
+
+    cal = _cal()
+    rng = np.random.default_rng(3)
+    for name, record_tips in (("tips", True), ("none", False)):
+        with SequenceWriter(tmp_path / name, [cal], "tendon") as w:
+            for t in range(12):
+                tip = np.array([rng.uniform(0.03, 0.2), rng.uniform(0.02, 0.11), 0.004])
+                u, v = apply_homography(cal.homography, tip[None, :2])[0]
+                img = np.full((H, W, 3), 200, np.uint8)
+                yy, xx = np.mgrid[:H, :W]
+                img[(xx - u) ** 2 + (yy - v) ** 2 < 9] = (20, 20, 20)
+                info = {"tips_m": [tip.tolist()]} if record_tips else {}
+                w.add([img], np.zeros((105, 185)), 0.1 * t, info=info)
+
+    def dark_windows(name: str) -> int:
+        ds = PressureCrops([tmp_path / name], (64, 48), "tendon", Augment(rotation_deg=0),
+                           patch=(16, 12), patch_contact=1.0)
+        return sum(int(ds.sample(i)[0].min() < 100) for i in range(len(ds)))
+
+    assert dark_windows("tips") >= 10
+    assert dark_windows("none") < dark_windows("tips")
+
+
+def test_magnitude_loss_counts_classes_off_on_pressed_pixels_only() -> None:
+    from vpec_vpecnet.train import magnitude_loss
+
+    log2v = torch.log2(torch.tensor([1.0, 750, 1500, 3000, 6000, 12000, 24000, 48000, 80000]))
+    target = torch.tensor([[[0, 3]]])
+    sure = torch.full((1, 9, 1, 2), -30.0)
+    sure[0, 3, 0, 1] = 30.0
+    sure[0, 0, 0, 0] = 30.0
+    assert float(magnitude_loss(sure, target, log2v)) == pytest.approx(0.0, abs=1e-6)
+    two_off = sure.clone()
+    two_off[0, 3, 0, 1], two_off[0, 5, 0, 1] = -30.0, 30.0
+    assert float(magnitude_loss(two_off, target, log2v)) == pytest.approx(2.0, abs=1e-5)
+    two_off[0, 5, 0, 0] = 99.0
+    assert float(magnitude_loss(two_off, target, log2v)) == pytest.approx(2.0, abs=1e-5)
+    none = torch.zeros((1, 9, 1, 2), requires_grad=True)
+    loss = magnitude_loss(none, torch.zeros((1, 1, 2), dtype=torch.long), log2v)
+    loss.backward()
+    assert float(loss.detach()) == 0.0 and none.grad is not None
+
+
+def test_training_with_the_magnitude_loss_lowers_the_loss(data: Path, tmp_path: Path) -> None:
+    res = train(_cfg(data, tmp_path / "run", 40, magnitude_weight=0.5, nonzero_weight=2.0))
+    assert res["final_loss"] < res["first_loss"]
+    with pytest.raises(Exception, match="magnitude_weight"):
+        train(_cfg(data, tmp_path / "bad", 2, magnitude_weight=-1.0))
