@@ -145,8 +145,10 @@ class EvaluateCommand(Command):
                             "of a few pressed frames into this folder")
         parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
                             "contact probability, else argmax), argmax, or a probability")
+        parser.add_argument("--magnitude", default="auto", help="auto (the checkpoint's tuned "
+                            "rule, else class), class (VPEC), or geometric")
         parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability "
-                            "that decodes the one --model best on the --data test split and "
+                            "and magnitude rule that decode the one --model best on the --data test split and "
                             "write the checkpoint with it to OUT")
         parser.add_argument("--device")
         add_json_flag(parser)
@@ -154,7 +156,7 @@ class EvaluateCommand(Command):
     def run(self, args: argparse.Namespace) -> int:
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import describe, resolve
+        from vpec_vpecnet.decode import describe, resolve, resolve_magnitude
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
             PAPER_TABLE_I,
@@ -208,14 +210,15 @@ class EvaluateCommand(Command):
                                                        sequences, per, seed, **look)
                     seqs = split_sequences(fresh[gripper], "test", gripper)
                 rule = resolve(args.decode, ck)
+                mag = resolve_magnitude(args.magnitude, ck)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
-                                     show_progress=not args.json, decode=rule)
+                                     show_progress=not args.json, decode=rule, magnitude=mag)
                 if args.figures:
-                    save_figures(model, ds, gripper, args.figures, decode=rule)
+                    save_figures(model, ds, gripper, args.figures, decode=rule, magnitude=mag)
                 key = gripper if gripper not in rows else f"{gripper} ({path.name})"
                 rows[key] = {**res, "gripper": gripper, "model": str(path), "sequences": len(seqs),
-                             "decode": describe(rule),
+                             "decode": describe(rule, mag),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}
         if args.json:
@@ -247,19 +250,20 @@ class EvaluateCommand(Command):
         res = tune_decode(model, ds, gripper, max_frames=args.frames, show_progress=not args.json)
         doc = {k: v for k, v in ck.items() if k != "path"}
         doc[DECODE_KEY] = {
-            "contact_probability": res["contact_probability"],
+            "contact_probability": res["contact_probability"], "magnitude": res["magnitude"],
             "score": res["score"], "metrics": res["metrics"],
             "frames": int(res["metrics"]["frames"]), "sequences": len(seqs),
             "data": [str(d) for d in args.data],
         }
         out = atomic_save(doc, args.tune_decode)
-        summary = {**res, "decode": describe(res["contact_probability"]), "model": str(path),
+        summary = {**res, "decode": describe(res["contact_probability"], res["magnitude"]),
+                   "model": str(path),
                    "out": str(out), "gripper": gripper}
         if args.json:
             emit_json(summary)
         else:
             for rule, m in res["scan"].items():
-                print(f"{rule:>20}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
+                print(f"{rule:>40}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
                       f"{100 * m['contact_iou']:5.1f}%  volumetric IoU "
                       f"{100 * m['volumetric_iou']:5.1f}%")
             print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%); wrote {out}")
@@ -307,6 +311,8 @@ class EstimateCommand(Command):
         parser.add_argument("--out", default="estimate-out", help="output folder")
         parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
                             "contact probability, else argmax), argmax, or a probability")
+        parser.add_argument("--magnitude", default="auto", help="auto (the checkpoint's tuned "
+                            "rule, else class), class (VPEC), or geometric")
         parser.add_argument("--device")
         add_json_flag(parser)
 
@@ -371,7 +377,8 @@ class EstimateCommand(Command):
         from vpec_vpecnet.estimator import VpecNetEstimator
 
         est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
-                               device=args.device, decode=args.decode)
+                               device=args.device, decode=args.decode,
+                               magnitude=args.magnitude)
         frames, fps = self._frames(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,13 @@ questions: a pixel is pressed when the probability of *any* pressure class reach
 ``contact_probability``, and then takes its most likely pressure class. The threshold is chosen
 on held-out frames (:func:`tune_contact_probability`) and stored in the checkpoint, so the
 estimator and ``vpec evaluate`` decode the way the model was tuned.
+
+A pressed pixel's *magnitude* is read one of two ways: ``class`` (VPEC: the pressure of its
+most likely class) or ``geometric`` (the probability-weighted geometric mean of the pressure
+classes' pressures). The classes are log-spaced (each twice the last), so a model unsure
+between neighbouring classes, or one that has learned where contact is better than how hard,
+reads the middle of what it believes rather than its commonest class. The tuning picks the
+magnitude rule too.
 """
 
 from __future__ import annotations
@@ -31,6 +38,11 @@ CANDIDATES = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.93, 0.95, 0.97, 0.98, 0.99)
 
 Decode = float | None
 """A resolved rule: a contact probability in (0, 1), or None for the argmax."""
+
+CLASS, GEOMETRIC = "class", "geometric"
+MAGNITUDES = (CLASS, GEOMETRIC)
+"""How a pressed pixel's pressure is read: its likeliest class's, or the probability-weighted
+geometric mean over the pressure classes."""
 
 
 def check_probability(p: float) -> float:
@@ -66,9 +78,23 @@ def resolve(decode: str | float | None, checkpoint: dict[str, Any] | None = None
     return check_probability(decode)
 
 
-def describe(rule: Decode) -> str:
+def resolve_magnitude(magnitude: str | None, checkpoint: dict[str, Any] | None = None) -> str:
+    """A magnitude option ("auto", "class", "geometric") as a rule; "auto" (and None) take the
+    checkpoint's tuned one, else "class" (VPEC's)."""
+    if magnitude is None or magnitude == AUTO:
+        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
+        magnitude = tuned.get("magnitude", CLASS)
+    if magnitude not in MAGNITUDES:
+        raise InvalidInputError(
+            f"magnitude must be '{AUTO}', '{CLASS}' or '{GEOMETRIC}', got {magnitude!r}"
+        )
+    return str(magnitude)
+
+
+def describe(rule: Decode, magnitude: str = CLASS) -> str:
     """A short human name of a rule, for tables and logs."""
-    return ARGMAX if rule is None else f"P(contact) >= {rule:g}"
+    name = ARGMAX if rule is None else f"P(contact) >= {rule:g}"
+    return name if magnitude == CLASS else f"{name}, {magnitude} magnitude"
 
 
 def decode_classes(logits: torch.Tensor, rule: Decode = None) -> torch.Tensor:
@@ -80,10 +106,33 @@ def decode_classes(logits: torch.Tensor, rule: Decode = None) -> torch.Tensor:
     return torch.where(pressed, prob[:, 1:].argmax(dim=1) + 1, 0)
 
 
+def decode_pressure(
+    logits: torch.Tensor, values: torch.Tensor, rule: Decode = None, magnitude: str = CLASS
+) -> torch.Tensor:
+    """Per-pixel pressure (N, H, W), in the units of ``values``, from logits (N, 9, H, W).
+
+    Args:
+        logits: the network's output.
+        values: the gripper's class pressures, indexed by class (entry 0 is no contact).
+        rule: which pixels are pressed (:func:`decode_classes`).
+        magnitude: ``class`` or ``geometric`` (see the module doc).
+    """
+    classes = decode_classes(logits, rule)
+    values = values.to(logits.device)
+    if magnitude == CLASS:
+        return values[classes]
+    if magnitude != GEOMETRIC:
+        raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
+    q = logits[:, 1:].softmax(dim=1)
+    logp = (q * torch.log(values[1:].clamp(min=1e-9))[None, :, None, None]).sum(dim=1)
+    return torch.where(classes > 0, torch.exp(logp), torch.zeros((), device=logits.device))
+
+
 def tune_contact_probability(
     batches: Iterable[tuple[torch.Tensor, np.ndarray]],
     values: torch.Tensor,
     candidates: Sequence[float] = CANDIDATES,
+    magnitudes: Sequence[str] = MAGNITUDES,
 ) -> dict[str, Any]:
     """The rule that maximises the mean of the three Table I metrics on held-out frames.
 
@@ -91,22 +140,25 @@ def tune_contact_probability(
         batches: (logits at the truth's resolution, true pressure in Pa) pairs, one pass.
         values: the gripper's class pressures (Pa), indexed by class.
         candidates: contact probabilities to try beside the argmax.
+        magnitudes: magnitude rules to try with each (the first wins ties).
 
     Returns:
-        ``contact_probability`` (None when the argmax wins), ``score`` and ``metrics`` of the
-        chosen rule, and ``scan``: every rule's metrics, keyed by :func:`describe`.
+        ``contact_probability`` (None when the argmax wins), ``magnitude``, ``score`` and
+        ``metrics`` of the chosen rule, and ``scan``: every rule's metrics, keyed by
+        :func:`describe`.
     """
-    rules: list[Decode] = [None, *(check_probability(c) for c in candidates)]
+    rules = [(r, mg) for mg in magnitudes
+             for r in [None, *(check_probability(c) for c in candidates)]]
     acc = {r: PressureMetrics() for r in rules}
     for logits, truth in batches:
-        for r in rules:
-            acc[r].update(values[decode_classes(logits, r)].cpu().numpy(), truth)
-    scan = {describe(r): m.result() for r, m in acc.items()}
+        for r, mg in rules:
+            acc[r, mg].update(decode_pressure(logits, values, r, mg).cpu().numpy(), truth)
+    scan = {describe(*r): m.result() for r, m in acc.items()}
 
-    def score(r: Decode) -> float:
-        m = scan[describe(r)]
+    def score(r: tuple[Decode, str]) -> float:
+        m = scan[describe(*r)]
         return (m["temporal_accuracy"] + m["contact_iou"] + m["volumetric_iou"]) / 3.0
 
     best = max(rules, key=score)
-    return {"contact_probability": best, "score": score(best),
-            "metrics": scan[describe(best)], "scan": scan}
+    return {"contact_probability": best[0], "magnitude": best[1], "score": score(best),
+            "metrics": scan[describe(*best)], "scan": scan}

@@ -16,7 +16,7 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
-from vpec_vpecnet.decode import AUTO, decode_classes, describe, resolve
+from vpec_vpecnet.decode import AUTO, decode_pressure, describe, resolve, resolve_magnitude
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 
@@ -61,6 +61,8 @@ class VpecNetEstimator(PressureEstimator):
         decode: how logits become classes (:mod:`vpec_vpecnet.decode`): "auto" (the
             checkpoint's tuned contact probability, else VPEC's argmax), "argmax", or a
             contact probability in (0, 1).
+        magnitude: how a pressed pixel's pressure is read: "auto" (the checkpoint's tuned
+            rule, else VPEC's "class"), "class" or "geometric".
     """
 
     def __init__(
@@ -72,6 +74,7 @@ class VpecNetEstimator(PressureEstimator):
         batch_size: int = 8,
         threads: int | None = None,
         decode: str | float = AUTO,
+        magnitude: str = AUTO,
     ) -> None:
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
@@ -80,7 +83,8 @@ class VpecNetEstimator(PressureEstimator):
             if threads is not None:
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
-            self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode)
+            self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode,
+                        magnitude)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -102,7 +106,7 @@ class VpecNetEstimator(PressureEstimator):
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck, decode)
+        self._setup(net, g, device, batch_size, path, ck, decode, magnitude)
 
     @classmethod
     def from_model(
@@ -112,10 +116,12 @@ class VpecNetEstimator(PressureEstimator):
         device: str | torch.device | None = None,
         batch_size: int = 8,
         decode: str | float = AUTO,
+        magnitude: str = AUTO,
     ) -> VpecNetEstimator:
         """Wrap an in-memory model (benchmarks, training previews)."""
         est = cls.__new__(cls)
-        est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode)
+        est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode,
+                   magnitude)
         return est
 
     def _setup(
@@ -127,8 +133,10 @@ class VpecNetEstimator(PressureEstimator):
         path: Path,
         checkpoint: dict[str, Any],
         decode: str | float,
+        magnitude: str = AUTO,
     ) -> None:
         self.decode = resolve(decode, checkpoint)
+        self.magnitude = resolve_magnitude(magnitude, checkpoint)
         self.device = pick_device(device)
         fuse_batchnorm(net.eval())
         self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
@@ -142,7 +150,7 @@ class VpecNetEstimator(PressureEstimator):
     @property
     def decoding(self) -> str:
         """The decoding rule in use, in words."""
-        return describe(self.decode)
+        return describe(self.decode, self.magnitude)
 
     def _pixel_area(self, frame: Frame) -> FloatArray:
         assert frame.homography is not None
@@ -164,8 +172,8 @@ class VpecNetEstimator(PressureEstimator):
         """Normalised crops (N, 3, H, W) -> crop-space pressure (N, H, W) in Pa."""
         x = torch.from_numpy(np.ascontiguousarray(batch)).to(self.device)
         with torch.inference_mode():
-            classes = decode_classes(self.net(x), self.decode).cpu()
-        return np.asarray(self._values[classes].numpy(), dtype=np.float64)
+            p = decode_pressure(self.net(x), self._values, self.decode, self.magnitude).cpu()
+        return np.asarray(p.numpy(), dtype=np.float64)
 
     def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:
         assert frame.homography is not None

@@ -19,7 +19,7 @@ from vpec_skills.cli.base import progress
 from vpec_skills.metrics import PressureMetrics
 from vpec_skills.pressure import class_values, pressure_to_class
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
-from vpec_vpecnet.decode import Decode, decode_classes, tune_contact_probability
+from vpec_vpecnet.decode import CLASS, Decode, decode_pressure, tune_contact_probability
 from vpec_vpecnet.model import FPN, FULL_INPUT_SIZE
 
 PAPER_TABLE_I: dict[str, dict[str, float]] = {
@@ -87,10 +87,12 @@ def evaluate_model(
     seed: int = 0,
     show_progress: bool = True,
     decode: Decode = None,
+    magnitude: str = CLASS,
 ) -> dict[str, float]:
     """Metrics of ``model`` on (up to ``max_frames`` of, evenly spread) ``dataset``.
 
-    ``decode`` is the rule of :mod:`vpec_vpecnet.decode` (None: VPEC's argmax).
+    ``decode`` and ``magnitude`` are the rules of :mod:`vpec_vpecnet.decode` (None and
+    "class": VPEC's argmax).
 
     Returns:
         temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
@@ -100,7 +102,7 @@ def evaluate_model(
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
     metrics = PressureMetrics()
     for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
-        metrics.update(values[decode_classes(logits, decode)].cpu().numpy(), gt)
+        metrics.update(decode_pressure(logits, values, decode, magnitude).cpu().numpy(), gt)
     return {k: float(v) for k, v in metrics.result().items()}
 
 
@@ -183,6 +185,7 @@ def save_figures(
     n: int = 4,
     prefix: str = "",
     decode: Decode = None,
+    magnitude: str = CLASS,
 ) -> list[Path]:
     """Write ``n`` pictures (image | truth overlay | estimate overlay) of pressed frames.
 
@@ -209,7 +212,7 @@ def save_figures(
             x, gt = dataset.raw(j)
             with torch.inference_mode():
                 logits = resize_logits(model(x[None].to(dev)), (gt.shape[-1], gt.shape[-2]))
-            pred = values[decode_classes(logits, decode)[0].cpu()].numpy()
+            pred = decode_pressure(logits, values.to(dev), decode, magnitude)[0].cpu().numpy()
             rgb = _denormalise(x.numpy(), (gt.shape[-1], gt.shape[-2]))
             vmax = float(max(gt.max().item(), pred.max(), 1.0))
             a = viz.put_text(viz.overlay(rgb, gt.numpy(), vmax_pa=vmax), "truth", (8, 20))

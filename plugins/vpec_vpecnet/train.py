@@ -291,10 +291,14 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     log2_values = torch.log2(torch.as_tensor(class_values(gripper), dtype=torch.float32)
                              .clamp(min=1.0)).to(device)
 
+    recent_mag: list[float] = []
+
     def total_loss(logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         loss = loss_fn(logits, y)
         if cfg.magnitude_weight > 0:
-            loss = loss + cfg.magnitude_weight * magnitude_loss(logits, y, log2_values)
+            mag = magnitude_loss(logits, y, log2_values)
+            recent_mag[:] = [*recent_mag[-49:], float(mag.detach())]
+            loss = loss + cfg.magnitude_weight * mag
         return loss
 
     sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
@@ -353,9 +357,11 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             bar.update(1)
             bar.set_postfix(loss=f"{np.mean(recent):.4f}", lr=f"{lr_at(step - 1, cfg):.0e}")
             if log is not None and (step % 10 == 0 or step == cfg.steps):
-                log.write(json.dumps({"step": step, "loss": float(np.mean(recent[-10:])),
-                                      "lr": lr_at(step - 1, cfg),
-                                      "elapsed_s": time.time() - t0}) + "\n")
+                entry = {"step": step, "loss": float(np.mean(recent[-10:])),
+                         "lr": lr_at(step - 1, cfg), "elapsed_s": time.time() - t0}
+                if recent_mag:
+                    entry["magnitude_loss"] = float(np.mean(recent_mag[-10:]))
+                log.write(json.dumps(entry) + "\n")
                 log.flush()
             if cfg.ckpt_every and step % cfg.ckpt_every == 0:
                 save_last(step)

@@ -114,9 +114,11 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
                  str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert set(doc["scan"]) >= {"argmax", "P(contact) >= 0.9"} and doc["out"] == str(out)
+    assert set(doc["scan"]) >= {"argmax", "P(contact) >= 0.9",
+                                "argmax, geometric magnitude"} and doc["out"] == str(out)
     ck = read_checkpoint(out)
     assert ck["decode"]["contact_probability"] == doc["contact_probability"]
+    assert ck["decode"]["magnitude"] == doc["magnitude"] in ("class", "geometric")
     from vpec_vpecnet.dataset import split_sequences
 
     assert ck["decode"]["sequences"] == len(split_sequences(data, "test", "tendon"))
@@ -126,6 +128,13 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert row["decode"] == doc["decode"]
     chosen = doc["scan"][doc["decode"]]
     assert row["contact_iou"] == pytest.approx(chosen["contact_iou"])
+    assert row["volumetric_iou"] == pytest.approx(chosen["volumetric_iou"])
+    assert main(["evaluate", "--model", str(out), "--data", str(data), "--magnitude",
+                 "geometric", "--decode", "argmax", "--json"]) == 0
+    geo = json.loads(capsys.readouterr().out)["tendon"]
+    assert geo["decode"] == "argmax, geometric magnitude"
+    assert geo["volumetric_iou"] == pytest.approx(
+        doc["scan"]["argmax, geometric magnitude"]["volumetric_iou"])
 
     assert main(["evaluate", "--model", str(src), "--tune-decode", str(out)]) == 1
     assert "--data" in capsys.readouterr().err

@@ -1,4 +1,5 @@
-"""Decoding logits: VPEC's argmax, the contact threshold, resolving options, tuning it."""
+"""Decoding logits: VPEC's argmax, the contact threshold, the magnitude rules, resolving
+options, tuning them."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ import pytest
 import torch
 from vpec_vpecnet.decode import (
     decode_classes,
+    decode_pressure,
     describe,
     resolve,
+    resolve_magnitude,
     tune_contact_probability,
 )
 
@@ -98,3 +101,48 @@ def test_tuning_keeps_the_argmax_when_it_is_best() -> None:
     assert res["contact_probability"] is None
     assert res["metrics"]["contact_iou"] == pytest.approx(1.0)
     assert res["scan"]["P(contact) >= 0.6"]["contact_iou"] == 0.0
+
+
+def test_class_magnitude_is_the_likeliest_class_pressure() -> None:
+    values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
+    lg = torch.randn(2, 9, 5, 7)
+    for rule in (None, 0.6):
+        assert torch.equal(decode_pressure(lg, values, rule, "class"),
+                           values[decode_classes(lg, rule)])
+
+
+def test_geometric_magnitude_reads_the_middle_of_what_the_model_believes() -> None:
+    """Half 3 kPa, half 12 kPa reads 6 kPa (the class reads one of the two); the same pixels
+    are pressed under both rules."""
+    values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
+    split = [0.02, 0, 0, 0.49, 0, 0.49, 0, 0, 0]
+    lg = _logits([split, _row(0.95, 4, 0.04)])
+    geo = decode_pressure(lg, values, 0.5, "geometric")[0, 0]
+    assert geo[0].item() == pytest.approx(6000.0, rel=1e-3)
+    assert decode_pressure(lg, values, 0.5, "class")[0, 0, 0].item() in (3000.0, 12000.0)
+    assert geo[1].item() == 0.0
+    with pytest.raises(InvalidInputError, match="magnitude"):
+        decode_pressure(lg, values, 0.5, "median")
+
+
+def test_resolve_magnitude_options_and_checkpoint() -> None:
+    assert resolve_magnitude("auto", {"decode": {"magnitude": "geometric"}}) == "geometric"
+    assert resolve_magnitude(None, {"decode": {"contact_probability": 0.9}}) == "class"
+    assert resolve_magnitude("class", {"decode": {"magnitude": "geometric"}}) == "class"
+    assert describe(0.9, "geometric") == "P(contact) >= 0.9, geometric magnitude"
+    with pytest.raises(InvalidInputError, match="magnitude must be"):
+        resolve_magnitude("loud")
+    with pytest.raises(InvalidInputError, match="magnitude must be"):
+        resolve_magnitude("auto", {"decode": {"magnitude": "loud"}})
+
+
+def test_tuning_picks_the_geometric_magnitude_when_it_fits_better() -> None:
+    """Every pressed pixel is 6 kPa and the model splits it between 3 and 12 kPa."""
+    values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
+    split = [0.02, 0, 0, 0.49, 0, 0.49, 0, 0, 0]
+    truth = np.where(np.arange(16) < 8, 6000.0, 0.0)[None, None, :]
+    rows = [split if i < 8 else _row(0.99, 2, 0.005) for i in range(16)]
+    res = tune_contact_probability(iter([(_logits(rows), truth)]), values)
+    assert res["magnitude"] == "geometric"
+    assert res["metrics"]["volumetric_iou"] == pytest.approx(1.0, abs=1e-3)
+    assert res["scan"]["argmax"]["volumetric_iou"] < 0.75

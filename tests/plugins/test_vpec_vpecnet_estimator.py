@@ -81,6 +81,25 @@ def test_decodes_with_the_checkpoints_tuned_threshold(tmp_path: Path, ckpt: Path
         VpecNetEstimator(str(ckpt), decode="sometimes")
 
 
+def test_reads_the_checkpoints_tuned_magnitude(tmp_path: Path) -> None:
+    """The same head (74 % of the pressure mass on class 6, 24 kPa): the tuned geometric
+    magnitude reads below 24 kPa, "class" reads 24 kPa; a bad option is refused by name."""
+    m = build_light()
+    head: Any = m.segmentation_head
+    with torch.no_grad():
+        head[0].weight.zero_()
+        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    tuned = save_model(tmp_path / "geo.pt", m, "tendon",
+                       decode={"contact_probability": 0.9, "magnitude": "geometric"})
+    est = VpecNetEstimator(str(tuned))
+    assert est.magnitude == "geometric" and est.decoding.endswith("geometric magnitude")
+    assert 6000.0 < est.estimate(_frame()).pressure.max() < 24000.0
+    flat = VpecNetEstimator(str(tuned), magnitude="class")
+    assert flat.estimate(_frame()).pressure.max() == pytest.approx(24000.0)
+    with pytest.raises(InvalidInputError, match="magnitude must be"):
+        VpecNetEstimator(str(tuned), magnitude="loud")
+
+
 def test_frame_without_homography(ckpt: Path) -> None:
     with pytest.raises(InvalidInputError, match="no homography"):
         VpecNetEstimator(str(ckpt)).estimate(_frame(homography=False))
