@@ -1,4 +1,5 @@
-"""``vpec sim``: render a scene to PNG files (image, ground-truth pressure, overlay) plus JSON."""
+"""``vpec sim``: render a scene to PNG files (image, ground-truth pressure, overlay) plus JSON;
+probe an estimator in the skills' scenes (:mod:`vpec_sim.probe`)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from vpec_sim.probe import SURFACES, ProbeConfig, format_summary, plot_probe, run_probe
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
 from vpec_skills.errors import InvalidInputError
 
@@ -154,6 +156,27 @@ class SimCommand(Command):
         add_json_flag(snap)
         pre = sub.add_parser("presets", help="list the built-in scene presets")
         add_json_flag(pre)
+        pr = sub.add_parser(
+            "probe", help="an estimator's force with the gripper held in the air and pressed "
+            "(phantom rate, miss rate, force error; see vpec_sim.probe)"
+        )
+        pr.add_argument("--estimator", default="vpecnet", help="estimator plugin (default "
+                        "vpecnet)")
+        pr.add_argument("--estimator-opt", action="append", metavar="KEY=VALUE",
+                        help="estimator option, e.g. model=tendon (repeatable)")
+        pr.add_argument("--gripper", choices=["tendon", "pneumatic"], default="tendon")
+        pr.add_argument("--heights", type=float, nargs="+", metavar="M",
+                        default=list(ProbeConfig.heights_m), help="heights above the surface (m)")
+        pr.add_argument("--forces", type=float, nargs="+", metavar="N",
+                        default=list(ProbeConfig.forces_n), help="true forces to press to (N)")
+        pr.add_argument("--surfaces", nargs="+", choices=list(SURFACES), default=list(SURFACES))
+        pr.add_argument("--poses", type=int, default=ProbeConfig.poses,
+                        help="positions / wrist angles / apertures per surface")
+        pr.add_argument("--views", type=int, nargs="+", default=list(ProbeConfig.views))
+        pr.add_argument("--seed", type=int, default=0)
+        pr.add_argument("--out", type=Path, help="also write probe.json (every sample) and "
+                        "probe.png here")
+        add_json_flag(pr)
 
     def run(self, args: argparse.Namespace) -> int:
         from vpec_sim.scene import presets
@@ -165,8 +188,12 @@ class SimCommand(Command):
             else:
                 print("\n".join(names))
             return 0
+        if args.sim_command == "probe":
+            return self._probe(args)
         if args.sim_command != "snapshot":
-            raise InvalidInputError("choose an action: vpec sim snapshot | vpec sim presets")
+            raise InvalidInputError(
+                "choose an action: vpec sim snapshot | vpec sim presets | vpec sim probe"
+            )
         views = None if args.view == "all" else [int(args.view)]
         doc = snapshot(
             args.scene,
@@ -186,4 +213,43 @@ class SimCommand(Command):
                 f"scene {doc['scene']} ({doc['gripper']}): force {doc['force_n']:.2f} N, "
                 f"{len(doc['files'])} files in {args.out}"
             )
+        return 0
+
+    @staticmethod
+    def _probe(args: argparse.Namespace) -> int:
+        from vpec_skills.cli.base import parse_options, progress
+        from vpec_skills.registry import load_estimator, require, with_shared
+
+        require("vpec_skills.estimators", args.estimator)
+        opts = parse_options(args.estimator_opt)
+        cfg = ProbeConfig(gripper=args.gripper, heights_m=tuple(args.heights),
+                          forces_n=tuple(sorted(args.forces)), surfaces=tuple(args.surfaces),
+                          poses=args.poses, views=tuple(args.views), seed=args.seed)
+
+        def make(driver: Any, camera: Any) -> Any:
+            kw = with_shared("vpec_skills.estimators", args.estimator, opts, driver=driver,
+                             camera=camera)
+            return load_estimator(args.estimator, **kw)
+
+        bar = progress(total=1, desc=f"probe {args.estimator}", unit="stop",
+                       disable=True if args.json else None)
+
+        def tick(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        try:
+            res = run_probe(make, cfg, progress=tick)
+        finally:
+            bar.close()
+        doc = res.to_dict()
+        if args.out is not None:
+            args.out.mkdir(parents=True, exist_ok=True)
+            (args.out / "probe.json").write_text(json.dumps(doc, indent=2))
+            plot_probe({args.estimator: res}, str(args.out / "probe.png"))
+        if args.json:
+            emit_json({k: v for k, v in doc.items() if k != "samples"})
+        else:
+            print(format_summary(args.estimator, res))
         return 0

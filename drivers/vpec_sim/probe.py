@@ -209,23 +209,12 @@ def run_probe(
             cams = [SimCamera(drv, view=v) for v in cfg.views]
             est = make_estimator(drv, cams[0])
             try:
-                w = drv.world
                 contact_lift = drv.state().positions["lift"] - start_h
-
-                def read(kind: str, setpoint: float) -> None:
-                    gap = float(w.tip_positions()[:, 2].min())
-                    for v, cam in zip(cfg.views, cams, strict=True):
-                        frame = cam.read()
-                        truth = float(drv.ground_truth().force)
-                        res.samples.append(ProbeSample(
-                            surface, k, v, kind, setpoint, gap, truth,
-                            float(est.estimate(frame).force)))
-
                 for h in sorted(cfg.heights_m, reverse=True):
                     drv.move_to("lift", contact_lift + h)
                     drv.wait_until_idle(5.0)
                     drv.advance(cfg.settle_s)
-                    read("air", h)
+                    res.samples += _read(drv, cams, est, cfg.views, (surface, k, "air", h))
                     done += 1
                     if progress:
                         progress(done, total)
@@ -234,7 +223,7 @@ def run_probe(
                     drv.advance(cfg.settle_s)
                     if drv.state().faults:
                         drv.clear_faults()
-                    read("press", f)
+                    res.samples += _read(drv, cams, est, cfg.views, (surface, k, "press", f))
                     done += 1
                     if progress:
                         progress(done, total)
@@ -244,6 +233,21 @@ def run_probe(
                     cam.close()
                 drv.close()
     return res
+
+
+def _read(drv: Any, cams: list[Any], est: PressureEstimator, views: tuple[int, ...],
+          where: tuple[str, int, str, float]) -> list[ProbeSample]:
+    """One sample per view of the gripper as it is now; ``where`` = (surface, pose, kind,
+    setpoint)."""
+    surface, pose, kind, setpoint = where
+    gap = float(drv.world.tip_positions()[:, 2].min())
+    out = []
+    for v, cam in zip(views, cams, strict=True):
+        frame = cam.read()
+        truth = float(drv.ground_truth().force)
+        out.append(ProbeSample(surface, pose, v, kind, setpoint, gap, truth,
+                               float(est.estimate(frame).force)))
+    return out
 
 
 def format_summary(name: str, result: ProbeResult) -> str:

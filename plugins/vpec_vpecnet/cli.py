@@ -148,8 +148,8 @@ class EvaluateCommand(Command):
         parser.add_argument("--magnitude", default="auto", help="auto (the checkpoint's tuned "
                             "rule, else class), class (VPEC), or geometric")
         parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability "
-                            "and magnitude rule that decode the one --model best on the --data test split and "
-                            "write the checkpoint with it to OUT")
+                            "and magnitude rule that decode the one --model best on the --data "
+                            "test split and write the checkpoint with them to OUT")
         parser.add_argument("--device")
         add_json_flag(parser)
 

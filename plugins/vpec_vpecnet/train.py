@@ -294,7 +294,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     recent_mag: list[float] = []
 
     def total_loss(logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        loss = loss_fn(logits, y)
+        loss: torch.Tensor = loss_fn(logits, y)
         if cfg.magnitude_weight > 0:
             mag = magnitude_loss(logits, y, log2_values)
             recent_mag[:] = [*recent_mag[-49:], float(mag.detach())]
@@ -347,7 +347,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             y = y.to(device, non_blocking=True)
             loss = total_loss(net(x), y)
             opt.zero_grad(set_to_none=True)
-            loss.backward()
+            loss.backward()  # type: ignore[no-untyped-call]
             opt.step()
             step += 1
             lv = float(loss.detach())
