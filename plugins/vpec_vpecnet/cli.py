@@ -398,7 +398,7 @@ class EstimateCommand(Command):
             if video is not None:
                 video.close()
         doc = {"model": str(est.path), "gripper": est.gripper, "variant": est.variant,
-               "frames": records}
+               "decode": est.decoding, "frames": records}
         (out / "estimate.json").write_text(json.dumps(doc, indent=2))
         if args.json:
             emit_json(doc)

@@ -47,6 +47,17 @@ def test_train_evaluate_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert doc["gripper"] == "tendon" and len(doc["frames"]) == 1
     assert doc["frames"][0]["force_n"] >= 0
     assert (out / "overlay_00000.png").is_file() and (out / "estimate.json").is_file()
+    assert doc["decode"] == "argmax", "an untuned checkpoint decodes as VPEC does"
+
+    assert main(["estimate", str(img), "--calibration", str(seq), "--model", summary["model"],
+                 "--out", str(out), "--decode", "0.9", "--magnitude", "geometric",
+                 "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["decode"] == \
+        "P(contact) >= 0.9, geometric magnitude"
+    for flag, bad in (("--decode", "often"), ("--magnitude", "loud")):
+        assert main(["estimate", str(img), "--calibration", str(seq), "--model",
+                     summary["model"], "--out", str(out), flag, bad]) == 1
+        assert bad in capsys.readouterr().err
 
 
 def test_estimate_needs_a_calibration(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
