@@ -18,7 +18,7 @@ magnitude rule too.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -128,6 +128,30 @@ def decode_pressure(
     return torch.where(classes > 0, torch.exp(logp), torch.zeros((), device=logits.device))
 
 
+def _decode_all(
+    logits: torch.Tensor, values: torch.Tensor, rules: list[tuple[Decode, str]]
+) -> Iterator[tuple[tuple[Decode, str], torch.Tensor]]:
+    """:func:`decode_pressure` under every rule, the softmax and magnitudes computed once."""
+    values = values.to(logits.device)
+    prob = logits.softmax(dim=1)
+    any_pressure = 1.0 - prob[:, 0]
+    likeliest = prob[:, 1:].argmax(dim=1) + 1
+    argmax = logits.argmax(dim=1)
+    geometric: torch.Tensor | None = None
+    if any(mg == GEOMETRIC for _, mg in rules):
+        q = prob[:, 1:] / prob[:, 1:].sum(dim=1, keepdim=True).clamp(min=1e-12)
+        logv = torch.log(values[1:].clamp(min=1e-9))[None, :, None, None]
+        geometric = torch.exp((q * logv).sum(dim=1))
+    for r, mg in rules:
+        classes = argmax if r is None else torch.where(any_pressure >= r, likeliest, 0)
+        if mg == CLASS:
+            yield (r, mg), values[classes]
+        else:
+            assert geometric is not None
+            zero = torch.zeros((), device=logits.device)
+            yield (r, mg), torch.where(classes > 0, geometric, zero)
+
+
 def tune_contact_probability(
     batches: Iterable[tuple[torch.Tensor, np.ndarray]],
     values: torch.Tensor,
@@ -151,8 +175,8 @@ def tune_contact_probability(
              for r in [None, *(check_probability(c) for c in candidates)]]
     acc = {r: PressureMetrics() for r in rules}
     for logits, truth in batches:
-        for r, mg in rules:
-            acc[r, mg].update(decode_pressure(logits, values, r, mg).cpu().numpy(), truth)
+        for (r, mg), pressure in _decode_all(logits, values, rules):
+            acc[r, mg].update(pressure.cpu().numpy(), truth)
     scan = {describe(*r): m.result() for r, m in acc.items()}
 
     def score(r: tuple[Decode, str]) -> float:

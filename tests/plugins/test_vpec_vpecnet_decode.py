@@ -146,3 +146,13 @@ def test_tuning_picks_the_geometric_magnitude_when_it_fits_better() -> None:
     assert res["magnitude"] == "geometric"
     assert res["metrics"]["volumetric_iou"] == pytest.approx(1.0, abs=1e-3)
     assert res["scan"]["argmax"]["volumetric_iou"] < 0.75
+
+
+def test_tuning_decodes_every_rule_as_decode_pressure_does() -> None:
+    from vpec_vpecnet.decode import CANDIDATES, MAGNITUDES, _decode_all
+
+    values = torch.as_tensor(class_values("pneumatic"), dtype=torch.float32)
+    lg = torch.randn(2, 9, 6, 5) * 3
+    rules = [(r, mg) for mg in MAGNITUDES for r in [None, *CANDIDATES]]
+    for (r, mg), p in _decode_all(lg, values, rules):
+        assert torch.allclose(p, decode_pressure(lg, values, r, mg), rtol=1e-5)
