@@ -278,6 +278,7 @@ def plot_probe(results: dict[str, ProbeResult], path: str) -> str:
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     top = 0.0
@@ -295,6 +296,9 @@ def plot_probe(results: dict[str, ProbeResult], path: str) -> str:
               label="contact threshold")
     a.set(xlabel="fingertip height above the surface (mm)", ylabel="estimated force (N)",
           title="in the air (true force 0 N)", xscale="log")
+    heights = sorted(float(h) * 1000 for h in next(iter(results.values())).config.heights_m)
+    a.set_xticks(heights, [f"{h:g}" for h in heights])
+    a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     b.plot([0, top], [0, top], "k--", lw=0.8, label="truth")
     b.set(xlabel="true force (N)", ylabel="estimated force (N)", title="pressed")
     for ax in (a, b):
