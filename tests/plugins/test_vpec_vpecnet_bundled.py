@@ -9,7 +9,7 @@ import pytest
 import torch
 from vpec_vpecnet.checkpoint import bundled_path, load_model
 from vpec_vpecnet.dataset import split_sequences
-from vpec_vpecnet.decode import resolve
+from vpec_vpecnet.decode import resolve, resolve_magnitude
 from vpec_vpecnet.evaluate import PAPER_TABLE_I, eval_dataset, evaluate_model
 
 from vpec_skills.types import GRIPPERS
@@ -19,7 +19,7 @@ HELDOUT_SEED = 90_001
 
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
 """About a quarter to a half of what the shipped models reach on these frames with their tuned
-decoding (tendon 0.429 / 0.171, pneumatic 0.292 / 0.207, docs/estimation.md) and far above a
+decoding (tendon 0.459 / 0.259, pneumatic 0.292 / 0.207, docs/estimation.md) and far above a
 blind model (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
 _cache: dict[str, dict[str, float]] = {}
@@ -43,7 +43,8 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
     ds = eval_dataset(split_sequences(tmp, "test", gripper), model, gripper)
     assert len(ds) == 240
     _cache[gripper] = evaluate_model(model, ds, gripper, show_progress=False,
-                                     decode=resolve("auto", ck))
+                                     decode=resolve("auto", ck),
+                                     magnitude=resolve_magnitude("auto", ck))
     return _cache[gripper]
 
 
