@@ -50,7 +50,8 @@ class TrainCommand(Command):
         parser.add_argument("--patch", type=_size, help="train on WxH windows of each crop "
                             "(e.g. 128x96: a cheaper step on a CPU)")
         parser.add_argument("--patch-contact", type=float, default=0.7,
-                            help="probability that a window is centred near contact")
+                            help="probability that a window is centred near contact (in a "
+                            "frame without contact: near a recorded fingertip)")
         parser.add_argument("--nonzero-weight", type=float, default=1.0,
                             help="loss weight of the pressure classes 1-8 against class 0")
         parser.add_argument("--magnitude-weight", type=float, default=0.0,

@@ -66,7 +66,8 @@ class TrainConfig:
         fine_channels: the light variant's fine block width (0: logits at 1/4 resolution, the
             first layout); default the current layout's.
         patch: train on (width, height) windows of each augmented crop (a cheaper step).
-        patch_contact: probability that a window is centred near a pressed taxel.
+        patch_contact: probability that a window is centred near a pressed taxel (in a frame
+            without contact, near a recorded fingertip; see :class:`PressureCrops`).
         nonzero_weight: cross-entropy weight of classes 1-8 relative to class 0 (VPEC's
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         magnitude_weight: weight of :func:`magnitude_loss` beside the cross-entropy (0: the
