@@ -101,7 +101,10 @@ def decode_classes(logits: torch.Tensor, rule: Decode = None) -> torch.Tensor:
     """Per-pixel classes (N, H, W) from logits (N, 9, H, W) under ``rule``."""
     if rule is None:
         return logits.argmax(dim=1)
-    prob = logits.softmax(dim=1)
+    return _threshold(logits.softmax(dim=1), rule)
+
+
+def _threshold(prob: torch.Tensor, rule: float) -> torch.Tensor:
     pressed = (1.0 - prob[:, 0]) >= rule
     return torch.where(pressed, prob[:, 1:].argmax(dim=1) + 1, 0)
 
@@ -117,15 +120,9 @@ def decode_pressure(
         rule: which pixels are pressed (:func:`decode_classes`).
         magnitude: ``class`` or ``geometric`` (see the module doc).
     """
-    classes = decode_classes(logits, rule)
-    values = values.to(logits.device)
-    if magnitude == CLASS:
-        return values[classes]
-    if magnitude != GEOMETRIC:
+    if magnitude not in MAGNITUDES:
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
-    q = logits[:, 1:].softmax(dim=1)
-    logp = (q * torch.log(values[1:].clamp(min=1e-9))[None, :, None, None]).sum(dim=1)
-    return torch.where(classes > 0, torch.exp(logp), torch.zeros((), device=logits.device))
+    return next(_decode_all(logits, values, [(rule, magnitude)]))[1]
 
 
 def _decode_all(
@@ -133,22 +130,24 @@ def _decode_all(
 ) -> Iterator[tuple[tuple[Decode, str], torch.Tensor]]:
     """:func:`decode_pressure` under every rule, the softmax and magnitudes computed once."""
     values = values.to(logits.device)
-    prob = logits.softmax(dim=1)
-    any_pressure = 1.0 - prob[:, 0]
-    likeliest = prob[:, 1:].argmax(dim=1) + 1
-    argmax = logits.argmax(dim=1)
+    need_prob = any(r is not None or mg == GEOMETRIC for r, mg in rules)
+    prob = logits.softmax(dim=1) if need_prob else None
     geometric: torch.Tensor | None = None
-    if any(mg == GEOMETRIC for _, mg in rules):
+    if prob is not None and any(mg == GEOMETRIC for _, mg in rules):
         q = prob[:, 1:] / prob[:, 1:].sum(dim=1, keepdim=True).clamp(min=1e-12)
         logv = torch.log(values[1:].clamp(min=1e-9))[None, :, None, None]
         geometric = torch.exp((q * logv).sum(dim=1))
+    zero = torch.zeros((), device=logits.device)
     for r, mg in rules:
-        classes = argmax if r is None else torch.where(any_pressure >= r, likeliest, 0)
+        if r is None:
+            classes = logits.argmax(dim=1)
+        else:
+            assert prob is not None
+            classes = _threshold(prob, r)
         if mg == CLASS:
             yield (r, mg), values[classes]
         else:
             assert geometric is not None
-            zero = torch.zeros((), device=logits.device)
             yield (r, mg), torch.where(classes > 0, geometric, zero)
 
 

@@ -212,7 +212,7 @@ def save_figures(
             x, gt = dataset.raw(j)
             with torch.inference_mode():
                 logits = resize_logits(model(x[None].to(dev)), (gt.shape[-1], gt.shape[-2]))
-            pred = decode_pressure(logits, values.to(dev), decode, magnitude)[0].cpu().numpy()
+            pred = decode_pressure(logits, values, decode, magnitude)[0].cpu().numpy()
             rgb = _denormalise(x.numpy(), (gt.shape[-1], gt.shape[-2]))
             vmax = float(max(gt.max().item(), pred.max(), 1.0))
             a = viz.put_text(viz.overlay(rgb, gt.numpy(), vmax_pa=vmax), "truth", (8, 20))
