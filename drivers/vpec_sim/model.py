@@ -49,6 +49,16 @@ CUP_RADIUS = 0.0095
 CUP_HALF_HEIGHT = 0.0035
 CUP_DEPTH = 0.0015
 CUP_PIVOT = 0.004
+LIP_FLARE = 0.0035
+"""Radial spread (m) of a cup's rubber lip at :data:`LIP_FLARE_REF_N` on that cup; it grows
+with the square root of the cup's force (a thin skirt folds out easily, then stiffens)."""
+LIP_SWELL = 0.0006
+"""Growth (m) of the lip's half-height at :data:`LIP_FLARE_REF_N` (the rolled-out rubber)."""
+LIP_FLARE_REF_N = 5.0
+LIP_RGBA = "0.48 0.5 0.54 1"
+"""The thin skirt shows lighter than the cup's body, so its edge stands out as it spreads."""
+LIP_FLARE_MAX_N = 12.0
+"""Cup force (N) past which the lip spreads no further."""
 TENDON_FLEX_K = 4.5
 TENDON_FLEX_K_OUT = 6.0
 TENDON_FLEX_DAMP = 0.06
@@ -263,7 +273,7 @@ def _tendon_finger(side: int, info: ModelInfo, rgba_flex: str, rgba_cup: str) ->
     )
     xml.append(
         f'<geom name="{name}_lip" type="cylinder" size="{_f(CUP_RADIUS * 1.06, 0.0008)}" '
-        f'pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT + 0.0008)}" rgba="{rgba_cup}" mass="0.0001" '
+        f'pos="{_f(side * cx, 0, cz - CUP_HALF_HEIGHT + 0.0008)}" rgba="{LIP_RGBA}" mass="0.0001" '
         f'contype="0" conaffinity="0" group="2"/>'
     )
     xml.append(

@@ -23,6 +23,10 @@ import numpy as np
 from vpec_sim.model import (
     ARM_MAX,
     LIFT_MAX,
+    LIP_FLARE,
+    LIP_FLARE_MAX_N,
+    LIP_FLARE_REF_N,
+    LIP_SWELL,
     PNEU_K,
     PNEU_LINKS,
     PNEU_MAX_TORQUE,
@@ -203,13 +207,13 @@ class World:
         self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
         self._tip_site = [m.site(f"{s}_tip_site").id for s in ("r", "l")]
         self._palm = int(m.body("palm").id)
-        self._lips: list[tuple[int, int, np.ndarray]] = []
+        self._lips: list[tuple[int, int, np.ndarray, float]] = []
         self._ribs: list[tuple[int, np.ndarray]] = []
         for g in range(m.ngeom):
             name = m.geom(g).name
             if name.endswith("_lip"):
                 cup = int(m.geom(name.replace("_lip", "_cup")).id)
-                self._lips.append((cup, g, m.geom_size[g].copy()))
+                self._lips.append((cup, g, m.geom_size[g].copy(), float(m.geom_pos[g, 2])))
             elif "_rib" in name:
                 self._ribs.append((g, m.geom_size[g].copy()))
         self._stick_slip = bool(self.scene.imperfections.stick_slip)
@@ -327,16 +331,18 @@ class World:
             _time.sleep(lag)
 
     def _update_visuals(self) -> None:
-        """Visual-only deformation cues: the rubber cup lips spread under load; the pneumatic
+        """Visual-only deformation cues: the rubber cup lips flare out and swell under load
+        (the camera's only sight of how hard a stiff tendon finger presses); the pneumatic
         fingers' bellows swell with inflation (collision geometry is unchanged)."""
         m = self.model
         if self.info.gripper == "tendon":
             forces = self.pressure_model.contacts()
-            for cup, lip, size0 in self._lips:
-                f = forces.get(cup, (0.0,))[0]
-                squash = min(f, 20.0) / 20.0
-                m.geom_size[lip, 0] = size0[0] * (1.0 + 0.12 * squash)
-                m.geom_size[lip, 1] = size0[1] * (1.0 - 0.5 * squash)
+            for cup, lip, size0, z0 in self._lips:
+                f = min(max(forces.get(cup, (0.0,))[0], 0.0), LIP_FLARE_MAX_N)
+                load = math.sqrt(f / LIP_FLARE_REF_N)
+                m.geom_size[lip, 0] = size0[0] + LIP_FLARE * load
+                m.geom_size[lip, 1] = size0[1] + LIP_SWELL * load
+                m.geom_pos[lip, 2] = z0 + LIP_SWELL * load
         else:
             p = max(0.0, float(self.data.ctrl[self._grip_act[0]]))
             for rib, size0 in self._ribs:

@@ -46,6 +46,28 @@ def test_pressing_lower_gives_more_force(tendon: World) -> None:
     assert 0.5 < forces[2] < 15.0
 
 
+def test_cup_lips_spread_visibly_with_force(tendon: World) -> None:
+    """The rubber lips are at rest in the air and spread further the harder a cup presses
+    (millimetres at a few newtons, so a camera can see it), their bottoms on the cup's rim."""
+    lips = [lip for _, lip, _, _ in tendon._lips]
+    rest = np.array([size0[0] for _, _, size0, _ in tendon._lips])
+    bottoms = []
+    radii = []
+    tendon.reset()
+    l0 = tendon.positions()["lift"]
+    for dz in (0.030, 0.043, 0.048):
+        tendon.reset()
+        tendon.command("lift", l0 - dz)
+        tendon.advance(1.2)
+        radii.append(tendon.model.geom_size[lips, 0].copy())
+        bottoms.append(tendon.model.geom_pos[lips, 2] - tendon.model.geom_size[lips, 1])
+    np.testing.assert_allclose(radii[0], rest)
+    assert np.all(radii[1] > rest + 0.0005), (radii[1] - rest)
+    assert np.all(radii[2] > radii[1]), (radii[2] - radii[1])
+    np.testing.assert_allclose(bottoms[2], bottoms[0], atol=1e-9)
+    tendon.reset()
+
+
 def test_pneumatic_is_softer_and_monotonic() -> None:
     w = World("pneumatic_sensor", seed=0)
     depths = [0.040, 0.046, 0.052, 0.058]
