@@ -57,6 +57,9 @@ class TrainCommand(Command):
         parser.add_argument("--magnitude-weight", type=float, default=0.0,
                             help="weight of the ordinal magnitude loss on pressed pixels "
                             "(expected vs true log2 pressure) beside the cross-entropy")
+        parser.add_argument("--val-magnitude", choices=("class", "geometric"), default="class",
+                            help="magnitude rule validation decodes with to pick best.pt "
+                            "(geometric: the size a magnitude-trained model reads)")
         parser.add_argument("--model-out", help="also write the deployable model here")
         parser.add_argument("--init", help="start from this checkpoint's weights (fresh "
                             "optimiser and schedule), e.g. a bundled model or an earlier run")
@@ -74,7 +77,7 @@ class TrainCommand(Command):
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
             fine_channels=args.fine_channels,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
-            magnitude_weight=args.magnitude_weight,
+            magnitude_weight=args.magnitude_weight, val_magnitude=args.val_magnitude,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )

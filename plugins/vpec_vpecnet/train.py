@@ -36,6 +36,7 @@ from vpec_vpecnet.checkpoint import (
     save_model,
 )
 from vpec_vpecnet.dataset import Augment, PressureCrops, split_sequences
+from vpec_vpecnet.decode import CLASS, MAGNITUDES
 from vpec_vpecnet.evaluate import eval_dataset, evaluate_model
 from vpec_vpecnet.model import FPN, build_model
 
@@ -72,6 +73,9 @@ class TrainConfig:
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         magnitude_weight: weight of :func:`magnitude_loss` beside the cross-entropy (0: the
             paper's loss alone).
+        val_magnitude: the magnitude rule validation decodes with ("class": VPEC's; "geometric"
+            ranks a run that learns the pressure's size, such as one trained with the
+            magnitude loss, the way it will be used; see :mod:`vpec_vpecnet.decode`).
         model_out: also write the deployable fp16 model here.
         init: start from this checkpoint's weights (a bundled model, a released VPEC state dict,
             an earlier run), with a fresh optimiser and learning-rate schedule; ignored when
@@ -102,6 +106,7 @@ class TrainConfig:
     patch_contact: float = 0.7
     nonzero_weight: float = 1.0
     magnitude_weight: float = 0.0
+    val_magnitude: str = CLASS
     model_out: str | None = None
     init: str | None = None
     time_limit_s: float | None = None
@@ -229,6 +234,9 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
     if not (cfg.magnitude_weight >= 0 and math.isfinite(cfg.magnitude_weight)):
         raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
+    if cfg.val_magnitude not in MAGNITUDES:
+        raise InvalidInputError(f"val_magnitude must be one of {', '.join(MAGNITUDES)}, got "
+                                f"{cfg.val_magnitude!r}")
     world, rank, local = _dist_info()
     distributed = world > 1
     if cfg.threads:
@@ -322,7 +330,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         if not main or val_ds is None or len(val_ds) == 0:
             return None
         res = evaluate_model(model, val_ds, gripper, max_frames=cfg.val_frames,
-                             device=device, show_progress=False)
+                             device=device, show_progress=False, magnitude=cfg.val_magnitude)
         entry = {"step": step, "val": res}
         history.append(entry)
         if val_score(res) > best["score"]:

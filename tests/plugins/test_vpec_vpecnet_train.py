@@ -176,3 +176,21 @@ def test_training_with_the_magnitude_loss_lowers_the_loss(data: Path, tmp_path: 
     assert res["final_loss"] < res["first_loss"]
     with pytest.raises(Exception, match="magnitude_weight"):
         train(_cfg(data, tmp_path / "bad", 2, magnitude_weight=-1.0))
+
+
+def test_validation_decodes_with_the_chosen_magnitude(data: Path, tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    import vpec_vpecnet.train as train_mod
+
+    seen: list[str] = []
+    real = train_mod.evaluate_model
+
+    def spy(*args: object, **kw: object) -> dict[str, float]:
+        seen.append(str(kw.get("magnitude")))
+        return real(*args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(train_mod, "evaluate_model", spy)
+    s = train(_cfg(data, tmp_path / "run", 4, val_every=2, val_magnitude="geometric"))
+    assert seen and set(seen) == {"geometric"} and s["best"] is not None
+    with pytest.raises(Exception, match="val_magnitude"):
+        train(_cfg(data, tmp_path / "bad", 2, val_magnitude="loud"))
