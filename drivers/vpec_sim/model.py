@@ -55,10 +55,10 @@ with the square root of the cup's force (a thin skirt folds out easily, then sti
 LIP_SWELL = 0.0006
 """Growth (m) of the lip's half-height at :data:`LIP_FLARE_REF_N` (the rolled-out rubber)."""
 LIP_FLARE_REF_N = 5.0
-LIP_RGBA = "0.48 0.5 0.54 1"
-"""The thin skirt shows lighter than the cup's body, so its edge stands out as it spreads."""
 LIP_FLARE_MAX_N = 12.0
 """Cup force (N) past which the lip spreads no further."""
+LIP_RGBA = "0.48 0.5 0.54 1"
+"""The thin skirt shows lighter than the cup's body, so its edge stands out as it spreads."""
 TENDON_FLEX_K = 4.5
 TENDON_FLEX_K_OUT = 6.0
 TENDON_FLEX_DAMP = 0.06
