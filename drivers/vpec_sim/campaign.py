@@ -109,6 +109,9 @@ class CampaignConfig:
         surface: how the sensor looks: ``pad`` (the Sensel Morph) or ``table`` (drawn as the
             table, colour and texture varied per sequence), so a model also learns the table
             of the robot experiments.
+        force_levels: the force levels the sequences cycle through (any of
+            :data:`FORCE_LEVELS`, in order); e.g. ``("light",)`` for a campaign of light
+            presses only, the ones a model reads worst.
         resume: keep finished sequences already in ``out``.
         show_progress: show a progress bar.
     """
@@ -127,8 +130,21 @@ class CampaignConfig:
     approach_m: tuple[float, float] = APPROACH_M
     hover_m: tuple[float, float] = HOVER_M
     surface: str = "pad"
+    force_levels: tuple[str, ...] = FORCE_LEVELS
     resume: bool = False
     show_progress: bool = True
+
+
+def check_force_levels(levels: tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """``levels`` as a tuple, or :class:`InvalidInputError` naming what is wrong with them."""
+    levels = tuple(levels)
+    bad = [v for v in levels if v not in FORCE_LEVELS]
+    if not levels or bad or len(set(levels)) != len(levels):
+        raise InvalidInputError(
+            f"--force-levels must be distinct values of {', '.join(FORCE_LEVELS)}, got "
+            f"{' '.join(levels) or 'none'}"
+        )
+    return levels
 
 
 def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
@@ -137,12 +153,13 @@ def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
     and force level both change from one sequence to the next, so even the first few sequences
     of a small campaign span the force levels."""
     specs = []
+    levels = check_force_levels(cfg.force_levels)
     for gi, g in enumerate(cfg.grippers):
         check_gripper(g)
         for i in range(cfg.sequences):
             action = ACTIONS[i % len(ACTIONS)]
-            force = FORCE_LEVELS[i % len(FORCE_LEVELS)]
-            speed = SPEEDS[(i // (len(ACTIONS) * len(FORCE_LEVELS))) % len(SPEEDS)]
+            force = levels[i % len(levels)]
+            speed = SPEEDS[(i // (len(ACTIONS) * len(levels))) % len(SPEEDS)]
             lighting = LIGHTINGS[(i // len(ACTIONS)) % len(LIGHTINGS)]
             seed = int(np.random.default_rng([cfg.seed, gi, i]).integers(2**31))
             specs.append(
@@ -399,6 +416,7 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             raise InvalidInputError(
                 f"--{label}-m must be 0 < LO <= HI <= {MAX_CLEARANCE_M} m, got {lo} {hi}"
             )
+    check_force_levels(cfg.force_levels)
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
     specs = plan(cfg)
@@ -414,7 +432,8 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
     camp = root / "campaign.json"
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
-        defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad"}
+        defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad",
+                    "force_levels": list(FORCE_LEVELS)}
         if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
@@ -427,7 +446,7 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             {
                 "config": doc,
                 "actions": ACTIONS,
-                "force_levels": FORCE_LEVELS,
+                "force_levels": list(cfg.force_levels),
                 "speeds": SPEEDS,
                 "lightings": LIGHTINGS,
             },
@@ -554,6 +573,9 @@ class DataCommand(Command):
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--test-fraction", type=float, default=0.2)
         add_look_flags(s)
+        s.add_argument("--force-levels", nargs="+", choices=FORCE_LEVELS,
+                       default=list(FORCE_LEVELS),
+                       help="force levels the sequences cycle through (default: all three)")
         s.add_argument("--resume", action="store_true", help="keep finished sequences")
         add_json_flag(s)
         i = sub.add_parser("info", help="sequences and frames of a campaign folder")
@@ -584,6 +606,7 @@ class DataCommand(Command):
             seed=args.seed,
             test_fraction=args.test_fraction,
             **look_kwargs(args),
+            force_levels=tuple(args.force_levels),
             resume=args.resume,
             show_progress=not args.json,
         )

@@ -86,6 +86,26 @@ def test_bad_heights_are_refused_by_name(tmp_path: Path, field: str, value: tupl
     assert not any(tmp_path.iterdir()), "nothing is written before the check"
 
 
+def test_plan_can_hold_to_chosen_force_levels() -> None:
+    default = plan(CampaignConfig(out="", sequences=24, grippers=["tendon"]))
+    light = plan(CampaignConfig(out="", sequences=16, grippers=["tendon"],
+                                force_levels=("light",)))
+    assert {s.force for s in light} == {"light"}
+    assert {(s.action, s.speed) for s in light} == {(a, v) for a in ACTIONS
+                                                    for v in ("slow", "fast")}
+    again = plan(CampaignConfig(out="", sequences=24, grippers=["tendon"],
+                                force_levels=("light", "medium", "hard")))
+    assert again == default
+
+
+@pytest.mark.parametrize("levels", [(), ("gentle",), ("light", "light")])
+def test_bad_force_levels_are_refused_by_name(tmp_path: Path, levels: tuple) -> None:
+    with pytest.raises(InvalidInputError, match="--force-levels"):
+        run_campaign(CampaignConfig(out=str(tmp_path / "c"), force_levels=levels,
+                                    show_progress=False))
+    assert not (tmp_path / "c").exists()
+
+
 def test_bad_surface_is_refused(tmp_path: Path) -> None:
     with pytest.raises(InvalidInputError, match="--surface"):
         run_campaign(CampaignConfig(out=str(tmp_path), surface="glass", show_progress=False))
