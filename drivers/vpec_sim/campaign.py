@@ -416,10 +416,9 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             raise InvalidInputError(
                 f"--{label}-m must be 0 < LO <= HI <= {MAX_CLEARANCE_M} m, got {lo} {hi}"
             )
-    check_force_levels(cfg.force_levels)
+    specs = plan(cfg)
     root = Path(cfg.out)
     root.mkdir(parents=True, exist_ok=True)
-    specs = plan(cfg)
     doc = json.loads(
         json.dumps(
             {
