@@ -163,14 +163,17 @@ class PressureModel:
             out[g] = (f0 + fn, max(p0, -float(c.dist)), s0, pts)
         return out
 
-    def patches(
+    def surface_top(self, surface: int) -> float:
+        """Height (m) of a surface geom's top face."""
+        return self._surface_z[surface]
+
+    def geom_patches(
         self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]
-    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[int, np.ndarray]]:
-        """Each touching geom's patch as (surface points (N, 2) m, force per point (N,) N), and
-        the patch centroids (x, y)."""
+    ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Each touching geom's patch: geom id -> (surface points (N, 2) m, force per point
+        (N,) N). The patch is the geom's part within a force-dependent layer of the surface."""
         d = self.world.data
-        out: list[tuple[np.ndarray, np.ndarray]] = []
-        centroids: dict[int, np.ndarray] = {}
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         kind = self.world.info.gripper
         for g, (fn, pen, s, _pts) in contacts.items():
             b = self._body_frame.get(g)
@@ -187,11 +190,19 @@ class PressureModel:
             if not np.any(keep):
                 continue
             w = w[keep]
-            xy = P[keep, :2]
-            wsum = float(w.sum())
-            centroids[g] = (xy * w[:, None]).sum(axis=0) / wsum
-            out.append((xy, w * (fn / wsum)))
-        return out, centroids
+            out[g] = (P[keep, :2], w * (fn / float(w.sum())))
+        return out
+
+    def patches(
+        self, contacts: dict[int, tuple[float, float, int, list[np.ndarray]]]
+    ) -> tuple[list[tuple[np.ndarray, np.ndarray]], dict[int, np.ndarray]]:
+        """Each touching geom's patch as (surface points (N, 2) m, force per point (N,) N), and
+        the patch centroids (x, y)."""
+        per = self.geom_patches(contacts)
+        centroids = {
+            g: (xy * f[:, None]).sum(axis=0) / float(f.sum()) for g, (xy, f) in per.items()
+        }
+        return list(per.values()), centroids
 
     def rasterize(
         self,

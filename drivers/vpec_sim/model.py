@@ -80,6 +80,16 @@ PNEU_PRECURL = 0.15
 PNEU_SPLAY = 0.45
 PNEU_AXIAL_K = 250.0
 PNEU_MAX_TORQUE = 0.035
+FOOT_HALF_HEIGHT = 0.0009
+"""Half-height (m) of a pneumatic segment's squash footprint, the flattened silicone where it
+meets the surface."""
+FOOT_MARGIN = 0.0008
+"""How far (m) the footprint's rim bulges past the contact patch it shows."""
+FOOT_RGBA = "0.6 0.64 0.68 1"
+"""Stretched thin and in contact, the silicone reads darker than the lit finger above it and
+lighter than the pad, so the footprint's outline stands out on either surface."""
+FOOT_HIDDEN_Z = -5.0
+"""Where (m) an idle footprint waits, out of every camera's sight."""
 
 
 @dataclass
@@ -97,6 +107,8 @@ class ModelInfo:
     object_rest_z: dict[str, float] = field(default_factory=dict)
     cameras: list[str] = field(default_factory=list)
     tip_pairs: list[str] = field(default_factory=list)
+    foot_geoms: dict[str, str] = field(default_factory=dict)
+    """Pneumatic only: contact segment geom -> its visual-only squash footprint geom."""
     lights: dict[str, str] = field(default_factory=dict)
     tip_drop: float = 0.0
     floor_z: float = 0.0
@@ -453,6 +465,14 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                 f'size="{_f(0.02, 0.02, (z_table - floor_z) / 2 - 0.03)}" rgba="0.4 0.34 0.26 1" '
                 'contype="0" conaffinity="0"/>'
             )
+    for seg in info.contact_geoms if scene.gripper == "pneumatic" else []:
+        foot = seg.replace("_seg", "_foot")
+        info.foot_geoms[seg] = foot
+        world.append(
+            f'<geom name="{foot}" type="ellipsoid" size="1e-5 1e-5 1e-5" '
+            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{FOOT_RGBA}" contype="0" conaffinity="0" '
+            'group="2"/>'
+        )
     info.surface_geoms.append("table")
     if scene.sensor:
         look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden

@@ -22,6 +22,9 @@ import numpy as np
 
 from vpec_sim.model import (
     ARM_MAX,
+    FOOT_HALF_HEIGHT,
+    FOOT_HIDDEN_Z,
+    FOOT_MARGIN,
     LIFT_MAX,
     LIP_FLARE,
     LIP_FLARE_MAX_N,
@@ -216,6 +219,10 @@ class World:
                 self._lips.append((cup, g, m.geom_size[g].copy(), float(m.geom_pos[g, 2])))
             elif "_rib" in name:
                 self._ribs.append((g, m.geom_size[g].copy()))
+        self._feet = [
+            (int(m.geom(seg).id), int(m.geom(foot).id))
+            for seg, foot in self.info.foot_geoms.items()
+        ]
         self._stick_slip = bool(self.scene.imperfections.stick_slip)
         if self.info.gripper == "tendon":
             self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
@@ -333,7 +340,8 @@ class World:
     def _update_visuals(self) -> None:
         """Visual-only deformation cues: the rubber cup lips flare out and swell under load
         (the camera's only sight of how hard a stiff tendon finger presses); the pneumatic
-        fingers' bellows swell with inflation (collision geometry is unchanged)."""
+        fingers' bellows swell with inflation, and each pneumatic segment pressed on a surface
+        shows a flattened footprint over its contact patch (collision geometry is unchanged)."""
         m = self.model
         if self.info.gripper == "tendon":
             forces = self.pressure_model.contacts()
@@ -348,6 +356,32 @@ class World:
             for rib, size0 in self._ribs:
                 m.geom_size[rib, 0] = size0[0] * (1.0 + 0.4 * p)
                 m.geom_size[rib, 1] = size0[1] * (1.0 + 0.15 * p)
+            self._update_feet()
+
+    def _update_feet(self) -> None:
+        """Place each pneumatic segment's squash footprint over its ground-truth contact patch:
+        an ellipse with the patch's centre, orientation and extent (twice its standard
+        deviations, as for a filled disc) plus :data:`FOOT_MARGIN`, lying on the surface."""
+        m = self.model
+        pm = self.pressure_model
+        contacts = pm.contacts()
+        patches = pm.geom_patches(contacts)
+        for seg, foot in self._feet:
+            patch = patches.get(seg)
+            if patch is None:
+                m.geom_size[foot] = 1e-5
+                m.geom_pos[foot] = (0.0, 0.0, FOOT_HIDDEN_Z)
+                continue
+            xy, f = patch
+            w = f / float(f.sum())
+            c = w @ xy
+            dev = xy - c
+            evals, evecs = np.linalg.eigh((dev * w[:, None]).T @ dev)
+            semi = 2.0 * np.sqrt(np.maximum(evals, 0.0)) + FOOT_MARGIN
+            yaw = math.atan2(evecs[1, 1], evecs[0, 1])
+            m.geom_size[foot] = (semi[1], semi[0], FOOT_HALF_HEIGHT)
+            m.geom_pos[foot] = (c[0], c[1], pm.surface_top(contacts[seg][2]))
+            m.geom_quat[foot] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
 
     def remember(self) -> None:
         """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask

@@ -68,6 +68,41 @@ def test_cup_lips_spread_visibly_with_force(tendon: World) -> None:
     tendon.reset()
 
 
+def test_pneumatic_footprints_cover_the_contact_patch() -> None:
+    """Idle footprints are out of sight; a pressed segment's footprint lies on the surface,
+    centred on its ground-truth patch and covering it, and grows with the force."""
+    w = World("pneumatic_sensor", seed=0)
+    assert len(w._feet) == 12
+    l0 = w.positions()["lift"]
+    areas = []
+    for dz in (0.0, 0.046, 0.058):
+        w.reset()
+        w.command("lift", l0 - dz)
+        w.advance(1.2)
+        pm = w.pressure_model
+        contacts = pm.contacts()
+        patches = pm.geom_patches(contacts)
+        area = 0.0
+        for seg, foot in w._feet:
+            pos, size = w.model.geom_pos[foot], w.model.geom_size[foot]
+            if seg not in patches:
+                assert pos[2] < -1.0 and np.all(size < 1e-4)
+                continue
+            xy, f = patches[seg]
+            np.testing.assert_allclose(pos[:2], (xy * f[:, None]).sum(0) / f.sum(), atol=1e-9)
+            assert pos[2] == pytest.approx(pm.surface_top(contacts[seg][2]))
+            yaw = 2.0 * np.arctan2(w.model.geom_quat[foot, 3], w.model.geom_quat[foot, 0])
+            rot = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+            local = (xy - pos[:2]) @ rot.T
+            inside = (local[:, 0] / size[0]) ** 2 + (local[:, 1] / size[1]) ** 2 <= 1.0
+            assert inside.mean() > 0.9, inside.mean()
+            area += float(np.pi * size[0] * size[1])
+        areas.append(area)
+    assert areas[0] == 0.0
+    assert areas[1] > 1e-5, areas
+    assert areas[2] > 1.5 * areas[1], areas
+
+
 def test_pneumatic_is_softer_and_monotonic() -> None:
     w = World("pneumatic_sensor", seed=0)
     depths = [0.040, 0.046, 0.052, 0.058]
