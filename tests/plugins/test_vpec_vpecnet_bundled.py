@@ -19,7 +19,7 @@ HELDOUT_SEED = 90_001
 
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
 """About a fifth to a half of what the shipped models reach on these frames with their tuned
-decoding (tendon 0.531 / 0.395, pneumatic 0.292 / 0.207, docs/estimation.md) and far above a
+decoding (tendon 0.531 / 0.395, pneumatic 0.569 / 0.548, docs/estimation.md) and far above a
 blind model (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
 _cache: dict[str, dict[str, float]] = {}
