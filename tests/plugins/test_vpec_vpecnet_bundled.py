@@ -18,7 +18,7 @@ HELDOUT_SEED = 90_001
 """Not a seed any training campaign uses, so these sequences are new to the model."""
 
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
-"""About a fifth to a half of what the shipped models reach on these frames with their tuned
+"""About a tenth to a fifth of what the shipped models reach on these frames with their tuned
 decoding (tendon 0.531 / 0.395, pneumatic 0.569 / 0.548, docs/estimation.md) and far above a
 blind model (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
