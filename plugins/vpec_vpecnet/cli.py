@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from pathlib import Path
@@ -14,6 +15,13 @@ import numpy as np
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame, PressureImage
+from vpec_vpecnet.heldout import (
+    FRESH_FRAMES,
+    FRESH_SEED,
+    FRESH_SEQUENCES,
+    fresh_heldout,
+    fresh_layout,
+)
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -99,29 +107,6 @@ class TrainCommand(Command):
         return 0
 
 
-FRESH_SEQUENCES = 4
-"""Fresh held-out sequences per gripper `vpec evaluate` generates by default."""
-FRESH_SEED = 90_001
-"""Seed of `vpec evaluate`'s fresh frames: no training campaign uses it."""
-
-
-def fresh_heldout(
-    gripper: str, root: Path, sequences: int, frames: int, seed: int, **look: Any
-) -> Path:
-    """Generate held-out simulated sequences (seeds no training run uses) under ``root``;
-    ``look`` holds the campaign's height and surface settings."""
-    try:
-        from vpec_sim.campaign import CampaignConfig, run_campaign
-    except ImportError as exc:
-        raise InvalidInputError(
-            "fresh held-out frames need the simulator plugin (vpec_sim); pass --data instead"
-        ) from exc
-    cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
-                         workers=1, seed=seed, test_fraction=1.0, show_progress=False, **look)
-    run_campaign(cfg)
-    return root
-
-
 class EvaluateCommand(Command):
     """The paper's metrics per gripper on held-out sequences (default: bundled models, new frames).
 
@@ -135,9 +120,11 @@ class EvaluateCommand(Command):
         parser.add_argument("--data", action="append", help="campaign folder: its test split "
                             "is evaluated (default: freshly generated held-out sim frames)")
         parser.add_argument("--gripper", choices=GRIPPERS)
-        parser.add_argument("--frames", type=int, default=400, help="frames per gripper at most")
+        parser.add_argument("--frames", type=int, default=FRESH_FRAMES,
+                            help="frames per gripper at most")
         parser.add_argument("--sequences", type=int, help="fresh sequences per gripper "
-                            f"(default {FRESH_SEQUENCES})")
+                            f"(default {FRESH_SEQUENCES}: every action at every force level "
+                            "and speed)")
         parser.add_argument("--seed", type=int, help=f"seed of fresh frames (default {FRESH_SEED})")
         try:
             from vpec_sim.campaign import add_look_flags
@@ -209,9 +196,10 @@ class EvaluateCommand(Command):
                     seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
                 else:
                     if gripper not in fresh:
-                        per = max(1, -(-args.frames // (4 * sequences)))
-                        fresh[gripper] = fresh_heldout(gripper, Path(tmp) / gripper,
-                                                       sequences, per, seed, **look)
+                        per, stride = fresh_layout(args.frames, sequences)
+                        fresh[gripper] = fresh_heldout(
+                            gripper, Path(tmp) / gripper, sequences, per, seed, stride=stride,
+                            workers=min(4, os.cpu_count() or 1), **look)
                     seqs = split_sequences(fresh[gripper], "test", gripper)
                 rule = resolve(args.decode, ck)
                 mag = resolve_magnitude(args.magnitude, ck)

@@ -11,16 +11,21 @@ from vpec_vpecnet.checkpoint import bundled_path, load_model
 from vpec_vpecnet.dataset import split_sequences
 from vpec_vpecnet.decode import resolve, resolve_magnitude
 from vpec_vpecnet.evaluate import PAPER_TABLE_I, eval_dataset, evaluate_model
+from vpec_vpecnet.heldout import FRESH_FRAMES, fresh_heldout
 
 from vpec_skills.types import GRIPPERS
 
-HELDOUT_SEED = 90_001
-"""Not a seed any training campaign uses, so these sequences are new to the model."""
-
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
-"""About a tenth to a fifth of what the shipped models reach on these frames with their tuned
-decoding (tendon 0.531 / 0.395, pneumatic 0.569 / 0.548, docs/estimation.md) and far above a
-blind model (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
+"""About a sixth to a twelfth of what the shipped models reach on these frames with their tuned
+decoding (docs/estimation.md) and far above a blind model (exactly 0): it catches a broken,
+blank, mis-packaged or badly regressed model."""
+
+SHORT_OF_TABLE_I = {
+    "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs but not its 95.1% "
+                 "temporal accuracy (light first touches and 2 mm hovers; docs/estimation.md). "
+                 "A model that reaches it turns this into XPASS.",
+}
+"""Grippers whose bundled model is known to fall short of Table I, and why."""
 
 _cache: dict[str, dict[str, float]] = {}
 
@@ -31,17 +36,13 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
     path = bundled_path(gripper, "light")
     if not path.is_file():
         pytest.skip(f"no bundled light model for the {gripper} gripper yet ({path})")
-    from vpec_sim.campaign import CampaignConfig, run_campaign
-
     torch.set_num_threads(2)
     model, ck = load_model(path)
     assert ck["gripper"] == gripper
     assert path.stat().st_size <= 10 * 1024 * 1024
-    run_campaign(CampaignConfig(out=str(tmp), grippers=[gripper], sequences=4, frames=30,
-                                cameras=2, seed=HELDOUT_SEED, test_fraction=1.0,
-                                show_progress=False))
-    ds = eval_dataset(split_sequences(tmp, "test", gripper), model, gripper)
-    assert len(ds) == 240
+    ds = eval_dataset(split_sequences(fresh_heldout(gripper, tmp, workers=2), "test", gripper),
+                      model, gripper)
+    assert len(ds) == FRESH_FRAMES
     _cache[gripper] = evaluate_model(model, ds, gripper, show_progress=False,
                                      decode=resolve("auto", ck),
                                      magnitude=resolve_magnitude("auto", ck))
@@ -57,10 +58,11 @@ def test_bundled_model_is_not_blind(gripper: str, tmp_path_factory: pytest.TempP
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="the bundled light models were trained for a few "
-                   "hours each on a 2-core CPU and fall short of Table I; see "
-                   "docs/estimation.md. A model that reaches it turns this into XPASS.")
-@pytest.mark.parametrize("gripper", GRIPPERS)
+@pytest.mark.parametrize("gripper", [
+    pytest.param(g, marks=pytest.mark.xfail(strict=False, reason=SHORT_OF_TABLE_I[g]))
+    if g in SHORT_OF_TABLE_I else g
+    for g in GRIPPERS
+])
 def test_bundled_model_meets_table_i(gripper: str,
                                      tmp_path_factory: pytest.TempPathFactory) -> None:
     res = _heldout_metrics(gripper, tmp_path_factory.mktemp(f"heldout_{gripper}"))

@@ -76,7 +76,8 @@ def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
     import argparse
 
     from vpec_sim.campaign import look_kwargs
-    from vpec_vpecnet.cli import EvaluateCommand, fresh_heldout
+    from vpec_vpecnet.cli import EvaluateCommand
+    from vpec_vpecnet.heldout import fresh_heldout
 
     parser = argparse.ArgumentParser()
     EvaluateCommand().add_arguments(parser)

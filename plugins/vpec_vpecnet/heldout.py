@@ -1,0 +1,86 @@
+"""Fresh held-out simulated frames: what `vpec evaluate` and CI check a model on.
+
+The draw is one full cycle of the campaign's plan (:func:`vpec_sim.campaign.plan`): 24
+sequences, so every action meets every force level and both speeds, under all three lightings,
+each seen by the rig's four cameras, on a seed no training campaign uses. A handful of time steps
+per sequence, spread over its first three seconds, keeps it at a few hundred frames. A smaller
+draw (the first four sequences, say) holds one force level per action and one lighting, and its
+figures swing by tens of points with which sequences it happened to draw.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from vpec_skills.errors import InvalidInputError
+
+FRESH_SEED = 90_001
+"""Seed of the fresh frames: no training campaign uses it."""
+FRESH_SEQUENCES = 24
+"""Sequences per gripper: the campaign plan's cycle (4 actions x 3 force levels x 2 speeds)."""
+FRESH_CAMERAS = 4
+"""Every camera of the rig, as the paper's held-out set."""
+FRESH_FRAMES = 480
+"""Frames per gripper: 5 time steps of each sequence from each camera."""
+SPAN_TICKS = 90
+"""Control ticks (30 Hz) the time steps of a sequence spread over: 3 s, a campaign's default
+30 time steps at a stride of 3."""
+MIN_STRIDE = 3
+"""The campaign's own stride (10 Hz); time steps are never closer than that."""
+
+
+def fresh_layout(frames: int, sequences: int) -> tuple[int, int]:
+    """(time steps per sequence, stride in ticks) that give about ``frames`` frames from
+    ``sequences`` sequences and four cameras, spread over :data:`SPAN_TICKS`."""
+    if frames < 1:
+        raise InvalidInputError(f"frames must be at least 1, got {frames}")
+    if sequences < 1:
+        raise InvalidInputError(f"sequences must be at least 1, got {sequences}")
+    per = max(1, -(-frames // (FRESH_CAMERAS * sequences)))
+    return per, max(MIN_STRIDE, SPAN_TICKS // per)
+
+
+def fresh_heldout(
+    gripper: str,
+    root: Path,
+    sequences: int = FRESH_SEQUENCES,
+    frames: int | None = None,
+    seed: int = FRESH_SEED,
+    stride: int | None = None,
+    workers: int = 1,
+    **look: Any,
+) -> Path:
+    """Simulate held-out sequences under ``root`` (all of them in the test split).
+
+    Args:
+        gripper: whose sequences.
+        root: output folder.
+        sequences: sequences to record.
+        frames: time steps per sequence (default: :func:`fresh_layout`'s for
+            :data:`FRESH_FRAMES`).
+        seed: the campaign seed.
+        stride: control ticks between time steps (default: ``frames`` spread over
+            :data:`SPAN_TICKS`).
+        workers: parallel recording processes.
+        look: the campaign's height and surface settings (``approach_m``, ``hover_m``,
+            ``surface``).
+
+    Returns:
+        ``root``.
+    """
+    try:
+        from vpec_sim.campaign import CampaignConfig, run_campaign
+    except ImportError as exc:
+        raise InvalidInputError(
+            "fresh held-out frames need the simulator plugin (vpec_sim); pass --data instead"
+        ) from exc
+    if frames is None:
+        frames = fresh_layout(FRESH_FRAMES, sequences)[0]
+    if stride is None:
+        stride = max(MIN_STRIDE, SPAN_TICKS // frames)
+    cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
+                         stride=stride, cameras=FRESH_CAMERAS, workers=workers, seed=seed,
+                         test_fraction=1.0, show_progress=False, **look)
+    run_campaign(cfg)
+    return root
