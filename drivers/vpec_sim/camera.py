@@ -131,6 +131,7 @@ class SimCamera(Camera):
             lid = m.light(self.world.info.lights[key]).id
             m.light_active[lid] = flag
             m.light_castshadow[lid] = self.shadows and key == shadow
+        self.world.update_visuals()
         self._renderer.update_scene(self.world.data, camera=self.cam_id)
         return np.asarray(self._renderer.render())
 

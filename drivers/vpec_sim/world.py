@@ -294,7 +294,7 @@ class World:
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
         d.time = 0.0
-        self._update_visuals()
+        self._visuals_stale = True
 
     @staticmethod
     def _tendon_theta(aperture: float) -> float:
@@ -322,7 +322,6 @@ class World:
                 on_substep(i)
         self.tick += 1
         self._gt_cache = None
-        self._update_visuals()
         if self.realtime:
             self._pace()
 
@@ -337,12 +336,24 @@ class World:
         if lag > 0:
             _time.sleep(lag)
 
+    def update_visuals(self) -> None:
+        """Bring the visual-only deformation cues up to the physics state, for a render.
+
+        Cameras call it just before they draw, so the cues cost nothing on ticks no camera
+        sees, and they are drawn where the rest of the scene is: the geoms' world poses are
+        written with their sizes, not left to the next physics step. A no-op when nothing
+        moved since the last call.
+        """
+        if self._visuals_stale:
+            self._update_visuals()
+            self._visuals_stale = False
+
     def _update_visuals(self) -> None:
         """Visual-only deformation cues: the rubber cup lips flare out and swell under load
         (the camera's only sight of how hard a stiff tendon finger presses); the pneumatic
         fingers' bellows swell with inflation, and each pneumatic segment pressed on a surface
         shows a flattened footprint over its contact patch (collision geometry is unchanged)."""
-        m = self.model
+        m, d = self.model, self.data
         if self.info.gripper == "tendon":
             forces = self.pressure_model.contacts()
             for cup, lip, size0, z0 in self._lips:
@@ -351,6 +362,8 @@ class World:
                 m.geom_size[lip, 0] = size0[0] + LIP_FLARE * load
                 m.geom_size[lip, 1] = size0[1] + LIP_SWELL * load
                 m.geom_pos[lip, 2] = z0 + LIP_SWELL * load
+                body = m.geom_bodyid[lip]
+                d.geom_xpos[lip] = d.xpos[body] + d.xmat[body].reshape(3, 3) @ m.geom_pos[lip]
         else:
             p = max(0.0, float(self.data.ctrl[self._grip_act[0]]))
             for rib, size0 in self._ribs:
@@ -362,7 +375,7 @@ class World:
         """Place each pneumatic segment's squash footprint over its ground-truth contact patch:
         an ellipse with the patch's centre, orientation and extent (twice its standard
         deviations, as for a filled disc) plus :data:`FOOT_MARGIN`, lying on the surface."""
-        m = self.model
+        m, d = self.model, self.data
         pm = self.pressure_model
         contacts = pm.contacts()
         patches = pm.geom_patches(contacts)
@@ -370,7 +383,7 @@ class World:
             patch = patches.get(seg)
             if patch is None:
                 m.geom_size[foot] = 1e-5
-                m.geom_pos[foot] = (0.0, 0.0, FOOT_HIDDEN_Z)
+                m.geom_pos[foot] = d.geom_xpos[foot] = (0.0, 0.0, FOOT_HIDDEN_Z)
                 continue
             xy, f = patch
             w = f / float(f.sum())
@@ -380,8 +393,9 @@ class World:
             semi = 2.0 * np.sqrt(np.maximum(evals, 0.0)) + FOOT_MARGIN
             yaw = math.atan2(evecs[1, 1], evecs[0, 1])
             m.geom_size[foot] = (semi[1], semi[0], FOOT_HALF_HEIGHT)
-            m.geom_pos[foot] = (c[0], c[1], pm.surface_top(contacts[seg][2]))
+            m.geom_pos[foot] = d.geom_xpos[foot] = (c[0], c[1], pm.surface_top(contacts[seg][2]))
             m.geom_quat[foot] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+            mujoco.mju_quat2Mat(d.geom_xmat[foot], m.geom_quat[foot])
 
     def remember(self) -> None:
         """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask
@@ -458,6 +472,7 @@ class World:
                     ax.step(dt)
             self._apply_ctrl()
         mujoco.mj_step(self.model, self.data)
+        self._visuals_stale = True
         if self._stick_slip:
             self._update_friction()
         raw = self._raw_efforts()

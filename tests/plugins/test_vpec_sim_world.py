@@ -59,6 +59,7 @@ def test_cup_lips_spread_visibly_with_force(tendon: World) -> None:
         tendon.reset()
         tendon.command("lift", l0 - dz)
         tendon.advance(1.2)
+        tendon.update_visuals()
         radii.append(tendon.model.geom_size[lips, 0].copy())
         bottoms.append(tendon.model.geom_pos[lips, 2] - tendon.model.geom_size[lips, 1])
     np.testing.assert_allclose(radii[0], rest)
@@ -79,6 +80,7 @@ def test_pneumatic_footprints_cover_the_contact_patch() -> None:
         w.reset()
         w.command("lift", l0 - dz)
         w.advance(1.2)
+        w.update_visuals()
         pm = w.pressure_model
         contacts = pm.contacts()
         patches = pm.geom_patches(contacts)
@@ -101,6 +103,48 @@ def test_pneumatic_footprints_cover_the_contact_patch() -> None:
     assert areas[0] == 0.0
     assert areas[1] > 1e-5, areas
     assert areas[2] > 1.5 * areas[1], areas
+
+
+def test_visual_cues_are_drawn_where_the_scene_is() -> None:
+    """While the arm slides a pressed pneumatic finger, the footprints' world poses (what the
+    renderer draws) sit on this tick's patches, not the last tick's; the cues are computed
+    only when a render asks for them."""
+    w = World("pneumatic_sensor", seed=0)
+    w.command("lift", w.positions()["lift"] - 0.052)
+    w.advance(1.0)
+    w.command("arm", w.positions()["arm"] + 0.05)
+    w.advance(0.3)
+    feet = [foot for _, foot in w._feet]
+    before = w.data.geom_xpos[feet].copy()
+    w.step_tick()
+    np.testing.assert_array_equal(w.data.geom_xpos[feet], before)
+    w.update_visuals()
+    patches = w.pressure_model.geom_patches(w.pressure_model.contacts())
+    assert patches, "the finger should be pressed"
+    moved = 0.0
+    for (seg, foot), old in zip(w._feet, before, strict=True):
+        if seg in patches:
+            xy, f = patches[seg]
+            centre = (xy * f[:, None]).sum(0) / f.sum()
+            np.testing.assert_allclose(w.data.geom_xpos[foot, :2], centre, atol=1e-12)
+            np.testing.assert_allclose(w.data.geom_xmat[foot].reshape(3, 3)[2], (0, 0, 1),
+                                       atol=1e-12)
+            moved = max(moved, float(np.linalg.norm(w.data.geom_xpos[foot] - old)))
+    assert moved > 1e-6, "the slide should move the footprints between ticks"
+
+
+def test_cup_lips_are_drawn_on_their_cups(tendon: World) -> None:
+    tendon.reset()
+    tendon.command("lift", tendon.positions()["lift"] - 0.045)
+    tendon.advance(1.0)
+    tendon.update_visuals()
+    m, d = tendon.model, tendon.data
+    for _, lip, _, _ in tendon._lips:
+        body = m.geom_bodyid[lip]
+        np.testing.assert_allclose(
+            d.geom_xpos[lip], d.xpos[body] + d.xmat[body].reshape(3, 3) @ m.geom_pos[lip],
+            atol=1e-12)
+    tendon.reset()
 
 
 def test_pneumatic_is_softer_and_monotonic() -> None:
