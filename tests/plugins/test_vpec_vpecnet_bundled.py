@@ -16,9 +16,9 @@ from vpec_vpecnet.heldout import FRESH_FRAMES, fresh_heldout
 from vpec_skills.types import GRIPPERS
 
 FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
-"""About a sixth to a twelfth of what the shipped models reach on these frames with their tuned
-decoding (docs/estimation.md) and far above a blind model (exactly 0): it catches a broken,
-blank, mis-packaged or badly regressed model."""
+"""About an eighth of the shipped models' contact IoU and a twelfth of their volumetric IoU on
+these frames with their tuned decoding (docs/estimation.md), and far above a blind model
+(exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
 SHORT_OF_TABLE_I = {
     "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs but not its 95.1% "
