@@ -38,7 +38,12 @@ def fresh_layout(frames: int, sequences: int) -> tuple[int, int]:
     if sequences < 1:
         raise InvalidInputError(f"sequences must be at least 1, got {sequences}")
     per = max(1, -(-frames // (FRESH_CAMERAS * sequences)))
-    return per, max(MIN_STRIDE, SPAN_TICKS // per)
+    return per, spread_stride(per)
+
+
+def spread_stride(steps: int) -> int:
+    """The stride (ticks) that spreads ``steps`` time steps over :data:`SPAN_TICKS`."""
+    return max(MIN_STRIDE, SPAN_TICKS // steps)
 
 
 def fresh_heldout(
@@ -78,7 +83,7 @@ def fresh_heldout(
     if frames is None:
         frames = fresh_layout(FRESH_FRAMES, sequences)[0]
     if stride is None:
-        stride = max(MIN_STRIDE, SPAN_TICKS // frames)
+        stride = spread_stride(frames)
     cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
                          stride=stride, cameras=FRESH_CAMERAS, workers=workers, seed=seed,
                          test_fraction=1.0, show_progress=False, **look)

@@ -41,7 +41,7 @@ def test_layout_refuses_empty_draws(frames: int, sequences: int, named: str) -> 
 
 
 def test_fresh_draw_spans_the_plan(tmp_path: Path) -> None:
-    """A full cycle meets every action, force level, speed and lighting, all held out."""
+    """A full cycle meets every action, force level, speed and lighting."""
     from vpec_sim.campaign import (
         ACTIONS,
         FORCE_LEVELS,
