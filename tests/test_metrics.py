@@ -62,3 +62,25 @@ def test_errors() -> None:
         PressureMetrics().update(np.zeros((2, 2)), np.zeros((3, 2)))
     with pytest.raises(InvalidInputError, match="NaN"):
         PressureMetrics().update(np.full((2, 2), np.nan), np.zeros((2, 2)))
+
+
+def test_frame_terms_pick_frames_as_whole_frames() -> None:
+    """Terms taken per frame from two predictions score as that mixed prediction would."""
+    from vpec_skills.metrics import FrameTerms, frame_terms
+
+    rng = np.random.default_rng(1)
+    gt = rng.exponential(900, (5, 6, 6))
+    pred = rng.exponential(900, (5, 6, 6))
+    keep = np.array([True, False, True, False, False])
+    mixed = np.where(keep[:, None, None], pred, 0.0)
+    direct = PressureMetrics()
+    direct.update(mixed, gt)
+    picked = PressureMetrics()
+    terms = frame_terms(pred, gt)
+    picked.add(FrameTerms.concat([terms]).where(keep, frame_terms(np.zeros_like(gt), gt)))
+    assert picked.result() == pytest.approx(direct.result())
+    assert terms.pred_contact.shape == (5,) and terms.pixels.tolist() == [36] * 5
+    with pytest.raises(InvalidInputError, match="keep has shape"):
+        terms.where(keep[:3], terms)
+    with pytest.raises(InvalidInputError, match="no frame terms"):
+        FrameTerms.concat([])

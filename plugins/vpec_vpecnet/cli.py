@@ -138,16 +138,19 @@ class EvaluateCommand(Command):
                             "contact probability, else argmax), argmax, or a probability")
         parser.add_argument("--magnitude", default="auto", help="auto (the checkpoint's tuned "
                             "rule, else class), class (VPEC), or geometric")
-        parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability "
-                            "and magnitude rule that decode the one --model best on the --data "
-                            "test split and write the checkpoint with them to OUT")
+        parser.add_argument("--frame-gate", default="auto", help="auto (the checkpoint's tuned "
+                            "frame gate, else none), none, or a probability: a frame with no "
+                            "pixel that sure of contact reads empty")
+        parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability, "
+                            "magnitude rule and frame gate that decode the one --model best on "
+                            "the --data test split and write the checkpoint with them to OUT")
         parser.add_argument("--device")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import describe, resolve, resolve_magnitude
+        from vpec_vpecnet.decode import describe, resolve, resolve_gate, resolve_magnitude
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
             PAPER_TABLE_I,
@@ -203,14 +206,17 @@ class EvaluateCommand(Command):
                     seqs = split_sequences(fresh[gripper], "test", gripper)
                 rule = resolve(args.decode, ck)
                 mag = resolve_magnitude(args.magnitude, ck)
+                gate = resolve_gate(args.frame_gate, ck)
                 ds = eval_dataset(seqs, model, gripper)
                 res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
-                                     show_progress=not args.json, decode=rule, magnitude=mag)
+                                     show_progress=not args.json, decode=rule, magnitude=mag,
+                                     frame_gate=gate)
                 if args.figures:
-                    save_figures(model, ds, gripper, args.figures, decode=rule, magnitude=mag)
+                    save_figures(model, ds, gripper, args.figures, decode=rule, magnitude=mag,
+                                 frame_gate=gate)
                 key = gripper if gripper not in rows else f"{gripper} ({path.name})"
                 rows[key] = {**res, "gripper": gripper, "model": str(path), "sequences": len(seqs),
-                             "decode": describe(rule, mag),
+                             "decode": describe(rule, mag, gate),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}
         if args.json:
@@ -243,19 +249,21 @@ class EvaluateCommand(Command):
         doc = {k: v for k, v in ck.items() if k != "path"}
         doc[DECODE_KEY] = {
             "contact_probability": res["contact_probability"], "magnitude": res["magnitude"],
+            "frame_probability": res["frame_probability"],
             "score": res["score"], "metrics": res["metrics"],
             "frames": int(res["metrics"]["frames"]), "sequences": len(seqs),
             "data": [str(d) for d in args.data],
         }
         out = atomic_save(doc, args.tune_decode)
-        summary = {**res, "decode": describe(res["contact_probability"], res["magnitude"]),
+        summary = {**res, "decode": describe(res["contact_probability"], res["magnitude"],
+                                             res["frame_probability"]),
                    "model": str(path),
                    "out": str(out), "gripper": gripper}
         if args.json:
             emit_json(summary)
         else:
             for rule, m in res["scan"].items():
-                print(f"{rule:>40}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
+                print(f"{rule:>56}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
                       f"{100 * m['contact_iou']:5.1f}%  volumetric IoU "
                       f"{100 * m['volumetric_iou']:5.1f}%")
             print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%); wrote {out}")
@@ -305,6 +313,9 @@ class EstimateCommand(Command):
                             "contact probability, else argmax), argmax, or a probability")
         parser.add_argument("--magnitude", default="auto", help="auto (the checkpoint's tuned "
                             "rule, else class), class (VPEC), or geometric")
+        parser.add_argument("--frame-gate", default="auto", help="auto (the checkpoint's tuned "
+                            "frame gate, else none), none, or a probability: a frame with no "
+                            "pixel that sure of contact reads empty")
         parser.add_argument("--device")
         add_json_flag(parser)
 
@@ -370,7 +381,7 @@ class EstimateCommand(Command):
 
         est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
                                device=args.device, decode=args.decode,
-                               magnitude=args.magnitude)
+                               magnitude=args.magnitude, frame_gate=args.frame_gate)
         frames, fps = self._frames(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

@@ -14,6 +14,14 @@ classes' pressures). The classes are log-spaced (each twice the last), so a mode
 between neighbouring classes, or one that has learned where contact is better than how hard,
 reads the middle of what it believes rather than its commonest class. The tuning picks the
 magnitude rule too.
+
+A third, optional rule decides per *frame*: the frame gate calls a whole frame empty unless
+some pixel's contact probability reaches ``frame_probability`` (above the pixel threshold).
+Each pixel of a real contact need only clear the pixel threshold, but the contact as a whole
+must hold one pixel the network is sure of; a frame whose every pressed pixel is only just
+over the threshold (a fingertip hovering a few millimetres up, seen at a slant) reads empty.
+VPEC's temporal accuracy counts a frame as in contact when any one pixel is, so a single
+unsure pixel costs a whole frame there. The tuning tries the gate with every pixel rule.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ import numpy as np
 import torch
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.metrics import PressureMetrics
+from vpec_skills.metrics import FrameTerms, PressureMetrics, frame_terms
 
 ARGMAX = "argmax"
 """VPEC's decoding: the most likely of the 9 classes."""
@@ -35,6 +43,11 @@ DECODE_KEY = "decode"
 """Checkpoint key holding ``{"contact_probability": p, ...}``."""
 CANDIDATES = (0.5, 0.6, 0.7, 0.75, 0.8, 0.85, 0.9, 0.93, 0.95, 0.97, 0.98, 0.99)
 """Contact probabilities :func:`tune_contact_probability` tries."""
+FRAME_CANDIDATES = (0.9, 0.95, 0.97, 0.98, 0.99, 0.995, 0.999)
+"""Frame-gate probabilities :func:`tune_contact_probability` tries (each above the pixel
+threshold it goes with)."""
+NO_GATE = "none"
+"""The frame-gate option that turns the gate off whatever the checkpoint says."""
 
 Decode = float | None
 """A resolved rule: a contact probability in (0, 1), or None for the argmax."""
@@ -91,10 +104,44 @@ def resolve_magnitude(magnitude: str | None, checkpoint: dict[str, Any] | None =
     return str(magnitude)
 
 
-def describe(rule: Decode, magnitude: str = CLASS) -> str:
+def resolve_gate(gate: str | float | None, checkpoint: dict[str, Any] | None = None) -> Decode:
+    """A frame-gate option ("auto", "none", a probability, or its text) as a probability, or
+    None for no gate; "auto" (and None) take the checkpoint's tuned gate, else none."""
+    if gate is None or gate == AUTO:
+        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
+        q = tuned.get("frame_probability")
+        return None if q is None else check_probability(q)
+    if gate == NO_GATE:
+        return None
+    if isinstance(gate, str):
+        try:
+            return check_probability(float(gate))
+        except ValueError:
+            raise InvalidInputError(
+                f"frame gate must be '{AUTO}', '{NO_GATE}' or a contact probability, got {gate!r}"
+            ) from None
+    return check_probability(gate)
+
+
+def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None) -> str:
     """A short human name of a rule, for tables and logs."""
     name = ARGMAX if rule is None else f"P(contact) >= {rule:g}"
-    return name if magnitude == CLASS else f"{name}, {magnitude} magnitude"
+    if magnitude != CLASS:
+        name = f"{name}, {magnitude} magnitude"
+    return name if gate is None else f"{name}, frame gate {gate:g}"
+
+
+def frame_confidence(logits: torch.Tensor) -> torch.Tensor:
+    """Each frame's largest pixel contact probability, (N,) from logits (N, 9, H, W)."""
+    return (1.0 - logits.softmax(dim=1)[:, 0]).flatten(1).amax(dim=1)
+
+
+def apply_gate(pressure: torch.Tensor, confidence: torch.Tensor, gate: Decode) -> torch.Tensor:
+    """``pressure`` (N, H, W) with the frames whose ``confidence`` is below ``gate`` zeroed."""
+    if gate is None:
+        return pressure
+    keep = (confidence >= gate).to(pressure.dtype)[:, None, None]
+    return pressure * keep
 
 
 def decode_classes(logits: torch.Tensor, rule: Decode = None) -> torch.Tensor:
@@ -110,7 +157,8 @@ def _threshold(prob: torch.Tensor, rule: float) -> torch.Tensor:
 
 
 def decode_pressure(
-    logits: torch.Tensor, values: torch.Tensor, rule: Decode = None, magnitude: str = CLASS
+    logits: torch.Tensor, values: torch.Tensor, rule: Decode = None, magnitude: str = CLASS,
+    gate: Decode = None,
 ) -> torch.Tensor:
     """Per-pixel pressure (N, H, W), in the units of ``values``, from logits (N, 9, H, W).
 
@@ -119,10 +167,12 @@ def decode_pressure(
         values: the gripper's class pressures, indexed by class (entry 0 is no contact).
         rule: which pixels are pressed (:func:`decode_classes`).
         magnitude: ``class`` or ``geometric`` (see the module doc).
+        gate: the frame gate's probability, or None for none (see the module doc).
     """
     if magnitude not in MAGNITUDES:
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
-    return next(_decode_all(logits, values, [(rule, magnitude)]))[1]
+    pressure = next(_decode_all(logits, values, [(rule, magnitude)]))[1]
+    return apply_gate(pressure, frame_confidence(logits), gate)
 
 
 def _decode_all(
@@ -156,32 +206,57 @@ def tune_contact_probability(
     values: torch.Tensor,
     candidates: Sequence[float] = CANDIDATES,
     magnitudes: Sequence[str] = MAGNITUDES,
+    gates: Sequence[float] = FRAME_CANDIDATES,
 ) -> dict[str, Any]:
     """The rule that maximises the mean of the three Table I metrics on held-out frames.
+
+    Every pixel rule is decoded once; its frame gates are scored from per-frame terms
+    (:class:`~vpec_skills.metrics.FrameTerms`), a gated frame taking the terms of an empty
+    prediction.
 
     Args:
         batches: (logits at the truth's resolution, true pressure in Pa) pairs, one pass.
         values: the gripper's class pressures (Pa), indexed by class.
         candidates: contact probabilities to try beside the argmax.
         magnitudes: magnitude rules to try with each (the first wins ties).
+        gates: frame-gate probabilities to try with each pixel rule beside no gate (only those
+            above the pixel threshold; no gate wins ties).
 
     Returns:
-        ``contact_probability`` (None when the argmax wins), ``magnitude``, ``score`` and
-        ``metrics`` of the chosen rule, and ``scan``: every rule's metrics, keyed by
-        :func:`describe`.
+        ``contact_probability`` (None when the argmax wins), ``magnitude``,
+        ``frame_probability`` (None for no gate), ``score`` and ``metrics`` of the chosen rule,
+        and ``scan``: every rule's metrics, keyed by :func:`describe`.
     """
-    rules = [(r, mg) for mg in magnitudes
-             for r in [None, *(check_probability(c) for c in candidates)]]
-    acc = {r: PressureMetrics() for r in rules}
+    pixel_rules = [(r, mg) for mg in magnitudes
+                   for r in [None, *(check_probability(c) for c in candidates)]]
+    gate_list = [check_probability(q) for q in gates]
+    terms: dict[tuple[Decode, str], list[FrameTerms]] = {r: [] for r in pixel_rules}
+    empty: list[FrameTerms] = []
+    confidence: list[np.ndarray] = []
     for logits, truth in batches:
-        for (r, mg), pressure in _decode_all(logits, values, rules):
-            acc[r, mg].update(pressure.cpu().numpy(), truth)
-    scan = {describe(*r): m.result() for r, m in acc.items()}
+        for rule, pressure in _decode_all(logits, values, pixel_rules):
+            terms[rule].append(frame_terms(pressure.cpu().numpy(), truth))
+        empty.append(frame_terms(np.zeros_like(truth), truth))
+        confidence.append(frame_confidence(logits).cpu().numpy())
+    if not empty:
+        raise InvalidInputError("no frames to tune the decoding on")
+    none = FrameTerms.concat(empty)
+    conf = np.concatenate(confidence)
+    scan: dict[str, dict[str, float]] = {}
+    rules: list[tuple[Decode, str, Decode]] = []
+    for (r, mg), per in terms.items():
+        t = FrameTerms.concat(per)
+        for q in [None, *(q for q in gate_list if r is None or q > r)]:
+            acc = PressureMetrics()
+            acc.add(t if q is None else t.where(conf >= q, none))
+            scan[describe(r, mg, q)] = acc.result()
+            rules.append((r, mg, q))
 
-    def score(r: tuple[Decode, str]) -> float:
-        m = scan[describe(*r)]
+    def score(rule: tuple[Decode, str, Decode]) -> float:
+        m = scan[describe(*rule)]
         return (m["temporal_accuracy"] + m["contact_iou"] + m["volumetric_iou"]) / 3.0
 
     best = max(rules, key=score)
-    return {"contact_probability": best[0], "magnitude": best[1], "score": score(best),
-            "metrics": scan[describe(*best)], "scan": scan}
+    return {"contact_probability": best[0], "magnitude": best[1], "frame_probability": best[2],
+            "score": score(best), "metrics": scan[describe(*best)], "scan": scan}
+

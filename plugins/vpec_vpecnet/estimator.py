@@ -16,7 +16,14 @@ from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
 from vpec_vpecnet.checkpoint import bundled_path, load_model
-from vpec_vpecnet.decode import AUTO, decode_pressure, describe, resolve, resolve_magnitude
+from vpec_vpecnet.decode import (
+    AUTO,
+    decode_pressure,
+    describe,
+    resolve,
+    resolve_gate,
+    resolve_magnitude,
+)
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 
@@ -63,6 +70,8 @@ class VpecNetEstimator(PressureEstimator):
             contact probability in (0, 1).
         magnitude: how a pressed pixel's pressure is read: "auto" (the checkpoint's tuned
             rule, else VPEC's "class"), "class" or "geometric".
+        frame_gate: the frame gate (:mod:`vpec_vpecnet.decode`): "auto" (the checkpoint's
+            tuned gate, else none), "none", or a contact probability in (0, 1).
     """
 
     def __init__(
@@ -75,6 +84,7 @@ class VpecNetEstimator(PressureEstimator):
         threads: int | None = None,
         decode: str | float = AUTO,
         magnitude: str = AUTO,
+        frame_gate: str | float = AUTO,
     ) -> None:
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
@@ -84,7 +94,7 @@ class VpecNetEstimator(PressureEstimator):
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
             self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode,
-                        magnitude)
+                        magnitude, frame_gate)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -106,7 +116,7 @@ class VpecNetEstimator(PressureEstimator):
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck, decode, magnitude)
+        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate)
 
     @classmethod
     def from_model(
@@ -117,11 +127,12 @@ class VpecNetEstimator(PressureEstimator):
         batch_size: int = 8,
         decode: str | float = AUTO,
         magnitude: str = AUTO,
+        frame_gate: str | float = AUTO,
     ) -> VpecNetEstimator:
         """Wrap an in-memory model (benchmarks, training previews)."""
         est = cls.__new__(cls)
         est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode,
-                   magnitude)
+                   magnitude, frame_gate)
         return est
 
     def _setup(
@@ -134,9 +145,11 @@ class VpecNetEstimator(PressureEstimator):
         checkpoint: dict[str, Any],
         decode: str | float,
         magnitude: str = AUTO,
+        frame_gate: str | float = AUTO,
     ) -> None:
         self.decode = resolve(decode, checkpoint)
         self.magnitude = resolve_magnitude(magnitude, checkpoint)
+        self.frame_gate = resolve_gate(frame_gate, checkpoint)
         self.device = pick_device(device)
         fuse_batchnorm(net.eval())
         self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
@@ -150,7 +163,7 @@ class VpecNetEstimator(PressureEstimator):
     @property
     def decoding(self) -> str:
         """The decoding rule in use, in words."""
-        return describe(self.decode, self.magnitude)
+        return describe(self.decode, self.magnitude, self.frame_gate)
 
     def _pixel_area(self, frame: Frame) -> FloatArray:
         assert frame.homography is not None
@@ -172,7 +185,8 @@ class VpecNetEstimator(PressureEstimator):
         """Normalised crops (N, 3, H, W) -> crop-space pressure (N, H, W) in Pa."""
         x = torch.from_numpy(np.ascontiguousarray(batch)).to(self.device)
         with torch.inference_mode():
-            p = decode_pressure(self.net(x), self._values, self.decode, self.magnitude).cpu()
+            p = decode_pressure(self.net(x), self._values, self.decode, self.magnitude,
+                              self.frame_gate).cpu()
         return np.asarray(p.numpy(), dtype=np.float64)
 
     def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:

@@ -88,11 +88,12 @@ def evaluate_model(
     show_progress: bool = True,
     decode: Decode = None,
     magnitude: str = CLASS,
+    frame_gate: Decode = None,
 ) -> dict[str, float]:
     """Metrics of ``model`` on (up to ``max_frames`` of, evenly spread) ``dataset``.
 
-    ``decode`` and ``magnitude`` are the rules of :mod:`vpec_vpecnet.decode` (None and
-    "class": VPEC's argmax).
+    ``decode``, ``magnitude`` and ``frame_gate`` are the rules of :mod:`vpec_vpecnet.decode`
+    (None, "class" and None: VPEC's argmax).
 
     Returns:
         temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
@@ -102,7 +103,8 @@ def evaluate_model(
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
     metrics = PressureMetrics()
     for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
-        metrics.update(decode_pressure(logits, values, decode, magnitude).cpu().numpy(), gt)
+        pred = decode_pressure(logits, values, decode, magnitude, frame_gate)
+        metrics.update(pred.cpu().numpy(), gt)
     return {k: float(v) for k, v in metrics.result().items()}
 
 
@@ -114,7 +116,7 @@ def tune_decode(
     batch_size: int = 8,
     show_progress: bool = True,
 ) -> dict[str, Any]:
-    """The contact probability that decodes ``model`` best on ``dataset`` (held-out frames);
+    """The decoding rules that decode ``model`` best on ``dataset`` (held-out frames);
     see :func:`vpec_vpecnet.decode.tune_contact_probability`."""
     dev = next(model.parameters()).device
     idx = frame_indices(len(dataset), max_frames)
@@ -186,6 +188,7 @@ def save_figures(
     prefix: str = "",
     decode: Decode = None,
     magnitude: str = CLASS,
+    frame_gate: Decode = None,
 ) -> list[Path]:
     """Write ``n`` pictures (image | truth overlay | estimate overlay) of pressed frames.
 
@@ -212,7 +215,7 @@ def save_figures(
             x, gt = dataset.raw(j)
             with torch.inference_mode():
                 logits = resize_logits(model(x[None].to(dev)), (gt.shape[-1], gt.shape[-2]))
-            pred = decode_pressure(logits, values, decode, magnitude)[0].cpu().numpy()
+            pred = decode_pressure(logits, values, decode, magnitude, frame_gate)[0].cpu().numpy()
             rgb = _denormalise(x.numpy(), (gt.shape[-1], gt.shape[-2]))
             vmax = float(max(gt.max().item(), pred.max(), 1.0))
             a = viz.put_text(viz.overlay(rgb, gt.numpy(), vmax_pa=vmax), "truth", (8, 20))

@@ -9,7 +9,7 @@ import pytest
 import torch
 from vpec_vpecnet.checkpoint import bundled_path, load_model
 from vpec_vpecnet.dataset import split_sequences
-from vpec_vpecnet.decode import resolve, resolve_magnitude
+from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude
 from vpec_vpecnet.evaluate import PAPER_TABLE_I, eval_dataset, evaluate_model
 from vpec_vpecnet.heldout import FRESH_FRAMES, fresh_heldout
 
@@ -45,7 +45,8 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
     assert len(ds) == FRESH_FRAMES
     _cache[gripper] = evaluate_model(model, ds, gripper, show_progress=False,
                                      decode=resolve("auto", ck),
-                                     magnitude=resolve_magnitude("auto", ck))
+                                     magnitude=resolve_magnitude("auto", ck),
+                                     frame_gate=resolve_gate("auto", ck))
     return _cache[gripper]
 
 

@@ -131,6 +131,7 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     ck = read_checkpoint(out)
     assert ck["decode"]["contact_probability"] == doc["contact_probability"]
     assert ck["decode"]["magnitude"] == doc["magnitude"] in ("class", "geometric")
+    assert ck["decode"]["frame_probability"] == doc["frame_probability"]
     from vpec_vpecnet.dataset import split_sequences
 
     assert ck["decode"]["sequences"] == len(split_sequences(data, "test", "tendon"))
@@ -142,7 +143,7 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert row["contact_iou"] == pytest.approx(chosen["contact_iou"])
     assert row["volumetric_iou"] == pytest.approx(chosen["volumetric_iou"])
     assert main(["evaluate", "--model", str(out), "--data", str(data), "--magnitude",
-                 "geometric", "--decode", "argmax", "--json"]) == 0
+                 "geometric", "--decode", "argmax", "--frame-gate", "none", "--json"]) == 0
     geo = json.loads(capsys.readouterr().out)["tendon"]
     assert geo["decode"] == "argmax, geometric magnitude"
     assert geo["volumetric_iou"] == pytest.approx(

@@ -12,7 +12,9 @@ from vpec_vpecnet.decode import (
     decode_classes,
     decode_pressure,
     describe,
+    frame_confidence,
     resolve,
+    resolve_gate,
     resolve_magnitude,
     tune_contact_probability,
 )
@@ -156,3 +158,69 @@ def test_tuning_decodes_every_rule_as_decode_pressure_does() -> None:
     rules = [(r, mg) for mg in MAGNITUDES for r in [None, *CANDIDATES]]
     for (r, mg), p in _decode_all(lg, values, rules):
         assert torch.allclose(p, decode_pressure(lg, values, r, mg), rtol=1e-5)
+
+
+def test_frame_gate_empties_frames_with_no_sure_pixel() -> None:
+    """Frame 0 holds one pixel 97 % sure: all its pixels over the pixel threshold stay. Frame 1's
+    surest pixel is 80 % sure: it reads empty under a 0.9 gate, and as before without one."""
+    values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
+    sure, unsure = _row(0.03, 4, 0.9), _row(0.2, 4, 0.7)
+    lg = torch.cat([_logits([sure, unsure, _row(0.99, 4, 0.005)]),
+                    _logits([unsure, unsure, _row(0.99, 4, 0.005)])])
+    ungated = decode_pressure(lg, values, 0.5)
+    gated = decode_pressure(lg, values, 0.5, gate=0.9)
+    assert torch.equal(gated[0], ungated[0]) and (gated[0, 0, :2] > 0).all()
+    assert (ungated[1, 0, :2] > 0).all() and not gated[1].any()
+    assert frame_confidence(lg).tolist() == pytest.approx([0.97, 0.8], abs=1e-4)
+
+
+def test_resolve_gate_options_and_checkpoint() -> None:
+    tuned = {"decode": {"contact_probability": 0.8, "frame_probability": 0.97}}
+    assert resolve_gate("auto", tuned) == pytest.approx(0.97)
+    assert resolve_gate(None, {"decode": {"contact_probability": 0.8}}) is None
+    assert resolve_gate("none", tuned) is None
+    assert resolve_gate("0.99", tuned) == pytest.approx(0.99) and resolve_gate(0.9) == 0.9
+    assert describe(0.8, "geometric", 0.97) == \
+        "P(contact) >= 0.8, geometric magnitude, frame gate 0.97"
+    for bad in ("often", 1.5, 0.0):
+        with pytest.raises(InvalidInputError, match=r"frame gate|contact probability"):
+            resolve_gate(bad)
+
+
+def test_tuning_gates_out_unsure_phantom_frames() -> None:
+    """Pressed frames hold one sure pixel among 70 %-sure ones; empty frames hold a few 70 %-sure
+    pixels (a tip hovering). No pixel threshold can tell them apart; the frame gate can."""
+    values = torch.as_tensor(class_values("tendon"), dtype=torch.float32)
+    sure, unsure, air = _row(0.02, 4, 0.95), _row(0.3, 4, 0.6), _row(0.99, 4, 0.005)
+    batches = []
+    for k in range(6):
+        if k % 2:
+            truth = np.where(np.arange(8) < 4, values[4].item(), 0.0)[None, None, :]
+            rows = [sure, unsure, unsure, unsure] + [air] * 4
+        else:
+            truth = np.zeros((1, 1, 8))
+            rows = [unsure, unsure] + [air] * 6
+        batches.append((_logits(rows), truth))
+    res = tune_contact_probability(iter(batches), values)
+    assert res["frame_probability"] is not None and res["frame_probability"] > 0.7
+    assert res["contact_probability"] is None or res["contact_probability"] <= 0.7
+    assert res["metrics"]["temporal_accuracy"] == 1.0
+    assert res["metrics"]["contact_iou"] == pytest.approx(1.0)
+    ungated = [v for k, v in res["scan"].items() if "frame gate" not in k]
+    assert all(v["temporal_accuracy"] < 1.0 or v["contact_iou"] < 0.5 for v in ungated)
+
+
+def test_tuned_gate_scores_as_decode_pressure_does() -> None:
+    """The tuning's per-frame shortcut gives the metrics a full decode with the gate gives."""
+    from vpec_skills.metrics import PressureMetrics
+
+    values = torch.as_tensor(class_values("pneumatic"), dtype=torch.float32)
+    gen = torch.Generator().manual_seed(3)
+    lg = torch.randn(6, 9, 4, 5, generator=gen) * 3
+    truth = np.where(np.random.default_rng(3).random((6, 4, 5)) < 0.3, 5000.0, 0.0)
+    res = tune_contact_probability(iter([(lg, truth)]), values, candidates=(0.6,),
+                                   gates=(0.9, 0.99))
+    for gate in (None, 0.9, 0.99):
+        m = PressureMetrics()
+        m.update(decode_pressure(lg, values, 0.6, "geometric", gate).numpy(), truth)
+        assert res["scan"][describe(0.6, "geometric", gate)] == pytest.approx(m.result())

@@ -100,6 +100,28 @@ def test_reads_the_checkpoints_tuned_magnitude(tmp_path: Path) -> None:
         VpecNetEstimator(str(tuned), magnitude="loud")
 
 
+def test_reads_the_checkpoints_tuned_frame_gate(tmp_path: Path) -> None:
+    """The same head (P(any pressure) = 0.964 everywhere): a tuned 0.9 pixel threshold reads
+    24 kPa; with a tuned frame gate of 0.97 no pixel is sure enough and the frame reads empty;
+    "none" turns the gate off; a bad option is refused by name."""
+    m = build_light()
+    head: Any = m.segmentation_head
+    with torch.no_grad():
+        head[0].weight.zero_()
+        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    tuned = save_model(tmp_path / "gated.pt", m, "tendon",
+                       decode={"contact_probability": 0.9, "frame_probability": 0.97})
+    est = VpecNetEstimator(str(tuned))
+    assert est.frame_gate == pytest.approx(0.97) and est.decoding.endswith("frame gate 0.97")
+    assert est.estimate(_frame()).pressure.max() == 0.0
+    assert VpecNetEstimator(str(tuned), frame_gate="none").estimate(_frame()).pressure.max() == \
+        pytest.approx(24000.0)
+    assert VpecNetEstimator(str(tuned), frame_gate=0.95).estimate(_frame()).pressure.max() == \
+        pytest.approx(24000.0)
+    with pytest.raises(InvalidInputError, match="frame gate"):
+        VpecNetEstimator(str(tuned), frame_gate="often")
+
+
 def test_frame_without_homography(ckpt: Path) -> None:
     with pytest.raises(InvalidInputError, match="no homography"):
         VpecNetEstimator(str(ckpt)).estimate(_frame(homography=False))
