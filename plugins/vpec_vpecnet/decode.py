@@ -148,12 +148,17 @@ def decode_classes(logits: torch.Tensor, rule: Decode = None) -> torch.Tensor:
     """Per-pixel classes (N, H, W) from logits (N, 9, H, W) under ``rule``."""
     if rule is None:
         return logits.argmax(dim=1)
-    return _threshold(logits.softmax(dim=1), rule)
+    prob = logits.softmax(dim=1)
+    return _threshold(prob, _likeliest_pressure(prob), rule)
 
 
-def _threshold(prob: torch.Tensor, rule: float) -> torch.Tensor:
-    pressed = (1.0 - prob[:, 0]) >= rule
-    return torch.where(pressed, prob[:, 1:].argmax(dim=1) + 1, 0)
+def _likeliest_pressure(prob: torch.Tensor) -> torch.Tensor:
+    """Each pixel's likeliest pressure class (1-8), whatever its contact probability."""
+    return prob[:, 1:].argmax(dim=1) + 1
+
+
+def _threshold(prob: torch.Tensor, likeliest: torch.Tensor, rule: float) -> torch.Tensor:
+    return torch.where((1.0 - prob[:, 0]) >= rule, likeliest, 0)
 
 
 def decode_pressure(
@@ -172,13 +177,14 @@ def decode_pressure(
     if magnitude not in MAGNITUDES:
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
     pressure = next(_decode_all(logits, values, [(rule, magnitude)]))[1]
-    return apply_gate(pressure, frame_confidence(logits), gate)
+    return pressure if gate is None else apply_gate(pressure, frame_confidence(logits), gate)
 
 
 def _decode_all(
     logits: torch.Tensor, values: torch.Tensor, rules: list[tuple[Decode, str]]
 ) -> Iterator[tuple[tuple[Decode, str], torch.Tensor]]:
-    """:func:`decode_pressure` under every rule, the softmax and magnitudes computed once."""
+    """:func:`decode_pressure` under every rule, the softmax, the argmaxes (the slow part on a
+    CPU: a reduction across channels) and the magnitudes computed once."""
     values = values.to(logits.device)
     need_prob = any(r is not None or mg == GEOMETRIC for r, mg in rules)
     prob = logits.softmax(dim=1) if need_prob else None
@@ -188,12 +194,15 @@ def _decode_all(
         logv = torch.log(values[1:].clamp(min=1e-9))[None, :, None, None]
         geometric = torch.exp((q * logv).sum(dim=1))
     zero = torch.zeros((), device=logits.device)
+    argmax = logits.argmax(dim=1) if any(r is None for r, _ in rules) else None
+    likeliest = _likeliest_pressure(prob) if prob is not None else None
     for r, mg in rules:
         if r is None:
-            classes = logits.argmax(dim=1)
+            assert argmax is not None
+            classes = argmax
         else:
-            assert prob is not None
-            classes = _threshold(prob, r)
+            assert prob is not None and likeliest is not None
+            classes = _threshold(prob, likeliest, r)
         if mg == CLASS:
             yield (r, mg), values[classes]
         else:
