@@ -21,9 +21,10 @@ these frames with their tuned decoding (docs/estimation.md), and far above a bli
 (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
 SHORT_OF_TABLE_I = {
-    "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs but not its 95.1% "
-                 "temporal accuracy (light first touches and 2 mm hovers; docs/estimation.md). "
-                 "A model that reaches it turns this into XPASS.",
+    "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs on every draw "
+                 "measured, but its temporal accuracy (95.6% on this draw) averages 93.4% over "
+                 "four other seeds' draws (90.2-97.5%; docs/estimation.md), short of 95.1%; "
+                 "this draw passing shows as XPASS.",
 }
 """Grippers whose bundled model is known to fall short of Table I, and why."""
 
