@@ -75,20 +75,7 @@ def resolve(decode: str | float | None, checkpoint: dict[str, Any] | None = None
     "auto" (and None) take the checkpoint's tuned contact probability, or the argmax when the
     checkpoint has none.
     """
-    if decode is None or decode == AUTO:
-        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
-        p = tuned.get("contact_probability")
-        return None if p is None else check_probability(p)
-    if decode == ARGMAX:
-        return None
-    if isinstance(decode, str):
-        try:
-            return check_probability(float(decode))
-        except ValueError:
-            raise InvalidInputError(
-                f"decode must be '{AUTO}', '{ARGMAX}' or a contact probability, got {decode!r}"
-            ) from None
-    return check_probability(decode)
+    return _resolve_probability(decode, checkpoint, "contact_probability", ARGMAX, "decode")
 
 
 def resolve_magnitude(magnitude: str | None, checkpoint: dict[str, Any] | None = None) -> str:
@@ -107,20 +94,28 @@ def resolve_magnitude(magnitude: str | None, checkpoint: dict[str, Any] | None =
 def resolve_gate(gate: str | float | None, checkpoint: dict[str, Any] | None = None) -> Decode:
     """A frame-gate option ("auto", "none", a probability, or its text) as a probability, or
     None for no gate; "auto" (and None) take the checkpoint's tuned gate, else none."""
-    if gate is None or gate == AUTO:
+    return _resolve_probability(gate, checkpoint, "frame_probability", NO_GATE, "frame gate")
+
+
+def _resolve_probability(
+    option: str | float | None, checkpoint: dict[str, Any] | None, key: str, off: str, what: str
+) -> Decode:
+    """``option`` as a probability or None: "auto"/None read ``key`` from the checkpoint's tuned
+    decoding, ``off`` is None, anything else must be a probability (or its text)."""
+    if option is None or option == AUTO:
         tuned = (checkpoint or {}).get(DECODE_KEY) or {}
-        q = tuned.get("frame_probability")
-        return None if q is None else check_probability(q)
-    if gate == NO_GATE:
+        value = tuned.get(key)
+        return None if value is None else check_probability(value)
+    if option == off:
         return None
-    if isinstance(gate, str):
+    if isinstance(option, str):
         try:
-            return check_probability(float(gate))
+            return check_probability(float(option))
         except ValueError:
             raise InvalidInputError(
-                f"frame gate must be '{AUTO}', '{NO_GATE}' or a contact probability, got {gate!r}"
+                f"{what} must be '{AUTO}', '{off}' or a contact probability, got {option!r}"
             ) from None
-    return check_probability(gate)
+    return check_probability(option)
 
 
 def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None) -> str:

@@ -60,14 +60,20 @@ def test_batch_equals_single(ckpt: Path) -> None:
     assert np.allclose(batch[1].pressure, est.estimate(frames[1]).pressure)
 
 
-def test_decodes_with_the_checkpoints_tuned_threshold(tmp_path: Path, ckpt: Path) -> None:
-    """A head that says class 6 with P(any pressure) = 0.964 everywhere: a tuned 0.97 reads no
-    contact, the argmax (asked for, or with no tuned value) and 0.9 read 24 kPa."""
+def _class6_everywhere() -> Any:
+    """A light model whose head says class 6 (24 kPa) everywhere, P(any pressure) = 0.964."""
     m = build_light()
     head: Any = m.segmentation_head
     with torch.no_grad():
         head[0].weight.zero_()
         head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    return m
+
+
+def test_decodes_with_the_checkpoints_tuned_threshold(tmp_path: Path, ckpt: Path) -> None:
+    """A head that says class 6 with P(any pressure) = 0.964 everywhere: a tuned 0.97 reads no
+    contact, the argmax (asked for, or with no tuned value) and 0.9 read 24 kPa."""
+    m = _class6_everywhere()
     tuned = save_model(tmp_path / "tuned.pt", m, "tendon", decode={"contact_probability": 0.97})
     est = VpecNetEstimator(str(tuned))
     assert est.decode == pytest.approx(0.97) and est.decoding == "P(contact) >= 0.97"
@@ -84,11 +90,7 @@ def test_decodes_with_the_checkpoints_tuned_threshold(tmp_path: Path, ckpt: Path
 def test_reads_the_checkpoints_tuned_magnitude(tmp_path: Path) -> None:
     """The same head (74 % of the pressure mass on class 6, 24 kPa): the tuned geometric
     magnitude reads below 24 kPa, "class" reads 24 kPa; a bad option is refused by name."""
-    m = build_light()
-    head: Any = m.segmentation_head
-    with torch.no_grad():
-        head[0].weight.zero_()
-        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    m = _class6_everywhere()
     tuned = save_model(tmp_path / "geo.pt", m, "tendon",
                        decode={"contact_probability": 0.9, "magnitude": "geometric"})
     est = VpecNetEstimator(str(tuned))
@@ -104,11 +106,7 @@ def test_reads_the_checkpoints_tuned_frame_gate(tmp_path: Path) -> None:
     """The same head (P(any pressure) = 0.964 everywhere): a tuned 0.9 pixel threshold reads
     24 kPa; with a tuned frame gate of 0.97 no pixel is sure enough and the frame reads empty;
     "none" turns the gate off; a bad option is refused by name."""
-    m = build_light()
-    head: Any = m.segmentation_head
-    with torch.no_grad():
-        head[0].weight.zero_()
-        head[0].bias.copy_(torch.tensor([0, 0, 0, 0, 0, 0, 3.0, 0, 0]))
+    m = _class6_everywhere()
     tuned = save_model(tmp_path / "gated.pt", m, "tendon",
                        decode={"contact_probability": 0.9, "frame_probability": 0.97})
     est = VpecNetEstimator(str(tuned))
