@@ -18,8 +18,8 @@ magnitude rule too.
 A third, optional rule decides per *frame*: the frame gate calls a whole frame empty unless
 some pixel's contact probability reaches ``frame_probability`` (above the pixel threshold).
 Each pixel of a real contact need only clear the pixel threshold, but the contact as a whole
-must hold one pixel the network is sure of; a frame whose every pressed pixel is only just
-over the threshold (a fingertip hovering a few millimetres up, seen at a slant) reads empty.
+must hold one pixel the network is sure of, so a frame whose every pressed pixel is only just
+over the threshold (often a fingertip hovering a few millimetres up) reads empty.
 VPEC's temporal accuracy counts a frame as in contact when any one pixel is, so a single
 unsure pixel costs a whole frame there. The tuning tries the gate with every pixel rule.
 """
