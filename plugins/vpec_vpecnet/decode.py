@@ -128,7 +128,11 @@ def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None) -> str:
 
 def frame_confidence(logits: torch.Tensor) -> torch.Tensor:
     """Each frame's largest pixel contact probability, (N,) from logits (N, 9, H, W)."""
-    return (1.0 - logits.softmax(dim=1)[:, 0]).flatten(1).amax(dim=1)
+    return _confidence(logits.softmax(dim=1))
+
+
+def _confidence(prob: torch.Tensor) -> torch.Tensor:
+    return (1.0 - prob[:, 0]).flatten(1).amax(dim=1)
 
 
 def apply_gate(pressure: torch.Tensor, confidence: torch.Tensor, gate: Decode) -> torch.Tensor:
@@ -171,18 +175,24 @@ def decode_pressure(
     """
     if magnitude not in MAGNITUDES:
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
-    pressure = next(_decode_all(logits, values, [(rule, magnitude)]))[1]
-    return pressure if gate is None else apply_gate(pressure, frame_confidence(logits), gate)
+    if gate is None:
+        return next(_decode_all(logits, values, [(rule, magnitude)]))[1]
+    prob = logits.softmax(dim=1)
+    pressure = next(_decode_all(logits, values, [(rule, magnitude)], prob))[1]
+    return apply_gate(pressure, _confidence(prob), gate)
 
 
 def _decode_all(
-    logits: torch.Tensor, values: torch.Tensor, rules: list[tuple[Decode, str]]
+    logits: torch.Tensor, values: torch.Tensor, rules: list[tuple[Decode, str]],
+    prob: torch.Tensor | None = None,
 ) -> Iterator[tuple[tuple[Decode, str], torch.Tensor]]:
-    """:func:`decode_pressure` under every rule, the softmax, the argmaxes (the slow part on a
-    CPU: a reduction across channels) and the magnitudes computed once."""
+    """:func:`decode_pressure` under every rule (without the gate), the softmax (``prob``,
+    when the caller has it), the argmaxes (the slow part on a CPU: a reduction across
+    channels) and the magnitudes computed once."""
     values = values.to(logits.device)
     need_prob = any(r is not None or mg == GEOMETRIC for r, mg in rules)
-    prob = logits.softmax(dim=1) if need_prob else None
+    if prob is None and need_prob:
+        prob = logits.softmax(dim=1)
     geometric: torch.Tensor | None = None
     if prob is not None and any(mg == GEOMETRIC for _, mg in rules):
         q = prob[:, 1:] / prob[:, 1:].sum(dim=1, keepdim=True).clamp(min=1e-12)
@@ -238,10 +248,11 @@ def tune_contact_probability(
     empty: list[FrameTerms] = []
     confidence: list[np.ndarray] = []
     for logits, truth in batches:
-        for rule, pressure in _decode_all(logits, values, pixel_rules):
+        prob = logits.softmax(dim=1)
+        for rule, pressure in _decode_all(logits, values, pixel_rules, prob):
             terms[rule].append(frame_terms(pressure.cpu().numpy(), truth))
         empty.append(frame_terms(np.zeros_like(truth), truth))
-        confidence.append(frame_confidence(logits).cpu().numpy())
+        confidence.append(_confidence(prob).cpu().numpy())
     if not empty:
         raise InvalidInputError("no frames to tune the decoding on")
     none = FrameTerms.concat(empty)

@@ -216,7 +216,11 @@ def test_tuned_gate_scores_as_decode_pressure_does() -> None:
 
     values = torch.as_tensor(class_values("pneumatic"), dtype=torch.float32)
     gen = torch.Generator().manual_seed(3)
-    lg = torch.randn(6, 9, 4, 5, generator=gen) * 3
+    lg = torch.randn(6, 9, 4, 5, generator=gen)
+    lg[:, 0] += torch.tensor([0.0, 1.0, 2.0, 3.0, 4.0, 5.0])[:, None, None]
+    conf = frame_confidence(lg)
+    assert (conf < 0.9).any() and ((conf >= 0.9) & (conf < 0.99)).any() and (conf >= 0.99).any(), \
+        f"the frames must straddle both gates, got {conf.tolist()}"
     truth = np.where(np.random.default_rng(3).random((6, 4, 5)) < 0.3, 5000.0, 0.0)
     res = tune_contact_probability(iter([(lg, truth)]), values, candidates=(0.6,),
                                    gates=(0.9, 0.99))
