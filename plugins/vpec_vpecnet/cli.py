@@ -251,14 +251,14 @@ class EvaluateCommand(Command):
             "contact_probability": res["contact_probability"], "magnitude": res["magnitude"],
             "frame_probability": res["frame_probability"],
             "score": res["score"], "metrics": res["metrics"],
-            "frames": int(res["metrics"]["frames"]), "sequences": len(seqs),
-            "data": [str(d) for d in args.data],
+            "frames": int(res["metrics"]["frames"]), "frames_available": len(ds),
+            "sequences": len(seqs), "data": [str(d) for d in args.data],
         }
         out = atomic_save(doc, args.tune_decode)
         summary = {**res, "decode": describe(res["contact_probability"], res["magnitude"],
                                              res["frame_probability"]),
-                   "model": str(path),
-                   "out": str(out), "gripper": gripper}
+                   "model": str(path), "frames": doc[DECODE_KEY]["frames"],
+                   "frames_available": len(ds), "out": str(out), "gripper": gripper}
         if args.json:
             emit_json(summary)
         else:
@@ -266,7 +266,10 @@ class EvaluateCommand(Command):
                 print(f"{rule:>56}  temporal {100 * m['temporal_accuracy']:5.1f}%  contact IoU "
                       f"{100 * m['contact_iou']:5.1f}%  volumetric IoU "
                       f"{100 * m['volumetric_iou']:5.1f}%")
-            print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%); wrote {out}")
+            used = summary["frames"]
+            capped = f" (--frames {args.frames} caps it)" if used < len(ds) else ""
+            print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%) on {used:,} of "
+                  f"{len(ds):,} test frames{capped}; wrote {out}")
         return 0
 
 

@@ -136,6 +136,11 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
 
     assert ck["decode"]["sequences"] == len(split_sequences(data, "test", "tendon"))
     assert ck["decode"]["data"] == [str(data)]
+    n = doc["frames_available"]
+    assert ck["decode"]["frames"] == doc["frames"] == n >= 2
+    assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
+                 str(tmp_path / "few.pt"), "--frames", str(n - 1)]) == 0
+    assert f"on {n - 1} of {n} test frames (--frames {n - 1} caps it)" in capsys.readouterr().out
     assert main(["evaluate", "--model", str(out), "--data", str(data), "--json"]) == 0
     row = json.loads(capsys.readouterr().out)["tendon"]
     assert row["decode"] == doc["decode"]
