@@ -137,7 +137,7 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert ck["decode"]["sequences"] == len(split_sequences(data, "test", "tendon"))
     assert ck["decode"]["data"] == [str(data)]
     n = doc["frames_available"]
-    assert ck["decode"]["frames"] == doc["frames"] == n >= 2
+    assert ck["decode"]["frames"] == doc["frames"] == ck["decode"]["frames_available"] == n >= 2
     assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
                  str(tmp_path / "few.pt"), "--frames", str(n - 1)]) == 0
     assert f"on {n - 1} of {n} test frames (--frames {n - 1} caps it)" in capsys.readouterr().out
