@@ -200,7 +200,8 @@ def _decode_all(
         geometric = torch.exp((q * logv).sum(dim=1))
     zero = torch.zeros((), device=logits.device)
     argmax = logits.argmax(dim=1) if any(r is None for r, _ in rules) else None
-    likeliest = _likeliest_pressure(prob) if prob is not None else None
+    likeliest = (_likeliest_pressure(prob)
+                 if prob is not None and any(r is not None for r, _ in rules) else None)
     for r, mg in rules:
         if r is None:
             assert argmax is not None
