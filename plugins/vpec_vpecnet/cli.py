@@ -65,6 +65,9 @@ class TrainCommand(Command):
         parser.add_argument("--magnitude-weight", type=float, default=0.0,
                             help="weight of the ordinal magnitude loss on pressed pixels "
                             "(expected vs true log2 pressure) beside the cross-entropy")
+        parser.add_argument("--frame-weight", type=float, default=0.0,
+                            help="weight of the per-frame contact loss (each frame's surest "
+                            "pixel: pressed in a contact frame, not pressed in an empty one)")
         parser.add_argument("--val-magnitude", choices=("class", "geometric"), default="class",
                             help="magnitude rule validation decodes with to pick best.pt "
                             "(geometric: the size a magnitude-trained model reads)")
@@ -85,7 +88,8 @@ class TrainCommand(Command):
             augment=not args.no_augment, input_size=args.input_size, patch=args.patch,
             fine_channels=args.fine_channels,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
-            magnitude_weight=args.magnitude_weight, val_magnitude=args.val_magnitude,
+            magnitude_weight=args.magnitude_weight, frame_weight=args.frame_weight,
+            val_magnitude=args.val_magnitude,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,
         )

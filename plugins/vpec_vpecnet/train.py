@@ -73,6 +73,8 @@ class TrainConfig:
             ``FORCE_CLASSIFICATION_NONZERO_WEIGHT``; 1 in its released configs).
         magnitude_weight: weight of :func:`magnitude_loss` beside the cross-entropy (0: the
             paper's loss alone).
+        frame_weight: weight of :func:`frame_loss` beside the cross-entropy (0: the paper's
+            loss alone).
         val_magnitude: the magnitude rule validation decodes with ("class": VPEC's; "geometric"
             ranks a run that learns the pressure's size, such as one trained with the
             magnitude loss, the way it will be used; see :mod:`vpec_vpecnet.decode`).
@@ -106,6 +108,7 @@ class TrainConfig:
     patch_contact: float = 0.7
     nonzero_weight: float = 1.0
     magnitude_weight: float = 0.0
+    frame_weight: float = 0.0
     val_magnitude: str = CLASS
     model_out: str | None = None
     init: str | None = None
@@ -225,6 +228,31 @@ def magnitude_loss(logits: torch.Tensor, target: torch.Tensor,
     return (expected - log2_values[target])[pressed].abs().mean()
 
 
+def frame_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean per-frame cross-entropy of "is anything pressed", read from the surest pixel.
+
+    Temporal accuracy and the frame gate ask one question per frame: does some pixel's contact
+    probability reach a threshold? The pixel cross-entropy barely asks it of a light touch:
+    its hundred-odd pressed pixels are a fraction of a percent of the crop, so a model that
+    calls them all "no contact" loses little. This term gives every frame one equal vote. A
+    frame with contact is pulled to be sure of its surest *pressed* pixel (so the certainty
+    lands where the contact is); a frame without is pulled to be unsure of its surest pixel
+    anywhere (a phantom costs the frame).
+
+    Args:
+        logits: (N, 9, H, W).
+        target: (N, H, W) class indices.
+    """
+    norm = logits.logsumexp(dim=1)
+    log_contact = (logits[:, 1:].logsumexp(dim=1) - norm).flatten(1)
+    log_empty = (logits[:, 0] - norm).flatten(1)
+    pressed = (target > 0).flatten(1)
+    has = pressed.any(dim=1)
+    surest_pressed = log_contact.masked_fill(~pressed, -torch.inf).amax(dim=1)
+    surest_empty = log_empty.amin(dim=1)
+    return -torch.where(has, surest_pressed, surest_empty).mean()
+
+
 def val_score(res: dict[str, float]) -> float:
     """One number to rank validations by: the mean of Table I's three metrics."""
     return (res["temporal_accuracy"] + res["contact_iou"] + res["volumetric_iou"]) / 3.0
@@ -234,6 +262,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     """Train; returns the final summary (steps, losses, validation metrics, paths)."""
     if not (cfg.magnitude_weight >= 0 and math.isfinite(cfg.magnitude_weight)):
         raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
+    if not (cfg.frame_weight >= 0 and math.isfinite(cfg.frame_weight)):
+        raise InvalidInputError(f"frame_weight must be >= 0, got {cfg.frame_weight}")
     if cfg.val_magnitude not in MAGNITUDES:
         raise InvalidInputError(f"val_magnitude must be one of {', '.join(MAGNITUDES)}, got "
                                 f"{cfg.val_magnitude!r}")
@@ -301,6 +331,7 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                              .clamp(min=1.0)).to(device)
 
     recent_mag: list[float] = []
+    recent_frame: list[float] = []
 
     def total_loss(logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         loss: torch.Tensor = loss_fn(logits, y)
@@ -308,6 +339,10 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             mag = magnitude_loss(logits, y, log2_values)
             recent_mag[:] = [*recent_mag[-49:], float(mag.detach())]
             loss = loss + cfg.magnitude_weight * mag
+        if cfg.frame_weight > 0:
+            fl = frame_loss(logits, y)
+            recent_frame[:] = [*recent_frame[-49:], float(fl.detach())]
+            loss = loss + cfg.frame_weight * fl
         return loss
 
     sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
@@ -370,6 +405,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
                          "lr": lr_at(step - 1, cfg), "elapsed_s": time.time() - t0}
                 if recent_mag:
                     entry["magnitude_loss"] = float(np.mean(recent_mag[-10:]))
+                if recent_frame:
+                    entry["frame_loss"] = float(np.mean(recent_frame[-10:]))
                 log.write(json.dumps(entry) + "\n")
                 log.flush()
             if cfg.ckpt_every and step % cfg.ckpt_every == 0:

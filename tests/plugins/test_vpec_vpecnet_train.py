@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -176,6 +177,41 @@ def test_training_with_the_magnitude_loss_lowers_the_loss(data: Path, tmp_path: 
     assert res["final_loss"] < res["first_loss"]
     with pytest.raises(Exception, match="magnitude_weight"):
         train(_cfg(data, tmp_path / "bad", 2, magnitude_weight=-1.0))
+
+
+def test_frame_loss_asks_each_frame_about_its_surest_pixel() -> None:
+    from vpec_vpecnet.train import frame_loss
+
+    target = torch.zeros((2, 1, 3), dtype=torch.long)
+    target[0, 0, 2] = 4
+    logits = torch.zeros((2, 9, 1, 3))
+    logits[:, 0] = 30.0
+    logits[0, 0, 0, 2], logits[0, 4, 0, 2] = -30.0, 30.0
+    assert float(frame_loss(logits, target)) == pytest.approx(0.0, abs=1e-6)
+    phantom = logits.clone()
+    phantom[1, 0, 0, 1], phantom[1, 5, 0, 1] = -30.0, 30.0
+    assert float(frame_loss(phantom, target)) == pytest.approx(30.0, abs=1e-3)
+    misplaced = logits.clone()
+    misplaced[0, 0, 0, 2], misplaced[0, 4, 0, 2] = 30.0, -30.0
+    misplaced[0, 0, 0, 0], misplaced[0, 4, 0, 0] = -30.0, 30.0
+    assert float(frame_loss(misplaced, target)) == pytest.approx((30.0 - math.log(7)) / 2, abs=1e-3)
+    unsure = torch.zeros((1, 9, 1, 3), requires_grad=True)
+    loss = frame_loss(unsure, target[:1])
+    loss.backward()
+    assert float(loss.detach()) == pytest.approx(-math.log(8 / 9), abs=1e-5)
+    assert unsure.grad is not None and float(unsure.grad[0, 0, 0, 2]) > 0
+    assert float(unsure.grad[0, :, 0, :2].abs().sum()) == 0.0
+
+
+def test_training_with_the_frame_loss_lowers_the_loss(data: Path, tmp_path: Path) -> None:
+    res = train(_cfg(data, tmp_path / "run", 40, frame_weight=0.5, nonzero_weight=2.0))
+    assert res["final_loss"] < res["first_loss"]
+    lines = (tmp_path / "run" / "log.jsonl").read_text().splitlines()
+    logged = [json.loads(line) for line in lines]
+    steps = [e for e in logged if "loss" in e]
+    assert steps and all("frame_loss" in e for e in steps)
+    with pytest.raises(Exception, match="frame_weight"):
+        train(_cfg(data, tmp_path / "bad", 2, frame_weight=float("nan")))
 
 
 def test_validation_decodes_with_the_chosen_magnitude(data: Path, tmp_path: Path,
