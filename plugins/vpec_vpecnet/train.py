@@ -175,15 +175,20 @@ def _stop(local: bool, distributed: bool, device: torch.device) -> bool:
     return bool(flag.item() > 0)
 
 
+def _net_config(model: FPN) -> dict[str, Any]:
+    return {k: v for k, v in model_config(model).items() if k != "input_size"}
+
+
 def _init_weights(model: FPN, path: str) -> None:
     """Copy a checkpoint's (or a bundled model's, by gripper name) weights into ``model``.
 
     The architecture must be the same, except that a light model without the fine block may
-    start a run of one with it: the block starts as the identity, so training begins from the
-    source model's own predictions.
+    start a run of one with it (the block starts as the identity, so training begins from the
+    source model's own predictions), and that the input size may differ: the network is fully
+    convolutional, so the same weights run at any size.
     """
     src = model_from_checkpoint(read_checkpoint(model_path(path, model.variant)))
-    a, b = model_config(src), model_config(model)
+    a, b = (_net_config(m) for m in (src, model))
     grows_fine = a.get("fine_channels") == 0 and {**a, "fine_channels": b.get("fine_channels")} == b
     if src.variant != model.variant or (a != b and not grows_fine):
         raise CheckpointError(

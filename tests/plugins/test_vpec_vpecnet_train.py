@@ -23,8 +23,9 @@ def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _cfg(data: Path, out: Path, steps: int, **kw: object) -> TrainConfig:
     kw.setdefault("val_every", 0)
+    kw.setdefault("input_size", (64, 48))
     return TrainConfig(data=[str(data)], out=str(out), steps=steps, batch_size=4,
-                       input_size=(64, 48), val_frames=8, ckpt_every=5,
+                       val_frames=8, ckpt_every=5,
                        threads=1, show_progress=False, **kw)  # type: ignore[arg-type]
 
 
@@ -58,7 +59,19 @@ def test_init_warm_starts_from_a_checkpoint(data: Path, tmp_path: Path) -> None:
     assert warm["first_loss"] < 0.7 * first["first_loss"]
     with pytest.raises(CheckpointError, match="cannot start from"):
         train(TrainConfig(data=[str(data)], out=str(tmp_path / "c"), steps=1, batch_size=2,
-                          val_every=0, show_progress=False, init=first["model"]))
+                          variant="full", val_every=0, show_progress=False,
+                          init=first["model"]))
+
+
+def test_init_carries_the_weights_to_another_input_size(data: Path, tmp_path: Path) -> None:
+    torch.manual_seed(0)
+    first = train(_cfg(data, tmp_path / "a", 40))
+    big = train(_cfg(data, tmp_path / "b", 0, init=first["model"], input_size=(96, 80)))
+    src, dst = VpecNetEstimator(first["model"]), VpecNetEstimator(big["model"])
+    assert dst.input_size == (96, 80) and src.input_size == (64, 48)
+    for (k, v), (k2, v2) in zip(src.net.state_dict().items(), dst.net.state_dict().items(),
+                                strict=True):
+        assert k == k2 and torch.allclose(v.float(), v2.float(), atol=1e-3), k
 
 
 def test_init_grows_the_fine_block_from_a_first_layout_model(data: Path, tmp_path: Path) -> None:
