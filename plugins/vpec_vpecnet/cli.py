@@ -145,6 +145,9 @@ class EvaluateCommand(Command):
         parser.add_argument("--frame-gate", default="auto", help="auto (the checkpoint's tuned "
                             "frame gate, else none), none, or a probability: a frame with no "
                             "pixel that sure of contact reads empty")
+        parser.add_argument("--by-force", action="store_true", help="also count, per band of "
+                            "the sensor's true force, the contact frames read empty, and the "
+                            "empty frames read pressed")
         parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability, "
                             "magnitude rule and frame gate that decode the one --model best on "
                             "the --data test split and write the checkpoint with them to OUT")
@@ -159,7 +162,9 @@ class EvaluateCommand(Command):
         from vpec_vpecnet.evaluate import (
             PAPER_TABLE_I,
             eval_dataset,
+            evaluate_by_force,
             evaluate_model,
+            format_by_force,
             format_table,
             meets_table_i,
             save_figures,
@@ -212,9 +217,14 @@ class EvaluateCommand(Command):
                 mag = resolve_magnitude(args.magnitude, ck)
                 gate = resolve_gate(args.frame_gate, ck)
                 ds = eval_dataset(seqs, model, gripper)
-                res = evaluate_model(model, ds, gripper, max_frames=args.frames, device=device,
-                                     show_progress=not args.json, decode=rule, magnitude=mag,
-                                     frame_gate=gate)
+                kw: dict[str, Any] = dict(max_frames=args.frames, device=device,
+                                          show_progress=not args.json, decode=rule,
+                                          magnitude=mag, frame_gate=gate)
+                by_force: list[dict[str, Any]] | None = None
+                if args.by_force:
+                    res, by_force = evaluate_by_force(model, ds, gripper, **kw)
+                else:
+                    res = evaluate_model(model, ds, gripper, **kw)
                 if args.figures:
                     save_figures(model, ds, gripper, args.figures, decode=rule, magnitude=mag,
                                  frame_gate=gate)
@@ -223,10 +233,16 @@ class EvaluateCommand(Command):
                              "decode": describe(rule, mag, gate),
                                  "paper": PAPER_TABLE_I[gripper],
                                  "meets_paper": meets_table_i(res, gripper)}
+                if by_force is not None:
+                    rows[key]["by_force"] = by_force
         if args.json:
             emit_json(rows)
         else:
             print(format_table(rows))
+            for key, row in rows.items():
+                if "by_force" in row:
+                    print(f"\n{key}: temporal accuracy's errors by the sensor's true force")
+                    print(format_by_force(row["by_force"]))
         return 0
 
     def _tune(self, args: argparse.Namespace) -> int:

@@ -143,6 +143,11 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     def __len__(self) -> int:
         return len(self.items)
 
+    def sensor_force(self, index: int) -> float:
+        """Item ``index``'s total force on the whole sensor (N), from its recorded pressure."""
+        i, t, _ = self.items[index]
+        return self.readers[i].sensor_frame(t).force
+
     def sample(self, index: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
         """The RGB crop (H, W, 3) and crop-space pressure (Pa) of item ``index``."""
         i, t, c = self.items[index]

@@ -9,6 +9,7 @@ dataset-level sums (:class:`vpec_skills.metrics.PressureMetrics`, contact at 1 k
 from __future__ import annotations
 
 from collections.abc import Iterator
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +17,8 @@ import numpy as np
 import torch
 
 from vpec_skills.cli.base import progress
-from vpec_skills.metrics import PressureMetrics
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.metrics import PressureMetrics, frame_terms
 from vpec_skills.pressure import class_values, pressure_to_class
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
 from vpec_vpecnet.decode import CLASS, Decode, decode_pressure, tune_contact_probability
@@ -98,14 +100,92 @@ def evaluate_model(
     Returns:
         temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
     """
+    return _evaluate(model, dataset, gripper, max_frames, batch_size, device, show_progress,
+                     decode, magnitude, frame_gate, None)[0]
+
+
+FORCE_EDGES_N = (0.3, 0.5, 1.0, 3.0)
+"""Where :func:`evaluate_by_force` splits the contact frames by their true force (N)."""
+
+
+def evaluate_by_force(
+    model: FPN,
+    dataset: PressureCrops,
+    gripper: str,
+    max_frames: int | None = None,
+    batch_size: int = 8,
+    device: torch.device | None = None,
+    show_progress: bool = True,
+    decode: Decode = None,
+    magnitude: str = CLASS,
+    frame_gate: Decode = None,
+    edges_n: tuple[float, ...] = FORCE_EDGES_N,
+) -> tuple[dict[str, float], list[dict[str, Any]]]:
+    """:func:`evaluate_model`'s metrics, and where temporal accuracy's errors lie.
+
+    The frames with contact are split by the sensor's total force at ``edges_n``, each band
+    with how many of its frames read empty (misses); a last row counts the frames without
+    contact and how many read pressed (phantoms). A model that misses only its lightest
+    touches is told apart from one that misses at random, which one figure cannot do.
+
+    Returns:
+        (metrics, rows): rows of ``from_n``, ``to_n`` (None: no upper bound), ``frames`` and
+        ``missed``, then one of ``contact`` False, ``frames`` and ``phantoms``.
+    """
+    edges = [float(e) for e in edges_n]
+    if any(b <= a for a, b in pairwise(edges)) or any(e <= 0 for e in edges):
+        raise InvalidInputError(f"force edges must be positive and increasing, got {edges_n}")
+    seen: list[tuple[bool, bool, float]] = []
+    metrics, _ = _evaluate(model, dataset, gripper, max_frames, batch_size, device,
+                           show_progress, decode, magnitude, frame_gate, seen)
+    lows = [0.0, *edges]
+    highs: list[float | None] = [*edges, None]
+    rows: list[dict[str, Any]] = []
+    for lo, hi in zip(lows, highs, strict=True):
+        band = [pred for true, pred, f in seen
+                if true and f >= lo and (hi is None or f < hi)]
+        rows.append({"from_n": lo, "to_n": hi, "frames": len(band),
+                     "missed": sum(not p for p in band)})
+    empty = [pred for true, pred, _ in seen if not true]
+    rows.append({"contact": False, "frames": len(empty), "phantoms": sum(empty)})
+    return metrics, rows
+
+
+def format_by_force(rows: list[dict[str, Any]]) -> str:
+    """:func:`evaluate_by_force`'s rows as a small plain-text table."""
+    lines = [f"  {'true force (N)':<16} {'frames':>7} {'read wrong':>11}"]
+    for r in rows:
+        if r.get("contact") is False:
+            label, wrong = "no contact", r["phantoms"]
+        else:
+            hi = r["to_n"]
+            label = f">= {r['from_n']:g}" if hi is None else f"{r['from_n']:g}-{hi:g}"
+            wrong = r["missed"]
+        share = f" ({100 * wrong / r['frames']:.0f}%)" if r["frames"] else ""
+        lines.append(f"  {label:<16} {r['frames']:>7} {wrong:>6}{share}")
+    return "\n".join(lines)
+
+
+def _evaluate(
+    model: FPN, dataset: PressureCrops, gripper: str, max_frames: int | None, batch_size: int,
+    device: torch.device | None, show_progress: bool, decode: Decode, magnitude: str,
+    frame_gate: Decode, seen: list[tuple[bool, bool, float]] | None,
+) -> tuple[dict[str, float], list[tuple[bool, bool, float]] | None]:
+    """The metrics; with ``seen``, also each frame's (true contact, read contact, force)."""
     dev = device or next(model.parameters()).device
     idx = frame_indices(len(dataset), max_frames)
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
     metrics = PressureMetrics()
+    k = 0
     for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
-        pred = decode_pressure(logits, values, decode, magnitude, frame_gate)
-        metrics.update(pred.cpu().numpy(), gt)
-    return {k: float(v) for k, v in metrics.result().items()}
+        pred = decode_pressure(logits, values, decode, magnitude, frame_gate).cpu().numpy()
+        metrics.update(pred, gt)
+        if seen is not None:
+            terms = frame_terms(pred, gt)
+            for true, read in zip(terms.true_contact, terms.pred_contact, strict=True):
+                seen.append((bool(true), bool(read), dataset.sensor_force(int(idx[k]))))
+                k += 1
+    return {key: float(v) for key, v in metrics.result().items()}, seen
 
 
 def tune_decode(

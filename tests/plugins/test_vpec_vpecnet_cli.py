@@ -28,6 +28,13 @@ def test_train_evaluate_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[s
     rows = json.loads(capsys.readouterr().out)
     assert set(rows["tendon"]) >= {"temporal_accuracy", "contact_iou", "volumetric_iou",
                                    "mae_pa", "meets_paper"}
+    assert main(["evaluate", "--model", summary["model"], "--data", str(data), "--json",
+                 "--by-force"]) == 0
+    by = json.loads(capsys.readouterr().out)["tendon"]
+    assert by["temporal_accuracy"] == rows["tendon"]["temporal_accuracy"]
+    assert sum(r["frames"] for r in by["by_force"]) == by["frames"]
+    assert main(["evaluate", "--model", summary["model"], "--data", str(data), "--by-force"]) == 0
+    assert "true force (N)" in capsys.readouterr().out
 
     other = tmp_path / "other.pt"
     shutil.copy(summary["model"], other)

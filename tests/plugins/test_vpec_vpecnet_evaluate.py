@@ -12,13 +12,17 @@ from vpec_vpecnet.dataset import PressureCrops, split_sequences
 from vpec_vpecnet.evaluate import (
     PAPER_TABLE_I,
     eval_dataset,
+    evaluate_by_force,
     evaluate_model,
+    format_by_force,
     format_table,
     meets_table_i,
     resolution_bound,
 )
 from vpec_vpecnet.model import FPN, build_light
 from vpecnet_synthetic import make_sequences
+
+from vpec_skills.errors import InvalidInputError
 
 torch.set_num_threads(1)
 
@@ -63,6 +67,36 @@ def test_metrics_of_a_perfect_and_a_blind_model(tmp_path: Path) -> None:
     assert res0["contact_iou"] == 0.0 and res0["volumetric_iou"] == 0.0
     assert 0 < res0["temporal_accuracy"] < 1
     assert res0["mae_pa"] > res["mae_pa"]
+
+
+def test_errors_by_force_put_each_frame_in_its_band(tmp_path: Path) -> None:
+    seqs = split_sequences(make_sequences(tmp_path), "test")
+    ds = eval_dataset(seqs, build_light(input_size=(64, 48)), "tendon")
+    oracle = _Oracle(PressureCrops(seqs, (480, 384), "tendon"))
+    res, rows = evaluate_by_force(oracle, ds, "tendon", show_progress=False, edges_n=(0.5, 2.0))
+    assert res["temporal_accuracy"] == 1.0
+    assert [(r.get("from_n"), r.get("to_n")) for r in rows] == [(0.0, 0.5), (0.5, 2.0),
+                                                              (2.0, None), (None, None)]
+    assert sum(r["frames"] for r in rows) == len(ds)
+    assert all(r.get("missed", 0) == 0 and r.get("phantoms", 0) == 0 for r in rows)
+    forces = [ds.sensor_force(i) for i in range(len(ds))]
+    touched = [f for i, f in enumerate(forces) if ds.raw(i)[1].max() >= 1000.0]
+    assert [r["frames"] for r in rows[:3]] == [sum(f < 0.5 for f in touched),
+                                               sum(0.5 <= f < 2.0 for f in touched),
+                                               sum(f >= 2.0 for f in touched)]
+    assert rows[3]["frames"] == len(ds) - len(touched) > 0
+
+    blind = build_light(input_size=(64, 48))
+    head: Any = blind.segmentation_head
+    with torch.no_grad():
+        head[0].bias.copy_(torch.tensor([9.0, 0, 0, 0, 0, 0, 0, 0, 0]))
+    res0, rows0 = evaluate_by_force(blind, ds, "tendon", show_progress=False)
+    assert res0 == evaluate_model(blind, ds, "tendon", show_progress=False)
+    assert all(r["missed"] == r["frames"] for r in rows0[:-1]) and rows0[-1]["phantoms"] == 0
+    text = format_by_force(rows0)
+    assert ">= 3" in text and "no contact" in text and "(100%)" in text
+    with pytest.raises(InvalidInputError, match="increasing"):
+        evaluate_by_force(blind, ds, "tendon", show_progress=False, edges_n=(1.0, 0.5))
 
 
 def test_table_i_comparison() -> None:
