@@ -36,3 +36,15 @@ def test_bench_cli_json(capsys: pytest.CaptureFixture[str]) -> None:
 def test_bench_cli_rejects_bad_n(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "loop", "-n", "0"]) == 1
     assert "-n must be at least 1" in capsys.readouterr().err
+
+
+def test_estimator_bench_times_each_bundled_model(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "estimator", "--variants", "light", "--models", "tendon,pneumatic",
+                 "-n", "2", "--threads", "1", "--json"]) == 0
+    est = json.loads(capsys.readouterr().out)["estimator"]
+    assert {"light/tendon", "light/pneumatic"} <= set(est)
+    for key in ("light/tendon", "light/pneumatic"):
+        assert est[key]["fps"] > 0 and len(est[key]["input_size"]) == 2
+        assert est[key]["weights"] == f"bundled {key.split('/')[1]} model"
+    assert main(["bench", "estimator", "--variants", "light", "-n", "1", "--threads", "1"]) == 0
+    assert "estimator light 240x192" in capsys.readouterr().out

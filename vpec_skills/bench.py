@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.errors import CheckpointError
+from vpec_skills.errors import CheckpointError, InvalidInputError
 from vpec_skills.registry import load_camera, load_driver, load_estimator
 
 
@@ -95,11 +95,14 @@ def bench_estimator(
     height: int = 384,
     threads: int | None = None,
     device: str | None = None,
+    models: tuple[str, ...] = ("tendon",),
 ) -> dict[str, Any]:
     """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
 
-    Each variant runs the bundled tendon model, or, where none ships (the full model is too
-    large to bundle), an untrained network of the same architecture: the speed is the same.
+    Each variant runs each bundled model in ``models`` (by gripper; their input sizes may
+    differ), or, where none ships (the full model is too large to bundle), an untrained
+    network of the same architecture: the speed is the same. Results are keyed by variant,
+    or by ``variant/model`` when more than one model is asked for.
     """
     import torch
 
@@ -112,18 +115,23 @@ def bench_estimator(
     H = np.array([[2000.0, 0, width / 2 - 200], [0, 2000.0, height / 2 - 120], [0, 0, 1]])
     frame = Frame(img, 0.0, "bench", homography=H)
     out: dict[str, Any] = {}
+    if not models:
+        raise InvalidInputError("bench_estimator needs at least one model")
     for variant in variants:
-        weights = "bundled tendon model"
-        try:
-            est = load_estimator("vpecnet", variant=variant, model="tendon", device=device)
-        except CheckpointError:
-            weights = "untrained (no bundled model of this variant; timing only)"
-            est = load_estimator("vpecnet", variant=variant, model="untrained", device=device)
-        with est:
-            r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
-        r["device"] = str(getattr(est, "device", device or "cpu"))
-        r["weights"] = weights
-        out[variant] = r
+        for model in models:
+            weights = f"bundled {model} model"
+            try:
+                est = load_estimator("vpecnet", variant=variant, model=model, device=device)
+            except CheckpointError:
+                weights = "untrained (no bundled model of this variant; timing only)"
+                est = load_estimator("vpecnet", variant=variant, model="untrained",
+                                     device=device)
+            with est:
+                r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
+                r["input_size"] = list(getattr(est, "input_size", ()))
+            r["device"] = str(getattr(est, "device", device or "cpu"))
+            r["weights"] = weights
+            out[variant if len(models) == 1 else f"{variant}/{model}"] = r
     out["target_fps_light"] = 30.0
     return out
 

@@ -24,6 +24,10 @@ class BenchCommand(Command):
         parser.add_argument(
             "--variants", default="full,light", help="estimator variants, comma-separated"
         )
+        parser.add_argument(
+            "--models", default="tendon", help="bundled estimator models by gripper, "
+            "comma-separated (e.g. tendon,pneumatic)"
+        )
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -41,8 +45,10 @@ class BenchCommand(Command):
             doc["loop"] = bench.bench_loop(args.n or 500)
         if "estimator" in todo:
             variants = tuple(v for v in args.variants.split(",") if v)
+            models = tuple(m for m in args.models.split(",") if m)
             doc["estimator"] = bench.bench_estimator(
-                variants, args.n or 20, args.width, args.height, args.threads, args.device
+                variants, args.n or 20, args.width, args.height, args.threads, args.device,
+                models,
             )
         if args.json:
             emit_json(doc)
@@ -64,7 +70,8 @@ def _print(doc: dict[str, Any]) -> None:
         if isinstance(v, dict) and "error" in v:
             print(f"estimator {k}: {v['error']}")
         elif isinstance(v, dict):
-            rows.append((f"estimator {k} ({v.get('device')})", v))
+            size = "x".join(str(d) for d in v.get("input_size", []))
+            rows.append((f"estimator {k} {size} ({v.get('device')})", v))
     print(f"{'what':<40} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8}")
     for name, r in rows:
         print(
