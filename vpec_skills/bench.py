@@ -18,6 +18,7 @@ import numpy as np
 
 from vpec_skills.errors import CheckpointError, InvalidInputError
 from vpec_skills.registry import load_camera, load_driver, load_estimator
+from vpec_skills.types import GRIPPERS
 
 
 def machine() -> dict[str, Any]:
@@ -99,10 +100,11 @@ def bench_estimator(
 ) -> dict[str, Any]:
     """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
 
-    Each variant runs each bundled model in ``models`` (by gripper; their input sizes may
-    differ), or, where none ships (the full model is too large to bundle), an untrained
-    network of the same architecture: the speed is the same. Results are keyed by variant,
-    or by ``variant/model`` when more than one model is asked for.
+    Each variant runs each model in ``models`` (a bundled one by gripper, or a checkpoint
+    path; their input sizes may differ), or, where none ships (the full model is too large
+    to bundle), an untrained network of the same architecture: the speed is the same.
+    Results are keyed by variant, or by ``variant/model`` when more than one model is asked
+    for.
     """
     import torch
 
@@ -119,7 +121,7 @@ def bench_estimator(
         raise InvalidInputError("bench_estimator needs at least one model")
     for variant in variants:
         for model in models:
-            weights = f"bundled {model} model"
+            weights = f"bundled {model} model" if model in GRIPPERS else model
             try:
                 est = load_estimator("vpecnet", variant=variant, model=model, device=device)
             except CheckpointError:

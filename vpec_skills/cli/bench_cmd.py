@@ -25,8 +25,8 @@ class BenchCommand(Command):
             "--variants", default="full,light", help="estimator variants, comma-separated"
         )
         parser.add_argument(
-            "--models", default="tendon", help="bundled estimator models by gripper, "
-            "comma-separated (e.g. tendon,pneumatic)"
+            "--models", default="tendon", help="estimator models, comma-separated: bundled "
+            "ones by gripper or checkpoint paths (e.g. tendon,pneumatic)"
         )
         add_json_flag(parser)
 
