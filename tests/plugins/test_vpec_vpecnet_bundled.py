@@ -23,7 +23,8 @@ these frames with their tuned decoding (docs/estimation.md), and far above a bli
 SHORT_OF_TABLE_I = {
     "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs on every draw "
                  "measured, but its temporal accuracy (95.6% on this draw) averages 93.3% over "
-                 "eight unseen seeds' draws (90.8-95.0%; docs/estimation.md), short of 95.1%; "
+                 "eight unseen seeds' draws (90.8-95.0%; docs/estimation.md), short of 95.1%: "
+                 "it misses most touches under 0.5 N (`vpec evaluate --by-force`); "
                  "this draw passing shows as XPASS.",
 }
 """Grippers whose bundled model is known to fall short of Table I, and why."""
