@@ -101,7 +101,7 @@ def evaluate_model(
         temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
     """
     return _evaluate(model, dataset, gripper, max_frames, batch_size, device, show_progress,
-                     decode, magnitude, frame_gate, None)[0]
+                     decode, magnitude, frame_gate, None)
 
 
 FORCE_EDGES_N = (0.3, 0.5, 1.0, 3.0)
@@ -136,8 +136,8 @@ def evaluate_by_force(
     if any(b <= a for a, b in pairwise(edges)) or any(e <= 0 for e in edges):
         raise InvalidInputError(f"force edges must be positive and increasing, got {edges_n}")
     seen: list[tuple[bool, bool, float]] = []
-    metrics, _ = _evaluate(model, dataset, gripper, max_frames, batch_size, device,
-                           show_progress, decode, magnitude, frame_gate, seen)
+    metrics = _evaluate(model, dataset, gripper, max_frames, batch_size, device,
+                        show_progress, decode, magnitude, frame_gate, seen)
     lows = [0.0, *edges]
     highs: list[float | None] = [*edges, None]
     rows: list[dict[str, Any]] = []
@@ -170,8 +170,9 @@ def _evaluate(
     model: FPN, dataset: PressureCrops, gripper: str, max_frames: int | None, batch_size: int,
     device: torch.device | None, show_progress: bool, decode: Decode, magnitude: str,
     frame_gate: Decode, seen: list[tuple[bool, bool, float]] | None,
-) -> tuple[dict[str, float], list[tuple[bool, bool, float]] | None]:
-    """The metrics; with ``seen``, also each frame's (true contact, read contact, force)."""
+) -> dict[str, float]:
+    """The metrics; with ``seen``, also appends each frame's (true contact, read contact,
+    force) to it."""
     dev = device or next(model.parameters()).device
     idx = frame_indices(len(dataset), max_frames)
     values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
@@ -179,13 +180,13 @@ def _evaluate(
     k = 0
     for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
         pred = decode_pressure(logits, values, decode, magnitude, frame_gate).cpu().numpy()
-        metrics.update(pred, gt)
+        terms = frame_terms(pred, gt, metrics.threshold_pa)
+        metrics.add(terms)
         if seen is not None:
-            terms = frame_terms(pred, gt)
             for true, read in zip(terms.true_contact, terms.pred_contact, strict=True):
                 seen.append((bool(true), bool(read), dataset.sensor_force(int(idx[k]))))
                 k += 1
-    return {key: float(v) for key, v in metrics.result().items()}, seen
+    return {key: float(v) for key, v in metrics.result().items()}
 
 
 def tune_decode(
