@@ -148,6 +148,10 @@ class EvaluateCommand(Command):
         parser.add_argument("--by-force", action="store_true", help="also count, per band of "
                             "the sensor's true force, the contact frames read empty, and the "
                             "empty frames read pressed")
+        parser.add_argument("--per-data", action="store_true", help="with several --data, "
+                            "also evaluate each campaign on its own (--frames caps each) and give "
+                            "their mean: figures move by points from one held-out draw to the "
+                            "next, which the pooled figure hides")
         parser.add_argument("--tune-decode", metavar="OUT", help="pick the contact probability, "
                             "magnitude rule and frame gate that decode the one --model best on "
                             "the --data test split and write the checkpoint with them to OUT")
@@ -157,16 +161,12 @@ class EvaluateCommand(Command):
     def run(self, args: argparse.Namespace) -> int:
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import describe, resolve, resolve_gate, resolve_magnitude
+        from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
-            PAPER_TABLE_I,
             eval_dataset,
-            evaluate_by_force,
-            evaluate_model,
             format_by_force,
             format_table,
-            meets_table_i,
             save_figures,
         )
 
@@ -192,6 +192,8 @@ class EvaluateCommand(Command):
             )
         if args.tune_decode:
             return self._tune(args)
+        if args.per_data and not (args.data and len(args.data) > 1):
+            raise InvalidInputError("--per-data needs two or more --data campaigns")
         sequences = args.sequences if args.sequences is not None else FRESH_SEQUENCES
         seed = args.seed if args.seed is not None else FRESH_SEED
         if sequences < 1:
@@ -216,25 +218,25 @@ class EvaluateCommand(Command):
                 rule = resolve(args.decode, ck)
                 mag = resolve_magnitude(args.magnitude, ck)
                 gate = resolve_gate(args.frame_gate, ck)
-                ds = eval_dataset(seqs, model, gripper)
                 kw: dict[str, Any] = dict(max_frames=args.frames, device=device,
                                           show_progress=not args.json, decode=rule,
                                           magnitude=mag, frame_gate=gate)
-                by_force: list[dict[str, Any]] | None = None
-                if args.by_force:
-                    res, by_force = evaluate_by_force(model, ds, gripper, **kw)
-                else:
-                    res = evaluate_model(model, ds, gripper, **kw)
-                if args.figures:
-                    save_figures(model, ds, gripper, args.figures, decode=rule, magnitude=mag,
-                                 frame_gate=gate)
                 key = gripper if gripper not in rows else f"{gripper} ({path.name})"
-                rows[key] = {**res, "gripper": gripper, "model": str(path), "sequences": len(seqs),
-                             "decode": describe(rule, mag, gate),
-                                 "paper": PAPER_TABLE_I[gripper],
-                                 "meets_paper": meets_table_i(res, gripper)}
-                if by_force is not None:
-                    rows[key]["by_force"] = by_force
+                rows[key] = _result_row(model, gripper, path, seqs, kw, args.by_force)
+                if args.figures:
+                    save_figures(model, eval_dataset(seqs, model, gripper), gripper,
+                                 args.figures, decode=rule, magnitude=mag, frame_gate=gate)
+                if args.per_data:
+                    parts = {d: _result_row(model, gripper, path,
+                                            split_sequences(d, "test", gripper), kw,
+                                            args.by_force) for d in args.data}
+                    rows.update({f"{key} [{d}]": r for d, r in parts.items()})
+                    mean = {m: float(np.mean([r[m] for r in parts.values()]))
+                            for m in ("temporal_accuracy", "contact_iou", "volumetric_iou",
+                                      "mae_pa")}
+                    mean["frames"] = float(sum(r["frames"] for r in parts.values()))
+                    rows[f"{key} (mean of {len(parts)})"] = _result_row(
+                        model, gripper, path, seqs, kw, False, mean)
         if args.json:
             emit_json(rows)
         else:
@@ -291,6 +293,41 @@ class EvaluateCommand(Command):
             print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%) on {used:,} of "
                   f"{len(ds):,} test frames{capped}; wrote {out}")
         return 0
+
+
+def _result_row(
+    model: Any,
+    gripper: str,
+    path: Path,
+    sequences: list[Any],
+    kw: dict[str, Any],
+    by_force: bool,
+    metrics: dict[str, Any] | None = None,
+) -> dict[str, Any]:
+    """One row of ``vpec evaluate``: the metrics of ``sequences`` (or the given ``metrics``, a
+    mean of rows) beside the paper's Table I."""
+    from vpec_vpecnet.decode import describe
+    from vpec_vpecnet.evaluate import (
+        PAPER_TABLE_I,
+        eval_dataset,
+        evaluate_by_force,
+        evaluate_model,
+        meets_table_i,
+    )
+
+    bands: list[dict[str, Any]] | None = None
+    if metrics is None:
+        ds = eval_dataset(sequences, model, gripper)
+        if by_force:
+            metrics, bands = evaluate_by_force(model, ds, gripper, **kw)
+        else:
+            metrics = evaluate_model(model, ds, gripper, **kw)
+    row = {**metrics, "gripper": gripper, "model": str(path), "sequences": len(sequences),
+           "decode": describe(kw["decode"], kw["magnitude"], kw["frame_gate"]),
+           "paper": PAPER_TABLE_I[gripper], "meets_paper": meets_table_i(metrics, gripper)}
+    if bands is not None:
+        row["by_force"] = bands
+    return row
 
 
 def _overlay(frame: Frame, pimg: PressureImage) -> np.ndarray:

@@ -36,6 +36,18 @@ def test_train_evaluate_estimate(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert main(["evaluate", "--model", summary["model"], "--data", str(data), "--by-force"]) == 0
     assert "true force (N)" in capsys.readouterr().out
 
+    data2 = make_sequences(tmp_path / "data2", n=2, frames=4, seed=7)
+    assert main(["evaluate", "--model", summary["model"], "--data", str(data), "--data",
+                 str(data2), "--per-data", "--json"]) == 0
+    per = json.loads(capsys.readouterr().out)
+    parts = [per[f"tendon [{d}]"] for d in (data, data2)]
+    mean = per["tendon (mean of 2)"]
+    for m in ("temporal_accuracy", "contact_iou", "volumetric_iou", "mae_pa"):
+        assert mean[m] == pytest.approx(np.mean([r[m] for r in parts]))
+    assert parts[0]["contact_iou"] == pytest.approx(rows["tendon"]["contact_iou"])
+    assert mean["frames"] == per["tendon"]["frames"] == sum(r["frames"] for r in parts)
+    assert mean["meets_paper"]["contact_iou"] == (mean["contact_iou"] >= 0.738)
+
     other = tmp_path / "other.pt"
     shutil.copy(summary["model"], other)
     assert main(["evaluate", "--model", summary["model"], "--model", str(other),
@@ -111,6 +123,14 @@ def test_evaluate_refuses_fresh_frame_flags_with_data(
     assert main(["evaluate", "--model", "tendon", "--data", str(tmp_path), *flags]) == 1
     err = capsys.readouterr().err
     assert named in err and "--data" in err
+
+
+def test_per_data_needs_several_campaigns(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--per-data with one campaign has nothing to average and is refused, naming the flag."""
+    assert main(["evaluate", "--model", "tendon", "--data", str(tmp_path), "--per-data"]) == 1
+    assert "--per-data needs two or more --data" in capsys.readouterr().err
 
 
 def test_tune_decode_writes_a_checkpoint_evaluate_uses(
