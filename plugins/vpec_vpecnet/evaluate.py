@@ -91,17 +91,31 @@ def evaluate_model(
     decode: Decode = None,
     magnitude: str = CLASS,
     frame_gate: Decode = None,
+    record: list[tuple[bool, bool, float]] | None = None,
 ) -> dict[str, float]:
     """Metrics of ``model`` on (up to ``max_frames`` of, evenly spread) ``dataset``.
 
     ``decode``, ``magnitude`` and ``frame_gate`` are the rules of :mod:`vpec_vpecnet.decode`
-    (None, "class" and None: VPEC's argmax).
+    (None, "class" and None: VPEC's argmax). With ``record``, each frame's (true contact, read
+    contact, sensor force in N) is appended to it in the same pass.
 
     Returns:
         temporal_accuracy, contact_iou, volumetric_iou (fractions), mae_pa (Pa), frames.
     """
-    return _evaluate(model, dataset, gripper, max_frames, batch_size, device, show_progress,
-                     decode, magnitude, frame_gate, None)
+    dev = device or next(model.parameters()).device
+    idx = frame_indices(len(dataset), max_frames)
+    values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
+    metrics = PressureMetrics()
+    k = 0
+    for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
+        pred = decode_pressure(logits, values, decode, magnitude, frame_gate).cpu().numpy()
+        terms = frame_terms(pred, gt, metrics.threshold_pa)
+        metrics.add(terms)
+        if record is not None:
+            for true, read in zip(terms.true_contact, terms.pred_contact, strict=True):
+                record.append((bool(true), bool(read), dataset.sensor_force(int(idx[k]))))
+                k += 1
+    return {key: float(v) for key, v in metrics.result().items()}
 
 
 FORCE_EDGES_N = (0.3, 0.5, 1.0, 3.0)
@@ -112,16 +126,11 @@ def evaluate_by_force(
     model: FPN,
     dataset: PressureCrops,
     gripper: str,
-    max_frames: int | None = None,
-    batch_size: int = 8,
-    device: torch.device | None = None,
-    show_progress: bool = True,
-    decode: Decode = None,
-    magnitude: str = CLASS,
-    frame_gate: Decode = None,
     edges_n: tuple[float, ...] = FORCE_EDGES_N,
+    **kw: Any,
 ) -> tuple[dict[str, float], list[dict[str, Any]]]:
-    """:func:`evaluate_model`'s metrics, and where temporal accuracy's errors lie.
+    """:func:`evaluate_model`'s metrics (``kw`` are its options), and where temporal
+    accuracy's errors lie.
 
     The frames with contact are split by the sensor's total force at ``edges_n``, each band
     with how many of its frames read empty (misses); a last row counts the frames without
@@ -136,8 +145,7 @@ def evaluate_by_force(
     if any(b <= a for a, b in pairwise(edges)) or any(e <= 0 for e in edges):
         raise InvalidInputError(f"force edges must be positive and increasing, got {edges_n}")
     seen: list[tuple[bool, bool, float]] = []
-    metrics = _evaluate(model, dataset, gripper, max_frames, batch_size, device,
-                        show_progress, decode, magnitude, frame_gate, seen)
+    metrics = evaluate_model(model, dataset, gripper, record=seen, **kw)
     lows = [0.0, *edges]
     highs: list[float | None] = [*edges, None]
     rows: list[dict[str, Any]] = []
@@ -164,29 +172,6 @@ def format_by_force(rows: list[dict[str, Any]]) -> str:
         share = f" ({100 * wrong / r['frames']:.0f}%)" if r["frames"] else ""
         lines.append(f"  {label:<16} {r['frames']:>7} {wrong:>6}{share}")
     return "\n".join(lines)
-
-
-def _evaluate(
-    model: FPN, dataset: PressureCrops, gripper: str, max_frames: int | None, batch_size: int,
-    device: torch.device | None, show_progress: bool, decode: Decode, magnitude: str,
-    frame_gate: Decode, seen: list[tuple[bool, bool, float]] | None,
-) -> dict[str, float]:
-    """The metrics; with ``seen``, also appends each frame's (true contact, read contact,
-    force) to it."""
-    dev = device or next(model.parameters()).device
-    idx = frame_indices(len(dataset), max_frames)
-    values = torch.as_tensor(class_values(gripper), dtype=torch.float32, device=dev)
-    metrics = PressureMetrics()
-    k = 0
-    for logits, gt in _batches(model, dataset, idx, batch_size, dev, "evaluate", show_progress):
-        pred = decode_pressure(logits, values, decode, magnitude, frame_gate).cpu().numpy()
-        terms = frame_terms(pred, gt, metrics.threshold_pa)
-        metrics.add(terms)
-        if seen is not None:
-            for true, read in zip(terms.true_contact, terms.pred_contact, strict=True):
-                seen.append((bool(true), bool(read), dataset.sensor_force(int(idx[k]))))
-                k += 1
-    return {key: float(v) for key, v in metrics.result().items()}
 
 
 def tune_decode(
