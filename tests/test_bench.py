@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from vpec_skills import bench
 from vpec_skills.cli.main import main
+from vpec_skills.errors import CheckpointError
 
 
 def test_timings_counts_calls() -> None:
@@ -48,3 +50,11 @@ def test_estimator_bench_times_each_bundled_model(capsys: pytest.CaptureFixture[
         assert est[key]["weights"] == f"bundled {key.split('/')[1]} model"
     assert main(["bench", "estimator", "--variants", "light", "-n", "1", "--threads", "1"]) == 0
     assert "estimator light 240x192" in capsys.readouterr().out
+
+
+def test_estimator_bench_refuses_a_checkpoint_that_does_not_load(tmp_path: Path) -> None:
+    """A named checkpoint that fails to load is an error, not an untrained stand-in."""
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError):
+        bench.bench_estimator(("light",), 1, threads=1, models=(str(bad),))

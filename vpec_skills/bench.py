@@ -101,8 +101,9 @@ def bench_estimator(
     """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
 
     Each variant runs each model in ``models`` (a bundled one by gripper, or a checkpoint
-    path; their input sizes may differ), or, where none ships (the full model is too large
-    to bundle), an untrained network of the same architecture: the speed is the same.
+    path; their input sizes may differ). Where no bundled model ships (the full model is too
+    large to bundle) an untrained network of the same architecture stands in: the speed is
+    the same. A checkpoint path that does not load is an error, not a stand-in.
     Results are keyed by variant, or by ``variant/model`` when more than one model is asked
     for.
     """
@@ -125,6 +126,8 @@ def bench_estimator(
             try:
                 est = load_estimator("vpecnet", variant=variant, model=model, device=device)
             except CheckpointError:
+                if model not in GRIPPERS:
+                    raise
                 weights = "untrained (no bundled model of this variant; timing only)"
                 est = load_estimator("vpecnet", variant=variant, model="untrained",
                                      device=device)
