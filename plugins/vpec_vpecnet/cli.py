@@ -145,6 +145,9 @@ class EvaluateCommand(Command):
         parser.add_argument("--frame-gate", default="auto", help="auto (the checkpoint's tuned "
                             "frame gate, else none), none, or a probability: a frame with no "
                             "pixel that sure of contact reads empty")
+        parser.add_argument("--tta", default="auto", help="test-time augmentation: auto (the "
+                            "one the checkpoint was tuned with, else none), none, or flip "
+                            "(average with the left-right mirror, twice the compute)")
         parser.add_argument("--by-force", action="store_true", help="also count, per band of "
                             "the sensor's true force, the contact frames read empty, and the "
                             "empty frames read pressed")
@@ -161,7 +164,7 @@ class EvaluateCommand(Command):
     def run(self, args: argparse.Namespace) -> int:
         from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude
+        from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude, resolve_tta
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import (
             eval_dataset,
@@ -203,6 +206,7 @@ class EvaluateCommand(Command):
                 path = model_path(spec, args.variant)
                 model, ck = load_model(path)
                 model.to(device)
+                model.flip_average = resolve_tta(args.tta, ck)
                 gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)
                 if gripper is None:
                     raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
@@ -250,7 +254,7 @@ class EvaluateCommand(Command):
     def _tune(self, args: argparse.Namespace) -> int:
         from vpec_vpecnet.checkpoint import atomic_save, load_model, model_path
         from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import DECODE_KEY, describe
+        from vpec_vpecnet.decode import DECODE_KEY, TTA_FLIP, TTA_NONE, describe, resolve_tta
         from vpec_vpecnet.estimator import pick_device
         from vpec_vpecnet.evaluate import eval_dataset, tune_decode
 
@@ -260,6 +264,7 @@ class EvaluateCommand(Command):
         path = model_path(args.model[0], args.variant)
         model, ck = load_model(path)
         model.to(pick_device(args.device))
+        model.flip_average = resolve_tta(args.tta, ck)
         gripper = args.gripper or ck.get("gripper")
         if gripper is None:
             raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
@@ -272,13 +277,14 @@ class EvaluateCommand(Command):
         doc[DECODE_KEY] = {
             "contact_probability": res["contact_probability"], "magnitude": res["magnitude"],
             "frame_probability": res["frame_probability"],
+            "tta": TTA_FLIP if model.flip_average else TTA_NONE,
             "score": res["score"], "metrics": res["metrics"],
             "frames": int(res["metrics"]["frames"]), "frames_available": len(ds),
             "sequences": len(seqs), "data": [str(d) for d in args.data],
         }
         out = atomic_save(doc, args.tune_decode)
         summary = {**res, "decode": describe(res["contact_probability"], res["magnitude"],
-                                             res["frame_probability"]),
+                                             res["frame_probability"], model.flip_average),
                    "model": str(path), "frames": doc[DECODE_KEY]["frames"],
                    "frames_available": len(ds), "out": str(out), "gripper": gripper}
         if args.json:
@@ -323,7 +329,8 @@ def _result_row(
         else:
             metrics = evaluate_model(model, ds, gripper, **kw)
     row = {**metrics, "gripper": gripper, "model": str(path), "sequences": len(sequences),
-           "decode": describe(kw["decode"], kw["magnitude"], kw["frame_gate"]),
+           "decode": describe(kw["decode"], kw["magnitude"], kw["frame_gate"],
+                              bool(getattr(model, "flip_average", False))),
            "paper": PAPER_TABLE_I[gripper], "meets_paper": meets_table_i(metrics, gripper)}
     if bands is not None:
         row["by_force"] = bands
@@ -376,6 +383,9 @@ class EstimateCommand(Command):
         parser.add_argument("--frame-gate", default="auto", help="auto (the checkpoint's tuned "
                             "frame gate, else none), none, or a probability: a frame with no "
                             "pixel that sure of contact reads empty")
+        parser.add_argument("--tta", default="auto", help="test-time augmentation: auto (the "
+                            "one the checkpoint was tuned with, else none), none, or flip "
+                            "(average with the left-right mirror, twice the compute)")
         parser.add_argument("--device")
         add_json_flag(parser)
 
@@ -441,7 +451,8 @@ class EstimateCommand(Command):
 
         est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
                                device=args.device, decode=args.decode,
-                               magnitude=args.magnitude, frame_gate=args.frame_gate)
+                               magnitude=args.magnitude, frame_gate=args.frame_gate,
+                               tta=args.tta)
         frames, fps = self._frames(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)

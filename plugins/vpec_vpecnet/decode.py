@@ -22,6 +22,12 @@ must hold one pixel the network is sure of, so a frame whose every pressed pixel
 over the threshold (often a fingertip hovering a few millimetres up) reads empty.
 VPEC's temporal accuracy counts a frame as in contact when any one pixel is, so a single
 unsure pixel costs a whole frame there. The tuning tries the gate with every pixel rule.
+
+Test-time augmentation (``tta``) is not tuned but chosen: ``flip`` averages the logits of
+each crop with those of its left-right mirror (mirrored back), at twice the compute; the
+models train on mirrored crops, so the two views are two honest guesses whose mean is
+steadier on the faint contacts a single view reads one way or the other. ``--tune-decode``
+tunes the rules above under the augmentation it is run with and stores it beside them.
 """
 
 from __future__ import annotations
@@ -48,6 +54,10 @@ FRAME_CANDIDATES = (0.9, 0.95, 0.97, 0.98, 0.99, 0.995, 0.999)
 threshold it goes with)."""
 NO_GATE = "none"
 """The frame-gate option that turns the gate off whatever the checkpoint says."""
+
+TTA_NONE, TTA_FLIP = "none", "flip"
+TTAS = (TTA_NONE, TTA_FLIP)
+"""Test-time augmentations: none, or the average with the left-right mirror."""
 
 Decode = float | None
 """A resolved rule: a contact probability in (0, 1), or None for the argmax."""
@@ -118,12 +128,27 @@ def _resolve_probability(
     return check_probability(option)
 
 
-def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None) -> str:
+def resolve_tta(tta: str | None, checkpoint: dict[str, Any] | None = None) -> bool:
+    """A test-time augmentation option ("auto", "none", "flip") as whether to flip-average;
+    "auto" (and None) take the one the checkpoint was tuned with, else none."""
+    if tta is None or tta == AUTO:
+        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
+        tta = tuned.get("tta", TTA_NONE)
+    if tta not in TTAS:
+        raise InvalidInputError(
+            f"tta must be '{AUTO}', '{TTA_NONE}' or '{TTA_FLIP}', got {tta!r}"
+        )
+    return tta == TTA_FLIP
+
+
+def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None, flip: bool = False) -> str:
     """A short human name of a rule, for tables and logs."""
     name = ARGMAX if rule is None else f"P(contact) >= {rule:g}"
     if magnitude != CLASS:
         name = f"{name}, {magnitude} magnitude"
-    return name if gate is None else f"{name}, frame gate {gate:g}"
+    if gate is not None:
+        name = f"{name}, frame gate {gate:g}"
+    return f"{name}, flip-averaged" if flip else name
 
 
 def frame_confidence(logits: torch.Tensor) -> torch.Tensor:

@@ -23,6 +23,7 @@ from vpec_vpecnet.decode import (
     resolve,
     resolve_gate,
     resolve_magnitude,
+    resolve_tta,
 )
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
@@ -72,6 +73,8 @@ class VpecNetEstimator(PressureEstimator):
             rule, else VPEC's "class"), "class" or "geometric".
         frame_gate: the frame gate (:mod:`vpec_vpecnet.decode`): "auto" (the checkpoint's
             tuned gate, else none), "none", or a contact probability in (0, 1).
+        tta: test-time augmentation: "auto" (the one the checkpoint was tuned with, else
+            none), "none", or "flip" (average with the left-right mirror; twice the compute).
     """
 
     def __init__(
@@ -85,6 +88,7 @@ class VpecNetEstimator(PressureEstimator):
         decode: str | float = AUTO,
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
+        tta: str = AUTO,
     ) -> None:
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
@@ -94,7 +98,7 @@ class VpecNetEstimator(PressureEstimator):
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
             self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode,
-                        magnitude, frame_gate)
+                        magnitude, frame_gate, tta)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -116,7 +120,7 @@ class VpecNetEstimator(PressureEstimator):
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate)
+        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate, tta)
 
     @classmethod
     def from_model(
@@ -128,11 +132,12 @@ class VpecNetEstimator(PressureEstimator):
         decode: str | float = AUTO,
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
+        tta: str = AUTO,
     ) -> VpecNetEstimator:
         """Wrap an in-memory model (benchmarks, training previews)."""
         est = cls.__new__(cls)
         est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode,
-                   magnitude, frame_gate)
+                   magnitude, frame_gate, tta)
         return est
 
     def _setup(
@@ -146,13 +151,16 @@ class VpecNetEstimator(PressureEstimator):
         decode: str | float,
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
+        tta: str = AUTO,
     ) -> None:
         self.decode = resolve(decode, checkpoint)
         self.magnitude = resolve_magnitude(magnitude, checkpoint)
         self.frame_gate = resolve_gate(frame_gate, checkpoint)
+        flip = resolve_tta(tta, checkpoint)
         self.device = pick_device(device)
         fuse_batchnorm(net.eval())
         self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
+        self.net.flip_average = flip
         self.gripper = check_gripper(gripper)
         self.variant = self.net.variant
         self.input_size = self.net.input_size
@@ -163,7 +171,7 @@ class VpecNetEstimator(PressureEstimator):
     @property
     def decoding(self) -> str:
         """The decoding rule in use, in words."""
-        return describe(self.decode, self.magnitude, self.frame_gate)
+        return describe(self.decode, self.magnitude, self.frame_gate, self.net.flip_average)
 
     def _pixel_area(self, frame: Frame) -> FloatArray:
         assert frame.homography is not None

@@ -270,7 +270,12 @@ class FineBlock(nn.Module):
 
 class FPN(nn.Module):
     """Encoder + FPN decoder (+ the light variant's optional :class:`FineBlock`) + head;
-    ``forward`` returns logits (N, classes, H, W)."""
+    ``forward`` returns logits (N, classes, H, W).
+
+    ``flip_average`` (off by default, not part of the weights): in eval mode, ``forward`` also
+    runs the left-right mirror of each input and averages its mirrored-back logits with the
+    input's, test-time augmentation at twice the compute.
+    """
 
     def __init__(
         self,
@@ -301,6 +306,7 @@ class FPN(nn.Module):
         self.input_size = input_size
         self.stride = stride
         self.classes = classes
+        self.flip_average = False
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h, w = x.shape[-2:]
@@ -308,6 +314,13 @@ class FPN(nn.Module):
             raise ValueError(
                 f"input {w} x {h} must be divisible by {self.stride} for the {self.variant} model"
             )
+        if self.flip_average and not self.training:
+            n = x.shape[0]
+            both = self._logits(torch.cat([x, x.flip(-1)]))
+            return 0.5 * (both[:n] + both[n:].flip(-1))
+        return self._logits(x)
+
+    def _logits(self, x: torch.Tensor) -> torch.Tensor:
         feats = self.encoder(x)
         d = self.decoder(feats)
         if self.fine is not None:

@@ -181,6 +181,22 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert geo["volumetric_iou"] == pytest.approx(
         doc["scan"]["argmax, geometric magnitude"]["volumetric_iou"])
 
+    flip = tmp_path / "flip.pt"
+    assert main(["evaluate", "--model", str(src), "--data", str(data), "--tta", "flip",
+                 "--tune-decode", str(flip), "--json"]) == 0
+    fdoc = json.loads(capsys.readouterr().out)
+    assert fdoc["decode"].endswith(", flip-averaged")
+    assert read_checkpoint(flip)["decode"]["tta"] == "flip" and ck["decode"]["tta"] == "none"
+    assert main(["evaluate", "--model", str(flip), "--data", str(data), "--json"]) == 0
+    frow = json.loads(capsys.readouterr().out)["tendon"]
+    assert frow["decode"] == fdoc["decode"], "auto: evaluated as it was tuned, flipped"
+    assert frow["contact_iou"] == pytest.approx(fdoc["metrics"]["contact_iou"])
+    assert main(["evaluate", "--model", str(flip), "--data", str(data), "--tta", "none",
+                 "--json"]) == 0
+    assert "flip" not in json.loads(capsys.readouterr().out)["tendon"]["decode"]
+    assert main(["evaluate", "--model", str(src), "--data", str(data), "--tta", "rot"]) == 1
+    assert "tta must be" in capsys.readouterr().err
+
     assert main(["evaluate", "--model", str(src), "--tune-decode", str(out)]) == 1
     assert "--data" in capsys.readouterr().err
     assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",

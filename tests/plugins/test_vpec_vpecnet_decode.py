@@ -16,6 +16,7 @@ from vpec_vpecnet.decode import (
     resolve,
     resolve_gate,
     resolve_magnitude,
+    resolve_tta,
     tune_contact_probability,
 )
 
@@ -228,3 +229,14 @@ def test_tuned_gate_scores_as_decode_pressure_does() -> None:
         m = PressureMetrics()
         m.update(decode_pressure(lg, values, 0.6, "geometric", gate).numpy(), truth)
         assert res["scan"][describe(0.6, "geometric", gate)] == pytest.approx(m.result())
+
+
+def test_resolve_tta_reads_the_checkpoint_and_refuses_unknown_ones() -> None:
+    assert resolve_tta("auto") is False and resolve_tta(None, {}) is False
+    ck = {"decode": {"contact_probability": 0.9, "tta": "flip"}}
+    assert resolve_tta("auto", ck) is True and resolve_tta("none", ck) is False
+    assert resolve_tta("flip") is True
+    with pytest.raises(InvalidInputError, match="tta must be 'auto', 'none' or 'flip'"):
+        resolve_tta("mirror")
+    assert describe(0.9, "geometric", 0.97, flip=True) == \
+        "P(contact) >= 0.9, geometric magnitude, frame gate 0.97, flip-averaged"

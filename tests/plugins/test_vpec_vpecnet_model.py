@@ -81,3 +81,28 @@ def test_fine_block_works_at_the_encoders_stride_2_resolution() -> None:
     d = m.decoder(feats)
     assert d.shape[-2:] == (24, 32)
     assert m.fine is not None and m.fine(d, feats[1]).shape[-2:] == (48, 64)
+
+
+def test_flip_average_is_the_mean_of_the_image_and_its_mirror() -> None:
+    """In eval mode flip_average averages the logits of x and of its mirror (mirrored back);
+    training ignores it, and the weights are the same either way."""
+    torch.manual_seed(0)
+    m = build_light(input_size=(64, 48)).eval()
+    keys = list(m.state_dict())
+    x = torch.randn(2, 3, 48, 64)
+    with torch.inference_mode():
+        plain = m(x)
+        mirrored = m(x.flip(-1)).flip(-1)
+        m.flip_average = True
+        both = m(x)
+        mirror_of_both = m(x.flip(-1)).flip(-1)
+    assert not torch.allclose(plain, mirrored, atol=1e-4), "a random net is not symmetric"
+    assert torch.allclose(both, 0.5 * (plain + mirrored), atol=1e-5)
+    assert torch.allclose(mirror_of_both, both, atol=1e-5), "the average is mirror-symmetric"
+    assert list(m.state_dict()) == keys
+    m.train()
+    torch.manual_seed(1)
+    a = m(x)
+    m.flip_average = False
+    torch.manual_seed(1)
+    assert torch.allclose(a, m(x)), "training runs one view"
