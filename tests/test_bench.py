@@ -48,6 +48,7 @@ def test_estimator_bench_times_each_bundled_model(capsys: pytest.CaptureFixture[
     for key in ("light/tendon", "light/pneumatic"):
         assert est[key]["fps"] > 0 and len(est[key]["input_size"]) == 2
         assert est[key]["weights"] == f"bundled {key.split('/')[1]} model"
+        assert est[key]["decoding"], "which decoding (and augmentation) was timed"
     assert main(["bench", "estimator", "--variants", "light", "-n", "1", "--threads", "1"]) == 0
     assert "estimator light 240x192" in capsys.readouterr().out
 

@@ -134,6 +134,7 @@ def bench_estimator(
             with est:
                 r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
                 r["input_size"] = list(getattr(est, "input_size", ()))
+                r["decoding"] = str(getattr(est, "decoding", ""))
             r["device"] = str(getattr(est, "device", device or "cpu"))
             r["weights"] = weights
             out[variant if len(models) == 1 else f"{variant}/{model}"] = r
