@@ -147,7 +147,7 @@ class EvaluateCommand(Command):
                             "pixel that sure of contact reads empty")
         parser.add_argument("--tta", default="auto", help="test-time augmentation: auto (the "
                             "one the checkpoint was tuned with, else none), none, or flip "
-                            "(average with the left-right mirror, twice the compute)")
+                            "(average with the left-right mirror: the network runs twice)")
         parser.add_argument("--by-force", action="store_true", help="also count, per band of "
                             "the sensor's true force, the contact frames read empty, and the "
                             "empty frames read pressed")
@@ -385,7 +385,7 @@ class EstimateCommand(Command):
                             "pixel that sure of contact reads empty")
         parser.add_argument("--tta", default="auto", help="test-time augmentation: auto (the "
                             "one the checkpoint was tuned with, else none), none, or flip "
-                            "(average with the left-right mirror, twice the compute)")
+                            "(average with the left-right mirror: the network runs twice)")
         parser.add_argument("--device")
         add_json_flag(parser)
 

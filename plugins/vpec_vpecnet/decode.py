@@ -24,7 +24,7 @@ VPEC's temporal accuracy counts a frame as in contact when any one pixel is, so 
 unsure pixel costs a whole frame there. The tuning tries the gate with every pixel rule.
 
 Test-time augmentation (``tta``) is not tuned but chosen: ``flip`` averages the logits of
-each crop with those of its left-right mirror (mirrored back), at twice the compute; the
+each crop with those of its left-right mirror (mirrored back), twice the network's work; the
 models train on mirrored crops, so the two views are two honest guesses whose mean is
 steadier on the faint contacts a single view reads one way or the other. ``--tune-decode``
 tunes the rules above under the augmentation it is run with and stores it beside them.

@@ -74,7 +74,7 @@ class VpecNetEstimator(PressureEstimator):
         frame_gate: the frame gate (:mod:`vpec_vpecnet.decode`): "auto" (the checkpoint's
             tuned gate, else none), "none", or a contact probability in (0, 1).
         tta: test-time augmentation: "auto" (the one the checkpoint was tuned with, else
-            none), "none", or "flip" (average with the left-right mirror; twice the compute).
+            none), "none", or "flip" (average with the left-right mirror; the network runs twice).
     """
 
     def __init__(

@@ -274,7 +274,7 @@ class FPN(nn.Module):
 
     ``flip_average`` (off by default, not part of the weights): in eval mode, ``forward`` also
     runs the left-right mirror of each input and averages its mirrored-back logits with the
-    input's, test-time augmentation at twice the compute.
+    input's: test-time augmentation at twice the network's work.
     """
 
     def __init__(
