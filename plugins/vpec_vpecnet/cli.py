@@ -330,7 +330,7 @@ def _result_row(
             metrics = evaluate_model(model, ds, gripper, **kw)
     row = {**metrics, "gripper": gripper, "model": str(path), "sequences": len(sequences),
            "decode": describe(kw["decode"], kw["magnitude"], kw["frame_gate"],
-                              bool(getattr(model, "flip_average", False))),
+                              model.flip_average),
            "paper": PAPER_TABLE_I[gripper], "meets_paper": meets_table_i(metrics, gripper)}
     if bands is not None:
         row["by_force"] = bands

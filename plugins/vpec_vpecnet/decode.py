@@ -91,14 +91,7 @@ def resolve(decode: str | float | None, checkpoint: dict[str, Any] | None = None
 def resolve_magnitude(magnitude: str | None, checkpoint: dict[str, Any] | None = None) -> str:
     """A magnitude option ("auto", "class", "geometric") as a rule; "auto" (and None) take the
     checkpoint's tuned one, else "class" (VPEC's)."""
-    if magnitude is None or magnitude == AUTO:
-        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
-        magnitude = tuned.get("magnitude", CLASS)
-    if magnitude not in MAGNITUDES:
-        raise InvalidInputError(
-            f"magnitude must be '{AUTO}', '{CLASS}' or '{GEOMETRIC}', got {magnitude!r}"
-        )
-    return str(magnitude)
+    return _resolve_choice(magnitude, checkpoint, "magnitude", MAGNITUDES)
 
 
 def resolve_gate(gate: str | float | None, checkpoint: dict[str, Any] | None = None) -> Decode:
@@ -113,8 +106,7 @@ def _resolve_probability(
     """``option`` as a probability or None: "auto"/None read ``key`` from the checkpoint's tuned
     decoding, ``off`` is None, anything else must be a probability (or its text)."""
     if option is None or option == AUTO:
-        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
-        value = tuned.get(key)
+        value = _tuned(checkpoint).get(key)
         return None if value is None else check_probability(value)
     if option == off:
         return None
@@ -131,14 +123,27 @@ def _resolve_probability(
 def resolve_tta(tta: str | None, checkpoint: dict[str, Any] | None = None) -> bool:
     """A test-time augmentation option ("auto", "none", "flip") as whether to flip-average;
     "auto" (and None) take the one the checkpoint was tuned with, else none."""
-    if tta is None or tta == AUTO:
-        tuned = (checkpoint or {}).get(DECODE_KEY) or {}
-        tta = tuned.get("tta", TTA_NONE)
-    if tta not in TTAS:
-        raise InvalidInputError(
-            f"tta must be '{AUTO}', '{TTA_NONE}' or '{TTA_FLIP}', got {tta!r}"
-        )
-    return tta == TTA_FLIP
+    return _resolve_choice(tta, checkpoint, "tta", TTAS) == TTA_FLIP
+
+
+def _tuned(checkpoint: dict[str, Any] | None) -> dict[str, Any]:
+    """The checkpoint's tuned decoding (``{}`` when it has none)."""
+    tuned: dict[str, Any] = (checkpoint or {}).get(DECODE_KEY) or {}
+    return tuned
+
+
+def _resolve_choice(
+    option: str | None, checkpoint: dict[str, Any] | None, key: str, choices: tuple[str, ...]
+) -> str:
+    """``option`` if it is one of ``choices``; "auto"/None read ``key`` from the checkpoint's
+    tuned decoding, else the first choice (the untuned default)."""
+    if option is None or option == AUTO:
+        option = _tuned(checkpoint).get(key, choices[0])
+    if option not in choices:
+        *head, last = (AUTO, *choices)
+        named = ", ".join(f"'{c}'" for c in head)
+        raise InvalidInputError(f"{key} must be {named} or '{last}', got {option!r}")
+    return str(option)
 
 
 def describe(rule: Decode, magnitude: str = CLASS, gate: Decode = None, flip: bool = False) -> str:
