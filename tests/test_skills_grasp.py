@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import pytest
@@ -131,3 +132,42 @@ def test_closing_is_paced_so_the_lift_takes_up_the_push() -> None:
 def test_close_speed_must_be_positive() -> None:
     with pytest.raises(InvalidInputError, match="close_speed"):
         GraspSmallObject(close_speed=0.0)
+
+
+@dataclass
+class _StuckWhileOverread(FakeWorld):
+    """For the first ``frames`` frames of the close the fingertips stick to the table (friction
+    under the pressing tips), and from its ``overread``-th frame on the estimate reads ``extra``
+    N over the truth, so the closing waits with the command ahead of the tips."""
+
+    frames: int = 16
+    overread: int = 4
+    extra: float = 3.0
+    closing: int = 0
+
+    def step(self) -> None:
+        held = self.aperture
+        super().step()
+        if 0 < self.closing <= self.frames:
+            self.aperture = held
+
+    def pressure(self, timestamp: float):  # type: ignore[no-untyped-def]
+        pimg = super().pressure(timestamp)
+        if self.overread <= self.closing <= self.frames and pimg.force > 0:
+            gain = (pimg.force + self.extra) / pimg.force
+            return dataclasses.replace(pimg, pressure=pimg.pressure * gain)
+        return pimg
+
+
+def test_a_close_paused_on_the_force_is_not_taken_for_closed() -> None:
+    w, _d, ctx = make_context(_StuckWhileOverread())
+
+    def count(obs: object, row: dict) -> None:
+        if row.get("phase") == "close":
+            w.closing += 1
+
+    ctx.observers.append(count)
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0).run(ctx)
+    assert w.closing > w.frames
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.held

@@ -67,7 +67,8 @@ class GraspParams:
         close_speed: rate (m/s) at which the commanded aperture closes; it advances only while
             the force stays below ``force + 2 * force_tolerance``, so the lift can take up the
             push of the closing fingertips on the table (None = command the final aperture at
-            once).
+            once). Fingertips that stand still while the closing waits on the force have not
+            closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
         probe: probing parameters.
         force_params: lift regulation.
@@ -332,14 +333,17 @@ class GraspSmallObject(Skill[GraspParams]):
         ap = obs.robot.positions.get("gripper")
         if ap is None:
             return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
-        self._apertures.append(ap)
         done = True
         if self._ap_cmd is not None and p.close_speed is not None:
-            if self._ap_cmd > self._ap_goal and obs.state.force < p.force + 2 * p.force_tolerance:
-                dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-                self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
-                self.command("gripper", self._ap_cmd)
+            if self._ap_cmd > self._ap_goal:
+                if obs.state.force < p.force + 2 * p.force_tolerance:
+                    dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+                    self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
+                    self.command("gripper", self._ap_cmd)
+                else:
+                    self._apertures.clear()
             done = self._ap_cmd <= self._ap_goal or ap > self._ap_cmd + 1e-3
+        self._apertures.append(ap)
         recent = self._apertures[-6:]
         settled = done and len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
         if settled or self.elapsed - self._t_phase > p.close_timeout:
