@@ -171,3 +171,10 @@ def test_a_close_paused_on_the_force_is_not_taken_for_closed() -> None:
     assert w.closing > w.frames
     assert r.status is Status.SUCCEEDED, r.message
     assert w.held
+
+
+def test_grasp_sizes_its_force_steps_with_a_margin() -> None:
+    from vpec_skills.skills.grasp import STIFFNESS_MARGIN, GraspParams
+
+    assert STIFFNESS_MARGIN > 1.0
+    assert GraspParams().force_params.stiffness_margin == STIFFNESS_MARGIN

@@ -152,3 +152,30 @@ def test_sim_timeout_returns_timeout() -> None:
         assert r.reason is Reason.TIMEOUT
         drv.step(5)  # type: ignore[attr-defined]
         assert not drv.state().moving
+
+
+def test_stiffness_margin_sizes_the_steps_for_a_stiffer_loop() -> None:
+    from vpec_skills.skills.make_contact import ForceParams, ForceRegulator
+
+    def steps(margin: float) -> tuple[float, float]:
+        fp = ForceParams(stiffness=1000.0, stiffness_margin=margin)
+        ctl = ForceRegulator(MakeContact(), fp, tolerance=0.6).controller
+        return ctl.fine_step, ctl.coarse_step  # type: ignore[attr-defined]
+
+    fine1, coarse1 = steps(1.0)
+    fine4, coarse4 = steps(4.0)
+    assert fine4 == pytest.approx(fine1 / 4) and coarse4 == pytest.approx(coarse1 / 4)
+
+
+@pytest.mark.parametrize("controller", ["bangbang", "pi"])
+def test_reaches_target_with_a_stiffness_margin(controller: str) -> None:
+    w, _d, ctx = make_context()
+    r = MakeContact(target_force=3.0, tolerance=0.3,
+                    force={"controller": controller, "stiffness_margin": 4.0}).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert abs(w.force() - 3.0) <= 0.3
+
+
+def test_stiffness_margin_below_one_is_refused() -> None:
+    with pytest.raises(InvalidInputError, match="stiffness_margin"):
+        MakeContact(force={"stiffness_margin": 0.5})

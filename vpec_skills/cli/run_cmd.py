@@ -288,9 +288,12 @@ class RunCommand(Command):
 
     def _skill(self, args: argparse.Namespace, ctx: Any) -> Any:
         from vpec_skills.skills import GraspSmallObject, MakeContact, TracePath, square
+        from vpec_skills.skills.grasp import GraspParams
         from vpec_skills.skills.make_contact import ForceParams
 
         fp = ForceParams(controller=args.controller)
+        if args.skill == "grasp":
+            fp = dataclasses.replace(GraspParams().force_params, controller=args.controller)
         extra: dict[str, Any] = {}
         if args.timeout:
             extra["timeout"] = args.timeout

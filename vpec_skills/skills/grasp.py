@@ -31,6 +31,12 @@ from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeCon
 from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, kinematic_at_contact
 from vpec_skills.types import Detection, FloatArray
 
+STIFFNESS_MARGIN = 4.0
+"""Grasping slides and closes the fingertips while it presses, and the estimate then swings
+several times more than the force (on the simulated tendon gripper about 5 x, reading nothing
+at 1.2 N and 5.5 N at 2.3 N), so the lift's steps are sized for 4 x the first contact's
+stiffness: the demo's grasp held the penny on 7 of 8 seeds with it, 4 of 8 without."""
+
 
 @dataclass(frozen=True)
 class GraspParams:
@@ -71,7 +77,8 @@ class GraspParams:
             closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
         probe: probing parameters.
-        force_params: lift regulation.
+        force_params: lift regulation; by default its steps are sized for
+            :data:`STIFFNESS_MARGIN` times the stiffness measured at first contact.
         timeout: frame-time budget (s).
     """
 
@@ -98,7 +105,9 @@ class GraspParams:
     close_speed: float | None = 0.03
     redetect: bool = True
     probe: ProbeParams = field(default_factory=ProbeParams)
-    force_params: ForceParams = field(default_factory=ForceParams)
+    force_params: ForceParams = field(
+        default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
+    )
     timeout: float = 90.0
 
     def __post_init__(self) -> None:

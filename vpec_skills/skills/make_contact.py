@@ -51,6 +51,11 @@ class ForceParams:
             estimated from the first frames in contact.
         lift_tau: time constant of the lift's response (s), for the PI design.
         max_lead: how far the lift target may run ahead of the measured lift (m).
+        stiffness_margin: once the stiffness is known, the steps (and PI gains) are sized
+            for this multiple of it. A skill that slides or closes while pressing sees the
+            estimate swing more than the force (the pose changes the picture, not only the
+            press), so the loop's gain exceeds what the first contact measured; 1 sizes the
+            steps for that measurement exactly.
     """
 
     controller: str = "bangbang"
@@ -61,6 +66,7 @@ class ForceParams:
     stiffness: float | None = None
     lift_tau: float = 0.1
     max_lead: float = 0.0015
+    stiffness_margin: float = 1.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -69,6 +75,10 @@ class ForceParams:
             )
         if self.stiffness is not None and self.stiffness <= 0:
             raise InvalidInputError(f"stiffness must be positive, got {self.stiffness}")
+        if not self.stiffness_margin >= 1.0:
+            raise InvalidInputError(
+                f"stiffness_margin must be at least 1, got {self.stiffness_margin}"
+            )
 
 
 class ForceRegulator:
@@ -93,7 +103,8 @@ class ForceRegulator:
         self.controller: ForceController = self._make_controller()
 
     def _make_controller(self) -> ForceController:
-        k = self.stiffness or self.DEFAULT_STIFFNESS
+        k = (self.DEFAULT_STIFFNESS if self.stiffness is None
+             else self.stiffness * self.p.stiffness_margin)
         if self.p.controller == "pi":
             dt = 1.0 / 30.0
             gains, _ = design_pi(ForcePlant(stiffness=k, tau=self.p.lift_tau, delay_frames=1), dt)
@@ -103,7 +114,7 @@ class ForceRegulator:
             fine = min(self.p.coarse_step, max(5e-5, 1.2 * self.deadband / k))
         coarse = self.p.coarse_step
         if self.stiffness is not None:
-            coarse = min(coarse, 0.5 * self.p.coarse_band / self.stiffness)
+            coarse = min(coarse, 0.5 * self.p.coarse_band / k)
         return BangBangController(
             deadband=self.deadband,
             fine_step=fine,
