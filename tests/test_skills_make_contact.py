@@ -3,6 +3,7 @@ tests/test_skills_sim.py)."""
 
 from __future__ import annotations
 
+import dataclasses
 from contextlib import contextmanager
 
 import pytest
@@ -179,3 +180,37 @@ def test_reaches_target_with_a_stiffness_margin(controller: str) -> None:
 def test_stiffness_margin_below_one_is_refused() -> None:
     with pytest.raises(InvalidInputError, match="stiffness_margin"):
         MakeContact(force={"stiffness_margin": 0.5})
+
+
+class _LaggingEstimator(FakeEstimator):
+    """Reads the pressure ``lag`` frames late, as a camera and network do."""
+
+    def __init__(self, world: FakeWorld, lag: int) -> None:
+        super().__init__(world)
+        self.lag = lag
+        self.past: list = []
+
+    def estimate(self, frame):  # type: ignore[no-untyped-def]
+        self.past.append(self.world.pressure(frame.timestamp))
+        old = self.past[max(0, len(self.past) - 1 - self.lag)]
+        return dataclasses.replace(old, timestamp=frame.timestamp)
+
+
+@pytest.mark.parametrize("stiffness", [400.0, 1500.0, 3000.0])
+def test_stiffness_fit_ignores_pairs_past_the_lifts_turn(stiffness: float) -> None:
+    w = FakeWorld(stiffness=stiffness)
+    ctx = SkillContext(FakeDriver(w), FakeCamera(w), _LaggingEstimator(w, lag=2))
+    r = MakeContact(target_force=1.0, tolerance=0.3, effort_check=0.0, timeout=10.0).run(ctx)
+    assert r.metrics["stiffness"] == pytest.approx(stiffness, rel=0.35)
+
+
+def test_lagged_fit_needs_pairs_that_line_up() -> None:
+    from vpec_skills.skills.make_contact import FIT_LAGS, fit_lagged_stiffness
+
+    lifts = [0.300 - 0.0003 * i for i in range(12)]
+    line = [((*reversed(lifts[max(0, i - FIT_LAGS):i + 1]),), 1000.0 * (0.300 - lifts[i]))
+            for i in range(12)]
+    assert fit_lagged_stiffness(line) == pytest.approx(1000.0)
+    flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
+    assert fit_lagged_stiffness(flat) is None
+    assert fit_lagged_stiffness(line[:3]) is None

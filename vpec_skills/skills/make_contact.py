@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,6 +36,35 @@ from vpec_skills.skills.base import (
 )
 
 CONTROLLERS = ("bangbang", "pi")
+FIT_LAGS = 3
+"""Frames of estimation delay the stiffness fit tries (0-3: up to 0.1 s at 30 Hz)."""
+
+
+def fit_lagged_stiffness(
+    samples: Sequence[tuple[Sequence[float], float]], min_correlation: float = 0.5
+) -> float | None:
+    """Contact stiffness (N/m) from (recent lifts, newest first; force) samples, or None.
+
+    For each lag the force is regressed on the lift that many frames earlier; the lag whose
+    pairs correlate most negatively (at ``-min_correlation`` or better) is used, once its pairs
+    span more than 0.6 N and 0.5 mm over at least 4 samples. Only samples with every lag's lift
+    count, so the lags are compared on the same forces.
+    """
+    full = [(z, f) for z, f in samples if len(z) > FIT_LAGS]
+    if len(full) < 4:
+        return None
+    f = np.array([s[1] for s in full])
+    best: tuple[float, float] | None = None
+    for lag in range(FIT_LAGS + 1):
+        z = np.array([s[0][lag] for s in full])
+        if np.ptp(f) <= 0.6 or np.ptp(z) <= 5e-4:
+            continue
+        r = float(np.corrcoef(z, f)[0, 1])
+        if r <= -min_correlation and (best is None or r < best[0]):
+            best = (r, -float(np.polyfit(z, f, 1)[0]))
+    if best is None or best[1] <= 10:
+        return None
+    return float(np.clip(best[1], 20.0, 1e5))
 
 
 @dataclass(frozen=True)
@@ -98,7 +129,8 @@ class ForceRegulator:
         self.tolerance = tolerance
         self.deadband = params.deadband if params.deadband is not None else tolerance / 3.0
         self.stiffness = params.stiffness
-        self._samples: list[tuple[float, float]] = []
+        self._samples: list[tuple[tuple[float, ...], float]] = []
+        self._lifts: deque[float] = deque(maxlen=FIT_LAGS + 1)
         self.lift_ref: float | None = None
         self.controller: ForceController = self._make_controller()
 
@@ -136,19 +168,26 @@ class ForceRegulator:
         self.controller = self._make_controller()
 
     def observe_stiffness(self, obs: Observation) -> None:
-        """Collect (lift, force) pairs in contact and fit the stiffness once they span enough."""
+        """Collect (lift, force) pairs in contact and fit the stiffness once they span enough.
+
+        The estimate answers the lift a frame or more late (camera, network, filter), so each
+        force is paired with the lift 0-:data:`FIT_LAGS` frames before it and the lag whose
+        pairs line up best (most negative correlation) gives the fit. Unlagged, the force that
+        still rises after the lift has turned back up flattens it: in the sim a 1,500 N/m
+        contact was fitted at 211 N/m, and steps sized for that limit-cycled.
+        """
         if self.p.stiffness is not None or self.stiffness is not None:
             return
         lift = obs.robot.positions.get("lift")
-        if lift is None or math.isnan(obs.state.raw_force) or not obs.state.contact:
+        if lift is None:
             return
-        self._samples.append((lift, obs.state.raw_force))
-        z = np.array([s[0] for s in self._samples])
-        f = np.array([s[1] for s in self._samples])
-        if len(z) >= 4 and np.ptp(f) > 0.6 and np.ptp(z) > 5e-4:
-            slope = -float(np.polyfit(z, f, 1)[0])
-            if slope > 10:
-                self.set_stiffness(float(np.clip(slope, 20.0, 1e5)))
+        self._lifts.appendleft(lift)
+        if math.isnan(obs.state.raw_force) or not obs.state.contact:
+            return
+        self._samples.append((tuple(self._lifts), obs.state.raw_force))
+        k = fit_lagged_stiffness(self._samples)
+        if k is not None:
+            self.set_stiffness(k)
 
     def step(self, obs: Observation, target: float) -> float:
         """Command the lift for this frame; returns the displacement asked for (m, + = up)."""
@@ -270,6 +309,7 @@ class MakeContact(Skill[MakeContactParams]):
                 self._lift_contact = lift
                 reg.lift_ref = lift
             else:
+                reg.observe_stiffness(obs)
                 if self._lift0 - lift > p.max_descent:
                     return fail(
                         Reason.NO_CONTACT,
