@@ -211,6 +211,7 @@ def test_lagged_fit_needs_pairs_that_line_up() -> None:
     line = [((*reversed(lifts[max(0, i - FIT_LAGS):i + 1]),), 1000.0 * (0.300 - lifts[i]))
             for i in range(12)]
     assert fit_lagged_stiffness(line) == pytest.approx(1000.0)
+    assert fit_lagged_stiffness(line, max_lag=1) == pytest.approx(1000.0)
     flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
     assert fit_lagged_stiffness(flat) is None
     assert fit_lagged_stiffness(line[:3]) is None

@@ -37,25 +37,30 @@ from vpec_skills.skills.base import (
 
 CONTROLLERS = ("bangbang", "pi")
 FIT_LAGS = 3
-"""Frames of estimation delay the stiffness fit tries (0-3: up to 0.1 s at 30 Hz)."""
+"""Most frames of estimation delay the stiffness fit tries."""
+FIT_DELAY = 0.1
+"""Longest estimation delay (s) the fit tries: 3 frames at 30 Hz, 1 at 12 Hz. On the force
+trials at 12 Hz, lags up to 3 frames (0.25 s) reached 46 of 50 targets, up to 1 frame 50."""
 
 
 def fit_lagged_stiffness(
-    samples: Sequence[tuple[Sequence[float], float]], min_correlation: float = 0.5
+    samples: Sequence[tuple[Sequence[float], float]], min_correlation: float = 0.5,
+    max_lag: int = FIT_LAGS,
 ) -> float | None:
     """Contact stiffness (N/m) from (recent lifts, newest first; force) samples, or None.
 
-    For each lag the force is regressed on the lift that many frames earlier; the lag whose
+    For each lag up to ``max_lag`` the force is regressed on the lift that many frames
+    earlier; the lag whose
     pairs correlate most negatively (at ``-min_correlation`` or better) is used, once its pairs
     span more than 0.6 N and 0.5 mm over at least 4 samples. Only samples with every lag's lift
     count, so the lags are compared on the same forces.
     """
-    full = [(z, f) for z, f in samples if len(z) > FIT_LAGS]
+    full = [(z, f) for z, f in samples if len(z) > max_lag]
     if len(full) < 4:
         return None
     f = np.array([s[1] for s in full])
     best: tuple[float, float] | None = None
-    for lag in range(FIT_LAGS + 1):
+    for lag in range(max_lag + 1):
         z = np.array([s[0][lag] for s in full])
         if np.ptp(f) <= 0.6 or np.ptp(z) <= 5e-4:
             continue
@@ -171,7 +176,7 @@ class ForceRegulator:
         """Collect (lift, force) pairs in contact and fit the stiffness once they span enough.
 
         The estimate answers the lift a frame or more late (camera, network, filter), so each
-        force is paired with the lift 0-:data:`FIT_LAGS` frames before it and the lag whose
+        force is paired with the lift up to :data:`FIT_DELAY` before it and the lag whose
         pairs line up best (most negative correlation) gives the fit. Unlagged, the force that
         still rises after the lift has turned back up flattens it: in the sim a 1,500 N/m
         contact was fitted at 211 N/m, and steps sized for that limit-cycled.
@@ -185,7 +190,9 @@ class ForceRegulator:
         if math.isnan(obs.state.raw_force) or not obs.state.contact:
             return
         self._samples.append((tuple(self._lifts), obs.state.raw_force))
-        k = fit_lagged_stiffness(self._samples)
+        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        lags = min(FIT_LAGS, max(1, round(FIT_DELAY / dt)))
+        k = fit_lagged_stiffness(self._samples, max_lag=lags)
         if k is not None:
             self.set_stiffness(k)
 
