@@ -50,19 +50,18 @@ def fit_lagged_stiffness(
     """Contact stiffness (N/m) from (recent lifts, newest first; force) samples, or None.
 
     For each lag up to ``max_lag`` the force is regressed on the lift that many frames
-    earlier; the lag whose
-    pairs correlate most negatively (at ``-min_correlation`` or better) is used, once its pairs
-    span more than 0.6 N and 0.5 mm over at least 4 samples. Only samples with every lag's lift
-    count, so the lags are compared on the same forces.
+    earlier; the lag whose pairs correlate most negatively (at ``-min_correlation`` or better)
+    is used, once its pairs span more than 0.6 N and 0.5 mm over at least 4 samples. Only
+    samples with every lag's lift count, so the lags are compared on the same forces.
     """
     full = [(z, f) for z, f in samples if len(z) > max_lag]
-    if len(full) < 4:
-        return None
     f = np.array([s[1] for s in full])
+    if len(full) < 4 or np.ptp(f) <= 0.6:
+        return None
     best: tuple[float, float] | None = None
     for lag in range(max_lag + 1):
         z = np.array([s[0][lag] for s in full])
-        if np.ptp(f) <= 0.6 or np.ptp(z) <= 5e-4:
+        if np.ptp(z) <= 5e-4:
             continue
         r = float(np.corrcoef(z, f)[0, 1])
         if r <= -min_correlation and (best is None or r < best[0]):
