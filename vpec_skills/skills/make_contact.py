@@ -177,8 +177,8 @@ class ForceRegulator:
         The estimate answers the lift a frame or more late (camera, network, filter), so each
         force is paired with the lift up to :data:`FIT_DELAY` before it and the lag whose
         pairs line up best (most negative correlation) gives the fit. Unlagged, the force that
-        still rises after the lift has turned back up flattens it: in the sim a 1,500 N/m
-        contact was fitted at 211 N/m, and steps sized for that limit-cycled.
+        still rises after the lift has turned back up flattens it: in a sim grasp it read
+        211 N/m where the lagged fit reads 3,618 N/m, and steps sized for that limit-cycled.
         """
         if self.p.stiffness is not None or self.stiffness is not None:
             return
