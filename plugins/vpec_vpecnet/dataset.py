@@ -88,6 +88,12 @@ def split_sequences(
     return seqs
 
 
+HARD_FORCE_N = 1.0
+"""Contacts lighter than this (N, on the whole sensor) are hard items."""
+HARD_HOVER_M = 0.004
+"""Frames without contact whose fingertip is closer than this (m) to the surface are hard."""
+
+
 class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
     """(normalised crop (3, H, W), class target (H, W)) for every (sequence, frame, camera).
 
@@ -210,6 +216,32 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         v0 = float(np.clip(round(c[1] - ph / 2), 0, max(0, H - ph)))
         T = np.array([[1, 0, -u0], [0, 1, -v0], [0, 0, 1]], dtype=np.float64)
         return Crop(A=T @ crop.A, size=(pw, ph), frame_size=crop.frame_size)
+
+    def hard_items(self, light_force_n: float = HARD_FORCE_N,
+                   hover_m: float = HARD_HOVER_M) -> npt.NDArray[np.bool_]:
+        """Which items are at the edge of contact, where a touch and a hover look alike.
+
+        A hard item is a contact whose sensor force is under ``light_force_n`` (a first touch,
+        a light slide), or a frame without contact whose lowest recorded fingertip is within
+        ``hover_m`` of the surface (the phantoms' frames). Forces come from the frame info the
+        simulated campaigns record (``force_n``), else from the pressure frame; frames without
+        recorded fingertips are never hard hovers.
+        """
+        cache: dict[tuple[int, int], bool] = {}
+        out = np.zeros(len(self.items), dtype=bool)
+        for k, (i, t, _) in enumerate(self.items):
+            if (i, t) not in cache:
+                r = self.readers[i]
+                info = r.frame_info[t] if t < len(r.frame_info) else {}
+                force = info.get("force_n")
+                f = float(force) if force is not None else r.sensor_frame(t).force
+                if f > 0:
+                    cache[i, t] = f < light_force_n
+                else:
+                    tips = _tips(r, t)
+                    cache[i, t] = tips is not None and float(tips[:, 2].min()) < hover_m
+            out[k] = cache[i, t]
+        return out
 
     def gripper_of(self, index: int) -> str:
         """The gripper whose bins label item ``index``."""

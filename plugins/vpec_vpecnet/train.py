@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 import torch
 import torch.distributed as dist
 from torch import nn
@@ -83,6 +84,9 @@ class TrainConfig:
             an earlier run), with a fresh optimiser and learning-rate schedule; ignored when
             resuming.
         time_limit_s: stop early (and save) after this many seconds of training.
+        hard_weight: how much likelier a batch draws a hard item
+            (:meth:`PressureCrops.hard_items`: contacts under 1 N, hovers within 4 mm) than
+            any other (1: uniform, as the paper).
     """
 
     data: list[str]
@@ -113,17 +117,29 @@ class TrainConfig:
     model_out: str | None = None
     init: str | None = None
     time_limit_s: float | None = None
+    hard_weight: float = 1.0
     show_progress: bool = True
     extra: dict[str, Any] = field(default_factory=dict)
 
 
 class RandomBatches(Sampler[list[int]]):
-    """Endless random batches, reproducible from (seed, rank) and resumable from a step."""
+    """Endless random batches, reproducible from (seed, rank) and resumable from a step.
+
+    With ``weights`` (one per item, >= 0, not all 0) an item is drawn in proportion to its
+    weight, with replacement; without, uniformly.
+    """
 
     def __init__(self, n: int, batch: int, steps: int, seed: int, rank: int = 0,
-                 start: int = 0) -> None:
+                 start: int = 0, weights: npt.NDArray[np.float64] | None = None) -> None:
         self.n, self.batch, self.steps = n, batch, steps
         self.seed, self.rank, self.start = seed, rank, start
+        self.p: npt.NDArray[np.float64] | None = None
+        if weights is not None:
+            w = np.asarray(weights, dtype=np.float64)
+            if w.shape != (n,) or not np.all(np.isfinite(w)) or w.min() < 0 or w.sum() <= 0:
+                raise InvalidInputError(f"batch weights must be {n} finite values >= 0, "
+                                        "not all 0")
+            self.p = w / w.sum()
 
     def __len__(self) -> int:
         return max(0, self.steps - self.start)
@@ -131,7 +147,10 @@ class RandomBatches(Sampler[list[int]]):
     def __iter__(self) -> Iterator[list[int]]:
         for step in range(self.start, self.steps):
             rng = np.random.default_rng([self.seed, self.rank, step])
-            yield [int(i) for i in rng.integers(0, self.n, self.batch)]
+            if self.p is None:
+                yield [int(i) for i in rng.integers(0, self.n, self.batch)]
+            else:
+                yield [int(i) for i in rng.choice(self.n, self.batch, p=self.p)]
 
 
 def lr_at(step: int, cfg: TrainConfig) -> float:
@@ -269,6 +288,8 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
     if not (cfg.frame_weight >= 0 and math.isfinite(cfg.frame_weight)):
         raise InvalidInputError(f"frame_weight must be >= 0, got {cfg.frame_weight}")
+    if not (cfg.hard_weight >= 1 and math.isfinite(cfg.hard_weight)):
+        raise InvalidInputError(f"hard_weight must be >= 1, got {cfg.hard_weight}")
     if cfg.val_magnitude not in MAGNITUDES:
         raise InvalidInputError(f"val_magnitude must be one of {', '.join(MAGNITUDES)}, got "
                                 f"{cfg.val_magnitude!r}")
@@ -350,7 +371,16 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
             loss = loss + cfg.frame_weight * fl
         return loss
 
-    sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start)
+    item_weights = None
+    if cfg.hard_weight != 1.0:
+        hard = train_ds.hard_items()
+        item_weights = np.where(hard, cfg.hard_weight, 1.0)
+        if main and cfg.show_progress:
+            share = float(item_weights[hard].sum() / item_weights.sum())
+            print(f"hard items: {int(hard.sum())} of {len(hard)}, "
+                  f"{100 * share:.0f} % of the batches at weight {cfg.hard_weight:g}")
+    sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start,
+                            item_weights)
     loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
                         persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
 
