@@ -243,3 +243,61 @@ def test_validation_decodes_with_the_chosen_magnitude(data: Path, tmp_path: Path
     assert seen and set(seen) == {"geometric"} and s["best"] is not None
     with pytest.raises(Exception, match="val_magnitude"):
         train(_cfg(data, tmp_path / "bad", 2, val_magnitude="loud"))
+
+
+def test_hard_items_are_light_contacts_and_hovers_near_the_surface(tmp_path: Path) -> None:
+    import numpy as np
+    from vpec_vpecnet.dataset import PressureCrops
+    from vpecnet_synthetic import H, W, _cal
+
+    from vpec_skills.data.sequence import SequenceWriter
+
+    light = np.zeros((105, 185))
+    light[50:53, 90:93] = 10.0
+    hard = np.zeros((105, 185))
+    hard[40:64, 80:104] = 40.0
+    frames = [
+        ({"force_n": 0.5}, light, True),
+        ({"force_n": 2.0}, hard, False),
+        ({"force_n": 0.0, "tips_m": [[0.1, 0.05, 0.002]]}, np.zeros((105, 185)), True),
+        ({"force_n": 0.0, "tips_m": [[0.1, 0.05, 0.02]]}, np.zeros((105, 185)), False),
+        ({"force_n": 0.0}, np.zeros((105, 185)), False),
+        ({}, light, True),
+        ({}, hard, False),
+    ]
+    with SequenceWriter(tmp_path / "s", [_cal(), _cal()], "tendon") as w:
+        for t, (info, p, _) in enumerate(frames):
+            w.add([np.full((H, W, 3), 200, np.uint8)] * 2, p, 0.1 * t, info=info)
+    ds = PressureCrops([tmp_path / "s"], (64, 48), "tendon")
+    flags = ds.hard_items()
+    assert flags.tolist() == [want for *_, want in frames for _ in range(2)]
+    assert not ds.hard_items(light_force_n=0.1, hover_m=0.001).any()
+
+
+def test_weighted_batches_draw_items_in_proportion_to_their_weight() -> None:
+    import numpy as np
+    from vpec_vpecnet.train import RandomBatches
+
+    from vpec_skills.errors import InvalidInputError
+
+    w = np.ones(10)
+    w[0] = 9.0
+    drawn = np.concatenate(list(RandomBatches(10, 50, 40, seed=1, weights=w)))
+    assert abs(float((drawn == 0).mean()) - 0.5) < 0.05
+    uniform = np.concatenate(list(RandomBatches(10, 50, 40, seed=1)))
+    assert abs(float((uniform == 0).mean()) - 0.1) < 0.03
+    again = list(RandomBatches(10, 50, 40, seed=1, weights=w, start=30))
+    assert again == list(RandomBatches(10, 50, 40, seed=1, weights=w))[30:]
+    for bad in (np.zeros(10), -w, w[:5], np.full(10, np.nan)):
+        with pytest.raises(InvalidInputError, match="batch weights"):
+            RandomBatches(10, 4, 2, seed=0, weights=bad)
+
+
+def test_training_with_hard_frames_weighted_runs_and_refuses_weights_below_1(
+        data: Path, tmp_path: Path) -> None:
+    res = train(_cfg(data, tmp_path / "run", 6, hard_weight=4.0))
+    assert res["steps"] == 6
+    state = torch.load(tmp_path / "run" / "last.pt", weights_only=True)
+    assert state["train_config"]["hard_weight"] == 4.0
+    with pytest.raises(Exception, match="hard_weight"):
+        train(_cfg(data, tmp_path / "bad", 2, hard_weight=0.5))
