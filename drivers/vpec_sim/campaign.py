@@ -407,6 +407,10 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         raise InvalidInputError("--sequences and --frames must be positive")
     if not 0.0 <= cfg.test_fraction <= 1.0:
         raise InvalidInputError("test_fraction must lie in [0, 1]")
+    if not (16 <= cfg.width <= 1920 and 16 <= cfg.height <= 1200):
+        raise InvalidInputError(
+            f"--width/--height must be within 16-1920 x 16-1200 px, got {cfg.width} x {cfg.height}"
+        )
     if cfg.surface not in SENSOR_LOOKS:
         raise InvalidInputError(
             f"--surface must be one of {', '.join(SENSOR_LOOKS)}, got {cfg.surface!r}"
@@ -568,6 +572,8 @@ class DataCommand(Command):
         s.add_argument("--frames", type=int, default=30, help="time steps per sequence")
         s.add_argument("--stride", type=int, default=3, help="ticks (1/30 s) between frames")
         s.add_argument("--cameras", type=int, default=4, choices=(1, 2, 3, 4))
+        s.add_argument("--width", type=int, default=480, help="camera image width (px)")
+        s.add_argument("--height", type=int, default=384, help="camera image height (px)")
         s.add_argument("--workers", type=int, default=1)
         s.add_argument("--seed", type=int, default=0)
         s.add_argument("--test-fraction", type=float, default=0.2)
@@ -601,6 +607,8 @@ class DataCommand(Command):
             frames=args.frames,
             stride=args.stride,
             cameras=args.cameras,
+            width=args.width,
+            height=args.height,
             workers=args.workers,
             seed=args.seed,
             test_fraction=args.test_fraction,
