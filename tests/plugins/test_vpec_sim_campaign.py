@@ -148,3 +148,30 @@ def test_high_approach_starts_the_gripper_high(tmp_path: Path) -> None:
     assert all(t.shape == (2, 3) for t in tips)
     assert 0.035 < tips[0][:, 2].min() < 0.055
     assert tips[first][:, 2].min() < 0.004
+
+
+def test_cameras_record_at_the_chosen_size_with_matching_calibration(tmp_path: Path) -> None:
+    sizes = {}
+    for w, h in ((480, 384), (960, 768)):
+        cfg = CampaignConfig(out=str(tmp_path / f"c{w}"), grippers=["tendon"], sequences=1,
+                             frames=2, cameras=1, width=w, height=h, show_progress=False,
+                             test_fraction=1.0)
+        run_campaign(cfg)
+        r = SequenceReader(next((tmp_path / f"c{w}" / "tendon").glob("000_*")))
+        f = r.frame(0, 0)
+        assert f.image.shape == (h, w, 3)
+        sizes[w] = f.homography
+    from vpec_skills.pressure import apply_homography
+
+    corners = np.array([[0.0, 0.0], [0.2, 0.1], [0.1, 0.05]])
+    small = apply_homography(sizes[480], corners)
+    large = apply_homography(sizes[960], corners)
+    assert np.allclose(large, 2 * small, atol=1.0), "the same view at twice the pixels"
+
+
+@pytest.mark.parametrize(("w", "h"), [(8, 384), (480, 2000), (4000, 384)])
+def test_bad_camera_sizes_are_refused_by_name(tmp_path: Path, w: int, h: int) -> None:
+    with pytest.raises(InvalidInputError, match="--width/--height"):
+        run_campaign(CampaignConfig(out=str(tmp_path / "c"), width=w, height=h,
+                                    show_progress=False))
+    assert not (tmp_path / "c").exists()
