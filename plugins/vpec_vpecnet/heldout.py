@@ -23,6 +23,10 @@ FRESH_CAMERAS = 4
 """Every camera of the rig, as the paper's held-out set."""
 FRESH_FRAMES = 480
 """Frames per gripper: 5 time steps of each sequence from each camera."""
+FRESH_IMAGE_SIZE = (960, 768)
+"""Camera image (width, height) of the fresh frames: the test-time crop then spans about 620-730
+camera pixels, more than any light input reads (at the campaign's default 480 x 384 it spans
+310-370, under a 400 x 320 input; the paper's cameras recorded 1920 x 1080)."""
 SPAN_TICKS = 90
 """Control ticks (30 Hz) the time steps of a sequence spread over: 3 s, a campaign's default
 30 time steps at a stride of 3."""
@@ -54,6 +58,7 @@ def fresh_heldout(
     seed: int = FRESH_SEED,
     stride: int | None = None,
     workers: int = 1,
+    image_size: tuple[int, int] = FRESH_IMAGE_SIZE,
     **look: Any,
 ) -> Path:
     """Simulate held-out sequences under ``root`` (all of them in the test split).
@@ -68,6 +73,7 @@ def fresh_heldout(
         stride: control ticks between time steps (default: ``frames`` spread over
             :data:`SPAN_TICKS`).
         workers: parallel recording processes.
+        image_size: the cameras' image (width, height).
         look: the campaign's height and surface settings (``approach_m``, ``hover_m``,
             ``surface``).
 
@@ -85,7 +91,8 @@ def fresh_heldout(
     if stride is None:
         stride = spread_stride(frames)
     cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
-                         stride=stride, cameras=FRESH_CAMERAS, workers=workers, seed=seed,
+                         stride=stride, cameras=FRESH_CAMERAS, width=int(image_size[0]),
+                         height=int(image_size[1]), workers=workers, seed=seed,
                          test_fraction=1.0, show_progress=False, **look)
     run_campaign(cfg)
     return root

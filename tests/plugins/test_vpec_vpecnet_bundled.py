@@ -20,13 +20,7 @@ FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
 these frames with their tuned decoding (docs/estimation.md), and far above a blind model
 (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
-SHORT_OF_TABLE_I = {
-    "pneumatic": "the bundled pneumatic light model reaches Table I's IoUs on every draw "
-                 "measured, but its temporal accuracy (95.6% on this draw) averages 93.3% over "
-                 "eight unseen seeds' draws (90.8-95.0%; docs/estimation.md), short of 95.1%: "
-                 "it misses most touches under 0.5 N (`vpec evaluate --by-force`); "
-                 "this draw passing shows as XPASS.",
-}
+SHORT_OF_TABLE_I: dict[str, str] = {}
 """Grippers whose bundled model is known to fall short of Table I, and why."""
 
 _cache: dict[str, dict[str, float]] = {}

@@ -8,6 +8,7 @@ import pytest
 from vpec_vpecnet.heldout import (
     FRESH_CAMERAS,
     FRESH_FRAMES,
+    FRESH_IMAGE_SIZE,
     FRESH_SEQUENCES,
     MIN_STRIDE,
     SPAN_TICKS,
@@ -68,3 +69,8 @@ def test_fresh_heldout_records_its_layout(tmp_path: Path) -> None:
     assert (r.num_frames, r.num_cameras) == (2, FRESH_CAMERAS)
     assert r.extra["stride_ticks"] == SPAN_TICKS // 2
     assert r.timesteps[1] - r.timesteps[0] == pytest.approx(SPAN_TICKS // 2 / 30.0, abs=1e-6)
+    assert r.frame(0, 0).image.shape == (FRESH_IMAGE_SIZE[1], FRESH_IMAGE_SIZE[0], 3)
+    small = fresh_heldout("pneumatic", tmp_path / "s", sequences=1, frames=1,
+                          image_size=(480, 384))
+    assert SequenceReader(next((small / "pneumatic").iterdir())).frame(0, 0).image.shape == (
+        384, 480, 3)
