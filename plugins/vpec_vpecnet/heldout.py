@@ -24,9 +24,10 @@ FRESH_CAMERAS = 4
 FRESH_FRAMES = 480
 """Frames per gripper: 5 time steps of each sequence from each camera."""
 FRESH_IMAGE_SIZE = (960, 768)
-"""Camera image (width, height) of the fresh frames: the test-time crop then spans about 620-730
-camera pixels, more than any light input reads (at the campaign's default 480 x 384 it spans
-310-370, under a 400 x 320 input; the paper's cameras recorded 1920 x 1080)."""
+"""Camera image (width, height) of the fresh frames: the test-time crop then spans 618-733
+camera pixels across (seed 80011's cameras), more than any light input reads (at the
+campaign's default 480 x 384 it spans 309-366, under a 400 x 320 input; the paper's cameras
+recorded 1920 x 1080)."""
 SPAN_TICKS = 90
 """Control ticks (30 Hz) the time steps of a sequence spread over: 3 s, a campaign's default
 30 time steps at a stride of 3."""
