@@ -1,0 +1,344 @@
+"""Pins what GraspSmallObject, TracePath and ProbeJacobian do, frame by frame, on the fake world.
+
+Each scenario runs one skill (success and each way out: contact lost, child failure, timeout,
+cancel, bad input, ...) and records the phase it reported after every tick, its result (status,
+reason, message, metrics, children), every command it sent and every telemetry row. The
+records are compared with ``tests/data/skills_pinned.json``, written from the code before the
+skills were rebuilt on one composition contract (issue #29), so the rebuild is shown to change
+nothing a caller sees. Floats are compared at 10 significant digits.
+
+Regenerate (only when a behaviour change is intended): ``python tests/test_skills_pinned.py``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from fake_world import FakeDriver, FakeWorld, make_context
+
+from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.skills import (
+    GraspSmallObject,
+    MakeContact,
+    ProbeJacobian,
+    Safety,
+    Skill,
+    SkillContext,
+    Status,
+    TracePath,
+    square,
+)
+from vpec_skills.types import Detection, Frame
+
+GOLDEN = Path(__file__).parent / "data" / "skills_pinned.json"
+KIN = ((1000.0, 0.0), (0.0, 1000.0))
+MAX_TICKS = 20000
+
+Hook = Callable[[Skill[Any], FakeWorld, int], None]
+
+
+def _norm(x: Any) -> Any:
+    """Floats at 10 significant digits (NaN and infinities as strings), containers recursively."""
+    if isinstance(x, bool) or x is None or isinstance(x, int | str):
+        return x
+    if isinstance(x, float):
+        return repr(x) if not math.isfinite(x) else float(f"{x:.10g}")
+    if isinstance(x, dict):
+        return {str(k): _norm(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_norm(v) for v in x]
+    if hasattr(x, "item"):
+        return _norm(x.item())
+    return str(x)
+
+
+def _digest(x: Any) -> str:
+    return hashlib.sha256(json.dumps(_norm(x), sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _runs(seq: list[Any]) -> list[list[Any]]:
+    """Run-length encoding: [[value, count], ...]."""
+    out: list[list[Any]] = []
+    for v in seq:
+        if out and out[-1][0] == v:
+            out[-1][1] += 1
+        else:
+            out.append([v, 1])
+    return out
+
+
+def _drive(
+    make: Callable[[], Skill[Any]],
+    world: FakeWorld | None = None,
+    hook: Hook | None = None,
+    before: Callable[[SkillContext], None] | None = None,
+    **world_kw: Any,
+) -> dict[str, Any]:
+    """Run a skill to its end by ticking, and record everything a caller can see."""
+    w, d, ctx = make_context(world, **world_kw)
+    if before is not None:
+        before(ctx)
+    row0, cmd0 = len(ctx.trace), len(d.commands)
+    sk = make()
+    sk.start(ctx)
+    phases = [sk.phase]
+    feedback = [sk.feedback]
+    n = 0
+    while sk.status is Status.RUNNING and n < MAX_TICKS:
+        if hook is not None:
+            hook(sk, w, n)
+        if sk.status is not Status.RUNNING:
+            break
+        sk.tick()
+        n += 1
+        phases.append(sk.phase)
+        feedback.append(sk.feedback)
+    assert sk.result is not None, "the skill did not finish"
+    return _record(sk, w, d, ctx, row0, cmd0, phases, n)
+
+
+def _record(
+    sk: Skill[Any], w: FakeWorld, d: FakeDriver, ctx: SkillContext, row0: int, cmd0: int,
+    phases: list[str], ticks: int,
+) -> dict[str, Any]:
+    r = sk.result
+    assert r is not None
+    rows = ctx.trace[row0:]
+    cmds = d.commands[cmd0:]
+    per_joint: dict[str, int] = {}
+    for kind, joint, _v in cmds:
+        per_joint[f"{kind}:{joint}"] = per_joint.get(f"{kind}:{joint}", 0) + 1
+    rec: dict[str, Any] = _norm({
+        "status": str(r.status),
+        "reason": str(r.reason),
+        "message": r.message.splitlines()[0] if r.message else r.message,
+        "metrics": r.metrics,
+        "duration": r.duration,
+        "children": [c.to_dict() for c in r.children],
+        "ticks": ticks,
+        "phases": _runs(phases),
+        "trace_phases": _runs([f"{row.get('skill')}:{row.get('phase')}" for row in rows]),
+        "trace_rows": len(rows),
+        "trace_digest": _digest(rows),
+        "result_trace_rows": len(r.trace),
+        "commands": len(cmds),
+        "commands_per_joint": dict(sorted(per_joint.items())),
+        "commands_digest": _digest(cmds),
+        "last_commands": [list(c) for c in cmds[-4:]],
+        "stops": w.stops,
+        "limits_after": d.effort_limits(),
+    })
+    return rec
+
+
+def _at_phase(phase: str, after: int = 0, then: Callable[[Skill[Any], FakeWorld], None]
+              | None = None) -> Hook:
+    """A hook that acts once, ``after`` ticks into the first time the skill reports ``phase``."""
+    state = {"seen": -1, "done": False}
+
+    def hook(sk: Skill[Any], w: FakeWorld, n: int) -> None:
+        if state["done"] or sk.phase != phase:
+            return
+        if state["seen"] < 0:
+            state["seen"] = n
+        if n - state["seen"] >= after:
+            state["done"] = True
+            assert then is not None
+            then(sk, w)
+
+    return hook
+
+
+def _lift_table(sk: Skill[Any], w: FakeWorld) -> None:
+    w.tip_length = 0.0
+
+
+def _cancel(sk: Skill[Any], w: FakeWorld) -> None:
+    sk.cancel()
+
+
+def _drop(sk: Skill[Any], w: FakeWorld) -> None:
+    w.held = False
+
+
+def _grasp(**kw: Any) -> Callable[[], Skill[Any]]:
+    args: dict[str, Any] = {"force": 2.0, "radius": 3.0, "lift_height": 0.03, "hold_time": 1.0}
+    args.update(kw)
+    return lambda: GraspSmallObject(**args)
+
+
+def _trace(**kw: Any) -> Callable[[], Skill[Any]]:
+    args: dict[str, Any] = {"waypoints": square(0.02), "units": "m", "force": 2.0,
+                            "point": "fingertips", "jacobian": KIN}
+    args.update(kw)
+    return lambda: TracePath(**args)
+
+
+def _probe(**kw: Any) -> Callable[[], Skill[Any]]:
+    args: dict[str, Any] = {"point": "fingertips", "force": 2.0}
+    args.update(kw)
+    return lambda: ProbeJacobian(**args)
+
+
+def _touch(ctx: SkillContext) -> None:
+    assert MakeContact(target_force=2.0).run(ctx).succeeded
+
+
+class _Broken(ObjectDetector):
+    """A detector that raises: the skill must end INTERNAL_ERROR with the robot stopped."""
+
+    def detect(self, frame: Frame) -> list[Detection]:
+        raise RuntimeError("detector crashed")
+
+
+class _PushingTips(FakeWorld):
+    """Closing fingertips dip toward the table, so an unpaced close overloads the lift."""
+
+    def tip_z(self) -> float:
+        return super().tip_z() - 0.6 * max(0.0, 0.030 - self.aperture)
+
+
+SCENARIOS: dict[str, Callable[[], dict[str, Any]]] = {
+    # GraspSmallObject
+    "grasp_probed": lambda: _drive(_grasp(hold_time=2.0), friction=0.8, base_scale=0.9),
+    "grasp_known_jacobian": lambda: _drive(_grasp(jacobian=KIN)),
+    "grasp_kinematic": lambda: _drive(_grasp(jacobian="kinematic", open_aperture=0.03)),
+    "grasp_no_object": lambda: _drive(_grasp(), object_xy=None),
+    "grasp_no_detector": lambda: _drive(_grasp(), detector=False),
+    "grasp_not_grasped": lambda: _drive(_grasp(jacobian=KIN), pinch_tolerance=0.0),
+    "grasp_min_aperture": lambda: _drive(_grasp(jacobian=KIN, min_held_aperture=0.02)),
+    "grasp_dropped": lambda: _drive(_grasp(jacobian=KIN, hold_time=2.0),
+                                    hook=_at_phase("hold", 5, _drop)),
+    "grasp_contact_lost_servo": lambda: _drive(_grasp(jacobian=KIN), object_xy=(0.11, 0.07),
+                                               hook=_at_phase("servo", 3, _lift_table)),
+    "grasp_contact_fails": lambda: _drive(_grasp(), tip_length=0.0),
+    "grasp_probe_fails": lambda: _drive(_grasp(), base_scale=0.0),
+    "grasp_probe_contact_lost": lambda: _drive(_grasp(), hook=_at_phase("probe", 10, _lift_table)),
+    "grasp_timeout": lambda: _drive(_grasp_timeout()),
+    "grasp_probe_timeout": lambda: _drive(lambda: GraspSmallObject(
+        safety=Safety(timeout=8.0), force=2.0, radius=3.0, hold_time=1.0)),
+    "grasp_detector_raises": lambda: _drive(lambda: GraspSmallObject(_Broken(), force=2.0)),
+    "grasp_cancel_close": lambda: _drive(_grasp(jacobian=KIN), hook=_at_phase("close", 2, _cancel)),
+    "grasp_unpaced_close": lambda: _drive(_grasp(jacobian=KIN, max_force=6.0, close_speed=None),
+                                          world=_PushingTips(grip_speed=0.2, lift_speed=0.01)),
+    # TracePath
+    "trace_closed_loop": lambda: _drive(_trace(), friction=1.0, base_scale=0.75, object_xy=None),
+    "trace_open_stream": lambda: _drive(_trace(open_loop=True), friction=1.0, base_scale=0.75,
+                                        object_xy=None),
+    "trace_open_segments": lambda: _drive(_trace(open_loop=True, open_loop_mode="segments"),
+                                          object_xy=None),
+    "trace_probed": lambda: _drive(_trace(jacobian=None), friction=1.0, base_scale=0.75,
+                                   object_xy=None),
+    "trace_kinematic_peak": lambda: _drive(_trace(jacobian="kinematic", point="peak"),
+                                           object_xy=None),
+    "trace_cop_px": lambda: _drive(_trace(point="cop", units="px",
+                                          waypoints=((0.0, 0.0), (15.0, 0.0), (15.0, 10.0))),
+                                   object_xy=None),
+    "trace_in_contact_already": lambda: _drive(_trace(), object_xy=None, before=_touch),
+    "trace_contact_lost": lambda: _drive(_trace(), object_xy=None,
+                                         hook=_at_phase("trace", 10, _lift_table)),
+    "trace_contact_fails": lambda: _drive(_trace(), object_xy=None, tip_length=0.0),
+    "trace_probe_fails": lambda: _drive(_trace(jacobian=None), object_xy=None, base_scale=0.0),
+    "trace_off_view_absolute": lambda: _drive(
+        _trace(units="px", relative=False, waypoints=((20.0, 20.0), (400.0, 20.0))),
+        object_xy=None),
+    "trace_off_view_relative": lambda: _drive(_trace(waypoints=((0.0, 0.0), (0.5, 0.0))),
+                                              object_xy=None),
+    "trace_timeout": lambda: _drive(
+        lambda: TracePath(None, Safety(timeout=3.0), waypoints=square(0.04), units="m",
+                          force=2.0, point="fingertips", jacobian=KIN), object_xy=None),
+    "trace_timeout_tracing": lambda: _drive(
+        lambda: TracePath(None, Safety(timeout=6.0), waypoints=square(0.04), units="m",
+                          force=2.0, point="fingertips", jacobian=KIN), object_xy=None),
+    "trace_probe_contact_lost": lambda: _drive(_trace(jacobian=None), object_xy=None,
+                                               hook=_at_phase("probe", 30, _lift_table)),
+    "trace_cancel": lambda: _drive(_trace(), object_xy=None, hook=_at_phase("trace", 5, _cancel)),
+    # ProbeJacobian
+    "probe_frictionless": lambda: _drive(_probe(), object_xy=None, before=_touch),
+    "probe_sticky": lambda: _drive(_probe(), object_xy=None, friction=1.0, base_scale=0.75,
+                                   before=_touch),
+    "probe_keep_force_no_return": lambda: _drive(_probe(force=None, return_to_start=False),
+                                                 object_xy=None, before=_touch),
+    "probe_fails": lambda: _drive(_probe(), object_xy=None, base_scale=0.0, before=_touch),
+    "probe_contact_lost": lambda: _drive(_probe(), object_xy=None, before=_touch,
+                                         hook=_at_phase("probe", 20, _lift_table)),
+    "probe_timeout": lambda: _drive(lambda: ProbeJacobian(None, Safety(timeout=1.0),
+                                                          point="fingertips", force=2.0),
+                                    object_xy=None, before=_touch),
+    "probe_missing_joint": lambda: _drive(_probe(joints=("elbow", "arm")), object_xy=None,
+                                          before=_touch),
+    "probe_bad_point": lambda: _drive(_probe(point="middle"), object_xy=None),
+    "probe_cancel": lambda: _drive(_probe(), object_xy=None, before=_touch,
+                                   hook=_at_phase("probe", 15, _cancel)),
+}
+
+
+def _grasp_timeout() -> Callable[[], Skill[Any]]:
+    return lambda: GraspSmallObject(safety=Safety(timeout=4.0), force=2.0, radius=3.0,
+                                    jacobian=KIN, hold_time=5.0)
+
+
+EXPECT = {
+    "grasp_probed": "OK", "grasp_known_jacobian": "OK", "grasp_kinematic": "OK",
+    "grasp_no_object": "NO_OBJECT", "grasp_no_detector": "BAD_INPUT",
+    "grasp_not_grasped": "NOT_GRASPED", "grasp_min_aperture": "NOT_GRASPED",
+    "grasp_dropped": "DROPPED", "grasp_contact_lost_servo": "CONTACT_LOST",
+    "grasp_contact_fails": "NO_CONTACT", "grasp_probe_fails": "JACOBIAN",
+    "grasp_probe_contact_lost": "CONTACT_LOST", "grasp_timeout": "TIMEOUT",
+    "grasp_probe_timeout": "TIMEOUT", "grasp_detector_raises": "INTERNAL_ERROR",
+    "grasp_cancel_close": "CANCELLED", "grasp_unpaced_close": "EFFORT_LIMIT",
+    "trace_closed_loop": "OK", "trace_open_stream": "OK", "trace_open_segments": "OK",
+    "trace_probed": "OK", "trace_kinematic_peak": "OK", "trace_cop_px": "OK",
+    "trace_in_contact_already": "OK", "trace_contact_lost": "CONTACT_LOST",
+    "trace_contact_fails": "NO_CONTACT", "trace_probe_fails": "JACOBIAN",
+    "trace_off_view_absolute": "BAD_INPUT", "trace_off_view_relative": "BAD_INPUT",
+    "trace_timeout": "TIMEOUT", "trace_timeout_tracing": "TIMEOUT",
+    "trace_probe_contact_lost": "CONTACT_LOST", "trace_cancel": "CANCELLED",
+    "probe_frictionless": "OK", "probe_sticky": "OK", "probe_keep_force_no_return": "OK",
+    "probe_fails": "JACOBIAN", "probe_contact_lost": "CONTACT_LOST", "probe_timeout": "TIMEOUT",
+    "probe_missing_joint": "DRIVER_ERROR", "probe_bad_point": "BAD_INPUT",
+    "probe_cancel": "CANCELLED",
+}
+"""The reason each scenario must end with (checked before the golden record)."""
+
+
+def _golden() -> dict[str, Any]:
+    if not GOLDEN.exists():
+        pytest.skip(f"{GOLDEN} missing; regenerate with python {__file__}")
+    data: dict[str, Any] = json.loads(GOLDEN.read_text())
+    return data
+
+
+def test_every_scenario_has_an_expected_reason() -> None:
+    assert set(EXPECT) == set(SCENARIOS)
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_behaviour_is_pinned(name: str) -> None:
+    got = SCENARIOS[name]()
+    assert got["reason"] == EXPECT[name], got["message"]
+    assert got["stops"] >= 1, "the robot was not stopped on the way out"
+    want = _golden()[name]
+    for key in want:
+        assert got[key] == want[key], f"{name}: {key} changed"
+    assert set(got) == set(want)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).parent))
+    only = set(sys.argv[1:])
+    out = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
+    for n, fn in SCENARIOS.items():
+        if only and n not in only:
+            continue
+        out[n] = fn()
+        print(n, out[n]["status"], out[n]["reason"], out[n]["ticks"], out[n]["phases"][:12])
+    GOLDEN.parent.mkdir(exist_ok=True)
+    GOLDEN.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
