@@ -1,0 +1,219 @@
+"""The shared :class:`SkillContext` and the :class:`Observation` one control step produces.
+
+``SkillContext.step()`` reads a frame, estimates pressure, filters it, reads the robot (and ground
+truth where the driver has it) and appends the step's telemetry row to ``trace``.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.filters import PressureFilter
+from vpec_skills.interfaces import (
+    Camera,
+    GroundTruthSource,
+    ObjectDetector,
+    PressureEstimator,
+    RobotDriver,
+)
+from vpec_skills.types import (
+    FloatArray,
+    Frame,
+    GroundTruth,
+    PressureImage,
+    PressureState,
+    RobotState,
+)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Everything one control step knows: the frame, its pressure, filtered state, robot, truth."""
+
+    index: int
+    t: float
+    dt: float
+    frame: Frame
+    pressure: PressureImage | None
+    state: PressureState
+    robot: RobotState
+    truth: GroundTruth | None
+    frozen_frames: int = 0
+    identical_frames: int = 0
+
+
+Observer = Callable[[Observation, dict[str, Any]], None]
+
+
+MOVED_M = 5e-4
+"""Lift, arm or base travel (m) that must change the image: more while it stays identical
+means the camera is frozen."""
+
+
+def travel(before: dict[str, float] | None, now: dict[str, float]) -> float:
+    """Largest lift, arm or base displacement (m) between two sets of joint positions."""
+    if before is None:
+        return 0.0
+    return max(
+        (abs(now[j] - before[j]) for j in ("lift", "arm", "base") if j in now and j in before),
+        default=0.0,
+    )
+
+
+def joint_positions(obs: Observation, joints: Sequence[str]) -> FloatArray:
+    """The positions of ``joints`` as a vector; a clear error if the driver lacks one."""
+    try:
+        return np.array([obs.robot.positions[j] for j in joints], dtype=np.float64)
+    except KeyError as exc:
+        raise InvalidInputError(f"the driver reports no {exc.args[0]!r} position") from None
+
+
+def _unusable(pimg: PressureImage, frame: Frame) -> str | None:
+    """Why an estimate cannot be used as a measurement (None if it can)."""
+    w, h = frame.size
+    if pimg.pressure.shape != (h, w):
+        return f"estimate shape {pimg.pressure.shape} differs from the frame's {(h, w)}"
+    if not np.isfinite(pimg.pressure).all():
+        return "estimate contains NaN or infinite pressure"
+    return None
+
+
+class SkillContext:
+    """What skills share: driver, camera, estimator, detector and the pressure filter.
+
+    ``step()`` is the one control step: read a frame (advances the lock-step sim), estimate
+    pressure (an estimator failure is a dropped frame: the filter predicts only), update the
+    filter, read the robot and, where the driver offers it, ground truth. Telemetry rows go to
+    ``trace``; observers (e.g. a video writer) see each row after the skill has filled it.
+    """
+
+    def __init__(
+        self,
+        driver: RobotDriver,
+        camera: Camera,
+        estimator: PressureEstimator,
+        detector: ObjectDetector | None = None,
+        filter: PressureFilter | None = None,
+        ground_truth: bool = True,
+    ) -> None:
+        self.driver = driver
+        self.camera = camera
+        self.estimator = estimator
+        self.detector = detector
+        self.filter = filter or PressureFilter()
+        self.truth_source: GroundTruthSource | None = (
+            driver if ground_truth and isinstance(driver, GroundTruthSource) else None
+        )
+        self.trace: list[dict[str, Any]] = []
+        self.observers: list[Observer] = []
+        self.last: Observation | None = None
+        self.estimator_errors = 0
+        self.last_estimator_error: str | None = None
+        self._index = 0
+        self._frozen = 0
+        self._digest: int | None = None
+        self._identical = 0
+        self._pose_at_change: dict[str, float] | None = None
+        self._pending: dict[str, Any] | None = None
+
+    def step(self) -> Observation:
+        """Run one control step and return its observation."""
+        self._flush()
+        frame = self.camera.read()
+        prev = self.last.t if self.last is not None else None
+        t = frame.timestamp
+        digest = zlib.crc32(np.ascontiguousarray(frame.image).data)
+        same_image = digest == self._digest
+        self._digest = digest
+        if prev is not None and t <= prev:
+            self._frozen += 1
+            t = prev
+        else:
+            self._frozen = 0
+        try:
+            pimg: PressureImage | None = self.estimator.estimate(frame)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except Exception as exc:
+            pimg = None
+            self.estimator_errors += 1
+            self.last_estimator_error = f"{type(exc).__name__}: {exc}"
+        why = _unusable(pimg, frame) if pimg is not None else None
+        if why is not None:
+            pimg = None
+            self.estimator_errors += 1
+            self.last_estimator_error = why
+        if self._frozen:
+            pimg = None
+        state = self.filter.update(pimg, t)
+        robot = self.driver.state()
+        self._identical = self._identical + 1 if same_image else 0
+        if not same_image or self._pose_at_change is None:
+            self._pose_at_change = dict(robot.positions)
+        moved = travel(self._pose_at_change, robot.positions) > MOVED_M
+        truth = self.truth_source.ground_truth() if self.truth_source is not None else None
+        obs = Observation(
+            index=self._index,
+            t=t,
+            dt=0.0 if prev is None else t - prev,
+            frame=frame,
+            pressure=pimg,
+            state=state,
+            robot=robot,
+            truth=truth,
+            frozen_frames=self._frozen,
+            identical_frames=self._identical if moved else 0,
+        )
+        self._index += 1
+        self.last = obs
+        self._pending = self._base_row(obs)
+        self.trace.append(self._pending)
+        return obs
+
+    def annotate(self, **values: Any) -> None:
+        """Add values (phase, targets, ...) to the telemetry row of the current step."""
+        if self._pending is not None:
+            self._pending.update(values)
+
+    def flush(self) -> None:
+        """Hand the current row to the observers (done automatically before the next step)."""
+        self._flush()
+
+    def _flush(self) -> None:
+        if self._pending is not None and self.last is not None:
+            row, self._pending = self._pending, None
+            for ob in self.observers:
+                ob(self.last, row)
+
+    @staticmethod
+    def _base_row(obs: Observation) -> dict[str, Any]:
+        s, r = obs.state, obs.robot
+        row: dict[str, Any] = {
+            "t": obs.t,
+            "force": s.force,
+            "raw_force": None if math.isnan(s.raw_force) else s.raw_force,
+            "force_rate": s.force_rate,
+            "contact": s.contact,
+            "peak_u": s.peak_max[0] if s.peak_max else None,
+            "peak_v": s.peak_max[1] if s.peak_max else None,
+        }
+        tip = s.fingertip_mean
+        row["tips_u"], row["tips_v"] = (tip if tip else (None, None))
+        row["cop_u"], row["cop_v"] = (s.cop if s.cop else (None, None))
+        for j in ("lift", "arm", "base", "gripper"):
+            row[j] = r.positions.get(j)
+        for j in ("lift", "arm", "base", "gripper"):
+            row[f"{j}_effort"] = r.efforts.get(j)
+        row["faults"] = ",".join(sorted(r.faults))
+        if obs.truth is not None:
+            row["gt_force"] = obs.truth.force
+            cop = obs.truth.cop
+            row["gt_cop_x"], row["gt_cop_y"] = (cop if cop else (None, None))
+        return row

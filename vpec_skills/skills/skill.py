@@ -1,0 +1,378 @@
+"""The :class:`Skill` base class: lifecycle, safety guard, stop-on-every-exit, composition.
+
+A skill is driven either by ``run(ctx)`` (blocks, returns a :class:`SkillResult`) or by
+``start(ctx)`` then ``tick()`` until it stops returning ``Status.RUNNING`` (one camera frame per
+tick, never blocking longer), with ``cancel()`` at any time (idempotent, safe when idle).
+
+Composition, one contract for every skill: a skill with phases names them in an enum and maps
+each to its control step in :meth:`Skill.phase_handlers`; ``_step`` calls :meth:`Skill.step_phase`
+and a handler moves on with :meth:`Skill.enter`. A parent starts a child on the same context with
+:meth:`Skill.start_child` and steps it on the parent's own observation with
+:meth:`Skill.run_child`, which says whether the child is running, succeeded or failed (a
+:class:`~vpec_skills.skills.compose.ChildStep` carrying its result), so one frame drives both.
+
+Every way out of a running skill - success, failure, timeout, safety stop, cancel, an exception,
+KeyboardInterrupt - stops the robot and restores the effort limits it found.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+import dataclasses
+import math
+import traceback
+from collections.abc import Mapping
+from typing import Any, ClassVar, Generic, TypeVar
+
+from vpec_skills.errors import (
+    CameraError,
+    DriverFault,
+    EffortLimitError,
+    InvalidInputError,
+    SafetyStop,
+    VpecError,
+)
+from vpec_skills.skills.compose import ChildStep, PhaseHandler
+from vpec_skills.skills.context import Observation, SkillContext
+from vpec_skills.skills.result import Metric, Outcome, Reason, SkillResult, Status
+from vpec_skills.skills.safety import Safety, call_with_timeout, lift_effort_limit
+from vpec_skills.types import Joint
+
+P = TypeVar("P")
+S = TypeVar("S", bound="Skill[Any]")
+
+
+class Skill(abc.ABC, Generic[P]):
+    """Base of every skill: lifecycle, safety guard, stop-on-every-exit and the result.
+
+    Subclasses set ``name`` and ``Params`` (a frozen dataclass), implement ``_begin`` (first
+    setup, may raise InvalidInputError) and ``_step(obs)`` (one control step; return None to
+    keep running, or :func:`succeed` / :func:`fail`), and may add ``_metrics``. A skill in
+    phases also returns its dispatch table from ``phase_handlers``; one with sub-skills runs
+    them with ``start_child`` and ``run_child`` (see the module doc).
+    """
+
+    name: ClassVar[str] = "skill"
+    Params: ClassVar[type]
+
+    def __init__(self, params: P | None = None, safety: Safety | None = None, **kwargs: Any):
+        if params is not None and kwargs:
+            raise InvalidInputError("pass either a params dataclass or keyword parameters")
+        if params is None:
+            names = {f.name for f in dataclasses.fields(self.Params)}
+            unknown = set(kwargs) - names
+            if unknown:
+                raise InvalidInputError(
+                    f"{type(self).__name__} has no parameter(s) {sorted(unknown)}; "
+                    f"parameters: {sorted(names)}"
+                )
+            params = self.Params(**kwargs)
+        self.params: P = params
+        self.safety = safety or Safety()
+        self._status = Status.IDLE
+        self._result: SkillResult | None = None
+        self.ctx: SkillContext | None = None
+        self._t0: float | None = None
+        self._t_last: float | None = None
+        self._row0 = 0
+        self._saved_limits: dict[str, float] = {}
+        self._in_tick = False
+        self._cancel_requested = False
+        self.children: list[Skill[Any]] = []
+        self.phase = "idle"
+        self._phase_t0 = 0.0
+        self._handlers: dict[str, PhaseHandler] = {}
+        self.metrics: dict[str, Metric] = {}
+
+    @property
+    def status(self) -> Status:
+        """The current status."""
+        return self._status
+
+    @property
+    def result(self) -> SkillResult | None:
+        """The result once the skill has finished, else None."""
+        return self._result
+
+    @property
+    def feedback(self) -> str:
+        """A short line on what it is doing (for a behaviour tree's feedback_message)."""
+        return f"{self.name}: {self.phase}"
+
+    def start(self, ctx: SkillContext) -> None:
+        """Begin on ``ctx``: set effort limits and prepare; the first tick reads the first frame."""
+        if self._status is Status.RUNNING:
+            raise InvalidInputError(f"{self.name} is already running; cancel it first")
+        self.ctx = ctx
+        self._status = Status.RUNNING
+        self._result = None
+        self._t0 = self._t_last = None
+        self._row0 = len(ctx.trace)
+        self._cancel_requested = False
+        self.children = []
+        self.metrics = {}
+        self.phase = "start"
+        self._phase_t0 = 0.0
+        self._handlers = dict(self.phase_handlers())
+        try:
+            self._apply_limits()
+            self._begin()
+        except InvalidInputError as exc:
+            self._finish(Status.FAILED, Reason.BAD_INPUT, str(exc))
+        except DriverFault as exc:
+            self._finish(Status.FAILED, self._fault_reason(exc), str(exc))
+
+    def tick(self) -> Status:
+        """One control step: read a frame, update, command. Returns the status after it."""
+        if self._status is not Status.RUNNING or self.ctx is None:
+            return self._status
+        self._in_tick = True
+        try:
+            obs = self.ctx.step()
+            self.advance(obs)
+            self.ctx.flush()
+        except CameraError as exc:
+            self._finish(Status.FAILED, Reason.CAMERA_ERROR, f"camera failed: {exc}")
+        except DriverFault as exc:
+            self._finish(Status.FAILED, self._fault_reason(exc), str(exc))
+        except VpecError as exc:
+            self._finish(Status.FAILED, Reason.DRIVER_ERROR, f"{type(exc).__name__}: {exc}")
+        except KeyboardInterrupt:
+            self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted (Ctrl-C)")
+            raise
+        except Exception as exc:
+            tb = traceback.format_exc(limit=3)
+            self._finish(Status.FAILED, Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}\n{tb}")
+        finally:
+            self._in_tick = False
+        if self._cancel_requested and self._status is Status.RUNNING:
+            self._finish(Status.CANCELLED, Reason.CANCELLED, "cancelled")
+        return self._status
+
+    def advance(self, obs: Observation) -> Status:
+        """Run this skill's control step on an observation someone else read (composition)."""
+        if self._status is not Status.RUNNING:
+            return self._status
+        if self._t0 is None:
+            self._t0 = obs.t
+        self._t_last = obs.t
+        try:
+            self._guard(obs)
+            out = self._step(obs)
+            if self.ctx is not None:
+                self.ctx.annotate(skill=self.name, phase=self.phase)
+            if out is not None:
+                self._finish(out.status, out.reason, out.message)
+        except SafetyStop as exc:
+            self._finish(Status.FAILED, Reason(exc.reason), str(exc))
+        except DriverFault as exc:
+            self._finish(Status.FAILED, self._fault_reason(exc), str(exc))
+        except CameraError as exc:
+            self._finish(Status.FAILED, Reason.CAMERA_ERROR, str(exc))
+        except InvalidInputError as exc:
+            self._finish(Status.FAILED, Reason.BAD_INPUT, str(exc))
+        except KeyboardInterrupt:
+            self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted (Ctrl-C)")
+            raise
+        except VpecError as exc:
+            self._finish(Status.FAILED, Reason.DRIVER_ERROR, f"{type(exc).__name__}: {exc}")
+        except Exception as exc:
+            tb = traceback.format_exc(limit=3)
+            self._finish(Status.FAILED, Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}\n{tb}")
+        return self._status
+
+    def cancel(self) -> None:
+        """Stop now and end CANCELLED. Idempotent; does nothing when idle or finished."""
+        if self._status is not Status.RUNNING:
+            return
+        if self._in_tick:
+            self._cancel_requested = True
+            return
+        self._finish(Status.CANCELLED, Reason.CANCELLED, "cancelled")
+
+    def run(self, ctx: SkillContext) -> SkillResult:
+        """Start and tick until done; always returns a result (re-raises KeyboardInterrupt)."""
+        self.start(ctx)
+        try:
+            while self.tick() is Status.RUNNING:
+                pass
+        finally:
+            if self._status is Status.RUNNING:
+                self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted")
+        assert self._result is not None
+        return self._result
+
+    def start_child(self, child: S) -> S:
+        """Start a sub-skill on the same context; step it with :meth:`run_child`."""
+        assert self.ctx is not None
+        self.children.append(child)
+        child.start(self.ctx)
+        return child
+
+    def run_child(self, child: Skill[Any], obs: Observation) -> ChildStep:
+        """Run one step of ``child`` (started with :meth:`start_child`) on this step's ``obs``.
+
+        The answer says whether it is running, succeeded or failed; on failure its ``outcome``
+        is what this skill's step returns to end with the child's status and reason.
+        """
+        status = child.advance(obs)
+        if status is Status.RUNNING:
+            return ChildStep(status)
+        res = child.result
+        assert res is not None
+        if status is Status.SUCCEEDED:
+            return ChildStep(status, res)
+        return ChildStep(status, res, Outcome(status, res.reason, f"{child.name}: {res.message}"))
+
+    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
+        """The dispatch table of a skill in phases: phase (a StrEnum member) -> its step.
+
+        Read once at each start; a skill without phases keeps the default, an empty table.
+        """
+        return {}
+
+    def enter(self, phase: str) -> None:
+        """Move to ``phase`` and restart the phase clock (:attr:`phase_time`)."""
+        self.phase = str(phase)
+        self._phase_t0 = self.elapsed
+
+    @property
+    def phase_time(self) -> float:
+        """Frame time since the current phase was entered (s)."""
+        return self.elapsed - self._phase_t0
+
+    def step_phase(self, obs: Observation) -> Outcome | None:
+        """Run the current phase's handler from :meth:`phase_handlers` on ``obs``."""
+        handler = self._handlers.get(self.phase)
+        if handler is None:
+            raise RuntimeError(f"{self.name} has no handler for phase {self.phase!r}")
+        return handler(obs)
+
+    @property
+    def elapsed(self) -> float:
+        """Frame time since this skill's first frame (s)."""
+        if self._t0 is None or self._t_last is None:
+            return 0.0
+        return self._t_last - self._t0
+
+    @abc.abstractmethod
+    def _begin(self) -> None:
+        """Prepare (validate inputs, remember start positions); no frame has been read yet."""
+
+    @abc.abstractmethod
+    def _step(self, obs: Observation) -> Outcome | None:
+        """One control step."""
+
+    def _metrics(self) -> dict[str, Metric]:
+        """Final metrics (default: whatever the skill put in ``self.metrics``)."""
+        return dict(self.metrics)
+
+    def _guard(self, obs: Observation) -> None:
+        s = self.safety
+        faults = obs.robot.faults
+        if faults:
+            effort = sorted(f for f in faults if "effort" in f)
+            if effort:
+                raise SafetyStop(Reason.EFFORT_LIMIT, f"effort limit tripped: {', '.join(effort)}")
+            raise SafetyStop(Reason.DRIVER_ERROR, f"driver faults: {', '.join(sorted(faults))}")
+        peak = max(obs.state.force, 0.0 if math.isnan(obs.state.raw_force) else obs.state.raw_force)
+        if peak > s.max_force:
+            raise SafetyStop(
+                Reason.FORCE_LIMIT, f"force {peak:.2f} N passed the ceiling of {s.max_force:.2f} N"
+            )
+        if self.elapsed > s.timeout:
+            raise SafetyStop(
+                Reason.TIMEOUT, f"{self.name} took longer than {s.timeout:.1f} s of frame time"
+            )
+        if obs.frozen_frames >= s.max_frozen_frames:
+            raise SafetyStop(
+                Reason.STALE_ESTIMATE,
+                f"frame timestamps stopped advancing for {obs.frozen_frames} frames",
+            )
+        if s.max_identical_frames is not None and obs.identical_frames >= s.max_identical_frames:
+            raise SafetyStop(
+                Reason.STALE_ESTIMATE,
+                f"the camera repeated the same image for {obs.identical_frames} frames (frozen)",
+            )
+        if obs.state.frame_age > s.stale_after:
+            extra = ""
+            if self.ctx is not None and self.ctx.last_estimator_error:
+                extra = f" (last estimator error: {self.ctx.last_estimator_error})"
+            raise SafetyStop(
+                Reason.STALE_ESTIMATE,
+                f"no pressure estimate for {obs.state.frame_age:.2f} s{extra}",
+            )
+
+    @staticmethod
+    def _fault_reason(exc: DriverFault) -> Reason:
+        if isinstance(exc, EffortLimitError) or any("effort" in f for f in exc.flags):
+            return Reason.EFFORT_LIMIT
+        return Reason.DRIVER_ERROR
+
+    def _apply_limits(self) -> None:
+        assert self.ctx is not None
+        drv = self.ctx.driver
+        self._saved_limits = dict(drv.effort_limits())
+        limits = dict(self.safety.effort_limits)
+        if self.safety.lift_from_force and "lift" in limits:
+            limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"])
+        for joint, frac in limits.items():
+            if joint in self._saved_limits:
+                drv.set_effort_limit(joint, min(frac, self._saved_limits[joint]))  # type: ignore[arg-type]
+
+    def _restore_limits(self) -> None:
+        if self.ctx is None:
+            return
+        for joint, frac in self._saved_limits.items():
+            with contextlib.suppress(Exception):
+                self.ctx.driver.set_effort_limit(joint, frac)  # type: ignore[arg-type]
+
+    def _finish(self, status: Status, reason: Reason, message: str) -> None:
+        if self._status is not Status.RUNNING:
+            return
+        self._status = status
+        for ch in self.children:
+            if ch.status is Status.RUNNING:
+                ch.cancel()
+        stop_error = self._stop_robot()
+        if stop_error and status is Status.SUCCEEDED:
+            status, reason = Status.FAILED, Reason.DRIVER_ERROR
+            message = f"{message}; but stopping the robot failed: {stop_error}"
+            self._status = status
+        self._restore_limits()
+        try:
+            metrics = self._metrics()
+        except Exception as exc:
+            metrics = {"metrics_error": f"{type(exc).__name__}: {exc}"}
+        trace = self.ctx.trace[self._row0 :] if self.ctx is not None else []
+        self.phase = str(status).lower()
+        self._result = SkillResult(
+            skill=self.name,
+            status=status,
+            reason=reason,
+            message=message,
+            metrics=metrics,
+            trace=trace,
+            duration=self.elapsed,
+            children=[c.result for c in self.children if c.result is not None],
+        )
+
+    def _stop_robot(self) -> str | None:
+        if self.ctx is None:
+            return None
+        try:
+            call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout)
+        except Exception as exc:
+            return f"{type(exc).__name__}: {exc}"
+        return None
+
+    def command(self, joint: Joint, value: float) -> None:
+        """Move ``joint`` to ``value`` within the driver's limits."""
+        assert self.ctx is not None
+        drv = self.ctx.driver
+        lo, hi = drv.joint_limits().get(joint, (-math.inf, math.inf))
+        target = float(min(max(value, lo), hi))
+        call_with_timeout(
+            f"move_to({joint})", lambda: drv.move_to(joint, target), self.safety.call_timeout
+        )
