@@ -7,6 +7,11 @@ records are compared with ``tests/data/skills_pinned.json``, written from the co
 skills were rebuilt on one composition contract (issue #29), so the rebuild is shown to change
 nothing a caller sees. Floats are compared at 10 significant digits.
 
+One change is deliberate: ProbeJacobian used to report a single phase, "probe", for its two
+measurements; it now names them (``measure_at_rest``, ``measure_moved``). The records map those
+names back to "probe" (:func:`_old_label`), so everything else is still compared as it was, and
+:func:`test_probe_phases_name_its_measurements` checks the new names.
+
 Regenerate (only when a behaviour change is intended): ``python tests/test_skills_pinned.py``.
 """
 
@@ -42,6 +47,13 @@ KIN = ((1000.0, 0.0), (0.0, 1000.0))
 MAX_TICKS = 20000
 
 Hook = Callable[[Skill[Any], FakeWorld, int], None]
+PROBE_PHASES = ("measure_at_rest", "measure_moved")
+"""ProbeJacobian's phases since issue #29; before, it reported "probe" for both."""
+
+
+def _old_label(phase: str | None) -> str | None:
+    """A phase as the code before issue #29 named it."""
+    return "probe" if phase in PROBE_PHASES else phase
 
 
 def _norm(x: Any) -> Any:
@@ -89,7 +101,6 @@ def _drive(
     sk = make()
     sk.start(ctx)
     phases = [sk.phase]
-    feedback = [sk.feedback]
     n = 0
     while sk.status is Status.RUNNING and n < MAX_TICKS:
         if hook is not None:
@@ -99,7 +110,6 @@ def _drive(
         sk.tick()
         n += 1
         phases.append(sk.phase)
-        feedback.append(sk.feedback)
     assert sk.result is not None, "the skill did not finish"
     return _record(sk, w, d, ctx, row0, cmd0, phases, n)
 
@@ -110,7 +120,8 @@ def _record(
 ) -> dict[str, Any]:
     r = sk.result
     assert r is not None
-    rows = ctx.trace[row0:]
+    rows = [{**row, "phase": _old_label(row["phase"])} if "phase" in row else row
+            for row in ctx.trace[row0:]]
     cmds = d.commands[cmd0:]
     per_joint: dict[str, int] = {}
     for kind, joint, _v in cmds:
@@ -123,8 +134,9 @@ def _record(
         "duration": r.duration,
         "children": [c.to_dict() for c in r.children],
         "ticks": ticks,
-        "phases": _runs(phases),
-        "trace_phases": _runs([f"{row.get('skill')}:{row.get('phase')}" for row in rows]),
+        "phases": _runs([_old_label(ph) for ph in phases]),
+        "trace_phases": _runs([f"{row.get('skill')}:{_old_label(row.get('phase'))}"
+                               for row in rows]),
         "trace_rows": len(rows),
         "trace_digest": _digest(rows),
         "result_trace_rows": len(r.trace),
@@ -144,7 +156,7 @@ def _at_phase(phase: str, after: int = 0, then: Callable[[Skill[Any], FakeWorld]
     state = {"seen": -1, "done": False}
 
     def hook(sk: Skill[Any], w: FakeWorld, n: int) -> None:
-        if state["done"] or sk.phase != phase:
+        if state["done"] or _old_label(sk.phase) != phase:
             return
         if state["seen"] < 0:
             state["seen"] = n
@@ -314,6 +326,19 @@ def _golden() -> dict[str, Any]:
         pytest.skip(f"{GOLDEN} missing; regenerate with python {__file__}")
     data: dict[str, Any] = json.loads(GOLDEN.read_text())
     return data
+
+
+def test_probe_phases_name_its_measurements() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    _touch(ctx)
+    sk = ProbeJacobian(point="fingertips", force=2.0)
+    sk.start(ctx)
+    seen = [sk.phase]
+    while sk.status is Status.RUNNING:
+        sk.tick()
+        seen.append(sk.phase)
+    assert [ph for ph, _n in _runs(seen)] == [*PROBE_PHASES, *PROBE_PHASES, "succeeded"]
+    assert sk.result is not None and all(r["phase"] in PROBE_PHASES for r in sk.result.trace)
 
 
 def test_every_scenario_has_an_expected_reason() -> None:

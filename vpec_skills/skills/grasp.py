@@ -7,6 +7,9 @@ holding force; lift; verify the object stays held for ``hold_time``.
 
 from __future__ import annotations
 
+import dataclasses
+import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,19 +18,12 @@ import numpy as np
 from vpec_skills.control import IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
-from vpec_skills.skills.base import (
-    Metric,
-    Observation,
-    Reason,
-    Safety,
-    Skill,
-    Status,
-    _Outcome,
-    fail,
-    joint_positions,
-    succeed,
-)
+from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.context import Observation, joint_positions
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
+from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.skill import Skill
 from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, kinematic_at_contact
 from vpec_skills.types import Detection, FloatArray
 
@@ -119,6 +115,18 @@ class GraspParams:
             raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
 
 
+class GraspPhase(enum.StrEnum):
+    """The phases of :class:`GraspSmallObject`, in order."""
+
+    DETECT = "detect"
+    CONTACT = "contact"
+    PROBE = "probe"
+    SERVO = "servo"
+    CLOSE = "close"
+    LIFT = "lift"
+    HOLD = "hold"
+
+
 class GraspSmallObject(Skill[GraspParams]):
     """Grasp a small flat object the paper's way (see the module doc).
 
@@ -153,12 +161,13 @@ class GraspSmallObject(Skill[GraspParams]):
         self._det = self.detector or self.ctx.detector
         if self._det is None:
             raise InvalidInputError("GraspSmallObject needs a detector (argument or context)")
-        self.phase = "detect"
+        self.enter(GraspPhase.DETECT)
         self._detections: list[Detection] = []
         self._detect_tries = 0
         self.centroid: FloatArray | None = None
         self.detection: Detection | None = None
-        self._child: Skill[Any] | None = None
+        self._touch: MakeContact | None = None
+        self._probe: ProbeJacobian | None = None
         self.jacobian: ImageJacobian | None = (
             ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
             if p.jacobian is not None and not isinstance(p.jacobian, str)
@@ -169,8 +178,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._prev_q: FloatArray | None = None
         self._prev_m: FloatArray | None = None
         self._within = 0
-        self._no_contact_since: float | None = None
-        self._t_phase = 0.0
+        self._watch = ContactWatch(p.contact_lost_time)
         self._apertures: list[float] = []
         self._lift_goal: float | None = None
         self._servo_error: float | None = None
@@ -189,23 +197,19 @@ class GraspSmallObject(Skill[GraspParams]):
                 return d
         return None
 
-    def _enter(self, phase: str) -> None:
-        self.phase = phase
-        self._t_phase = self.elapsed
+    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
+        """Each :class:`GraspPhase`'s control step."""
+        return {
+            GraspPhase.DETECT: self._detect,
+            GraspPhase.CONTACT: self._contact,
+            GraspPhase.PROBE: self._probed,
+            GraspPhase.SERVO: self._servo,
+            GraspPhase.CLOSE: self._close,
+            GraspPhase.LIFT: self._lift,
+            GraspPhase.HOLD: self._hold,
+        }
 
-    def _run_child(self, obs: Observation) -> _Outcome | bool | None:
-        """Advance the child; False while running, None when it succeeded, else the failure."""
-        assert self._child is not None
-        st = self._child.advance(obs)
-        if st is Status.RUNNING:
-            return False
-        res = self._child.result
-        assert res is not None
-        if st is Status.SUCCEEDED:
-            return None
-        return _Outcome(st, res.reason, f"{self._child.name}: {res.message}")
-
-    def _step(self, obs: Observation) -> _Outcome | None:
+    def _step(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._last_obs = obs
         if self.ctx is not None and self.centroid is not None:
@@ -215,11 +219,9 @@ class GraspSmallObject(Skill[GraspParams]):
             )
         if obs.truth is not None and self.detection is not None:
             self._gt_held = obs.truth.held.get(self.detection.label, self._gt_held)
-        handler = getattr(self, f"_phase_{self.phase}")
-        out: _Outcome | None = handler(obs)
-        return out
+        return self.step_phase(obs)
 
-    def _phase_detect(self, obs: Observation) -> _Outcome | None:
+    def _detect(self, obs: Observation) -> Outcome | None:
         p = self.params
         assert self._det is not None
         self._detect_tries += 1
@@ -230,8 +232,8 @@ class GraspSmallObject(Skill[GraspParams]):
             c = np.median(np.array([x.centroid for x in self._detections]), axis=0)
             self.centroid = np.asarray(c, dtype=np.float64)
             self.detection = self._detections[-1]
-            self._enter("contact")
-            self._child = self.start_child(
+            self.enter(GraspPhase.CONTACT)
+            self._touch = self.start_child(
                 MakeContact(
                     target_force=p.force, tolerance=p.force_tolerance, max_force=p.max_force,
                     settle_time=0.3, force=p.force_params, timeout=min(30.0, p.timeout),
@@ -244,56 +246,40 @@ class GraspSmallObject(Skill[GraspParams]):
                         f"{len(self._detections)} of {self._detect_tries} frames")
         return None
 
-    def _phase_contact(self, obs: Observation) -> _Outcome | None:
-        r = self._run_child(obs)
-        if r is False:
-            return None
-        if r is not None:
-            return r  # type: ignore[return-value]
-        assert self._child is not None
-        self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
-        if self.params.jacobian == "kinematic":
-            self.jacobian = kinematic_at_contact(obs, "fingertips", self.params.probe.joints)
+    def _contact(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        assert self._touch is not None
+        step = self.run_child(self._touch, obs)
+        if not step.succeeded:
+            return step.outcome
+        touch = self._touch.regulator
+        self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
+        if p.jacobian == "kinematic":
+            self.jacobian = kinematic_at_contact(obs, "fingertips", p.probe.joints)
         if self.jacobian is None:
-            self._enter("probe")
-            known = self.regulator.known_params(self.params.force_params)
-            self._child = self.start_child(
-                ProbeJacobian(ProbeParams(**{**self.params.probe.__dict__, "point": "fingertips",
-                                             "force": self.params.force,
-                                             "force_params": known}))
-            )
+            self.enter(GraspPhase.PROBE)
+            known = self.regulator.known_params(p.force_params)
+            self._probe = self.start_child(ProbeJacobian(dataclasses.replace(
+                p.probe, point="fingertips", force=p.force, force_params=known)))
         else:
-            self._enter("servo")
+            self.enter(GraspPhase.SERVO)
         return None
 
-    def _phase_probe(self, obs: Observation) -> _Outcome | None:
-        r = self._run_child(obs)
-        if r is False:
-            return None
-        if r is not None:
-            return r  # type: ignore[return-value]
-        assert isinstance(self._child, ProbeJacobian)
-        self.jacobian = self._child.jacobian
-        self._enter("servo")
+    def _probed(self, obs: Observation) -> Outcome | None:
+        assert self._probe is not None
+        step = self.run_child(self._probe, obs)
+        if not step.succeeded:
+            return step.outcome
+        self.jacobian = self._probe.jacobian
+        self.enter(GraspPhase.SERVO)
         return None
 
-    def _contact_watch(self, obs: Observation) -> _Outcome | None:
-        if obs.state.contact:
-            self._no_contact_since = None
-            return None
-        if self._no_contact_since is None:
-            self._no_contact_since = obs.t
-        if obs.t - self._no_contact_since > self.params.contact_lost_time:
-            return fail(Reason.CONTACT_LOST, f"contact with the table lost in phase {self.phase}")
-        return None
-
-    def _phase_servo(self, obs: Observation) -> _Outcome | None:
+    def _servo(self, obs: Observation) -> Outcome | None:
         p = self.params
         assert self.centroid is not None and self.jacobian is not None
         self.regulator.step(obs, p.force)
-        lost = self._contact_watch(obs)
-        if lost is not None:
-            return lost
+        if self._watch.lost(obs.t, obs.state.contact):
+            return fail(Reason.CONTACT_LOST, f"contact with the table lost in phase {self.phase}")
         if obs.robot.moving and self._q_ref is None:
             return None
         M = obs.state.fingertip_mean
@@ -313,7 +299,7 @@ class GraspSmallObject(Skill[GraspParams]):
             self._within += 1
             if self._within >= p.within_frames:
                 self._q_ref = q.copy()
-                self._enter("close")
+                self.enter(GraspPhase.CLOSE)
                 lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0] if self.ctx else 0
                 self._ap_goal = p.close_aperture if p.close_aperture is not None else lo
                 self._ap_cmd = obs.robot.positions.get("gripper") if p.close_speed else None
@@ -336,7 +322,7 @@ class GraspSmallObject(Skill[GraspParams]):
             self.command(j, float(v))  # type: ignore[arg-type]
         return None
 
-    def _phase_close(self, obs: Observation) -> _Outcome | None:
+    def _close(self, obs: Observation) -> Outcome | None:
         p = self.params
         self.regulator.step(obs, p.force)
         ap = obs.robot.positions.get("gripper")
@@ -355,7 +341,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._apertures.append(ap)
         recent = self._apertures[-6:]
         settled = done and len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
-        if settled or self.elapsed - self._t_phase > p.close_timeout:
+        if settled or self.phase_time > p.close_timeout:
             self._closed_aperture = ap
             if p.min_held_aperture is not None and ap <= p.min_held_aperture:
                 return fail(Reason.NOT_GRASPED, f"the gripper closed to {ap * 1000:.1f} mm: "
@@ -363,7 +349,7 @@ class GraspSmallObject(Skill[GraspParams]):
             lift = obs.robot.positions.get("lift", 0.0)
             self._lift_goal = lift + p.lift_height
             self.command("lift", self._lift_goal)
-            self._enter("lift")
+            self.enter(GraspPhase.LIFT)
         return None
 
     def _held(self, obs: Observation) -> bool:
@@ -385,26 +371,26 @@ class GraspSmallObject(Skill[GraspParams]):
                 return True
         return False
 
-    def _phase_lift(self, obs: Observation) -> _Outcome | None:
+    def _lift(self, obs: Observation) -> Outcome | None:
         assert self._lift_goal is not None
         lift = obs.robot.positions.get("lift", 0.0)
         if abs(lift - self._lift_goal) < 2e-3 or (
-            not obs.robot.moving and self.elapsed - self._t_phase > 0.5
+            not obs.robot.moving and self.phase_time > 0.5
         ):
             if not self._held(obs):
                 return fail(Reason.NOT_GRASPED, "after lifting, the object still lies where it "
                             "was (or the gripper closed on nothing)")
-            self._enter("hold")
+            self.enter(GraspPhase.HOLD)
         return None
 
-    def _phase_hold(self, obs: Observation) -> _Outcome | None:
+    def _hold(self, obs: Observation) -> Outcome | None:
         p = self.params
         if not self._held(obs):
             ap = obs.robot.positions.get("gripper", 0.0)
-            held_for = self.elapsed - self._t_phase
+            held_for = self.phase_time
             return fail(Reason.DROPPED, f"the object dropped after {held_for:.1f} s of holding "
                         f"(aperture {ap * 1000:.1f} mm)")
-        if self.elapsed - self._t_phase >= p.hold_time:
+        if self.phase_time >= p.hold_time:
             return succeed(f"holding the object {p.lift_height * 100:.0f} cm up for "
                            f"{p.hold_time:.1f} s")
         return None

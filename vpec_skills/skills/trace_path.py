@@ -7,8 +7,10 @@ image point they servo (pressure maximum, fingertip mean, centre of pressure).
 
 from __future__ import annotations
 
+import dataclasses
+import enum
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,19 +20,12 @@ import numpy.typing as npt
 from vpec_skills.control import IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import apply_homography
-from vpec_skills.skills.base import (
-    Metric,
-    Observation,
-    Reason,
-    Safety,
-    Skill,
-    Status,
-    _Outcome,
-    fail,
-    joint_positions,
-    succeed,
-)
+from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.context import Observation, joint_positions
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
+from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.skill import Skill
 from vpec_skills.types import FloatArray, PressureState
 
 POINTS = ("peak", "fingertips", "cop")
@@ -191,6 +186,15 @@ class ProbeParams:
     timeout: float = 40.0
 
 
+class ProbePhase(enum.StrEnum):
+    """The phases of :class:`ProbeJacobian`, repeated for each probed joint."""
+
+    AT_REST = "measure_at_rest"
+    """Measure the contact point where the joint stands, then move it by the probe distance."""
+    MOVED = "measure_moved"
+    """Measure it again; a column of the Jacobian, or a longer probe if it barely moved."""
+
+
 class ProbeJacobian(Skill[ProbeParams]):
     """Move each joint a little while holding force and watch the contact move in the image.
 
@@ -219,7 +223,6 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._target_force: float | None = p.force
         self._joint_i = 0
         self._dist = p.distance
-        self._stage = "measure0"
         self._wait = 0
         self._samples: list[tuple[float, float]] = []
         self._q0: dict[str, float] = {}
@@ -228,9 +231,13 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._q_prev: FloatArray | None = None
         self._goal: tuple[str, float] | None = None
         self._cmd = 0.0
-        self._no_contact_since: float | None = None
+        self._watch = ContactWatch(p.contact_lost_time)
         self._dqs: list[float] = []
-        self.phase = "probe"
+        self.enter(ProbePhase.AT_REST)
+
+    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
+        """Each :class:`ProbePhase`'s measurement step."""
+        return {ProbePhase.AT_REST: self._at_rest, ProbePhase.MOVED: self._moved}
 
     def _move(self, joint: str, start: float, goal: float) -> None:
         self._cmd = start
@@ -247,84 +254,103 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._samples = []
         return np.asarray(m, dtype=np.float64)
 
-    def _step(self, obs: Observation) -> _Outcome | None:
+    def _step(self, obs: Observation) -> Outcome | None:
         p = self.params
         if self._target_force is None:
             self._target_force = max(obs.state.force, 0.5)
         self.regulator.step(obs, self._target_force)
-        if not obs.state.contact:
-            if self._no_contact_since is None:
-                self._no_contact_since = obs.t
-            if obs.t - self._no_contact_since > p.contact_lost_time:
-                return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
-        else:
-            self._no_contact_since = None
-        joint = p.joints[self._joint_i]
+        if self._watch.lost(obs.t, obs.state.contact):
+            return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
         if self._goal is not None:
-            dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-            jn, goal = self._goal
-            step = float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
-            self._cmd += step
-            self.command(jn, self._cmd)  # type: ignore[arg-type]
-            if abs(goal - self._cmd) < 1e-9:
-                self._goal = None
-            self._wait = p.settle_frames
-            self._samples = []
+            self._stream(obs)
             return None
-        q = obs.robot.positions.get(joint)
-        if q is None:
+        joint = p.joints[self._joint_i]
+        if obs.robot.positions.get(joint) is None:
             return fail(Reason.DRIVER_ERROR, f"the driver reports no {joint!r} position")
+        if not self._settled(obs):
+            return None
+        return self.step_phase(obs)
+
+    def _stream(self, obs: Observation) -> None:
+        """Step the probing move's command toward its goal at ``speed``; measure after it."""
+        assert self._goal is not None
+        p = self.params
+        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        jn, goal = self._goal
+        self._cmd += float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
+        self.command(jn, self._cmd)  # type: ignore[arg-type]
+        if abs(goal - self._cmd) < 1e-9:
+            self._goal = None
+        self._wait = self.params.settle_frames
+        self._samples = []
+
+    def _settled(self, obs: Observation) -> bool:
+        """True once the probed joints have stood still for ``settle_frames`` frames."""
+        p = self.params
         qall = np.array([obs.robot.positions.get(j, 0.0) for j in p.joints])
         moved = self._q_prev is not None and float(np.max(np.abs(qall - self._q_prev))) > 5e-5
         self._q_prev = qall
         if moved:
             self._wait = p.settle_frames
             self._samples = []
-            return None
+            return False
         if self._wait > 0:
             self._wait -= 1
+            return False
+        return True
+
+    def _at_rest(self, obs: Observation) -> Outcome | None:
+        m = self._measure(obs)
+        if m is None:
             return None
-        if self._stage == "measure0":
-            m = self._measure(obs)
-            if m is None:
-                return None
-            self._m0, self._q0[joint] = m, q
-            self._move(joint, q, q + self._dist)
-            self._q_prev = None
-            self._stage, self._wait = "measure1", p.settle_frames
-            return None
-        if self._stage == "measure1":
-            m = self._measure(obs)
-            if m is None:
-                return None
-            assert self._m0 is not None
-            dq = q - self._q0[joint]
-            dm = m - self._m0
-            if p.return_to_start:
-                self._move(joint, q, self._q0[joint])
-            self._q_prev = None
-            if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
-                if self._dist * 2 > p.max_distance + 1e-12:
-                    return fail(
-                        Reason.JACOBIAN,
-                        f"moving {joint} by {dq * 1000:.1f} mm moved the contact only "
-                        f"{np.hypot(*dm):.1f} px; cannot estimate the image Jacobian",
-                    )
-                self._dist *= 2
-            else:
-                self._cols.append(dm / dq)
-                self._dqs.append(dq)
-                self._joint_i += 1
-                self._dist = p.distance
-                if self._joint_i == len(p.joints):
-                    try:
-                        self.jacobian = ImageJacobian(np.stack(self._cols, axis=1), p.joints)
-                    except InvalidInputError as exc:
-                        return fail(Reason.JACOBIAN, f"probed Jacobian unusable: {exc}")
-                    return succeed(f"image Jacobian (px/m) {np.round(self.jacobian.J, 1).tolist()}")
-            self._stage, self._wait = "measure0", p.settle_frames
-            return None
+        joint = self.params.joints[self._joint_i]
+        q = obs.robot.positions[joint]
+        self._m0, self._q0[joint] = m, q
+        self._move(joint, q, q + self._dist)
+        self._q_prev = None
+        self.enter(ProbePhase.MOVED)
+        self._wait = self.params.settle_frames
         return None
+
+    def _moved(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        m = self._measure(obs)
+        if m is None:
+            return None
+        assert self._m0 is not None
+        joint = p.joints[self._joint_i]
+        q = obs.robot.positions[joint]
+        dq = q - self._q0[joint]
+        dm = m - self._m0
+        if p.return_to_start:
+            self._move(joint, q, self._q0[joint])
+        self._q_prev = None
+        if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
+            if self._dist * 2 > p.max_distance + 1e-12:
+                return fail(
+                    Reason.JACOBIAN,
+                    f"moving {joint} by {dq * 1000:.1f} mm moved the contact only "
+                    f"{np.hypot(*dm):.1f} px; cannot estimate the image Jacobian",
+                )
+            self._dist *= 2
+        else:
+            self._cols.append(dm / dq)
+            self._dqs.append(dq)
+            self._joint_i += 1
+            self._dist = p.distance
+            if self._joint_i == len(p.joints):
+                return self._solved()
+        self.enter(ProbePhase.AT_REST)
+        self._wait = p.settle_frames
+        return None
+
+    def _solved(self) -> Outcome:
+        p = self.params
+        try:
+            self.jacobian = ImageJacobian(np.stack(self._cols, axis=1), p.joints)
+        except InvalidInputError as exc:
+            return fail(Reason.JACOBIAN, f"probed Jacobian unusable: {exc}")
+        return succeed(f"image Jacobian (px/m) {np.round(self.jacobian.J, 1).tolist()}")
 
     def _metrics(self) -> dict[str, Metric]:
         m: dict[str, Metric] = {}
@@ -422,6 +448,15 @@ def square(
     return [(x, y), (x + side, y), (x + side, y + side), (x, y + side), (x, y)]
 
 
+class TracePhase(enum.StrEnum):
+    """The phases of :class:`TracePath`, in order."""
+
+    CONTACT = "contact"
+    PROBE = "probe"
+    START = "start"
+    TRACE = "trace"
+
+
 class TracePath(Skill[TracePathParams]):
     """Trace ``waypoints`` with the contact while holding ``force``; report the tracking error.
 
@@ -448,12 +483,13 @@ class TracePath(Skill[TracePathParams]):
 
     def _begin(self) -> None:
         p = self.params
-        self.phase = "contact"
-        self._child: Skill[Any] | None = None
+        self.enter(TracePhase.CONTACT)
+        self._touch: MakeContact | None = None
+        self._probe: ProbeJacobian | None = None
         self._path_px: FloatArray | None = None
         self._path_len = 0.0
         self._t_trace: float | None = None
-        self._no_contact_since: float | None = None
+        self._watch = ContactWatch(p.contact_lost_time)
         self._q_ref: FloatArray | None = None
         self._q0: FloatArray | None = None
         self._T0: FloatArray | None = None
@@ -473,19 +509,16 @@ class TracePath(Skill[TracePathParams]):
         if p.jacobian is not None and not isinstance(p.jacobian, str):
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
-    def _run_child(self, obs: Observation) -> _Outcome | None:
-        assert self._child is not None
-        st = self._child.advance(obs)
-        if st is Status.RUNNING:
-            return None
-        res = self._child.result
-        assert res is not None
-        if st is not Status.SUCCEEDED:
-            return _Outcome(Status.FAILED if st is Status.FAILED else st, res.reason,
-                            f"{self._child.name}: {res.message}")
-        return None
+    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
+        """Each :class:`TracePhase`'s control step."""
+        return {
+            TracePhase.CONTACT: self._contact,
+            TracePhase.PROBE: self._probed,
+            TracePhase.START: self._start_trace,
+            TracePhase.TRACE: self._trace,
+        }
 
-    def _off_view(self, px: FloatArray, w: int, h: int) -> _Outcome | None:
+    def _off_view(self, px: FloatArray, w: int, h: int) -> Outcome | None:
         """BAD_INPUT when a waypoint (as image points ``px``) lies outside the camera's view."""
         off = np.flatnonzero(
             (px[:, 0] < 0) | (px[:, 0] > w - 1) | (px[:, 1] < 0) | (px[:, 1] > h - 1)
@@ -501,7 +534,7 @@ class TracePath(Skill[TracePathParams]):
             f"frame {w}x{h})",
         )
 
-    def _absolute_off_view(self, obs: Observation) -> _Outcome | None:
+    def _absolute_off_view(self, obs: Observation) -> Outcome | None:
         p = self.params
         H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
         if p.relative or (p.units == "m" and H is None):
@@ -510,62 +543,67 @@ class TracePath(Skill[TracePathParams]):
         px = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
         return self._off_view(px, *obs.frame.size)
 
-    def _step(self, obs: Observation) -> _Outcome | None:
-        p = self.params
-        if self.phase == "contact":
-            if self._child is None:
-                bad = self._absolute_off_view(obs)
-                if bad is not None:
-                    return bad
-                if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
-                    self._child = None
-                else:
-                    self._child = self.start_child(
-                        MakeContact(
-                            target_force=p.force,
-                            tolerance=p.force_tolerance,
-                            max_force=p.max_force,
-                            settle_time=0.3,
-                            force=p.force_params,
-                            timeout=min(30.0, p.timeout),
-                        )
-                    )
-            if self._child is not None:
-                out = self._run_child(obs)
-                if out is not None or self._child.status is Status.RUNNING:
-                    return out
-                self.regulator.set_stiffness(self._child.regulator.stiffness)  # type: ignore[attr-defined]
-            self._child = None
-            if p.jacobian == "kinematic":
-                self.jacobian = kinematic_at_contact(obs, p.point, p.probe.joints)
-            self.phase = "probe" if self.jacobian is None else "start"
-            if self.phase == "probe":
-                self._child = self.start_child(
-                    ProbeJacobian(
-                        ProbeParams(**{**p.probe.__dict__, "point": p.point, "force": p.force,
-                                       "force_params": self.regulator.known_params(p.force_params)})
-                    )
-                )
-            return None
-        if self.phase == "probe":
-            out = self._run_child(obs)
-            running = self._child is not None and self._child.status is Status.RUNNING
-            if out is not None or running:
-                return out
-            assert isinstance(self._child, ProbeJacobian)
-            self.jacobian = self._child.jacobian
-            self._child = None
-            self.phase = "start"
-            return None
-        self.regulator.step(obs, p.force)
-        if self.ctx is not None:
-            self.ctx.annotate(target_force=p.force)
-        if self.phase == "start":
-            return self._start_trace(obs)
-        return self._trace(obs)
+    def _step(self, obs: Observation) -> Outcome | None:
+        return self.step_phase(obs)
 
-    def _start_trace(self, obs: Observation) -> _Outcome | None:
+    def _contact(self, obs: Observation) -> Outcome | None:
+        """Make contact at the force (a MakeContact child unless already pressing at it)."""
         p = self.params
+        if self._touch is None:
+            bad = self._absolute_off_view(obs)
+            if bad is not None:
+                return bad
+            if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
+                return self._in_contact(obs)
+            self._touch = self.start_child(
+                MakeContact(
+                    target_force=p.force,
+                    tolerance=p.force_tolerance,
+                    max_force=p.max_force,
+                    settle_time=0.3,
+                    force=p.force_params,
+                    timeout=min(30.0, p.timeout),
+                )
+            )
+        step = self.run_child(self._touch, obs)
+        if not step.succeeded:
+            return step.outcome
+        touch = self._touch.regulator
+        self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
+        return self._in_contact(obs)
+
+    def _in_contact(self, obs: Observation) -> Outcome | None:
+        """Take the Jacobian given, or the kinematic one, or start probing for it."""
+        p = self.params
+        if p.jacobian == "kinematic":
+            self.jacobian = kinematic_at_contact(obs, p.point, p.probe.joints)
+        if self.jacobian is not None:
+            self.enter(TracePhase.START)
+            return None
+        self.enter(TracePhase.PROBE)
+        known = self.regulator.known_params(p.force_params)
+        self._probe = self.start_child(ProbeJacobian(dataclasses.replace(
+            p.probe, point=p.point, force=p.force, force_params=known)))
+        return None
+
+    def _probed(self, obs: Observation) -> Outcome | None:
+        assert self._probe is not None
+        step = self.run_child(self._probe, obs)
+        if not step.succeeded:
+            return step.outcome
+        self.jacobian = self._probe.jacobian
+        self.enter(TracePhase.START)
+        return None
+
+    def _hold_force(self, obs: Observation) -> None:
+        """Regulate the lift toward the tracing force (every frame of start and trace)."""
+        self.regulator.step(obs, self.params.force)
+        if self.ctx is not None:
+            self.ctx.annotate(target_force=self.params.force)
+
+    def _start_trace(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        self._hold_force(obs)
         if obs.robot.moving:
             return None
         M = servo_point(obs.state, p.point)
@@ -594,61 +632,78 @@ class TracePath(Skill[TracePathParams]):
         self._q_ref = self._q0.copy()
         self._T0 = path[0].copy()
         self._t_trace = obs.t
-        self.phase = "trace"
+        self.enter(TracePhase.TRACE)
         return None
 
-    def _trace(self, obs: Observation) -> _Outcome | None:
+    def _trace(self, obs: Observation) -> Outcome | None:
         p = self.params
+        self._hold_force(obs)
         assert self._path_px is not None and self._q_ref is not None and self.jacobian is not None
         assert self._t_trace is not None and self._q0 is not None and self._T0 is not None
         s = (obs.t - self._t_trace) * self._speed_px
         T = point_along(self._path_px, s)
         T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, 1 / 30))
         M = servo_point(obs.state, p.point)
-        if not obs.state.contact or M is None:
-            if self._no_contact_since is None:
-                self._no_contact_since = obs.t
-            if obs.t - self._no_contact_since > p.contact_lost_time:
-                return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
-        else:
-            self._no_contact_since = None
+        if self._watch.lost(obs.t, obs.state.contact and M is not None):
+            return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
         q = joint_positions(obs, self.params.probe.joints)
         if p.open_loop and p.open_loop_mode == "segments":
-            done, T = self._segment_step(q)
-            if done:
-                err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
-                self._record(obs, M, T)
-                return succeed(f"path sent as joint moves; end error {err_end:.1f} px")
-        elif p.open_loop:
+            return self._trace_segments(obs, q, M)
+        if p.open_loop:
             self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
         elif M is not None:
-            if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
-                dq, dm = q - self._prev_q, np.asarray(M) - self._prev_m
-                if np.linalg.norm(dq) > 2e-3:
-                    self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
-                    self._prev_q, self._prev_m = q, np.asarray(M)
-            else:
-                self._prev_q, self._prev_m = q, np.asarray(M)
-            ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
-            dq = ibvs.update(T, M, obs.dt if obs.dt > 0 else 1 / 30)
-            if p.feedforward:
-                dq = dq + self.jacobian.pinv() @ (T_next - T)
-            lead = 0.01
-            self._q_ref = np.clip(self._q_ref + dq, q - lead, q + lead)
-        if not (p.open_loop and p.open_loop_mode == "segments"):
-            for j, v in zip(p.probe.joints, self._q_ref, strict=True):
-                self.command(j, float(v))  # type: ignore[arg-type]
+            self._q_ref = self._servo(obs, q, M, T, T_next)
+        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
+            self.command(j, float(v))  # type: ignore[arg-type]
         self._record(obs, M, T)
-        if p.open_loop and p.open_loop_mode == "segments":
+        return self._at_end(obs, s, M)
+
+    def _servo(
+        self, obs: Observation, q: FloatArray, M: tuple[float, float], T: FloatArray,
+        T_next: FloatArray,
+    ) -> FloatArray:
+        """The closed loop's next joint reference: IBVS toward ``T`` with feed-forward."""
+        p = self.params
+        assert self.jacobian is not None and self._q_ref is not None
+        if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
+            dq, dm = q - self._prev_q, np.asarray(M) - self._prev_m
+            if np.linalg.norm(dq) > 2e-3:
+                self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
+                self._prev_q, self._prev_m = q, np.asarray(M)
+        else:
+            self._prev_q, self._prev_m = q, np.asarray(M)
+        ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
+        dq = ibvs.update(T, M, obs.dt if obs.dt > 0 else 1 / 30)
+        if p.feedforward:
+            dq = dq + self.jacobian.pinv() @ (T_next - T)
+        lead = 0.01
+        return np.asarray(np.clip(self._q_ref + dq, q - lead, q + lead), dtype=np.float64)
+
+    def _trace_segments(
+        self, obs: Observation, q: FloatArray, M: tuple[float, float] | None
+    ) -> Outcome | None:
+        """Open loop by segments: succeed once the last joint move has been reached."""
+        assert self._path_px is not None
+        done, T = self._segment_step(q)
+        self._record(obs, M, T)
+        if not done:
             return None
-        if s >= self._path_len:
-            if self._t_end is None:
-                self._t_end = obs.t
-            err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
-            if err_end <= p.final_tolerance_px or (p.open_loop and not obs.robot.moving):
-                return succeed(f"path traced; end error {err_end:.1f} px")
-            if obs.t - self._t_end > p.final_dwell:
-                return succeed(f"path traced; end error {err_end:.1f} px after the dwell")
+        err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
+        return succeed(f"path sent as joint moves; end error {err_end:.1f} px")
+
+    def _at_end(self, obs: Observation, s: float, M: tuple[float, float] | None) -> Outcome | None:
+        """Success once the reference reached the path's end and the point did (or the dwell)."""
+        p = self.params
+        assert self._path_px is not None
+        if s < self._path_len:
+            return None
+        if self._t_end is None:
+            self._t_end = obs.t
+        err_end = math.inf if M is None else float(np.hypot(*(self._path_px[-1] - M)))
+        if err_end <= p.final_tolerance_px or (p.open_loop and not obs.robot.moving):
+            return succeed(f"path traced; end error {err_end:.1f} px")
+        if obs.t - self._t_end > p.final_dwell:
+            return succeed(f"path traced; end error {err_end:.1f} px after the dwell")
         return None
 
     def _record(self, obs: Observation, M: tuple[float, float] | None, T: FloatArray) -> None:
