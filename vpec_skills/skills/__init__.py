@@ -4,34 +4,38 @@ Each skill blocks with ``run(ctx)`` or is ticked with ``start(ctx)`` / ``tick()`
 ``cancel()``; :mod:`vpec_skills.skills.trees` wraps any skill as a py_trees behaviour.
 """
 
-from vpec_skills.skills.base import (
-    Observation,
-    Reason,
-    Safety,
-    Skill,
-    SkillContext,
-    SkillResult,
-    Status,
-)
-from vpec_skills.skills.grasp import GraspParams, GraspSmallObject
+from vpec_skills.skills.compose import ChildStep, ContactWatch, PhaseHandler
+from vpec_skills.skills.context import Observation, SkillContext
+from vpec_skills.skills.grasp import GraspParams, GraspPhase, GraspSmallObject
 from vpec_skills.skills.make_contact import ForceParams, MakeContact, MakeContactParams
+from vpec_skills.skills.result import Outcome, Reason, SkillResult, Status, fail, succeed
+from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.skill import Skill
 from vpec_skills.skills.trace_path import (
     ProbeJacobian,
     ProbeParams,
+    ProbePhase,
     TracePath,
     TracePathParams,
+    TracePhase,
     square,
 )
 
 __all__ = [
+    "ChildStep",
+    "ContactWatch",
     "ForceParams",
     "GraspParams",
+    "GraspPhase",
     "GraspSmallObject",
     "MakeContact",
     "MakeContactParams",
     "Observation",
+    "Outcome",
+    "PhaseHandler",
     "ProbeJacobian",
     "ProbeParams",
+    "ProbePhase",
     "Reason",
     "Safety",
     "Skill",
@@ -40,5 +44,8 @@ __all__ = [
     "Status",
     "TracePath",
     "TracePathParams",
+    "TracePhase",
+    "fail",
     "square",
+    "succeed",
 ]
