@@ -185,7 +185,6 @@ class GraspSmallObject(Skill[GraspParams]):
         self._closed_aperture: float | None = None
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
-        self._gt_held: bool | None = None
         self._last_obs: Observation | None = None
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
@@ -217,8 +216,6 @@ class GraspSmallObject(Skill[GraspParams]):
                 target_u=float(self.centroid[0]), target_v=float(self.centroid[1]),
                 target_force=p.force,
             )
-        if obs.truth is not None and self.detection is not None:
-            self._gt_held = obs.truth.held.get(self.detection.label, self._gt_held)
         return self.step_phase(obs)
 
     def _detect(self, obs: Observation) -> Outcome | None:

@@ -497,7 +497,6 @@ class TracePath(Skill[TracePathParams]):
         self._prev_m: FloatArray | None = None
         self._speed_px = 0.0
         self._meas: list[tuple[float, float]] = []
-        self._targets: list[tuple[float, float]] = []
         self._gt: list[tuple[float, float]] = []
         self._lag: list[float] = []
         self._homography: FloatArray | None = None
@@ -709,7 +708,6 @@ class TracePath(Skill[TracePathParams]):
     def _record(self, obs: Observation, M: tuple[float, float] | None, T: FloatArray) -> None:
         if M is not None:
             self._meas.append(M)
-            self._targets.append((float(T[0]), float(T[1])))
             self._lag.append(float(np.hypot(*(T - np.asarray(M)))))
         gt = truth_point(obs, self.params.point, M)
         if gt is not None:
