@@ -4,6 +4,12 @@ and switchable imperfections (carpet slip, stick-slip fingertip friction, backla
 
 Time advances only when asked (:meth:`World.step_tick`, :meth:`World.advance_to`), never with
 the wall clock, so a run is deterministic for a seed.
+
+:class:`World` ties the concerns together; each lives in its own module, re-exported here:
+:mod:`~vpec_sim.actuators` (joint specs, motion profiles, the gripper's aperture map),
+:mod:`~vpec_sim.base_motion` (carpet slip), :mod:`~vpec_sim.friction` (stick-slip fingertips),
+:mod:`~vpec_sim.visuals` (deformation cues drawn for the cameras), :mod:`~vpec_sim.poses`
+(object poses), :mod:`~vpec_sim.pacing` (real-time mode) and :mod:`~vpec_sim.groundtruth`.
 """
 
 from __future__ import annotations
@@ -11,7 +17,6 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,16 +25,18 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
+from vpec_sim.actuators import (
+    EFFORT_TAU,
+    JOINT_SPECS,
+    Axis,
+    JointSpec,
+    make_axes,
+    pneu_pressure,
+    tendon_theta,
+)
+from vpec_sim.base_motion import BaseMove, start_move
+from vpec_sim.friction import TipFriction, set_pair_friction, update_stick_slip
 from vpec_sim.model import (
-    ARM_MAX,
-    FOOT_HALF_HEIGHT,
-    FOOT_HIDDEN_Z,
-    FOOT_MARGIN,
-    LIFT_MAX,
-    LIP_FLARE,
-    LIP_FLARE_MAX_N,
-    LIP_FLARE_REF_N,
-    LIP_SWELL,
     PNEU_K,
     PNEU_LINKS,
     PNEU_MAX_TORQUE,
@@ -37,106 +44,16 @@ from vpec_sim.model import (
     TENDON_MAX_TORQUE,
     ModelInfo,
     build_mjcf,
-    pneumatic_aperture,
     pneumatic_rest,
     tendon_aperture,
 )
+from vpec_sim.pacing import Pacer
+from vpec_sim.poses import object_pose, set_object_pose
 from vpec_sim.scene import Scene, load_scene
+from vpec_sim.visuals import Lip, flare_lips, place_feet, swell_ribs
 from vpec_skills.errors import InvalidInputError
 
-EFFORT_TAU = 0.03
-"""Time constant (s) of the effort filter that guarded contacts watch."""
-
-
-@dataclass
-class JointSpec:
-    """Limits of one commanded joint: position range, default and maximum speed, acceleration,
-    maximum effort (N or N m), the effort fraction that trips a fault, and backlash."""
-
-    lo: float
-    hi: float
-    speed: float
-    max_speed: float
-    accel: float
-    max_effort: float
-    effort_limit: float
-    backlash: float = 0.0
-
-
-JOINT_SPECS: dict[str, JointSpec] = {
-    "lift": JointSpec(0.0, LIFT_MAX, 0.11, 0.15, 0.6, 45.0, 0.6, 0.0008),
-    "arm": JointSpec(0.0, ARM_MAX, 0.15, 0.4, 0.6, 40.0, 0.6, 0.0012),
-    "base": JointSpec(-5.0, 5.0, 0.05, 0.1, 0.3, 150.0, 0.6),
-    "wrist_yaw": JointSpec(-1.75, 4.0, 1.0, 3.0, 4.0, 1.5, 0.8, 0.01),
-    "gripper": JointSpec(-0.03, 0.1, 0.08, 0.2, 0.6, TENDON_MAX_TORQUE, 0.9),
-}
-"""Stretch-like defaults (m, m/s, rad, N; the gripper in metres of aperture)."""
-
-
-@dataclass
-class _Axis:
-    """Motion profile of one joint: motor position, velocity and goal, with backlash output."""
-
-    spec: JointSpec
-    motor: float
-    goal: float
-    vel: float = 0.0
-    speed: float = 0.0
-    out: float = 0.0
-    effort: float = 0.0
-    limit: float = 1.0
-    backlash: float = 0.0
-    faulted: bool = False
-
-    def step(self, dt: float) -> None:
-        dist = self.goal - self.motor
-        vmax = min(self.speed, math.sqrt(2.0 * self.spec.accel * abs(dist)))
-        want = math.copysign(vmax, dist)
-        dv = self.spec.accel * dt
-        self.vel += min(max(want - self.vel, -dv), dv)
-        nxt = self.motor + self.vel * dt
-        if (self.goal - nxt) * dist <= 0.0 and abs(self.vel) <= 2 * dv:
-            nxt, self.vel = self.goal, 0.0
-        self.motor = nxt
-        half = self.backlash / 2.0
-        if self.motor - self.out > half:
-            self.out = self.motor - half
-        elif self.out - self.motor > half:
-            self.out = self.motor + half
-
-    @property
-    def moving(self) -> bool:
-        return self.vel != 0.0 or self.motor != self.goal
-
-
-@dataclass
-class _BaseMove:
-    """Carpet slip of the current base move: true displacement = (1 + scale) * odometry plus
-    noise and sideways drift growing along the move."""
-
-    start_odom: float = 0.0
-    start_xy: tuple[float, float] = (0.0, 0.0)
-    total: float = 0.0
-    scale: float = 0.0
-    noise: float = 0.0
-    lateral: float = 0.0
-
-
-@dataclass
-class _TipFriction:
-    stuck: bool = True
-    last_xy: tuple[float, float] = (0.0, 0.0)
-
-
-def _table(fn: Any, lo: float, hi: float) -> tuple[np.ndarray, np.ndarray]:
-    xs = np.linspace(lo, hi, 801)
-    ys = np.array([fn(x) for x in xs])
-    order = np.argsort(ys)
-    return ys[order], xs[order]
-
-
-_TENDON_AP, _TENDON_TH = _table(tendon_aperture, -0.6, 0.6)
-_PNEU_AP, _PNEU_P = _table(pneumatic_aperture, -0.45, 1.0)
+__all__ = ["EFFORT_TAU", "JOINT_SPECS", "Axis", "BaseMove", "JointSpec", "TipFriction", "World"]
 
 
 class World:
@@ -178,7 +95,7 @@ class World:
         self.keep_history = False
         self.history: dict[int, Any] = {}
         self.realtime = False
-        self._wall0: float | None = None
+        self._pacer = Pacer()
         self.substep_hooks: list[Callable[[float], None]] = []
         self._ids()
         self.reset(sc.seed)
@@ -198,19 +115,15 @@ class World:
             n: int(m.joint(n).qposadr[0])
             for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
         }
-        self._vadr = {
-            n: int(m.joint(n).dofadr[0])
-            for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
-        }
         self._pair_ids = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, p) for p in self.info.tip_pairs
         ]
-        self._pair_geom = [int(m.pair_geom1[p]) for p in self._pair_ids]
-        self._contact_geom_ids = {m.geom(g).id for g in self.info.contact_geoms}
-        self._surface_geom_ids = {m.geom(g).id for g in self.info.surface_geoms}
+        self._pair_tips = [
+            0 if m.geom(int(m.pair_geom1[p])).name.startswith("r_") else 1 for p in self._pair_ids
+        ]
         self._tip_site = [m.site(f"{s}_tip_site").id for s in ("r", "l")]
         self._palm = int(m.body("palm").id)
-        self._lips: list[tuple[int, int, np.ndarray, float]] = []
+        self._lips: list[Lip] = []
         self._ribs: list[tuple[int, np.ndarray]] = []
         for g in range(m.ngeom):
             name = m.geom(g).name
@@ -238,71 +151,38 @@ class World:
         start = self.info.start
         for j in ("lift", "arm", "wrist_yaw"):
             d.qpos[self._qadr[j]] = start[j]
-        self.axes: dict[str, _Axis] = {}
-        for name, spec in JOINT_SPECS.items():
-            s = JointSpec(**spec.__dict__)
-            if name == "gripper" and self.info.gripper == "pneumatic":
-                s.max_effort = 1.0
-                s.lo = pneumatic_aperture(1.0)
-                s.hi = pneumatic_aperture(-0.45)
-            elif name == "gripper":
-                s.lo = max(-0.03, tendon_aperture(0.55))
-                s.hi = min(0.12, tendon_aperture(-0.55))
-            pos = {
-                "lift": start["lift"],
-                "arm": start["arm"],
-                "wrist_yaw": start["wrist_yaw"],
-                "base": 0.0,
-                "gripper": float(np.clip(self.scene.robot.gripper, s.lo, s.hi)),
-            }[name]
-            bl = 0.0
-            if imp.backlash:
-                bl = {
-                    "lift": imp.backlash_lift,
-                    "arm": imp.backlash_arm,
-                    "wrist_yaw": imp.backlash_wrist_yaw,
-                }.get(name, 0.0)
-            self.axes[name] = _Axis(
-                s, pos, pos, speed=s.speed, out=pos, limit=s.effort_limit, backlash=bl
-            )
-        self._base_move = _BaseMove()
-        self._base_true = np.zeros(2)
+        self.axes: dict[str, Axis] = make_axes(
+            self.info.gripper, start, self.scene.robot.gripper, imp
+        )
+        self._base_move = BaseMove()
         self.faults: set[str] = set()
         self.runstop = False
         grip = self.axes["gripper"].motor
         if self.info.gripper == "tendon":
-            th = self._tendon_theta(grip)
+            th = tendon_theta(grip)
             for q in self._close_q:
                 d.qpos[q] = th
         else:
-            tau = self._pneu_pressure(grip) * PNEU_MAX_TORQUE
+            tau = pneu_pressure(grip) * PNEU_MAX_TORQUE
             for side in ("r", "l"):
                 for i in range(PNEU_LINKS):
                     d.qpos[m.joint(f"{side}_bend{i}").qposadr[0]] = pneumatic_rest(i) + tau / PNEU_K
         self._apply_ctrl()
         mujoco.mj_forward(m, d)
         self._tips = [
-            _TipFriction(True, (float(d.site_xpos[s][0]), float(d.site_xpos[s][1])))
+            TipFriction(True, (float(d.site_xpos[s][0]), float(d.site_xpos[s][1])))
             for s in self._tip_site
         ]
         self._axis_list = list(self.axes.values())
         self._set_friction()
         self._gt_cache = None
         self.history = {}
-        self._wall0 = None
+        self._pacer.reset()
         # Let the fingers and objects settle without advancing the clock's tick count.
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
         d.time = 0.0
         self._visuals_stale = True
-
-    @staticmethod
-    def _tendon_theta(aperture: float) -> float:
-        return float(np.interp(aperture, _TENDON_AP, _TENDON_TH))
-
-    @staticmethod
-    def _pneu_pressure(aperture: float) -> float:
-        return float(np.interp(aperture, _PNEU_AP, _PNEU_P))
 
     # ----------------------------------------------------------------- clock
     @property
@@ -323,18 +203,7 @@ class World:
         self.tick += 1
         self._gt_cache = None
         if self.realtime:
-            self._pace()
-
-    def _pace(self) -> None:
-        """Real-time mode only: sleep until the wall clock catches up with simulated time."""
-        import time as _time
-
-        now = _time.monotonic()
-        if self._wall0 is None:
-            self._wall0 = now - self.time
-        lag = self.time - (now - self._wall0)
-        if lag > 0:
-            _time.sleep(lag)
+            self._pacer.wait(self.time)
 
     def update_visuals(self) -> None:
         """Bring the visual-only deformation cues up to the physics state, for a render.
@@ -349,53 +218,12 @@ class World:
             self._visuals_stale = False
 
     def _update_visuals(self) -> None:
-        """Visual-only deformation cues: the rubber cup lips flare out and swell under load
-        (the camera's only sight of how hard a stiff tendon finger presses); the pneumatic
-        fingers' bellows swell with inflation, and each pneumatic segment pressed on a surface
-        shows a flattened footprint over its contact patch (collision geometry is unchanged)."""
-        m, d = self.model, self.data
+        """The cues of this gripper: cup lips (tendon), or bellows and footprints (pneumatic)."""
         if self.info.gripper == "tendon":
-            forces = self.pressure_model.contacts()
-            for cup, lip, size0, z0 in self._lips:
-                f = min(max(forces.get(cup, (0.0,))[0], 0.0), LIP_FLARE_MAX_N)
-                load = math.sqrt(f / LIP_FLARE_REF_N)
-                m.geom_size[lip, 0] = size0[0] + LIP_FLARE * load
-                m.geom_size[lip, 1] = size0[1] + LIP_SWELL * load
-                m.geom_pos[lip, 2] = z0 + LIP_SWELL * load
-                body = m.geom_bodyid[lip]
-                d.geom_xpos[lip] = d.xpos[body] + d.xmat[body].reshape(3, 3) @ m.geom_pos[lip]
+            flare_lips(self.model, self.data, self._lips, self.pressure_model.contacts())
         else:
-            p = max(0.0, float(self.data.ctrl[self._grip_act[0]]))
-            for rib, size0 in self._ribs:
-                m.geom_size[rib, 0] = size0[0] * (1.0 + 0.4 * p)
-                m.geom_size[rib, 1] = size0[1] * (1.0 + 0.15 * p)
-            self._update_feet()
-
-    def _update_feet(self) -> None:
-        """Place each pneumatic segment's squash footprint over its ground-truth contact patch:
-        an ellipse with the patch's centre, orientation and extent (twice its standard
-        deviations, as for a filled disc) plus :data:`FOOT_MARGIN`, lying on the surface."""
-        m, d = self.model, self.data
-        pm = self.pressure_model
-        contacts = pm.contacts()
-        patches = pm.geom_patches(contacts)
-        for seg, foot in self._feet:
-            patch = patches.get(seg)
-            if patch is None:
-                m.geom_size[foot] = 1e-5
-                m.geom_pos[foot] = d.geom_xpos[foot] = (0.0, 0.0, FOOT_HIDDEN_Z)
-                continue
-            xy, f = patch
-            w = f / float(f.sum())
-            c = w @ xy
-            dev = xy - c
-            evals, evecs = np.linalg.eigh((dev * w[:, None]).T @ dev)
-            semi = 2.0 * np.sqrt(np.maximum(evals, 0.0)) + FOOT_MARGIN
-            yaw = math.atan2(evecs[1, 1], evecs[0, 1])
-            m.geom_size[foot] = (semi[1], semi[0], FOOT_HALF_HEIGHT)
-            m.geom_pos[foot] = d.geom_xpos[foot] = (c[0], c[1], pm.surface_top(contacts[seg][2]))
-            m.geom_quat[foot] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-            mujoco.mju_quat2Mat(d.geom_xmat[foot], m.geom_quat[foot])
+            swell_ribs(self.model, self._ribs, max(0.0, float(self.data.ctrl[self._grip_act[0]])))
+            place_feet(self.model, self.data, self._feet, self.pressure_model)
 
     def remember(self) -> None:
         """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask
@@ -427,19 +255,11 @@ class World:
         d.ctrl[self._act["arm"]] = ax["arm"].out
         d.ctrl[self._act["wrist_yaw"]] = ax["wrist_yaw"].out
         g = ax["gripper"].out
-        u = self._tendon_theta(g) if self.info.gripper == "tendon" else self._pneu_pressure(g)
+        u = tendon_theta(g) if self.info.gripper == "tendon" else pneu_pressure(g)
         for a in self._grip_act:
             d.ctrl[a] = u
-        bm = self._base_move
-        odo = ax["base"].motor - bm.start_odom
-        frac = odo / bm.total if abs(bm.total) > 1e-9 else 0.0
-        along = odo * (1.0 + bm.scale) + bm.noise * frac
-        side = bm.lateral * frac
         yaw = float(d.qpos[self._qadr["base_yaw"]])
-        c, s = math.cos(yaw), math.sin(yaw)
-        x = bm.start_xy[0] + c * along - s * side
-        y = bm.start_xy[1] + s * along + c * side
-        self._base_true = np.array([x, y])
+        x, y = self._base_move.position(ax["base"].motor, yaw)
         d.ctrl[self._act["base_x"]] = x
         d.ctrl[self._act["base_y"]] = y
         d.ctrl[self._act["base_yaw"]] = 0.0
@@ -461,7 +281,7 @@ class World:
         if self.info.gripper == "tendon":
             out["gripper"] = -0.5 * (float(f[g[0]]) + float(f[g[1]])) / TENDON_MAX_TORQUE
         else:
-            out["gripper"] = float(d.ctrl[g[0]]) - self._pneu_pressure(self.aperture())
+            out["gripper"] = float(d.ctrl[g[0]]) - pneu_pressure(self.aperture())
         return out
 
     def _physics_step(self, advance_profiles: bool) -> None:
@@ -473,8 +293,11 @@ class World:
             self._apply_ctrl()
         mujoco.mj_step(self.model, self.data)
         self._visuals_stale = True
-        if self._stick_slip:
-            self._update_friction()
+        if self._stick_slip and update_stick_slip(
+            self._tips, self.data.site_xpos, self._tip_site, self.dt,
+            self.scene.imperfections.slip_speed,
+        ):
+            self._set_friction()
         raw = self._raw_efforts()
         a = self.dt / EFFORT_TAU
         for name, ax in self.axes.items():
@@ -495,36 +318,9 @@ class World:
         ax.vel = 0.0
 
     def _set_friction(self) -> None:
-        imp = self.scene.imperfections
-        for i, pid in enumerate(self._pair_ids):
-            tip = self._tip_of_pair(i)
-            if imp.stick_slip:
-                mu = imp.static_friction if self._tips[tip].stuck else imp.kinetic_friction
-            else:
-                mu = 0.5 * (imp.static_friction + imp.kinetic_friction)
-            self.model.pair_friction[pid, 0] = mu
-            self.model.pair_friction[pid, 1] = mu
-
-    def _tip_of_pair(self, i: int) -> int:
-        name = self.model.geom(self._pair_geom[i]).name
-        return 0 if name.startswith("r_") else 1
-
-    def _update_friction(self) -> None:
-        imp = self.scene.imperfections
-        changed = False
-        xpos = self.data.site_xpos
-        inv_dt = 1.0 / self.dt
-        for k, s in enumerate(self._tip_site):
-            x, y = float(xpos[s, 0]), float(xpos[s, 1])
-            tf = self._tips[k]
-            speed = math.hypot(x - tf.last_xy[0], y - tf.last_xy[1]) * inv_dt
-            tf.last_xy = (x, y)
-            if tf.stuck and speed > imp.slip_speed:
-                tf.stuck, changed = False, True
-            elif not tf.stuck and speed < 0.5 * imp.slip_speed:
-                tf.stuck, changed = True, True
-        if changed:
-            self._set_friction()
+        set_pair_friction(
+            self.model, self._pair_ids, self._pair_tips, self._tips, self.scene.imperfections
+        )
 
     # ----------------------------------------------------------------- commands
     def command(self, joint: str, goal: float) -> None:
@@ -541,32 +337,11 @@ class World:
         ax.goal = goal
 
     def _start_base_move(self, goal: float) -> None:
-        imp = self.scene.imperfections
-        ax = self.axes["base"]
-        total = goal - ax.motor
-        bm = self._base_move
-        odo = ax.motor - bm.start_odom
-        frac = odo / bm.total if abs(bm.total) > 1e-9 else 0.0
-        along = odo * (1.0 + bm.scale) + bm.noise * frac
-        side = bm.lateral * frac
         yaw = float(self.data.qpos[self._qadr["base_yaw"]])
-        c, s = math.cos(yaw), math.sin(yaw)
-        start = (bm.start_xy[0] + c * along - s * side, bm.start_xy[1] + s * along + c * side)
-        if imp.carpet and abs(total) > 1e-6:
-            # Additive noise and drift grow like a random walk with the move's length
-            # (full sigma at 5 cm), so many small steps are not each as noisy as a long move.
-            walk = min(1.0, math.sqrt(abs(total) / 0.05))
-            new = _BaseMove(
-                ax.motor,
-                start,
-                total,
-                float(self.rng.normal(0.0, imp.carpet_scale_sigma)),
-                float(self.rng.normal(0.0, imp.carpet_noise_sigma)) * walk,
-                float(self.rng.normal(0.0, imp.carpet_lateral_sigma)) * walk,
-            )
-        else:
-            new = _BaseMove(ax.motor, start, total)
-        self._base_move = new
+        self._base_move = start_move(
+            self._base_move, self.axes["base"].motor, goal, yaw, self.scene.imperfections,
+            self.rng,
+        )
 
     def set_speed(self, joint: str, speed: float) -> None:
         """Set ``joint``'s cruise speed (clipped to its maximum)."""
@@ -657,12 +432,7 @@ class World:
     # ----------------------------------------------------------------- objects
     def object_pose(self, name: str) -> tuple[float, float, float, float]:
         """(x, y, z, yaw) of object ``name`` in the surface frame."""
-        body = self._object_body(name)
-        d = self.data
-        x, y, z = (float(v) for v in d.xpos[body])
-        w, qx, qy, qz = d.xquat[body]
-        yaw = math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        return x, y, z, yaw
+        return object_pose(self.data, self._object_body(name))
 
     def _object_body(self, name: str) -> int:
         if name not in self.info.object_bodies:
@@ -675,16 +445,8 @@ class World:
         self, name: str, x: float, y: float, yaw: float = 0.0, z: float | None = None
     ) -> None:
         """Teleport object ``name`` to rest at (x, y) with ``yaw`` (for resets between trials)."""
-        body = self._object_body(name)
-        jnt = int(self.model.body_jntadr[body])
-        qa = int(self.model.jnt_qposadr[jnt])
-        va = int(self.model.jnt_dofadr[jnt])
         zz = self.info.object_rest_z[name] + 0.0002 if z is None else z
-        d = self.data
-        d.qpos[qa : qa + 3] = (x, y, zz)
-        d.qpos[qa + 3 : qa + 7] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-        d.qvel[va : va + 6] = 0.0
-        mujoco.mj_forward(self.model, d)
+        set_object_pose(self.model, self.data, self._object_body(name), x, y, zz, yaw)
         self._gt_cache = None
 
     def ground_truth(self) -> Any:

@@ -1,0 +1,76 @@
+"""Visual-only deformation cues, written into the model's geoms just before a render.
+
+The tendon cups' rubber lips flare out and swell with the square root of each cup's force (the
+camera's only sight of how hard a stiff finger presses); the pneumatic fingers' bellows swell
+with inflation, and each pressed pneumatic segment shows a flattened footprint over its
+ground-truth contact patch. Collision geometry is unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from vpec_sim.model import (
+    FOOT_HALF_HEIGHT,
+    FOOT_HIDDEN_Z,
+    FOOT_MARGIN,
+    LIP_FLARE,
+    LIP_FLARE_MAX_N,
+    LIP_FLARE_REF_N,
+    LIP_SWELL,
+)
+
+Lip = tuple[int, int, np.ndarray, float]
+"""(cup geom, lip geom, the lip's rest size, its rest height on the cup)."""
+
+
+def flare_lips(model: Any, data: Any, lips: Sequence[Lip], forces: Mapping[int, Any]) -> None:
+    """Flare and swell each cup's lip with its force (``forces``: cup geom -> (N, ...))."""
+    m, d = model, data
+    for cup, lip, size0, z0 in lips:
+        f = min(max(forces.get(cup, (0.0,))[0], 0.0), LIP_FLARE_MAX_N)
+        load = math.sqrt(f / LIP_FLARE_REF_N)
+        m.geom_size[lip, 0] = size0[0] + LIP_FLARE * load
+        m.geom_size[lip, 1] = size0[1] + LIP_SWELL * load
+        m.geom_pos[lip, 2] = z0 + LIP_SWELL * load
+        body = m.geom_bodyid[lip]
+        d.geom_xpos[lip] = d.xpos[body] + d.xmat[body].reshape(3, 3) @ m.geom_pos[lip]
+
+
+def swell_ribs(model: Any, ribs: Sequence[tuple[int, np.ndarray]], pressure: float) -> None:
+    """Swell the pneumatic bellows' ribs with the inflation ``pressure`` (fraction of full)."""
+    for rib, size0 in ribs:
+        model.geom_size[rib, 0] = size0[0] * (1.0 + 0.4 * pressure)
+        model.geom_size[rib, 1] = size0[1] * (1.0 + 0.15 * pressure)
+
+
+def place_feet(model: Any, data: Any, feet: Sequence[tuple[int, int]], pm: Any) -> None:
+    """Place each pneumatic segment's squash footprint over its ground-truth contact patch:
+    an ellipse with the patch's centre, orientation and extent (twice its standard
+    deviations, as for a filled disc) plus :data:`FOOT_MARGIN`, lying on the surface; hidden
+    under the table for a segment not in contact (``pm``: the world's pressure model)."""
+    m, d = model, data
+    contacts = pm.contacts()
+    patches = pm.geom_patches(contacts)
+    for seg, foot in feet:
+        patch = patches.get(seg)
+        if patch is None:
+            m.geom_size[foot] = 1e-5
+            m.geom_pos[foot] = d.geom_xpos[foot] = (0.0, 0.0, FOOT_HIDDEN_Z)
+            continue
+        xy, f = patch
+        w = f / float(f.sum())
+        c = w @ xy
+        dev = xy - c
+        evals, evecs = np.linalg.eigh((dev * w[:, None]).T @ dev)
+        semi = 2.0 * np.sqrt(np.maximum(evals, 0.0)) + FOOT_MARGIN
+        yaw = math.atan2(evecs[1, 1], evecs[0, 1])
+        m.geom_size[foot] = (semi[1], semi[0], FOOT_HALF_HEIGHT)
+        m.geom_pos[foot] = d.geom_xpos[foot] = (c[0], c[1], pm.surface_top(contacts[seg][2]))
+        m.geom_quat[foot] = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+        mujoco.mju_quat2Mat(d.geom_xmat[foot], m.geom_quat[foot])
