@@ -5,11 +5,12 @@ and switchable imperfections (carpet slip, stick-slip fingertip friction, backla
 Time advances only when asked (:meth:`World.step_tick`, :meth:`World.advance_to`), never with
 the wall clock, so a run is deterministic for a seed.
 
-:class:`World` ties the concerns together; each lives in its own module, re-exported here:
+:class:`World` ties the concerns together, each in its own module:
 :mod:`~vpec_sim.actuators` (joint specs, motion profiles, the gripper's aperture map),
 :mod:`~vpec_sim.base_motion` (carpet slip), :mod:`~vpec_sim.friction` (stick-slip fingertips),
 :mod:`~vpec_sim.visuals` (deformation cues drawn for the cameras), :mod:`~vpec_sim.poses`
 (object poses), :mod:`~vpec_sim.pacing` (real-time mode) and :mod:`~vpec_sim.groundtruth`.
+The types that moved are re-exported here, so ``from vpec_sim.world import ...`` keeps working.
 """
 
 from __future__ import annotations
