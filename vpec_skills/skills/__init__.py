@@ -8,18 +8,11 @@ from vpec_skills.skills.compose import ChildStep, ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.grasp import GraspParams, GraspPhase, GraspSmallObject
 from vpec_skills.skills.make_contact import ForceParams, MakeContact, MakeContactParams
+from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
 from vpec_skills.skills.result import Outcome, Reason, SkillResult, Status, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
-from vpec_skills.skills.trace_path import (
-    ProbeJacobian,
-    ProbeParams,
-    ProbePhase,
-    TracePath,
-    TracePathParams,
-    TracePhase,
-    square,
-)
+from vpec_skills.skills.trace_path import TracePath, TracePathParams, TracePhase, square
 
 __all__ = [
     "ChildStep",

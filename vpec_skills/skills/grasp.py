@@ -21,10 +21,11 @@ from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, joint_positions
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.points import kinematic_at_contact
+from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
-from vpec_skills.skills.trace_path import ProbeJacobian, ProbeParams, kinematic_at_contact
 from vpec_skills.types import Detection, FloatArray
 
 STIFFNESS_MARGIN = 4.0

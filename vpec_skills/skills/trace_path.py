@@ -1,8 +1,9 @@
 """TracePath: keep a force while image-based visual servoing moves the contact along a path.
 
-Also :class:`ProbeJacobian`, the short probing motion that estimates the image Jacobian of the
-base (x) and arm (y), and the helpers both TracePath and GraspSmallObject use to pick the
-image point they servo (pressure maximum, fingertip mean, centre of pressure).
+It makes contact (a MakeContact child), takes or probes the image Jacobian (a ProbeJacobian
+child, :mod:`vpec_skills.skills.probe_jacobian`), then servos the chosen image point
+(:mod:`vpec_skills.skills.points`) along the path. Those modules' names are re-exported here,
+where they lived before, so ``from vpec_skills.skills.trace_path import ...`` keeps working.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from vpec_skills.control import IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
@@ -23,343 +23,40 @@ from vpec_skills.pressure import apply_homography
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, joint_positions
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.points import (
+    POINTS,
+    kinematic_at_contact,
+    kinematic_jacobian,
+    point_along,
+    polyline_distance,
+    px_per_metre,
+    servo_point,
+    truth_point,
+)
+from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
-from vpec_skills.types import FloatArray, PressureState
+from vpec_skills.types import FloatArray
 
-POINTS = ("peak", "fingertips", "cop")
-
-
-def servo_point(state: PressureState, point: str) -> tuple[float, float] | None:
-    """The image point (u, v) a skill servos: "peak", "fingertips" (mean) or "cop".
-
-    "peak" uses the filtered fingertip track nearest the raw pressure maximum, so it is smooth
-    but still follows whichever tip presses hardest.
-    """
-    if point == "fingertips":
-        return state.fingertip_mean
-    if point == "cop":
-        return state.cop
-    if state.peak_max is None:
-        return None
-    tracks = [t for t in (state.left, state.right) if t is not None and t.missed == 0]
-    if not tracks:
-        return state.peak_max
-    pu, pv = state.peak_max
-    best = min(tracks, key=lambda t: (t.position[0] - pu) ** 2 + (t.position[1] - pv) ** 2)
-    return best.position
-
-
-def truth_point(
-    obs: Observation, point: str, estimate_px: tuple[float, float] | None = None
-) -> tuple[float, float] | None:
-    """The ground-truth counterpart (surface m) of the servoed point, when the world knows it.
-
-    "fingertips" = mean of the two true tip contacts (None while only one touches), "cop" = the
-    true centre of pressure, "peak" =
-    the true tip nearest the estimate (or the centre of pressure without one).
-    """
-    tr = obs.truth
-    if tr is None:
-        return None
-    tips = np.asarray(tr.fingertips, dtype=np.float64).reshape(-1, 2)
-    if point == "cop" or len(tips) == 0:
-        return tr.cop
-    if point == "fingertips":
-        if len(tips) < 2:
-            return None
-        c = tips.mean(axis=0)
-        return float(c[0]), float(c[1])
-    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
-    if estimate_px is None or H is None or len(tips) == 1:
-        t0 = tips[0] if len(tips) == 1 else tips.mean(axis=0)
-        return float(t0[0]), float(t0[1])
-    est = apply_homography(np.linalg.inv(H), estimate_px)[0]
-    best = tips[int(np.argmin(np.linalg.norm(tips - est, axis=1)))]
-    return float(best[0]), float(best[1])
-
-
-def polyline_distance(points: npt.ArrayLike, path: npt.ArrayLike) -> FloatArray:
-    """Distance of each point (N, 2) to the polyline ``path`` (K, 2)."""
-    P = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    L = np.asarray(path, dtype=np.float64).reshape(-1, 2)
-    if len(L) == 1:
-        out: FloatArray = np.linalg.norm(P - L[0], axis=1).astype(np.float64)
-        return out
-    a, b = L[:-1], L[1:]
-    ab = b - a
-    denom = np.maximum((ab**2).sum(1), 1e-12)
-    t = np.clip(((P[:, None, :] - a[None]) * ab[None]).sum(2) / denom[None], 0.0, 1.0)
-    proj = a[None] + t[..., None] * ab[None]
-    d = np.linalg.norm(P[:, None, :] - proj, axis=2)
-    return np.asarray(d.min(axis=1), dtype=np.float64)
-
-
-def point_along(path: FloatArray, s: float) -> FloatArray:
-    """The point at arc length ``s`` along ``path`` (clamped to its ends)."""
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    if len(seg) == 0 or s <= 0:
-        return np.array(path[0], dtype=np.float64)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    if s >= cum[-1]:
-        return np.array(path[-1], dtype=np.float64)
-    i = int(np.searchsorted(cum, s, side="right") - 1)
-    f = (s - cum[i]) / max(seg[i], 1e-12)
-    return np.asarray(path[i] + f * (path[i + 1] - path[i]), dtype=np.float64)
-
-
-def px_per_metre(homography: npt.ArrayLike, at_px: npt.ArrayLike) -> float:
-    """Local image scale (px per m) of the surface around an image point."""
-    H = np.asarray(homography, dtype=np.float64)
-    xy = apply_homography(np.linalg.inv(H), at_px)[0]
-    d = 0.005
-    pts = apply_homography(H, np.array([xy, xy + np.array([d, 0.0]), xy + np.array([0.0, d])]))
-    return float(np.mean([np.linalg.norm(pts[1] - pts[0]), np.linalg.norm(pts[2] - pts[0])]) / d)
-
-
-def kinematic_jacobian(
-    homography: npt.ArrayLike,
-    at_xy: npt.ArrayLike,
-    axes: npt.ArrayLike = ((1.0, 0.0), (0.0, 1.0)),
-) -> FloatArray:
-    """Image Jacobian (2 x n, px/m) of joints that move the contact along surface ``axes``.
-
-    ``axes`` has one row per joint: the surface direction (x, y) a unit joint motion moves the
-    contact (base = +x, arm = +y by default). This is what a rigid robot with a calibrated
-    camera would use; a soft gripper's contact does not follow it exactly.
-    """
-    H = np.asarray(homography, dtype=np.float64)
-    xy = np.asarray(at_xy, dtype=np.float64).reshape(2)
-    A = np.asarray(axes, dtype=np.float64).reshape(-1, 2)
-    d = 1e-4
-    p0 = apply_homography(H, xy)[0]
-    cols = [(apply_homography(H, xy + d * a)[0] - p0) / d for a in A]
-    return np.asarray(np.stack(cols, axis=1), dtype=np.float64)
-
-
-def kinematic_at_contact(
-    obs: Observation, point: str = "fingertips", joints: tuple[str, str] = ("base", "arm")
-) -> ImageJacobian:
-    """:func:`kinematic_jacobian` at the current contact point (needs a homography)."""
-    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
-    M = servo_point(obs.state, point) or obs.state.cop
-    if H is None or M is None:
-        raise InvalidInputError("a kinematic Jacobian needs a calibrated camera and a contact")
-    xy = apply_homography(np.linalg.inv(H), M)[0]
-    return ImageJacobian(kinematic_jacobian(H, xy), joints)
-
-
-@dataclass(frozen=True)
-class ProbeParams:
-    """Parameters of :class:`ProbeJacobian`.
-
-    Attributes:
-        joints: the two joints probed (image Jacobian columns), default base x and arm y.
-        distance: first probe displacement per joint (m); doubled while the image motion is
-            below ``min_motion_px`` (a sticking fingertip), up to ``max_distance``.
-        max_distance: largest probe displacement (m).
-        min_motion_px: image motion a probe must produce to count.
-        settle_frames: frames to wait after the joint stops before measuring.
-        average_frames: frames averaged per measurement.
-        point: image point observed ("peak", "fingertips", "cop").
-        force: force held during probing (N), None = keep the force at start.
-        force_params: lift regulation while probing.
-        return_to_start: move each joint back after probing it.
-        speed: joint speed of the probing motion (m/s), slow so the contact is not jerked.
-        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
-        timeout: frame-time budget (s).
-    """
-
-    joints: tuple[str, str] = ("base", "arm")
-    distance: float = 0.01
-    max_distance: float = 0.04
-    min_motion_px: float = 4.0
-    settle_frames: int = 6
-    average_frames: int = 4
-    point: str = "fingertips"
-    force: float | None = None
-    force_params: ForceParams = field(default_factory=ForceParams)
-    return_to_start: bool = True
-    speed: float = 0.01
-    contact_lost_time: float = 0.5
-    timeout: float = 40.0
-
-
-class ProbePhase(enum.StrEnum):
-    """The phases of :class:`ProbeJacobian`, repeated for each probed joint."""
-
-    AT_REST = "measure_at_rest"
-    """Measure the contact point where the joint stands, then move it by the probe distance."""
-    MOVED = "measure_moved"
-    """Measure it again; a column of the Jacobian, or a longer probe if it barely moved."""
-
-
-class ProbeJacobian(Skill[ProbeParams]):
-    """Move each joint a little while holding force and watch the contact move in the image.
-
-    Result metrics hold ``J`` (px per m, row-major) and the probe sizes; ``jacobian`` holds the
-    :class:`ImageJacobian` after success.
-    """
-
-    name = "probe_jacobian"
-    Params = ProbeParams
-
-    def __init__(
-        self, params: ProbeParams | None = None, safety: Safety | None = None, **kw: Any
-    ) -> None:
-        super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(timeout=self.params.timeout)
-        self.jacobian: ImageJacobian | None = None
-
-    def _begin(self) -> None:
-        p = self.params
-        if p.point not in POINTS:
-            raise InvalidInputError(f"unknown point {p.point!r}; choose one of {POINTS}")
-        if not 0 < p.distance <= p.max_distance:
-            raise InvalidInputError("probe distance must be > 0 and <= max_distance")
-        self.regulator = ForceRegulator(self, p.force_params, tolerance=0.3)
-        self._target_force: float | None = p.force
-        self._joint_i = 0
-        self._dist = p.distance
-        self._wait = 0
-        self._samples: list[tuple[float, float]] = []
-        self._q0: dict[str, float] = {}
-        self._m0: FloatArray | None = None
-        self._cols: list[FloatArray] = []
-        self._q_prev: FloatArray | None = None
-        self._goal: tuple[str, float] | None = None
-        self._cmd = 0.0
-        self._watch = ContactWatch(p.contact_lost_time)
-        self._dqs: list[float] = []
-        self.enter(ProbePhase.AT_REST)
-
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`ProbePhase`'s measurement step."""
-        return {ProbePhase.AT_REST: self._at_rest, ProbePhase.MOVED: self._moved}
-
-    def _move(self, joint: str, start: float, goal: float) -> None:
-        self._cmd = start
-        self._goal = (joint, goal)
-
-    def _measure(self, obs: Observation) -> FloatArray | None:
-        pt = servo_point(obs.state, self.params.point)
-        if pt is None:
-            return None
-        self._samples.append(pt)
-        if len(self._samples) < self.params.average_frames:
-            return None
-        m = np.mean(np.array(self._samples), axis=0)
-        self._samples = []
-        return np.asarray(m, dtype=np.float64)
-
-    def _step(self, obs: Observation) -> Outcome | None:
-        p = self.params
-        if self._target_force is None:
-            self._target_force = max(obs.state.force, 0.5)
-        self.regulator.step(obs, self._target_force)
-        if self._watch.lost(obs.t, obs.state.contact):
-            return fail(Reason.CONTACT_LOST, "contact lost while probing the image Jacobian")
-        if self._goal is not None:
-            self._stream(obs)
-            return None
-        joint = p.joints[self._joint_i]
-        if obs.robot.positions.get(joint) is None:
-            return fail(Reason.DRIVER_ERROR, f"the driver reports no {joint!r} position")
-        if not self._settled(obs):
-            return None
-        return self.step_phase(obs)
-
-    def _stream(self, obs: Observation) -> None:
-        """Step the probing move's command toward its goal at ``speed``; measure after it."""
-        assert self._goal is not None
-        p = self.params
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        jn, goal = self._goal
-        self._cmd += float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
-        self.command(jn, self._cmd)  # type: ignore[arg-type]
-        if abs(goal - self._cmd) < 1e-9:
-            self._goal = None
-        self._wait = self.params.settle_frames
-        self._samples = []
-
-    def _settled(self, obs: Observation) -> bool:
-        """True once the probed joints have stood still for ``settle_frames`` frames."""
-        p = self.params
-        qall = np.array([obs.robot.positions.get(j, 0.0) for j in p.joints])
-        moved = self._q_prev is not None and float(np.max(np.abs(qall - self._q_prev))) > 5e-5
-        self._q_prev = qall
-        if moved:
-            self._wait = p.settle_frames
-            self._samples = []
-            return False
-        if self._wait > 0:
-            self._wait -= 1
-            return False
-        return True
-
-    def _at_rest(self, obs: Observation) -> Outcome | None:
-        m = self._measure(obs)
-        if m is None:
-            return None
-        joint = self.params.joints[self._joint_i]
-        q = obs.robot.positions[joint]
-        self._m0, self._q0[joint] = m, q
-        self._move(joint, q, q + self._dist)
-        self._q_prev = None
-        self.enter(ProbePhase.MOVED)
-        self._wait = self.params.settle_frames
-        return None
-
-    def _moved(self, obs: Observation) -> Outcome | None:
-        p = self.params
-        m = self._measure(obs)
-        if m is None:
-            return None
-        assert self._m0 is not None
-        joint = p.joints[self._joint_i]
-        q = obs.robot.positions[joint]
-        dq = q - self._q0[joint]
-        dm = m - self._m0
-        if p.return_to_start:
-            self._move(joint, q, self._q0[joint])
-        self._q_prev = None
-        if np.hypot(*dm) < p.min_motion_px or abs(dq) < 1e-4:
-            if self._dist * 2 > p.max_distance + 1e-12:
-                return fail(
-                    Reason.JACOBIAN,
-                    f"moving {joint} by {dq * 1000:.1f} mm moved the contact only "
-                    f"{np.hypot(*dm):.1f} px; cannot estimate the image Jacobian",
-                )
-            self._dist *= 2
-        else:
-            self._cols.append(dm / dq)
-            self._dqs.append(dq)
-            self._joint_i += 1
-            self._dist = p.distance
-            if self._joint_i == len(p.joints):
-                return self._solved()
-        self.enter(ProbePhase.AT_REST)
-        self._wait = p.settle_frames
-        return None
-
-    def _solved(self) -> Outcome:
-        p = self.params
-        try:
-            self.jacobian = ImageJacobian(np.stack(self._cols, axis=1), p.joints)
-        except InvalidInputError as exc:
-            return fail(Reason.JACOBIAN, f"probed Jacobian unusable: {exc}")
-        return succeed(f"image Jacobian (px/m) {np.round(self.jacobian.J, 1).tolist()}")
-
-    def _metrics(self) -> dict[str, Metric]:
-        m: dict[str, Metric] = {}
-        if self.jacobian is not None:
-            for (i, j), v in np.ndenumerate(self.jacobian.J):
-                m[f"J{i}{j}"] = float(v)
-        for k, dq in enumerate(self._dqs):
-            m[f"probe_{k}_m"] = dq
-        return m
+__all__ = [
+    "POINTS",
+    "ProbeJacobian",
+    "ProbeParams",
+    "ProbePhase",
+    "TracePath",
+    "TracePathParams",
+    "TracePhase",
+    "as_waypoints",
+    "kinematic_at_contact",
+    "kinematic_jacobian",
+    "point_along",
+    "polyline_distance",
+    "px_per_metre",
+    "servo_point",
+    "square",
+    "truth_point",
+]
 
 
 @dataclass(frozen=True)
