@@ -28,7 +28,14 @@ class FilterConfig:
     """Noise models, gates and thresholds of :class:`PressureFilter` (SI units, pixels).
 
     Attributes:
-        force_std: measurement noise of the total force (N).
+        force_std: measurement noise of the total force (N) when the estimator reports no
+            uncertainty of its own (:attr:`~vpec_skills.types.PressureImage.force_std`), and the
+            floor under the one it reports.
+        force_gate: innovation gate of the force (Mahalanobis distance, i.e. standard
+            deviations of the predicted measurement); a force beyond it is taken for an
+            outlier and skipped, unless ``force_gate_frames`` in a row were, which is a real
+            change (a touch, a release) and resets the force to the measurement.
+        force_gate_frames: outliers in a row after which the force is re-initialised.
         force_accel_std: process noise, white d2F/dt2 (N/s^2); larger = follows faster.
         peak_std: measurement noise of a peak position (px).
         peak_accel_std: process noise of a peak, white acceleration (px/s^2).
@@ -45,6 +52,8 @@ class FilterConfig:
     """
 
     force_std: float = 0.08
+    force_gate: float = 4.0
+    force_gate_frames: int = 1
     force_accel_std: float = 40.0
     peak_std: float = 1.5
     peak_accel_std: float = 400.0
@@ -64,7 +73,11 @@ class FilterConfig:
                 f"contact_off ({self.contact_off} N) must not exceed "
                 f"contact_on ({self.contact_on} N)"
             )
-        for name in ("force_std", "force_accel_std", "peak_std", "peak_accel_std", "gate"):
+        if self.force_gate_frames < 0:
+            raise InvalidInputError(
+                f"force_gate_frames must be at least 0, got {self.force_gate_frames}")
+        for name in ("force_std", "force_gate", "force_accel_std", "peak_std", "peak_accel_std",
+                     "gate"):
             if getattr(self, name) <= 0:
                 raise InvalidInputError(f"{name} must be positive, got {getattr(self, name)}")
 
@@ -80,6 +93,8 @@ class FilterStats:
         frames: measured frames so far.
         dropped: predict-only updates so far.
         rejected_peaks: peaks that fell outside every track's gate.
+        rejected_forces: force measurements skipped as outliers by the innovation gate.
+        force_innovation: the latest force innovation's Mahalanobis distance.
     """
 
     rate_hz: float = 0.0
@@ -88,6 +103,8 @@ class FilterStats:
     frames: int = 0
     dropped: int = 0
     rejected_peaks: int = 0
+    rejected_forces: int = 0
+    force_innovation: float = 0.0
 
 
 @dataclass
@@ -156,6 +173,7 @@ class PressureFilter:
         self._homography: FloatArray | None = None
         self._raw_force = math.nan
         self._initialised = False
+        self._outliers = 0
         self.stats = FilterStats()
         self.state: PressureState | None = None
 
@@ -198,15 +216,37 @@ class PressureFilter:
         for tr in self._tracks():
             tr.kf.predict(F=Fp, Q=Qp)
 
+    def _update_force(self, f: float, std: float | None) -> None:
+        """Fold one force measurement in, with the estimator's spread as its noise, unless the
+        innovation gate takes it for an outlier."""
+        cfg = self.config
+        sd = cfg.force_std if std is None else max(cfg.force_std, std)
+        kf = self._force_kf
+        if not self._initialised:
+            kf.x = np.array([[f], [0.0]])
+            kf.P = np.diag([sd**2, 25.0])
+            self._initialised = True
+            return
+        R = np.array([[sd**2]])
+        S = float((kf.H @ kf.P @ kf.H.T)[0, 0] + sd**2)
+        d = abs(f - float(kf.x[0, 0])) / math.sqrt(S)
+        self.stats.force_innovation = d
+        if d > cfg.force_gate:
+            self._outliers += 1
+            if self._outliers <= cfg.force_gate_frames:
+                self.stats.rejected_forces += 1
+                return
+            kf.x = np.array([[f], [0.0]])
+            kf.P = np.diag([sd**2, 25.0])
+            self._outliers = 0
+            return
+        self._outliers = 0
+        kf.update(np.array([[f]]), R=R)
+
     def _measure(self, pimg: PressureImage, timestamp: float) -> None:
         cfg = self.config
         f = pimg.force
-        if not self._initialised:
-            self._force_kf.x = np.array([[f], [0.0]])
-            self._force_kf.P = np.diag([cfg.force_std**2, 25.0])
-            self._initialised = True
-        else:
-            self._force_kf.update(np.array([[f]]))
+        self._update_force(f, pimg.force_std)
         self._raw_force = f
         self._homography = pimg.homography
         if self._t_meas is not None and pimg.timestamp > self._t_meas:

@@ -7,6 +7,7 @@ map surface -> image; their inverse maps image -> surface.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal, get_args
 
@@ -124,6 +125,9 @@ class PressureImage:
         pixel_area: surface area (m^2) each pixel covers, shape (H, W).
         timestamp: the frame's timestamp (s).
         camera: the frame's camera name.
+        force_std: the estimator's uncertainty (standard deviation, N) of :attr:`force`, from
+            its force calibration; None when it does not know (the filter then uses its
+            configured ``force_std``).
     """
 
     pressure: FloatArray
@@ -131,6 +135,7 @@ class PressureImage:
     pixel_area: FloatArray
     timestamp: float
     camera: str = "camera"
+    force_std: float | None = None
 
     def __post_init__(self) -> None:
         p = np.asarray(self.pressure, dtype=np.float64)
@@ -142,6 +147,9 @@ class PressureImage:
         object.__setattr__(self, "pressure", p)
         object.__setattr__(self, "pixel_area", a)
         object.__setattr__(self, "homography", check_homography(self.homography))
+        if self.force_std is not None and not (math.isfinite(self.force_std)
+                                               and self.force_std > 0):
+            raise InvalidInputError(f"force_std must be positive and finite, got {self.force_std}")
 
     @property
     def force(self) -> float:

@@ -4,10 +4,14 @@ with Stretch-like limits, guarded-contact faults and ground truth."""
 from __future__ import annotations
 
 import contextlib
+import heapq
+import itertools
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from vpec_sim.clock import check_latency, default_latency
 from vpec_sim.scene import Scene
 from vpec_sim.world import World
 from vpec_skills.errors import InvalidInputError, RunStopError
@@ -26,6 +30,10 @@ class SimDriver(RobotDriver):
         control_rate: control ticks per second.
         realtime: when True, :meth:`wait_until_idle` and camera reads pace simulated time to the
             wall clock (for watching); never use it in tests.
+        latency: simulated seconds between a motion command and the moment the world acts on
+            it (:mod:`vpec_sim.clock`): "auto" is the bundled estimator's frame-to-command
+            latency for the gripper, 0 the lock-step world. :meth:`stop` and the run-stop act
+            at once and drop the commands still in flight.
         overrides: other top-level scene keys (``sensor=False``, ``imperfections=False``, ...).
     """
 
@@ -36,6 +44,7 @@ class SimDriver(RobotDriver):
         gripper: str | None = None,
         control_rate: float = 30.0,
         realtime: bool = False,
+        latency: float | str = "auto",
         **overrides: Any,
     ) -> None:
         if gripper is not None:
@@ -45,6 +54,11 @@ class SimDriver(RobotDriver):
             overrides["gripper"] = gripper
         self.world = World(scene, seed=seed, control_rate=control_rate, **overrides)
         self.world.realtime = bool(realtime)
+        self.latency = (default_latency(self.world.info.gripper) if latency == "auto"
+                        else check_latency(float(latency)))
+        self._in_flight: list[tuple[float, int, Callable[[], None]]] = []
+        self._order = itertools.count()
+        self.world.substep_hooks.append(self._deliver)
         self.connected = False
 
     # ------------------------------------------------------------- lifecycle
@@ -72,7 +86,25 @@ class SimDriver(RobotDriver):
 
     def reset(self, seed: int | None = None) -> None:
         """Back to the scene's initial state at time 0 (objects, robot, faults)."""
+        self._in_flight.clear()
         self.world.reset(seed)
+
+    # ------------------------------------------------------------- the clock
+    def _send(self, act: Callable[[], None]) -> None:
+        """Act now (lock-step) or once :attr:`latency` of simulated time has passed."""
+        if self.latency <= 0.0:
+            act()
+            return
+        heapq.heappush(self._in_flight, (self.world.time + self.latency, next(self._order), act))
+
+    def _deliver(self, t: float) -> None:
+        while self._in_flight and self._in_flight[0][0] <= t + 1e-9:
+            heapq.heappop(self._in_flight)[2]()
+
+    @property
+    def in_flight(self) -> int:
+        """Commands sent but not yet acted on."""
+        return len(self._in_flight)
 
     # ------------------------------------------------------------- commands
     def _check_ready(self) -> None:
@@ -86,7 +118,7 @@ class SimDriver(RobotDriver):
         self._check_ready()
         if not isinstance(value, (int, float)) or not math.isfinite(value):
             raise InvalidInputError(f"{joint}: target must be a finite number, got {value!r}")
-        self.world.command(joint, float(value))
+        self._send(lambda: self.world.command(joint, float(value)))
 
     def move_by(self, joint: Joint, delta: float) -> None:
         """Move ``joint`` by ``delta`` from its current goal (m, rad; gripper: aperture m)."""
@@ -96,14 +128,17 @@ class SimDriver(RobotDriver):
             raise InvalidInputError(f"{joint}: delta must be a finite number, got {delta!r}")
         # Relative to the commanded goal (the motor side), so small steps always move even
         # when a load deflects the joint away from its goal.
-        self.world.command(joint, self.world.axes[joint].goal + float(delta))
+        self._send(lambda: self.world.command(joint, self.world.axes[joint].goal + float(delta)))
 
     def set_speed(self, joint: Joint, speed: float) -> None:
         """Cruise speed for later moves of ``joint`` (m/s or rad/s), capped at Stretch's maximum."""
         check_joint(joint)
-        self.world.set_speed(joint, speed)
+        if not (isinstance(speed, (int, float)) and speed > 0 and math.isfinite(speed)):
+            raise InvalidInputError(f"{joint}: speed must be positive, got {speed!r}")
+        self._send(lambda: self.world.set_speed(joint, speed))
 
     def stop(self) -> None:
+        self._in_flight.clear()
         with contextlib.suppress(Exception):
             self.world.stop()
 
@@ -115,6 +150,7 @@ class SimDriver(RobotDriver):
 
     def runstop(self) -> None:
         """Engage the (simulated) run-stop: every joint stops and commands raise."""
+        self._in_flight.clear()
         self.world.stop()
         self.world.runstop = True
 
@@ -136,7 +172,7 @@ class SimDriver(RobotDriver):
             positions=w.positions(),
             efforts=w.efforts(),
             faults=frozenset(faults),
-            moving=w.moving,
+            moving=w.moving or bool(self._in_flight),
         )
 
     def joint_limits(self) -> dict[str, tuple[float, float]]:
@@ -166,6 +202,9 @@ class SimDriver(RobotDriver):
             raise InvalidInputError(f"{joint}: velocity must be finite")
         if not self.supports_velocity(joint):
             super().set_velocity(joint, velocity)
+        self._send(lambda: self._velocity(joint, velocity))
+
+    def _velocity(self, joint: Joint, velocity: float) -> None:
         if velocity == 0.0:
             self.world.stop(joint)
             return
@@ -177,7 +216,7 @@ class SimDriver(RobotDriver):
         """Advance simulated time until every motion finished; False after ``timeout`` (sim s)."""
         w = self.world
         end = w.time + max(0.0, float(timeout))
-        while w.moving and w.time < end - 1e-9:
+        while (w.moving or self._in_flight) and w.time < end - 1e-9:
             w.step_tick()
         return not w.moving
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy.typing as npt
 import torch
 
 from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
@@ -40,6 +42,25 @@ def _gripper_from_name(path: Path) -> str | None:
     if "soft" in name or "pneumatic" in name:
         return "pneumatic"
     return None
+
+
+def resolve_calibration(
+    spec: str | os.PathLike[str], checkpoint: dict[str, Any], path: Path
+) -> ForceCalibration | None:
+    """The force calibration ``spec`` names: the checkpoint's ("auto"), none, or a JSON file."""
+    if str(spec) == AUTO:
+        doc = checkpoint.get("force_calibration")
+        return None if doc is None else ForceCalibration.from_dict(
+            doc, f"the force calibration in {path}")
+    if str(spec) == "none":
+        return None
+    file = Path(spec).expanduser()
+    try:
+        doc = json.loads(file.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(f"cannot read force calibration {file}: {exc}") from exc
+    return ForceCalibration.from_dict(doc.get("calibration", doc) if isinstance(doc, dict)
+                                      else doc, str(file))
 
 
 def pick_device(device: str | torch.device | None = None) -> torch.device:
@@ -75,6 +96,9 @@ class VpecNetEstimator(PressureEstimator):
             tuned gate, else none), "none", or a contact probability in (0, 1).
         tta: test-time augmentation: "auto" (the one the checkpoint was tuned with, else
             none), "none", or "flip" (average with the left-right mirror; the network runs twice).
+        force_calibration: the force calibration (:mod:`vpec_skills.force_calibration`)
+            applied to every estimate: "auto" (the checkpoint's, else none), "none", or a
+            calibration JSON written by ``vpec calibrate force``.
     """
 
     def __init__(
@@ -89,7 +113,9 @@ class VpecNetEstimator(PressureEstimator):
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
         tta: str = AUTO,
+        force_calibration: str | os.PathLike[str] = AUTO,
     ) -> None:
+        self._calibration_spec = force_calibration
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
         name = str(model)
@@ -167,6 +193,8 @@ class VpecNetEstimator(PressureEstimator):
         self.batch_size = max(1, int(batch_size))
         self._values = torch.as_tensor(class_values(self.gripper), dtype=torch.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
+        self.force_calibration = resolve_calibration(
+            getattr(self, "_calibration_spec", AUTO), checkpoint, path)
 
     @property
     def decoding(self) -> str:
@@ -199,13 +227,15 @@ class VpecNetEstimator(PressureEstimator):
 
     def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:
         assert frame.homography is not None
-        return PressureImage(
+        pimg = PressureImage(
             pressure=np.clip(uncrop(pressure_crop, crop), 0.0, None),
             homography=frame.homography,
             pixel_area=self._pixel_area(frame),
             timestamp=frame.timestamp,
             camera=frame.camera,
         )
+        cal = self.force_calibration
+        return pimg if cal is None else cal.apply_image(pimg)
 
     def estimate(self, frame: Frame) -> PressureImage:
         """Estimate per-pixel pressure (Pa) for one frame, aligned with its pixels."""

@@ -18,6 +18,7 @@ import dataclasses
 import enum
 import math
 import threading
+import time
 import traceback
 import zlib
 from collections.abc import Callable, Sequence
@@ -327,11 +328,13 @@ class SkillContext:
         self._identical = 0
         self._pose_at_change: dict[str, float] | None = None
         self._pending: dict[str, Any] | None = None
+        self._step_wall = 0.0
 
     def step(self) -> Observation:
         """Run one control step and return its observation."""
         self._flush()
         frame = self.camera.read()
+        wall0 = time.perf_counter()
         prev = self.last.t if self.last is not None else None
         t = frame.timestamp
         digest = zlib.crc32(np.ascontiguousarray(frame.image).data)
@@ -358,6 +361,7 @@ class SkillContext:
         if self._frozen:
             pimg = None
         state = self.filter.update(pimg, t)
+        self._step_wall = time.perf_counter() - wall0
         robot = self.driver.state()
         self._identical = self._identical + 1 if same_image else 0
         if not same_image or self._pose_at_change is None:
@@ -381,6 +385,16 @@ class SkillContext:
         self._pending = self._base_row(obs)
         self.trace.append(self._pending)
         return obs
+
+    @property
+    def latency(self) -> float:
+        """Seconds from a frame's capture to the moment a command sent on it acts: the
+        driver's own figure where it states one (the sim's honest clock), else the wall time
+        the last step took to estimate and filter its frame."""
+        lat = getattr(self.driver, "latency", None)
+        if isinstance(lat, (int, float)) and math.isfinite(lat):
+            return float(lat)
+        return self._step_wall
 
     def annotate(self, **values: Any) -> None:
         """Add values (phase, targets, ...) to the telemetry row of the current step."""

@@ -86,6 +86,9 @@ class ForceParams:
             estimated from the first frames in contact.
         lift_tau: time constant of the lift's response (s), for the PI design.
         max_lead: how far the lift target may run ahead of the measured lift (m).
+        dead_time: seconds from a lift command to the frame that shows it, for the
+            predictor that keeps the loop from stepping again before it sees its last step;
+            default the context's command latency plus one frame plus ``lift_tau``.
         stiffness_margin: once the stiffness is known, the steps (and PI gains) are sized
             for this multiple of it. A skill that slides or closes while pressing sees the
             estimate swing more than the force (the pose changes the picture, not only the
@@ -101,6 +104,7 @@ class ForceParams:
     stiffness: float | None = None
     lift_tau: float = 0.1
     max_lead: float = 0.0015
+    dead_time: float | None = None
     stiffness_margin: float = 1.0
 
     def __post_init__(self) -> None:
@@ -110,6 +114,8 @@ class ForceParams:
             )
         if self.stiffness is not None and self.stiffness <= 0:
             raise InvalidInputError(f"stiffness must be positive, got {self.stiffness}")
+        if self.dead_time is not None and not 0 <= self.dead_time < 5:
+            raise InvalidInputError(f"dead_time must lie in [0, 5) s, got {self.dead_time}")
         if not self.stiffness_margin >= 1.0:
             raise InvalidInputError(
                 f"stiffness_margin must be at least 1, got {self.stiffness_margin}"
@@ -135,6 +141,9 @@ class ForceRegulator:
         self.stiffness = params.stiffness
         self._samples: list[tuple[tuple[float, ...], float]] = []
         self._lifts: deque[float] = deque(maxlen=FIT_LAGS + 1)
+        self._sent: deque[tuple[float, float]] = deque()
+        self.at_rest = False
+        """Whether the last step's predicted force lay within the deadband of its target."""
         self.lift_ref: float | None = None
         self.controller: ForceController = self._make_controller()
 
@@ -195,6 +204,37 @@ class ForceRegulator:
         if k is not None:
             self.set_stiffness(k)
 
+    def dead_time(self, obs: Observation) -> float:
+        """Seconds from a command to the frame that shows its effect: the context's
+        command latency, one frame, and the lift's response."""
+        if self.p.dead_time is not None:
+            return self.p.dead_time
+        latency = self.skill.ctx.latency if self.skill.ctx is not None else 0.0
+        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        return latency + dt + self.p.lift_tau
+
+    def predicted_force(self, obs: Observation, lift: float) -> float:
+        """The force (N) once the lift travel still in flight has reached the contact.
+
+        The frame shows the press as it was when it was taken, and a command acts a latency
+        later; stepping on the seen force alone keeps stepping while earlier steps are on
+        their way, and limit-cycles. The travel still in flight is added at the contact's
+        stiffness (a Smith predictor): what the lift's encoder has not yet reached of its
+        reference, but no more than the steps sent within the dead time, so a lift that sags
+        under load (a steady offset from its reference) is not taken for travel to come.
+        """
+        assert self.lift_ref is not None
+        window = self.dead_time(obs)
+        while self._sent and obs.t - self._sent[0][0] >= window - 1e-9:
+            self._sent.popleft()
+        recent = sum(d for _, d in self._sent)
+        pending = self.lift_ref - lift
+        inflight = math.copysign(min(abs(pending), abs(recent)), recent)
+        if pending * recent <= 0:
+            inflight = 0.0
+        k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness
+        return obs.state.force - k * inflight
+
     def step(self, obs: Observation, target: float) -> float:
         """Command the lift for this frame; returns the displacement asked for (m, + = up)."""
         lift = obs.robot.positions.get("lift")
@@ -207,10 +247,15 @@ class ForceRegulator:
             self.skill.command("lift", self.lift_ref)
             return 0.0
         dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        delta = self.controller.update(target, obs.state.force, dt)
+        predicted = self.predicted_force(obs, lift)
+        self.at_rest = abs(predicted - target) <= self.deadband
+        delta = self.controller.update(target, predicted, dt)
         ref = self.lift_ref + delta
         lead = self.p.max_lead
+        before = self.lift_ref
         self.lift_ref = float(np.clip(ref, lift - lead, lift + lead))
+        if self.lift_ref != before:
+            self._sent.append((obs.t, self.lift_ref - before))
         self.skill.command("lift", self.lift_ref)
         return delta
 
@@ -221,9 +266,13 @@ class MakeContactParams:
 
     Attributes:
         target_force: force to reach (N).
-        tolerance: success band around it (N).
+        tolerance: the band around the target the reported force lies in (N).
         max_force: safety ceiling (N).
-        settle_time: frame time the force must stay within tolerance (s).
+        settle_time: frame time the filtered force must stay settled before the target is
+            reported (s): within ``settle_band`` of it, with the regulator at rest.
+        settle_band: how close to the target the filtered force must settle (N); default
+            half the tolerance, so a force still creeping up through the band's edge is not
+            reported as reached.
         approach_speed: lift descent speed before contact (m/s); the lift holds still on a
             frame with no usable estimate, so a blind approach does not keep pressing.
         max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
@@ -239,6 +288,7 @@ class MakeContactParams:
     tolerance: float = 0.3
     max_force: float = 8.0
     settle_time: float = 0.6
+    settle_band: float | None = None
     approach_speed: float = 0.01
     max_descent: float = 0.15
     timeout: float = 30.0
@@ -257,6 +307,9 @@ class MakeContactParams:
                 f"target_force + tolerance ({self.target_force + self.tolerance} N) must stay "
                 f"below max_force ({self.max_force} N)"
             )
+        if self.settle_band is not None and not 0 < self.settle_band <= self.tolerance:
+            raise InvalidInputError(
+                f"settle_band must lie in (0, tolerance], got {self.settle_band} N")
         if self.approach_speed <= 0 or self.max_descent <= 0 or self.settle_time < 0:
             raise InvalidInputError("approach_speed, max_descent must be > 0, settle_time >= 0")
 
@@ -336,7 +389,8 @@ class MakeContact(Skill[MakeContactParams]):
         reg.step(obs, p.target_force)
         if self.ctx is not None:
             self.ctx.annotate(target_force=p.target_force)
-        if abs(obs.state.force - p.target_force) <= p.tolerance:
+        band = p.tolerance / 2.0 if p.settle_band is None else p.settle_band
+        if abs(obs.state.force - p.target_force) <= band and reg.at_rest:
             if self._t_in_band is None:
                 self._t_in_band = self.elapsed
             if self.elapsed - self._t_in_band >= p.settle_time:
