@@ -8,11 +8,15 @@ connects it and always closes it, stopping the robot first for drivers.
 from __future__ import annotations
 
 import abc
+import json
+import os
 from collections.abc import Sequence
+from pathlib import Path
 from types import TracebackType
 from typing import Protocol, Self, runtime_checkable
 
 from vpec_skills.errors import UnsupportedCommandError
+from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.types import (
     Detection,
     Frame,
@@ -57,9 +61,29 @@ class Camera(_Resource, abc.ABC):
 
 
 class PressureEstimator(_Resource, abc.ABC):
-    """Turns a frame into a :class:`PressureImage` aligned with it."""
+    """Turns a frame into a :class:`PressureImage` aligned with it.
+
+    An estimator that applies a force calibration (:mod:`vpec_skills.force_calibration`)
+    holds it in :attr:`force_calibration`; ``vpec calibrate force`` sets it to None to read
+    the raw estimate, and :meth:`save_force_calibration` to keep a new one.
+    """
 
     gripper: str = "tendon"
+    force_calibration: ForceCalibration | None = None
+
+    def save_force_calibration(
+        self, calibration: ForceCalibration, out: str | os.PathLike[str]
+    ) -> Path:
+        """Keep ``calibration`` for this estimator at ``out`` and return the path written.
+
+        The default writes the calibration as JSON; an estimator with a model file writes a
+        copy of the model that carries it.
+        """
+        path = Path(out)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"calibration": calibration.to_dict()}, indent=2) + "\n",
+                        encoding="utf-8")
+        return path
 
     @abc.abstractmethod
     def estimate(self, frame: Frame) -> PressureImage:

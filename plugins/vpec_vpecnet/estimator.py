@@ -17,7 +17,7 @@ from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.pressure import class_values, pixel_area_map
 from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_gripper
-from vpec_vpecnet.checkpoint import bundled_path, load_model
+from vpec_vpecnet.checkpoint import bundled_path, load_model, read_checkpoint
 from vpec_vpecnet.decode import (
     AUTO,
     decode_pressure,
@@ -195,6 +195,27 @@ class VpecNetEstimator(PressureEstimator):
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
         self.force_calibration = resolve_calibration(
             getattr(self, "_calibration_spec", AUTO), checkpoint, path)
+
+    def save_force_calibration(
+        self, calibration: ForceCalibration, out: str | os.PathLike[str]
+    ) -> Path:
+        """Write a copy of this model's checkpoint that carries ``calibration`` (a ``.pt``
+        path), or the calibration alone as JSON (any other suffix)."""
+        dest = Path(out)
+        if dest.suffix != ".pt":
+            return super().save_force_calibration(calibration, dest)
+        if not self.path.is_file():
+            raise InvalidInputError(
+                f"this estimator's model ({self.path}) is not a checkpoint file; write the "
+                "calibration as JSON instead (an --out path ending in .json)")
+        ck = read_checkpoint(self.path)
+        ck.pop("path", None)
+        ck["force_calibration"] = calibration.to_dict()
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        tmp = dest.with_suffix(".pt.tmp")
+        torch.save(ck, tmp)
+        os.replace(tmp, dest)
+        return dest
 
     @property
     def decoding(self) -> str:

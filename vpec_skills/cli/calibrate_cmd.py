@@ -63,12 +63,35 @@ def _grab(name: str, options: dict[str, Any], skip: int) -> UInt8Array:
     return frame.image
 
 
+def add_force_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``vpec calibrate force``."""
+    g = parser.add_argument_group("force calibration (vpec calibrate force ...)")
+    g.add_argument("--model", help="the estimator's model: a bundled one by gripper or a path")
+    g.add_argument("--estimator", default="vpecnet", help="estimator plugin (default vpecnet)")
+    g.add_argument("--estimator-opt", action="append", metavar="KEY=VALUE",
+                   help="estimator option (repeatable)")
+    g.add_argument("--data", nargs="+", metavar="REC",
+                   help="recordings: sequence folders or folders holding them")
+    g.add_argument("--camera-index", type=int, help="use only this camera of each sequence")
+    g.add_argument("--out", help="where to write: a .pt checkpoint carrying the calibration "
+                   "(vpecnet) or a .json calibration")
+    g.add_argument("--plot", help="the estimated against true force picture (default: next to "
+                   "--out, .png)")
+
+
 class CalibrateCommand(Command):
-    """Calibrate a camera from a ChArUco board on the surface; save intrinsics and homography."""
+    """Calibrate a camera (ChArUco board on the surface), or an estimator's force (``force``).
+
+    ``vpec calibrate IMAGE -o cam.json`` saves a camera's intrinsics and homography.
+    ``vpec calibrate force --model M --data REC --out M2.pt`` fits the estimated -> true force
+    map of estimator model M on recording REC (``vpec record`` with a pressure sensor, or
+    ``vpec sim record-calibration``) and writes M2, the model carrying it.
+    """
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         src = parser.add_argument_group("board image")
-        src.add_argument("image", nargs="?", help="image of the board lying on the surface")
+        src.add_argument("image", nargs="?",
+                         help="image of the board lying on the surface, or the word 'force'")
         src.add_argument("--camera", help="grab the image from this camera plugin instead")
         src.add_argument("--camera-option", action="append", metavar="KEY=VALUE",
                          help="camera plugin option (repeatable), e.g. source=0")
@@ -99,8 +122,9 @@ class CalibrateCommand(Command):
                           help="where the board's origin lies in the surface frame (mm)")
         surf.add_argument("--surface-angle-deg", type=float, default=0.0,
                           help="the board's x axis angle in the surface frame (deg)")
-        parser.add_argument("-o", "--output", required=True, help="calibration JSON to write")
+        parser.add_argument("-o", "--output", help="camera calibration JSON to write")
         parser.add_argument("--overlay", help="also save the image with the detection drawn")
+        add_force_arguments(parser)
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -112,6 +136,12 @@ class CalibrateCommand(Command):
             surface_transform,
         )
 
+        if args.image == "force":
+            from vpec_skills.cli.force_calibrate import run_force_calibration
+
+            return run_force_calibration(args)
+        if args.output is None:
+            raise InvalidInputError("give -o/--output, the calibration JSON to write")
         if bool(args.image) == bool(args.camera):
             raise InvalidInputError("give either an IMAGE or --camera NAME (not both)")
         board = CharucoBoard(
