@@ -16,6 +16,7 @@ from vpec_skills.errors import (
 )
 from vpec_skills.interfaces import (
     Camera,
+    DatasetSource,
     GroundTruthSource,
     ObjectDetector,
     PressureEstimator,
@@ -25,6 +26,7 @@ from vpec_skills.interfaces import (
 from vpec_skills.registry import (
     list_plugins,
     load_camera,
+    load_dataset,
     load_detector,
     load_driver,
     load_estimator,
@@ -61,6 +63,7 @@ __all__ = [
     "CameraError",
     "CameraIntrinsics",
     "CheckpointError",
+    "DatasetSource",
     "Detection",
     "DriverError",
     "DriverFault",
@@ -86,6 +89,7 @@ __all__ = [
     "VpecError",
     "list_plugins",
     "load_camera",
+    "load_dataset",
     "load_detector",
     "load_driver",
     "load_estimator",

@@ -1,4 +1,5 @@
-"""The abstract plugins: what a camera, estimator, driver, detector or pressure sensor must do.
+"""The abstract plugins: what a camera, estimator, driver, detector, pressure sensor or data
+set source must do.
 
 A plugin subclasses one of these and is registered under the matching entry-point namespace
 (see :mod:`vpec_skills.registry`). Every resource is a context manager: ``with`` opens or
@@ -8,9 +9,11 @@ connects it and always closes it, stopping the robot first for drivers.
 from __future__ import annotations
 
 import abc
+import argparse
 from collections.abc import Sequence
+from pathlib import Path
 from types import TracebackType
-from typing import Protocol, Self, runtime_checkable
+from typing import Any, Protocol, Self, runtime_checkable
 
 from vpec_skills.errors import UnsupportedCommandError
 from vpec_skills.types import (
@@ -152,6 +155,57 @@ class RobotDriver(_Resource, abc.ABC):
     @abc.abstractmethod
     def wait_until_idle(self, timeout: float) -> bool:
         """Block until queued motions finish; False if ``timeout`` (s) passed first."""
+
+
+class DatasetSource(abc.ABC):
+    """Records labelled sequences on demand: camera frames with their true pressure.
+
+    An estimator plugin evaluates on these when no recorded data set is given (``vpec evaluate``
+    draws fresh held-out frames from the ``sim`` source), without importing the plugin that
+    makes them. The sequences are :mod:`vpec_skills.data.sequence` folders under
+    ``root/<gripper>/``, all of them in the split file's test part.
+    """
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        """Declare the flags that shape how the recorded frames look (none by default)."""
+
+    def given_flags(self, args: argparse.Namespace) -> list[str]:
+        """Those of :meth:`add_arguments`' flags given on the command line."""
+        return []
+
+    def options(self, args: argparse.Namespace) -> dict[str, Any]:
+        """:meth:`record` keywords from :meth:`add_arguments`' flags, defaults filled in."""
+        return {}
+
+    @abc.abstractmethod
+    def record(
+        self,
+        gripper: str,
+        root: Path,
+        *,
+        sequences: int,
+        frames: int,
+        stride: int,
+        cameras: int,
+        image_size: tuple[int, int],
+        seed: int,
+        workers: int = 1,
+        **options: Any,
+    ) -> Path:
+        """Record ``sequences`` test sequences of ``gripper`` under ``root`` and return ``root``.
+
+        Args:
+            gripper: whose sequences.
+            root: output folder.
+            sequences: sequences to record.
+            frames: time steps per sequence.
+            stride: control ticks between time steps.
+            cameras: cameras per time step.
+            image_size: camera image (width, height).
+            seed: the draw's seed.
+            workers: parallel recording processes.
+            options: the source's own settings (:meth:`options`).
+        """
 
 
 @runtime_checkable

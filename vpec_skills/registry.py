@@ -1,15 +1,17 @@
-"""Find and load plugins by name through stevedore entry points.
+"""Find and load plugins by name through entry points.
 
 Namespaces: ``vpec_skills.cameras``, ``vpec_skills.estimators``, ``vpec_skills.drivers``,
-``vpec_skills.detectors``, ``vpec_skills.sensors`` (and ``vpec_skills.commands`` for CLI
-subcommands). Unlike stevedore's default, a plugin that fails to import is an error carrying the
-original exception, never a silent "not found".
+``vpec_skills.detectors``, ``vpec_skills.sensors``, ``vpec_skills.datasets`` (and
+``vpec_skills.commands`` for CLI subcommands). Listing uses :mod:`importlib.metadata`, loading
+stevedore's ``DriverManager``. Unlike stevedore's default, a plugin that fails to import is an
+error carrying the original exception, never a silent "not found".
 """
 
 from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
+from importlib.metadata import entry_points
 from typing import Any, TypeVar
 
 import stevedore
@@ -23,6 +25,7 @@ from vpec_skills.errors import (
 )
 from vpec_skills.interfaces import (
     Camera,
+    DatasetSource,
     ObjectDetector,
     PressureEstimator,
     PressureSensor,
@@ -35,6 +38,7 @@ NAMESPACES: dict[str, type] = {
     "vpec_skills.drivers": RobotDriver,
     "vpec_skills.detectors": ObjectDetector,
     "vpec_skills.sensors": PressureSensor,
+    "vpec_skills.datasets": DatasetSource,
 }
 COMMANDS_NAMESPACE = "vpec_skills.commands"
 
@@ -66,9 +70,7 @@ def _short(ns: str) -> str:
 
 def available(namespace: str) -> list[str]:
     """Names registered in ``namespace``, sorted, without importing them."""
-    from stevedore import _cache
-
-    return sorted({ep.name for ep in _cache.get_group_all(namespace)})
+    return sorted({ep.name for ep in entry_points(group=namespace)})
 
 
 def require(namespace: str, name: str) -> None:
@@ -198,6 +200,12 @@ def load_sensor(name: str, /, **options: Any) -> PressureSensor:
     return sen
 
 
+def load_dataset(name: str, /, **options: Any) -> DatasetSource:
+    """Load the data set source plugin ``name``, e.g. ``load_dataset("sim")``."""
+    src: DatasetSource = load("vpec_skills.datasets", name, **options)
+    return src
+
+
 def _describe(obj: Any) -> str:
     doc = inspect.getdoc(obj) or ""
     return doc.strip().splitlines()[0] if doc.strip() else ""
@@ -208,17 +216,10 @@ def list_plugins(namespaces: list[str] | None = None) -> list[PluginInfo]:
 
     A plugin that fails to import is listed with its error instead of being skipped.
     """
-    from importlib.metadata import entry_points
-
-    from stevedore import _cache
-
     out: list[PluginInfo] = []
     for ns in namespaces or [*NAMESPACES, COMMANDS_NAMESPACE]:
-        dists = {
-            (e.name, e.value): getattr(e.dist, "name", None) for e in entry_points(group=ns)
-        }
-        for ep in sorted(_cache.get_group_all(ns), key=lambda e: e.name):
-            dist = dists.get((ep.name, ep.value)) or "?"
+        for ep in sorted(entry_points(group=ns), key=lambda e: e.name):
+            dist = getattr(ep.dist, "name", None) or "?"
             try:
                 obj = ep.load()
                 desc, err = _describe(obj), None

@@ -26,10 +26,10 @@ from typing import Any
 import numpy as np
 
 from vpec_sim.scene import SENSOR_LOOKS, Scene
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
 from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter, is_sequence
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS, check_gripper
+from vpec_skills.utils import progress
 
 ACTIONS = ("make-contact", "slide", "close-gripper", "no-contact")
 FORCE_LEVELS = ("light", "medium", "hard")
@@ -558,71 +558,3 @@ def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "hover_m": (float(hover[0]), float(hover[1])),
         "surface": args.surface if args.surface is not None else "pad",
     }
-
-
-class DataCommand(Command):
-    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
-
-    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        sub = parser.add_subparsers(dest="data_cmd", required=True)
-        s = sub.add_parser("synth", help="record the simulated capture campaign")
-        s.add_argument("--gripper", choices=(*GRIPPERS, "both"), default="both")
-        s.add_argument("--out", required=True, help="campaign folder")
-        s.add_argument("--sequences", type=int, default=24, help="sequences per gripper")
-        s.add_argument("--frames", type=int, default=30, help="time steps per sequence")
-        s.add_argument("--stride", type=int, default=3, help="ticks (1/30 s) between frames")
-        s.add_argument("--cameras", type=int, default=4, choices=(1, 2, 3, 4))
-        s.add_argument("--width", type=int, default=480, help="camera image width (px)")
-        s.add_argument("--height", type=int, default=384, help="camera image height (px)")
-        s.add_argument("--workers", type=int, default=1)
-        s.add_argument("--seed", type=int, default=0)
-        s.add_argument("--test-fraction", type=float, default=0.2)
-        add_look_flags(s)
-        s.add_argument("--force-levels", nargs="+", choices=FORCE_LEVELS,
-                       default=list(FORCE_LEVELS),
-                       help="force levels the sequences cycle through (default: all three)")
-        s.add_argument("--resume", action="store_true", help="keep finished sequences")
-        add_json_flag(s)
-        i = sub.add_parser("info", help="sequences and frames of a campaign folder")
-        i.add_argument("out")
-        add_json_flag(i)
-
-    def run(self, args: argparse.Namespace) -> int:
-        if args.data_cmd == "info":
-            info = campaign_info(args.out)
-            if args.json:
-                emit_json(info)
-            else:
-                for k, v in sorted(info["parts"].items()):
-                    print(
-                        f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
-                        f"{v['images']:>7} images"
-                    )
-            return 0
-        grippers = list(GRIPPERS) if args.gripper == "both" else [args.gripper]
-        cfg = CampaignConfig(
-            out=args.out,
-            grippers=grippers,
-            sequences=args.sequences,
-            frames=args.frames,
-            stride=args.stride,
-            cameras=args.cameras,
-            width=args.width,
-            height=args.height,
-            workers=args.workers,
-            seed=args.seed,
-            test_fraction=args.test_fraction,
-            **look_kwargs(args),
-            force_levels=tuple(args.force_levels),
-            resume=args.resume,
-            show_progress=not args.json,
-        )
-        res = run_campaign(cfg)
-        if args.json:
-            emit_json(res)
-        else:
-            print(
-                f"{res['recorded']} sequences recorded ({res['skipped']} kept) in {res['out']}: "
-                f"{res['train']} train / {res['test']} test"
-            )
-        return 0

@@ -1,5 +1,6 @@
-"""``vpec sim``: render a scene to PNG files (image, ground-truth pressure, overlay) plus JSON;
-probe an estimator in the skills' scenes (:mod:`vpec_sim.probe`)."""
+"""The simulator's commands. ``vpec sim``: render a scene to PNG files (image, ground-truth
+pressure, overlay) plus JSON; probe an estimator in the skills' scenes (:mod:`vpec_sim.probe`).
+``vpec data``: record the simulated capture campaign (:mod:`vpec_sim.campaign`), or sum one up."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 from vpec_sim.probe import SURFACES, ProbeConfig, format_summary, plot_probe, run_probe
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.utils import jsonable
 
 
 def _viz() -> Any:
@@ -123,9 +125,7 @@ def snapshot(
         "views": doc_views,
         "files": files,
     }
-    from vpec_skills.cli.base import _jsonable
-
-    (out / "snapshot.json").write_text(json.dumps(doc, indent=2, default=_jsonable))
+    (out / "snapshot.json").write_text(json.dumps(doc, indent=2, default=jsonable))
     for cam in cams:
         cam.close()
     return doc
@@ -217,7 +217,8 @@ class SimCommand(Command):
 
     @staticmethod
     def _probe(args: argparse.Namespace) -> int:
-        from vpec_skills.cli.base import parse_options, progress
+        from vpec_skills.cli.base import parse_options
+        from vpec_skills.utils import progress
         from vpec_skills.registry import load_estimator, require, with_shared
 
         require("vpec_skills.estimators", args.estimator)
@@ -252,4 +253,88 @@ class SimCommand(Command):
             emit_json({k: v for k, v in doc.items() if k != "samples"})
         else:
             print(format_summary(args.estimator, res))
+        return 0
+
+
+class DataCommand(Command):
+    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None:
+        from vpec_sim.campaign import FORCE_LEVELS, add_look_flags
+        from vpec_skills.types import GRIPPERS
+
+        sub = parser.add_subparsers(dest="data_cmd", required=True)
+        s = sub.add_parser("synth", help="record the simulated capture campaign")
+        s.add_argument("--gripper", choices=(*GRIPPERS, "both"), default="both")
+        s.add_argument("--out", required=True, help="campaign folder")
+        s.add_argument("--sequences", type=int, default=24, help="sequences per gripper")
+        s.add_argument("--frames", type=int, default=30, help="time steps per sequence")
+        s.add_argument("--stride", type=int, default=3, help="ticks (1/30 s) between frames")
+        s.add_argument("--cameras", type=int, default=4, choices=(1, 2, 3, 4))
+        s.add_argument("--width", type=int, default=480, help="camera image width (px)")
+        s.add_argument("--height", type=int, default=384, help="camera image height (px)")
+        s.add_argument("--workers", type=int, default=1)
+        s.add_argument("--seed", type=int, default=0)
+        s.add_argument("--test-fraction", type=float, default=0.2)
+        add_look_flags(s)
+        s.add_argument("--force-levels", nargs="+", choices=FORCE_LEVELS,
+                       default=list(FORCE_LEVELS),
+                       help="force levels the sequences cycle through (default: all three)")
+        s.add_argument("--resume", action="store_true", help="keep finished sequences")
+        add_json_flag(s)
+        i = sub.add_parser("info", help="sequences and frames of a campaign folder")
+        i.add_argument("out")
+        add_json_flag(i)
+
+    def run(self, args: argparse.Namespace) -> int:
+        if args.data_cmd == "info":
+            return self._info(args)
+        return self._synth(args)
+
+    @staticmethod
+    def _info(args: argparse.Namespace) -> int:
+        from vpec_sim.campaign import campaign_info
+
+        info = campaign_info(args.out)
+        if args.json:
+            emit_json(info)
+        else:
+            for k, v in sorted(info["parts"].items()):
+                print(
+                    f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
+                    f"{v['images']:>7} images"
+                )
+        return 0
+
+    @staticmethod
+    def _synth(args: argparse.Namespace) -> int:
+        from vpec_sim.campaign import CampaignConfig, look_kwargs, run_campaign
+        from vpec_skills.types import GRIPPERS
+
+        grippers = list(GRIPPERS) if args.gripper == "both" else [args.gripper]
+        cfg = CampaignConfig(
+            out=args.out,
+            grippers=grippers,
+            sequences=args.sequences,
+            frames=args.frames,
+            stride=args.stride,
+            cameras=args.cameras,
+            width=args.width,
+            height=args.height,
+            workers=args.workers,
+            seed=args.seed,
+            test_fraction=args.test_fraction,
+            **look_kwargs(args),
+            force_levels=tuple(args.force_levels),
+            resume=args.resume,
+            show_progress=not args.json,
+        )
+        res = run_campaign(cfg)
+        if args.json:
+            emit_json(res)
+        else:
+            print(
+                f"{res['recorded']} sequences recorded ({res['skipped']} kept) in {res['out']}: "
+                f"{res['train']} train / {res['test']} test"
+            )
         return 0

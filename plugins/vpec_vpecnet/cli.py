@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
@@ -19,6 +20,7 @@ from vpec_vpecnet.heldout import (
     FRESH_FRAMES,
     FRESH_SEED,
     FRESH_SEQUENCES,
+    dataset_source,
     fresh_heldout,
     fresh_layout,
 )
@@ -135,11 +137,9 @@ class EvaluateCommand(Command):
                             "and speed)")
         parser.add_argument("--seed", type=int, help=f"seed of fresh frames (default {FRESH_SEED})")
         try:
-            from vpec_sim.campaign import add_look_flags
-        except ImportError:  # no simulator: only --data works
+            dataset_source().add_arguments(parser)
+        except InvalidInputError:  # no data set source: only --data works
             pass
-        else:
-            add_look_flags(parser)
         parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
                             "of a few pressed frames into this folder")
         parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
@@ -186,11 +186,10 @@ class EvaluateCommand(Command):
         look: dict[str, Any] = {}
         fresh_flags = [f for f, v in (("--sequences", args.sequences), ("--seed", args.seed))
                        if v is not None]
-        if hasattr(args, "surface"):
-            from vpec_sim.campaign import given_look_flags, look_kwargs
-
-            look = look_kwargs(args)
-            fresh_flags += given_look_flags(args)
+        with contextlib.suppress(InvalidInputError):
+            src = dataset_source()
+            look = src.options(args)
+            fresh_flags += src.given_flags(args)
         if (args.data or args.tune_decode) and fresh_flags:
             raise InvalidInputError(
                 f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from vpec_skills.cli.base import progress
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.metrics import PressureMetrics, frame_terms
 from vpec_skills.pressure import class_values, pressure_to_class
+from vpec_skills.utils import progress
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
 from vpec_vpecnet.decode import CLASS, Decode, decode_pressure, tune_contact_probability
 from vpec_vpecnet.model import FPN, FULL_INPUT_SIZE

@@ -1,6 +1,8 @@
 """Fresh held-out simulated frames: what `vpec evaluate` and CI check a model on.
 
-The draw is one full cycle of the campaign's plan (:func:`vpec_sim.campaign.plan`): 24
+The frames come from a data set source plugin (:class:`vpec_skills.interfaces.DatasetSource`,
+the ``sim`` one by default), so this package never imports the simulator. The draw is one full
+cycle of the simulated campaign's plan: 24
 sequences, so every action meets every force level and both speeds, under all three lightings,
 each seen by the rig's four cameras, on a seed no training campaign uses. A handful of time steps
 per sequence, spread over its first three seconds, keeps it at a few hundred frames. A smaller
@@ -13,7 +15,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from vpec_skills.errors import InvalidInputError
+from vpec_skills.errors import InvalidInputError, PluginError
+from vpec_skills.interfaces import DatasetSource
 
 FRESH_SEED = 90_001
 """Seed of the fresh frames: no training campaign uses it."""
@@ -28,6 +31,8 @@ FRESH_IMAGE_SIZE = (960, 768)
 camera pixels across (seed 80011's cameras), more than any light input reads (at the
 campaign's default 480 x 384 it spans 309-366, under a 400 x 320 input; the paper's cameras
 recorded 1920 x 1080)."""
+SOURCE = "sim"
+"""The data set source plugin fresh frames come from."""
 SPAN_TICKS = 90
 """Control ticks (30 Hz) the time steps of a sequence spread over: 3 s, a campaign's default
 30 time steps at a stride of 3."""
@@ -51,6 +56,19 @@ def spread_stride(steps: int) -> int:
     return max(MIN_STRIDE, SPAN_TICKS // steps)
 
 
+def dataset_source(name: str = SOURCE) -> DatasetSource:
+    """The data set source plugin ``name``; :class:`InvalidInputError` when none is installed."""
+    from vpec_skills.registry import load_dataset
+
+    try:
+        return load_dataset(name)
+    except PluginError as exc:
+        raise InvalidInputError(
+            f"fresh held-out frames need the {name!r} data set source plugin (vpec_skills."
+            f"datasets; the simulator's is 'sim'): {exc}; pass --data instead"
+        ) from exc
+
+
 def fresh_heldout(
     gripper: str,
     root: Path,
@@ -60,6 +78,7 @@ def fresh_heldout(
     stride: int | None = None,
     workers: int = 1,
     image_size: tuple[int, int] = FRESH_IMAGE_SIZE,
+    source: str = SOURCE,
     **look: Any,
 ) -> Path:
     """Simulate held-out sequences under ``root`` (all of them in the test split).
@@ -75,25 +94,18 @@ def fresh_heldout(
             :data:`SPAN_TICKS`).
         workers: parallel recording processes.
         image_size: the cameras' image (width, height).
-        look: the campaign's height and surface settings (``approach_m``, ``hover_m``,
-            ``surface``).
+        source: the data set source plugin.
+        look: the source's own settings (the sim's heights and surface: ``approach_m``,
+            ``hover_m``, ``surface``).
 
     Returns:
         ``root``.
     """
-    try:
-        from vpec_sim.campaign import CampaignConfig, run_campaign
-    except ImportError as exc:
-        raise InvalidInputError(
-            "fresh held-out frames need the simulator plugin (vpec_sim); pass --data instead"
-        ) from exc
+    src = dataset_source(source)
     if frames is None:
         frames = fresh_layout(FRESH_FRAMES, sequences)[0]
     if stride is None:
         stride = spread_stride(frames)
-    cfg = CampaignConfig(out=str(root), grippers=[gripper], sequences=sequences, frames=frames,
-                         stride=stride, cameras=FRESH_CAMERAS, width=int(image_size[0]),
-                         height=int(image_size[1]), workers=workers, seed=seed,
-                         test_fraction=1.0, show_progress=False, **look)
-    run_campaign(cfg)
-    return root
+    return src.record(gripper, root, sequences=sequences, frames=frames, stride=stride,
+                      cameras=FRESH_CAMERAS, image_size=(int(image_size[0]), int(image_size[1])),
+                      seed=seed, workers=workers, **look)

@@ -23,10 +23,10 @@ import torch.distributed as dist
 from torch import nn
 from torch.utils.data import DataLoader, Sampler
 
-from vpec_skills.cli.base import progress
 from vpec_skills.errors import CheckpointError, InvalidInputError
 from vpec_skills.pressure import class_values
 from vpec_skills.types import check_gripper
+from vpec_skills.utils import progress
 from vpec_vpecnet.checkpoint import (
     FORMAT,
     atomic_save,

@@ -1,4 +1,7 @@
-"""What a ``vpec`` subcommand implements, and the helpers they share."""
+"""What a ``vpec`` subcommand implements, and the helpers they share.
+
+``progress`` is :func:`vpec_skills.utils.progress`, re-exported for plugin commands.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +14,9 @@ from typing import Any
 import yaml
 
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.utils import jsonable, progress
+
+__all__ = ["Command", "add_json_flag", "emit_json", "parse_options", "progress"]
 
 
 class Command(abc.ABC):
@@ -51,31 +57,5 @@ def add_json_flag(parser: argparse.ArgumentParser) -> None:
 
 def emit_json(doc: Any) -> None:
     """Print ``doc`` as the single JSON document on stdout."""
-    json.dump(doc, sys.stdout, indent=2, default=_jsonable)
+    json.dump(doc, sys.stdout, indent=2, default=jsonable)
     sys.stdout.write("\n")
-
-
-def _jsonable(obj: Any) -> Any:
-    import numpy as np
-
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if hasattr(obj, "__dataclass_fields__"):
-        import dataclasses
-
-        return dataclasses.asdict(obj)
-    if isinstance(obj, (set, frozenset)):
-        return sorted(obj)
-    return str(obj)
-
-
-def progress(iterable: Any = None, **kwargs: Any) -> Any:
-    """A tqdm progress bar on stderr, hidden when stderr is not a terminal or under --json."""
-    from tqdm import tqdm
-
-    kwargs.setdefault("file", sys.stderr)
-    kwargs.setdefault("dynamic_ncols", True)
-    kwargs.setdefault("disable", None)
-    return tqdm(iterable, **kwargs)

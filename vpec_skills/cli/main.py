@@ -23,7 +23,7 @@ def one_line(exc: BaseException, limit: int = 400) -> str:
 
 def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     """The top-level parser and the command objects by name."""
-    from stevedore import _cache
+    from importlib.metadata import entry_points
 
     from vpec_skills import __version__
     from vpec_skills.registry import COMMANDS_NAMESPACE
@@ -35,7 +35,7 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
     parser.add_argument("--version", action="version", version=f"vpec-skills {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     commands: dict[str, object] = {}
-    for ep in sorted(_cache.get_group_all(COMMANDS_NAMESPACE), key=lambda e: e.name):
+    for ep in sorted(entry_points(group=COMMANDS_NAMESPACE), key=lambda e: e.name):
         if ep.name in commands:
             continue
         try:

@@ -35,6 +35,7 @@ import yaml
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import InvalidInputError, VpecError
 from vpec_skills.registry import require
+from vpec_skills.utils import jsonable as _jsonable
 
 SKILLS = ("make-contact", "trace-path", "grasp")
 
@@ -351,14 +352,6 @@ def _rate(ctx: Any) -> float:
     rate = getattr(ctx.driver, "world", None)
     r = getattr(rate, "control_rate", None)
     return float(r) if r else 12.0
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
 
 
 def _truth_summary(result: Any) -> dict[str, Any]:

@@ -21,10 +21,10 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from vpec_skills.cli.base import progress
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import Camera, PressureEstimator, RobotDriver
 from vpec_skills.registry import load_camera, load_driver, load_estimator
+from vpec_skills.utils import progress
 
 ESTIMATORS = ("vpecnet", "oracle")
 EXPERIMENTS = ("estimation", "force", "trajectory", "grasping")

@@ -23,6 +23,7 @@ from vpec_skills.experiments.common import (
     estimator_available,
     stats,
 )
+from vpec_skills.utils import jsonable
 
 
 def _machine() -> dict[str, Any]:
@@ -232,10 +233,8 @@ def merge(paths: list[str | Path], out_dir: str | Path) -> dict[str, Any]:
 
 
 def _write_json(path: Path, doc: dict[str, Any]) -> None:
-    from vpec_skills.cli.base import _jsonable
-
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, default=_jsonable))
+    tmp.write_text(json.dumps(doc, indent=1, default=jsonable))
     tmp.replace(path)
 
 
