@@ -168,6 +168,7 @@ class DatasetSource(abc.ABC):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Declare the flags that shape how the recorded frames look (none by default)."""
+        return None
 
     def given_flags(self, args: argparse.Namespace) -> list[str]:
         """Those of :meth:`add_arguments`' flags given on the command line."""

@@ -218,8 +218,8 @@ class SimCommand(Command):
     @staticmethod
     def _probe(args: argparse.Namespace) -> int:
         from vpec_skills.cli.base import parse_options
-        from vpec_skills.utils import progress
         from vpec_skills.registry import load_estimator, require, with_shared
+        from vpec_skills.utils import progress
 
         require("vpec_skills.estimators", args.estimator)
         opts = parse_options(args.estimator_opt)

@@ -136,10 +136,8 @@ class EvaluateCommand(Command):
                             f"(default {FRESH_SEQUENCES}: every action at every force level "
                             "and speed)")
         parser.add_argument("--seed", type=int, help=f"seed of fresh frames (default {FRESH_SEED})")
-        try:
+        with contextlib.suppress(InvalidInputError):  # no data set source: only --data works
             dataset_source().add_arguments(parser)
-        except InvalidInputError:  # no data set source: only --data works
-            pass
         parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
                             "of a few pressed frames into this folder")
         parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "

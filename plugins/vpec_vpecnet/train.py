@@ -282,8 +282,8 @@ def val_score(res: dict[str, float]) -> float:
     return (res["temporal_accuracy"] + res["contact_iou"] + res["volumetric_iou"]) / 3.0
 
 
-def train(cfg: TrainConfig) -> dict[str, Any]:
-    """Train; returns the final summary (steps, losses, validation metrics, paths)."""
+def _check(cfg: TrainConfig) -> None:
+    """Refuse loss weights and a validation rule that cannot train."""
     if not (cfg.magnitude_weight >= 0 and math.isfinite(cfg.magnitude_weight)):
         raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
     if not (cfg.frame_weight >= 0 and math.isfinite(cfg.frame_weight)):
@@ -293,8 +293,10 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     if cfg.val_magnitude not in MAGNITUDES:
         raise InvalidInputError(f"val_magnitude must be one of {', '.join(MAGNITUDES)}, got "
                                 f"{cfg.val_magnitude!r}")
-    world, rank, local = _dist_info()
-    distributed = world > 1
+
+
+def _device(cfg: TrainConfig, distributed: bool, local: int) -> torch.device:
+    """Set the CPU threads, join the process group under DDP, and pick this rank's device."""
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     if distributed and not dist.is_initialized():
@@ -308,18 +310,21 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         device = torch.device("cpu")
     if device.type == "cuda":
         torch.cuda.set_device(device)
-    out = Path(cfg.out)
-    main = rank == 0
-    if main:
-        out.mkdir(parents=True, exist_ok=True)
+    return device
 
-    torch.manual_seed(cfg.seed)
+
+def _build(cfg: TrainConfig) -> FPN:
+    """The untrained network, with the light variant's input size and fine block overridden."""
     overrides: dict[str, Any] = {}
     if cfg.input_size and cfg.variant == "light":
         overrides["input_size"] = tuple(cfg.input_size)
     if cfg.fine_channels is not None and cfg.variant == "light":
         overrides["fine_channels"] = int(cfg.fine_channels)
-    model: FPN = build_model(cfg.variant, **overrides)
+    return build_model(cfg.variant, **overrides)
+
+
+def _datasets(cfg: TrainConfig, model: FPN) -> tuple[PressureCrops, str, PressureCrops | None]:
+    """(training crops, gripper, validation crops or None when there is no test split)."""
     train_seqs = _gather_sequences(cfg.data, "train", cfg.gripper)
     if not train_seqs:
         raise InvalidInputError(f"no training sequences under {', '.join(cfg.data)}")
@@ -330,124 +335,180 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
     gripper = cfg.gripper or _infer_gripper(train_ds)
     test_seqs = _gather_sequences(cfg.data, "test", gripper)
     val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
+    return train_ds, gripper, val_ds
 
-    if cfg.init and not (cfg.resume and (out / "last.pt").is_file()):
-        _init_weights(model, cfg.init)
-    model.to(device)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
-    start, history = 0, []
-    last = out / "last.pt"
-    if cfg.resume and last.is_file():
-        try:
-            state = torch.load(last, map_location="cpu", weights_only=True)
-            model.load_state_dict(state["state_dict"])
-            opt.load_state_dict(state["optimizer"])
-            start, history = int(state["step"]), list(state.get("history", []))
-        except (RuntimeError, KeyError) as exc:
-            raise CheckpointError(f"cannot resume from {last}: {exc}") from exc
-    net: nn.Module = model
-    if distributed:
-        net = nn.parallel.DistributedDataParallel(
-            model, device_ids=[device.index] if device.type == "cuda" else None
-        )
-    weights = torch.ones(model.classes)
-    weights[1:] = cfg.nonzero_weight
-    loss_fn = nn.CrossEntropyLoss(weight=weights.to(device))
-    log2_values = torch.log2(torch.as_tensor(class_values(gripper), dtype=torch.float32)
-                             .clamp(min=1.0)).to(device)
 
-    recent_mag: list[float] = []
-    recent_frame: list[float] = []
+def _resume(cfg: TrainConfig, model: FPN, opt: torch.optim.Optimizer,
+            last: Path) -> tuple[int, list[dict[str, Any]]]:
+    """(first step, history): from ``last`` when resuming and it exists, else (0, [])."""
+    if not (cfg.resume and last.is_file()):
+        return 0, []
+    try:
+        state = torch.load(last, map_location="cpu", weights_only=True)
+        model.load_state_dict(state["state_dict"])
+        opt.load_state_dict(state["optimizer"])
+        return int(state["step"]), list(state.get("history", []))
+    except (RuntimeError, KeyError) as exc:
+        raise CheckpointError(f"cannot resume from {last}: {exc}") from exc
 
-    def total_loss(logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
-        loss: torch.Tensor = loss_fn(logits, y)
-        if cfg.magnitude_weight > 0:
-            mag = magnitude_loss(logits, y, log2_values)
-            recent_mag[:] = [*recent_mag[-49:], float(mag.detach())]
-            loss = loss + cfg.magnitude_weight * mag
-        if cfg.frame_weight > 0:
+
+def _item_weights(cfg: TrainConfig, train_ds: PressureCrops,
+                  verbose: bool) -> npt.NDArray[np.float64] | None:
+    """Per-item batch weights that draw the hard items ``hard_weight`` times as often."""
+    if cfg.hard_weight == 1.0:
+        return None
+    hard = train_ds.hard_items()
+    weights: npt.NDArray[np.float64] = np.where(hard, cfg.hard_weight, 1.0)
+    if verbose:
+        share = float(weights[hard].sum() / weights.sum())
+        print(f"hard items: {int(hard.sum())} of {len(hard)}, "
+              f"{100 * share:.0f} % of the batches at weight {cfg.hard_weight:g}")
+    return weights
+
+
+@dataclass
+class _Loss:
+    """The training loss: weighted cross-entropy plus the optional magnitude and frame terms,
+    keeping each term's recent values for the log."""
+
+    cross_entropy: nn.CrossEntropyLoss
+    log2_values: torch.Tensor
+    magnitude_weight: float
+    frame_weight: float
+    recent_mag: list[float] = field(default_factory=list)
+    recent_frame: list[float] = field(default_factory=list)
+
+    @classmethod
+    def make(cls, cfg: TrainConfig, model: FPN, gripper: str, device: torch.device) -> _Loss:
+        """The loss of ``cfg`` for ``gripper``'s pressure classes, on ``device``."""
+        weights = torch.ones(model.classes)
+        weights[1:] = cfg.nonzero_weight
+        log2_values = torch.log2(torch.as_tensor(class_values(gripper), dtype=torch.float32)
+                                 .clamp(min=1.0)).to(device)
+        return cls(nn.CrossEntropyLoss(weight=weights.to(device)), log2_values,
+                   cfg.magnitude_weight, cfg.frame_weight)
+
+    def __call__(self, logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        loss: torch.Tensor = self.cross_entropy(logits, y)
+        if self.magnitude_weight > 0:
+            mag = magnitude_loss(logits, y, self.log2_values)
+            self.recent_mag[:] = [*self.recent_mag[-49:], float(mag.detach())]
+            loss = loss + self.magnitude_weight * mag
+        if self.frame_weight > 0:
             fl = frame_loss(logits, y)
-            recent_frame[:] = [*recent_frame[-49:], float(fl.detach())]
-            loss = loss + cfg.frame_weight * fl
+            self.recent_frame[:] = [*self.recent_frame[-49:], float(fl.detach())]
+            loss = loss + self.frame_weight * fl
         return loss
 
-    item_weights = None
-    if cfg.hard_weight != 1.0:
-        hard = train_ds.hard_items()
-        item_weights = np.where(hard, cfg.hard_weight, 1.0)
-        if main and cfg.show_progress:
-            share = float(item_weights[hard].sum() / item_weights.sum())
-            print(f"hard items: {int(hard.sum())} of {len(hard)}, "
-                  f"{100 * share:.0f} % of the batches at weight {cfg.hard_weight:g}")
-    sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start,
-                            item_weights)
-    loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
-                        persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
+    def terms(self) -> dict[str, float]:
+        """The extra terms' means over the last 10 steps, for the log."""
+        out: dict[str, float] = {}
+        if self.recent_mag:
+            out["magnitude_loss"] = float(np.mean(self.recent_mag[-10:]))
+        if self.recent_frame:
+            out["frame_loss"] = float(np.mean(self.recent_frame[-10:]))
+        return out
 
-    def save_last(step: int) -> None:
-        if main:
+
+@dataclass
+class _Run:
+    """One training run on this process: its model and optimiser, and what it saves (rank 0)."""
+
+    cfg: TrainConfig
+    model: FPN
+    opt: torch.optim.Optimizer
+    gripper: str
+    out: Path
+    main: bool
+    device: torch.device
+    val_ds: PressureCrops | None
+    history: list[dict[str, Any]]
+    best_score: float = -1.0
+
+    @property
+    def last(self) -> Path:
+        """The resumable checkpoint."""
+        return self.out / "last.pt"
+
+    def save_last(self, step: int) -> None:
+        """Write the resumable checkpoint (model, optimiser, step, history)."""
+        if self.main:
             atomic_save(
-                {"format": FORMAT, "variant": model.variant, "gripper": gripper,
-                 "config": model_config(model), "state_dict": model.state_dict(),
-                 "optimizer": opt.state_dict(), "step": step, "history": history,
-                 "train_config": json.loads(json.dumps(asdict(cfg), default=str))},
-                last,
+                {"format": FORMAT, "variant": self.model.variant, "gripper": self.gripper,
+                 "config": model_config(self.model), "state_dict": self.model.state_dict(),
+                 "optimizer": self.opt.state_dict(), "step": step, "history": self.history,
+                 "train_config": json.loads(json.dumps(asdict(self.cfg), default=str))},
+                self.last,
             )
 
-    best = {"score": max((val_score(e["val"]) for e in history if "val" in e), default=-1.0)}
-
-    def validate(step: int) -> dict[str, float] | None:
-        if not main or val_ds is None or len(val_ds) == 0:
+    def validate(self, step: int) -> dict[str, float] | None:
+        """Validate on the test split, log it, and save ``best.pt`` when it is the best yet."""
+        if not self.main or self.val_ds is None or len(self.val_ds) == 0:
             return None
-        res = evaluate_model(model, val_ds, gripper, max_frames=cfg.val_frames,
-                             device=device, show_progress=False, magnitude=cfg.val_magnitude)
+        res = evaluate_model(self.model, self.val_ds, self.gripper,
+                             max_frames=self.cfg.val_frames, device=self.device,
+                             show_progress=False, magnitude=self.cfg.val_magnitude)
         entry = {"step": step, "val": res}
-        history.append(entry)
-        if val_score(res) > best["score"]:
-            best["score"] = val_score(res)
-            save_model(out / "best.pt", model, gripper, half=True, step=step, val=res)
-        with open(out / "log.jsonl", "a") as f:
+        self.history.append(entry)
+        if val_score(res) > self.best_score:
+            self.best_score = val_score(res)
+            save_model(self.out / "best.pt", self.model, self.gripper, half=True, step=step,
+                       val=res)
+        with open(self.out / "log.jsonl", "a") as f:
             f.write(json.dumps(entry) + "\n")
         return res
 
-    log = open(out / "log.jsonl", "a") if main else None  # noqa: SIM115 - closed below
-    bar = progress(total=cfg.steps, initial=start, desc=f"train {gripper} {model.variant}",
-                   unit="step", disable=None if (main and cfg.show_progress) else True)
-    t0 = time.time()
-    step = start
-    recent: list[float] = []
-    first_losses: list[float] = []
+
+@dataclass
+class _Progress:
+    """The loss so far: the last 50 steps' and the first 3."""
+
+    step: int
+    recent: list[float] = field(default_factory=list)
+    first: list[float] = field(default_factory=list)
+
+    def add(self, loss: float) -> None:
+        """Count one optimiser step of loss ``loss``."""
+        self.step += 1
+        self.recent = [*self.recent[-49:], loss]
+        if len(self.first) < 3:
+            self.first.append(loss)
+
+
+def _loop(run: _Run, net: nn.Module, loader: DataLoader[Any], loss_fn: _Loss, start: int,
+          t0: float, distributed: bool) -> _Progress:
+    """The optimiser steps from ``start``: log, checkpoint and validate on schedule; stop at
+    the step count or the time limit."""
+    cfg, opt, device = run.cfg, run.opt, run.device
+    log = open(run.out / "log.jsonl", "a") if run.main else None  # noqa: SIM115 - closed below
+    bar = progress(total=cfg.steps, initial=start, desc=f"train {run.gripper} {run.model.variant}",
+                   unit="step", disable=None if (run.main and cfg.show_progress) else True)
+    done = _Progress(start)
     net.train()
     try:
         for x, y in loader:
             for group in opt.param_groups:
-                group["lr"] = lr_at(step, cfg)
+                group["lr"] = lr_at(done.step, cfg)
             x = x.to(device, non_blocking=True)
             y = y.to(device, non_blocking=True)
-            loss = total_loss(net(x), y)
+            loss = loss_fn(net(x), y)
             opt.zero_grad(set_to_none=True)
             loss.backward()  # type: ignore[no-untyped-call]
             opt.step()
-            step += 1
-            lv = float(loss.detach())
-            recent = [*recent[-49:], lv]
-            if len(first_losses) < 3:
-                first_losses.append(lv)
+            done.add(float(loss.detach()))
+            step = done.step
             bar.update(1)
-            bar.set_postfix(loss=f"{np.mean(recent):.4f}", lr=f"{lr_at(step - 1, cfg):.0e}")
+            bar.set_postfix(loss=f"{np.mean(done.recent):.4f}", lr=f"{lr_at(step - 1, cfg):.0e}")
             if log is not None and (step % 10 == 0 or step == cfg.steps):
-                entry = {"step": step, "loss": float(np.mean(recent[-10:])),
-                         "lr": lr_at(step - 1, cfg), "elapsed_s": time.time() - t0}
-                if recent_mag:
-                    entry["magnitude_loss"] = float(np.mean(recent_mag[-10:]))
-                if recent_frame:
-                    entry["frame_loss"] = float(np.mean(recent_frame[-10:]))
+                entry = {"step": step, "loss": float(np.mean(done.recent[-10:])),
+                         "lr": lr_at(step - 1, cfg), "elapsed_s": time.time() - t0,
+                         **loss_fn.terms()}
                 log.write(json.dumps(entry) + "\n")
                 log.flush()
             if cfg.ckpt_every and step % cfg.ckpt_every == 0:
-                save_last(step)
+                run.save_last(step)
             if cfg.val_every and step % cfg.val_every == 0 and step < cfg.steps:
-                validate(step)
+                run.validate(step)
             if cfg.time_limit_s is not None and _stop(time.time() - t0 > cfg.time_limit_s,
                                                       distributed, device):
                 break
@@ -455,23 +516,66 @@ def train(cfg: TrainConfig) -> dict[str, Any]:
         bar.close()
         if log is not None:
             log.close()
-    save_last(step)
-    val = validate(step)
+    return done
+
+
+def _finish(run: _Run, train_frames: int, done: _Progress, t0: float) -> dict[str, Any]:
+    """Save the last state, validate once more, and write the deployable models and summary."""
+    run.save_last(done.step)
+    val = run.validate(done.step)
+    gripper, model = run.gripper, run.model
     summary: dict[str, Any] = {
-        "gripper": gripper, "variant": model.variant, "steps": step,
-        "train_frames": len(train_ds), "first_loss": float(np.mean(first_losses or [0.0])),
-        "final_loss": float(np.mean(recent or [0.0])), "elapsed_s": time.time() - t0,
-        "val": val, "last": str(last),
-        "best": _best_entry(history, out / "best.pt"),
+        "gripper": gripper, "variant": model.variant, "steps": done.step,
+        "train_frames": train_frames, "first_loss": float(np.mean(done.first or [0.0])),
+        "final_loss": float(np.mean(done.recent or [0.0])), "elapsed_s": time.time() - t0,
+        "val": val, "last": str(run.last),
+        "best": _best_entry(run.history, run.out / "best.pt"),
     }
-    if main:
-        deploy = save_model(out / "model.pt", model, gripper, half=True, train=summary)
+    if run.main:
+        deploy = save_model(run.out / "model.pt", model, gripper, half=True, train=summary)
         summary["model"] = str(deploy)
-        if cfg.model_out:
+        if run.cfg.model_out:
             summary["model_out"] = str(
-                save_model(cfg.model_out, model, gripper, half=True, train=summary)
+                save_model(run.cfg.model_out, model, gripper, half=True, train=summary)
             )
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+        (run.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def train(cfg: TrainConfig) -> dict[str, Any]:
+    """Train; returns the final summary (steps, losses, validation metrics, paths)."""
+    _check(cfg)
+    world, rank, local = _dist_info()
+    distributed = world > 1
+    device = _device(cfg, distributed, local)
+    out = Path(cfg.out)
+    main = rank == 0
+    if main:
+        out.mkdir(parents=True, exist_ok=True)
+
+    torch.manual_seed(cfg.seed)
+    model = _build(cfg)
+    train_ds, gripper, val_ds = _datasets(cfg, model)
+    if cfg.init and not (cfg.resume and (out / "last.pt").is_file()):
+        _init_weights(model, cfg.init)
+    model.to(device)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    start, history = _resume(cfg, model, opt, out / "last.pt")
+    net: nn.Module = model
+    if distributed:
+        net = nn.parallel.DistributedDataParallel(
+            model, device_ids=[device.index] if device.type == "cuda" else None
+        )
+    loss_fn = _Loss.make(cfg, model, gripper, device)
+    sampler = RandomBatches(len(train_ds), cfg.batch_size, cfg.steps, cfg.seed, rank, start,
+                            _item_weights(cfg, train_ds, main and cfg.show_progress))
+    loader = DataLoader(train_ds, batch_sampler=sampler, num_workers=cfg.workers,
+                        persistent_workers=cfg.workers > 0, pin_memory=device.type == "cuda")
+    best = max((val_score(e["val"]) for e in history if "val" in e), default=-1.0)
+    run = _Run(cfg, model, opt, gripper, out, main, device, val_ds, history, best)
+    t0 = time.time()
+    done = _loop(run, net, loader, loss_fn, start, t0, distributed)
+    summary = _finish(run, len(train_ds), done, t0)
     if distributed:
         dist.barrier()
         dist.destroy_process_group()
