@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -224,131 +225,151 @@ def _bool(v: Any, where: str) -> bool:
     return v
 
 
+def _gripper(v: Any, where: str) -> dict[str, Any]:
+    if v not in GRIPPERS:
+        raise InvalidInputError(
+            f"{where}: unknown gripper {v!r}; grippers: {', '.join(GRIPPERS)}"
+        )
+    return {"gripper": v}
+
+
+def _seed(v: Any, where: str) -> dict[str, Any]:
+    if isinstance(v, bool) or not isinstance(v, int):
+        raise InvalidInputError(f"{where}: expected an integer, got {v!r}")
+    return {"seed": v}
+
+
+def _table(v: Any, where: str) -> dict[str, Any]:
+    t = _check_keys(v, _TABLE_KEYS, where)
+    kw: dict[str, Any] = {}
+    if "color" in t:
+        kw["table_color"] = _vec(t["color"], 3, f"{where}.color")
+    if "texture" in t:
+        kw["table_texture"] = _choice(t["texture"], TEXTURES, f"{where}.texture")
+    if "friction" in t:
+        kw["table_friction"] = _num(t["friction"], f"{where}.friction", 0.01, 3.0)
+    return kw
+
+
+def _robot(v: Any, where: str) -> dict[str, Any]:
+    r = _check_keys(v, _ROBOT_KEYS, where)
+    return {"robot": RobotStart(**{k: _num(x, f"{where}.{k}") for k, x in r.items()})}
+
+
+def _camera(c: Any, i: int, where: str) -> CameraSpec:
+    c = _check_keys(c, _CAM_KEYS, where)
+    for req in ("pos", "target"):
+        if req not in c:
+            raise InvalidInputError(f"{where}: missing key {req!r}")
+    return CameraSpec(
+        str(c.get("name", f"cam{i}")),
+        _vec(c["pos"], 3, f"{where}.pos"),  # type: ignore[arg-type]
+        _vec(c["target"], 3, f"{where}.target"),  # type: ignore[arg-type]
+        _num(c.get("fovy", 36.0), f"{where}.fovy", 5.0, 120.0),
+    )
+
+
+def _cameras(v: Any, where: str) -> dict[str, Any]:
+    if v == "rig":
+        return {"cameras": rig_cameras()}
+    if not isinstance(v, list) or not v:
+        raise InvalidInputError(f"{where}: expected 'rig' or a list of cameras")
+    return {"cameras": tuple(_camera(c, i, f"{where}[{i}]") for i, c in enumerate(v))}
+
+
+def _placement(o: Any, i: int, where: str, names: set[str]) -> Placement:
+    """One placed object; its name is made unique among ``names`` (and added to them)."""
+    o = _check_keys(o, _OBJ_KEYS, where)
+    if "kind" not in o and "spec" not in o:
+        raise InvalidInputError(f"{where}: needs 'kind' (a catalogue name) or 'spec'")
+    try:
+        spec = object_spec(o.get("kind"), o.get("spec"))
+    except InvalidInputError as exc:
+        raise InvalidInputError(f"{where}: {exc}") from None
+    name = str(o.get("name", spec.kind))
+    if name in names:
+        name = f"{name}_{i}"
+    names.add(name)
+    return Placement(
+        name,
+        spec,
+        _num(o.get("x", SENSOR_W / 2), f"{where}.x", -0.5, 0.8),
+        _num(o.get("y", SENSOR_H / 2), f"{where}.y", -0.5, 0.6),
+        _num(o.get("yaw", 0.0), f"{where}.yaw"),
+    )
+
+
+def _objects(v: Any, where: str) -> dict[str, Any]:
+    if not isinstance(v, list):
+        raise InvalidInputError(f"{where}: expected a list")
+    names: set[str] = set()
+    return {"objects": tuple(_placement(o, i, f"{where}[{i}]", names) for i, o in enumerate(v))}
+
+
+def _markers(v: Any, where: str) -> dict[str, Any]:
+    if not isinstance(v, list):
+        raise InvalidInputError(f"{where}: expected a list of [x, y]")
+    return {"markers": tuple(_vec(p, 2, f"{where}[{i}]") for i, p in enumerate(v))}
+
+
+def _imperfections(v: Any, where: str) -> dict[str, Any]:
+    if v is False or v == "off":
+        return {"imperfections": Imperfections.off()}
+    if v is True or v == "on":
+        return {"imperfections": Imperfections()}
+    imp = _check_keys(v, set(_IMP_KEYS), where)
+    ik: dict[str, Any] = {}
+    for group, val in imp.items():
+        gw = f"{where}.{group}"
+        if isinstance(val, bool):
+            ik[_IMP_KEYS[group]["enabled"]] = val
+            continue
+        val = _check_keys(val, set(_IMP_KEYS[group]), gw)
+        for k, x in val.items():
+            attr = _IMP_KEYS[group][k]
+            ik[attr] = _bool(x, f"{gw}.{k}") if k == "enabled" else _num(x, f"{gw}.{k}", 0)
+    return {"imperfections": Imperfections(**ik)}
+
+
+def _faults(v: Any, where: str) -> dict[str, Any]:
+    if not isinstance(v, list) or not all(isinstance(f, dict) for f in v):
+        raise InvalidInputError(f"{where}: expected a list of fault mappings")
+    for i, f in enumerate(v):
+        try:
+            parse_faults([f])
+        except (InvalidInputError, TypeError, ValueError) as exc:
+            raise InvalidInputError(f"{where}[{i}]: {exc}") from None
+    return {"faults": tuple(dict(f) for f in v)}
+
+
+_SECTIONS: tuple[tuple[str, Callable[[Any, str], dict[str, Any]]], ...] = (
+    ("name", lambda v, w: {"name": str(v)}),
+    ("gripper", _gripper),
+    ("sensor", lambda v, w: {"sensor": _bool(v, w)}),
+    ("sensor_look", lambda v, w: {"sensor_look": _choice(v, SENSOR_LOOKS, w)}),
+    ("seed", _seed),
+    ("control_rate", lambda v, w: {"control_rate": _num(v, w, 1.0, 1000.0)}),
+    ("timestep", lambda v, w: {"timestep": _num(v, w, 1e-4, 0.005)}),
+    ("lighting", lambda v, w: {"lighting": _choice(v, LIGHTINGS, w)}),
+    ("table", _table),
+    ("robot", _robot),
+    ("cameras", _cameras),
+    ("objects", _objects),
+    ("markers", _markers),
+    ("imperfections", _imperfections),
+    ("faults", _faults),
+)
+"""Each top-level key of a scene document, in the order checked, and what reads it: the
+value and its place in the document in, :class:`Scene` keywords out."""
+
+
 def scene_from_dict(doc: dict[str, Any], where: str = "scene") -> Scene:
     """Validate a scene document and build the :class:`Scene`."""
     doc = _check_keys(doc, _TOP_KEYS, where)
     kw: dict[str, Any] = {}
-    if "name" in doc:
-        kw["name"] = str(doc["name"])
-    if "gripper" in doc:
-        if doc["gripper"] not in GRIPPERS:
-            raise InvalidInputError(
-                f"{where}.gripper: unknown gripper {doc['gripper']!r}; "
-                f"grippers: {', '.join(GRIPPERS)}"
-            )
-        kw["gripper"] = doc["gripper"]
-    if "sensor" in doc:
-        kw["sensor"] = _bool(doc["sensor"], f"{where}.sensor")
-    if "sensor_look" in doc:
-        kw["sensor_look"] = _choice(doc["sensor_look"], SENSOR_LOOKS, f"{where}.sensor_look")
-    if "seed" in doc:
-        if isinstance(doc["seed"], bool) or not isinstance(doc["seed"], int):
-            raise InvalidInputError(f"{where}.seed: expected an integer, got {doc['seed']!r}")
-        kw["seed"] = doc["seed"]
-    if "control_rate" in doc:
-        kw["control_rate"] = _num(doc["control_rate"], f"{where}.control_rate", 1.0, 1000.0)
-    if "timestep" in doc:
-        kw["timestep"] = _num(doc["timestep"], f"{where}.timestep", 1e-4, 0.005)
-    if "lighting" in doc:
-        kw["lighting"] = _choice(doc["lighting"], LIGHTINGS, f"{where}.lighting")
-    if "table" in doc:
-        t = _check_keys(doc["table"], _TABLE_KEYS, f"{where}.table")
-        if "color" in t:
-            kw["table_color"] = _vec(t["color"], 3, f"{where}.table.color")
-        if "texture" in t:
-            kw["table_texture"] = _choice(t["texture"], TEXTURES, f"{where}.table.texture")
-        if "friction" in t:
-            kw["table_friction"] = _num(t["friction"], f"{where}.table.friction", 0.01, 3.0)
-    if "robot" in doc:
-        r = _check_keys(doc["robot"], _ROBOT_KEYS, f"{where}.robot")
-        rk = {k: _num(v, f"{where}.robot.{k}") for k, v in r.items()}
-        kw["robot"] = RobotStart(**rk)
-    if "cameras" in doc:
-        cams = doc["cameras"]
-        if cams == "rig":
-            kw["cameras"] = rig_cameras()
-        else:
-            if not isinstance(cams, list) or not cams:
-                raise InvalidInputError(f"{where}.cameras: expected 'rig' or a list of cameras")
-            out = []
-            for i, c in enumerate(cams):
-                cw = f"{where}.cameras[{i}]"
-                c = _check_keys(c, _CAM_KEYS, cw)
-                for req in ("pos", "target"):
-                    if req not in c:
-                        raise InvalidInputError(f"{cw}: missing key {req!r}")
-                out.append(
-                    CameraSpec(
-                        str(c.get("name", f"cam{i}")),
-                        _vec(c["pos"], 3, f"{cw}.pos"),  # type: ignore[arg-type]
-                        _vec(c["target"], 3, f"{cw}.target"),  # type: ignore[arg-type]
-                        _num(c.get("fovy", 36.0), f"{cw}.fovy", 5.0, 120.0),
-                    )
-                )
-            kw["cameras"] = tuple(out)
-    if "objects" in doc:
-        objs = doc["objects"]
-        if not isinstance(objs, list):
-            raise InvalidInputError(f"{where}.objects: expected a list")
-        placed: list[Placement] = []
-        names: set[str] = set()
-        for i, o in enumerate(objs):
-            ow = f"{where}.objects[{i}]"
-            o = _check_keys(o, _OBJ_KEYS, ow)
-            if "kind" not in o and "spec" not in o:
-                raise InvalidInputError(f"{ow}: needs 'kind' (a catalogue name) or 'spec'")
-            try:
-                spec = object_spec(o.get("kind"), o.get("spec"))
-            except InvalidInputError as exc:
-                raise InvalidInputError(f"{ow}: {exc}") from None
-            name = str(o.get("name", spec.kind))
-            if name in names:
-                name = f"{name}_{i}"
-            names.add(name)
-            placed.append(
-                Placement(
-                    name,
-                    spec,
-                    _num(o.get("x", SENSOR_W / 2), f"{ow}.x", -0.5, 0.8),
-                    _num(o.get("y", SENSOR_H / 2), f"{ow}.y", -0.5, 0.6),
-                    _num(o.get("yaw", 0.0), f"{ow}.yaw"),
-                )
-            )
-        kw["objects"] = tuple(placed)
-    if "markers" in doc:
-        m = doc["markers"]
-        if not isinstance(m, list):
-            raise InvalidInputError(f"{where}.markers: expected a list of [x, y]")
-        kw["markers"] = tuple(_vec(p, 2, f"{where}.markers[{i}]") for i, p in enumerate(m))
-    if "imperfections" in doc:
-        imp = doc["imperfections"]
-        if imp is False or imp == "off":
-            kw["imperfections"] = Imperfections.off()
-        elif imp is True or imp == "on":
-            kw["imperfections"] = Imperfections()
-        else:
-            imp = _check_keys(imp, set(_IMP_KEYS), f"{where}.imperfections")
-            ik: dict[str, Any] = {}
-            for group, val in imp.items():
-                gw = f"{where}.imperfections.{group}"
-                if isinstance(val, bool):
-                    ik[_IMP_KEYS[group]["enabled"]] = val
-                    continue
-                val = _check_keys(val, set(_IMP_KEYS[group]), gw)
-                for k, v in val.items():
-                    attr = _IMP_KEYS[group][k]
-                    ik[attr] = _bool(v, f"{gw}.{k}") if k == "enabled" else _num(v, f"{gw}.{k}", 0)
-            kw["imperfections"] = Imperfections(**ik)
-    if "faults" in doc:
-        fl = doc["faults"]
-        if not isinstance(fl, list) or not all(isinstance(f, dict) for f in fl):
-            raise InvalidInputError(f"{where}.faults: expected a list of fault mappings")
-        for i, f in enumerate(fl):
-            try:
-                parse_faults([f])
-            except (InvalidInputError, TypeError, ValueError) as exc:
-                raise InvalidInputError(f"{where}.faults[{i}]: {exc}") from None
-        kw["faults"] = tuple(dict(f) for f in fl)
+    for key, read in _SECTIONS:
+        if key in doc:
+            kw.update(read(doc[key], f"{where}.{key}"))
     scene = Scene(**kw)
     if not scene.cameras:
         scene = Scene(**{**scene.__dict__, "cameras": rig_cameras()})
