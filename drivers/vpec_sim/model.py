@@ -399,18 +399,8 @@ def gripper_xml(gripper: str, info: ModelInfo) -> tuple[str, str, str]:
     return bodies, tendons, acts
 
 
-def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
-    """The MJCF text of ``scene`` and the names the world uses."""
-    info = ModelInfo(gripper=scene.gripper)
-    z_table = -SENSOR_THICKNESS if scene.sensor else 0.0
-    floor_z = z_table - TABLE_HEIGHT
-    info.floor_z = floor_z
-    cx, cy = SENSOR_W / 2, SENSOR_H / 2
-    n_sub = max(1, round(1.0 / (scene.control_rate * scene.timestep)))
-    dt = 1.0 / (scene.control_rate * n_sub)
-
-    grip_bodies, grip_tendons, grip_acts = gripper_xml(scene.gripper, info)
-    cup_asset = cup_mesh_xml() if scene.gripper == "tendon" else ""
+def _start_pose(scene: Scene, info: ModelInfo, floor_z: float) -> tuple[float, float]:
+    """(lift, arm) joint positions of the scene's robot start; refuses one out of reach."""
     start = scene.robot
     lift0 = start.height + info.tip_drop + WRIST_DROP - floor_z
     arm0 = start.y - BASE_Y - ARM_OFFSET
@@ -423,19 +413,29 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         raise InvalidInputError(
             f"robot.height = {start.height:.3f} m is out of the lift's range for this table"
         )
+    return lift0, arm0
 
-    assets = [
+
+def _assets_xml(scene: Scene) -> list[str]:
+    """Textures and materials: the table's, the floor's, the tendon cup's mesh, the sky."""
+    return [
         _texture_xml(scene),
         '<material name="table_mat" texture="table_tex" texrepeat="3 2" texuniform="false" '
         'specular="0.1" shininess="0.1" reflectance="0"/>',
         '<texture name="floor_tex" type="2d" builtin="checker" rgb1="0.55 0.5 0.45" '
         'rgb2="0.5 0.45 0.4" width="128" height="128"/>',
         '<material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>',
-        cup_asset,
+        cup_mesh_xml() if scene.gripper == "tendon" else "",
         '<texture name="sky" type="skybox" builtin="flat" rgb1="0.93 0.93 0.93" '
         'rgb2="0.93 0.93 0.93" '
         'width="16" height="16"/>',
     ]
+
+
+def _table_xml(scene: Scene, info: ModelInfo, z_table: float, floor_z: float) -> list[str]:
+    """The floor, the table and its legs, the pneumatic footprints, the sensor and the markers;
+    records the surfaces (and footprints) in ``info``."""
+    cx, cy = SENSOR_W / 2, SENSOR_H / 2
     flush = scene.sensor and scene.sensor_look == "table"
     hidden = f' group="{HIDDEN_GROUP}"' if flush else ""
     z_top = 0.0 if flush else z_table
@@ -475,27 +475,39 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         )
     info.surface_geoms.append("table")
     if scene.sensor:
-        look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden
-        world.append(
-            f'<geom name="sensor" type="box" pos="{_f(cx, cy + 0.008, -SENSOR_THICKNESS / 2)}" '
-            f'size="{_f(SENSOR_W / 2 + 0.005, SENSOR_H / 2 + 0.019, SENSOR_THICKNESS / 2)}" '
-            f'{look} contype="{BIT_SURFACE}" conaffinity="0" '
-            f'friction="{scene.table_friction} 0.01 0.001"/>'
-        )
-        if scene.sensor_look == "pad":
-            world.append(
-                f'<geom name="sensor_area" type="box" pos="{_f(cx, cy, 0.00005)}" '
-                f'size="{_f(SENSOR_W / 2, SENSOR_H / 2, 0.00005)}" rgba="0.22 0.22 0.24 1" '
-                'contype="0" conaffinity="0"/>'
-            )
-        info.surface_geoms.append("sensor")
-        info.sensor_geom = "sensor"
+        world += _sensor_xml(scene, info, hidden)
     for i, (mx, my) in enumerate(scene.markers):
         world.append(
             f'<geom name="marker{i}" type="cylinder" pos="{_f(mx, my, 0.0002)}" '
             'size="0.0025 0.0002" rgba="1 0 0 1" contype="0" conaffinity="0"/>'
         )
+    return world
 
+
+def _sensor_xml(scene: Scene, info: ModelInfo, hidden: str) -> list[str]:
+    """The pressure sensor's slab (and its pad's active area); records it in ``info``."""
+    cx, cy = SENSOR_W / 2, SENSOR_H / 2
+    look = 'rgba="0.16 0.16 0.17 1"' if scene.sensor_look == "pad" else hidden
+    out = [
+        f'<geom name="sensor" type="box" pos="{_f(cx, cy + 0.008, -SENSOR_THICKNESS / 2)}" '
+        f'size="{_f(SENSOR_W / 2 + 0.005, SENSOR_H / 2 + 0.019, SENSOR_THICKNESS / 2)}" '
+        f'{look} contype="{BIT_SURFACE}" conaffinity="0" '
+        f'friction="{scene.table_friction} 0.01 0.001"/>'
+    ]
+    if scene.sensor_look == "pad":
+        out.append(
+            f'<geom name="sensor_area" type="box" pos="{_f(cx, cy, 0.00005)}" '
+            f'size="{_f(SENSOR_W / 2, SENSOR_H / 2, 0.00005)}" rgba="0.22 0.22 0.24 1" '
+            'contype="0" conaffinity="0"/>'
+        )
+    info.surface_geoms.append("sensor")
+    info.sensor_geom = "sensor"
+    return out
+
+
+def _lights_cameras_xml(scene: Scene, info: ModelInfo) -> list[str]:
+    """The two lamps and the scene's cameras; records their names in ``info``."""
+    cx, cy = SENSOR_W / 2, SENSOR_H / 2
     lamp = (
         'diffuse="0.38 0.38 0.36" specular="0.1 0.1 0.1" castshadow="true" cutoff="60" exponent="2"'
     )
@@ -506,15 +518,20 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         f'dir="{_f(-0.5, 0.05, -0.7)}" {lamp}/>',
     }
     info.lights = {"left": "light_left", "right": "light_right"}
-    world += list(lights.values())
+    out = list(lights.values())
     for cam in scene.cameras:
-        world.append(
+        out.append(
             f'<camera name="{cam.name}" pos="{_f(*cam.pos)}" '
             f'xyaxes="{lookat_xyaxes(cam.pos, cam.target)}" fovy="{cam.fovy:.6g}"/>'
         )
         info.cameras.append(cam.name)
+    return out
 
-    robot = f"""
+
+def _robot_xml(scene: Scene, floor_z: float, grip_bodies: str) -> str:
+    """The Stretch-like robot: base, mast, lift, telescoping arm, wrist and the gripper."""
+    start = scene.robot
+    return f"""
 <body name="base" pos="{_f(start.x, BASE_Y, floor_z)}">
   <joint name="base_x" type="slide" axis="1 0 0" damping="5"/>
   <joint name="base_y" type="slide" axis="0 1 0" damping="5"/>
@@ -548,6 +565,11 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     </body>
   </body>
 </body>"""
+
+
+def _objects_xml(scene: Scene, info: ModelInfo) -> tuple[list[str], list[str]]:
+    """(object bodies, their contact pairs with the surfaces and the gripper's contact geoms);
+    records each object's body, geoms and rest height in ``info``."""
     pairs = []
     obj_xml = []
     for p in scene.objects:
@@ -587,6 +609,12 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                     f'<pair geom1="{t}" geom2="{gname}" condim="4" '
                     f'friction="1.1 1.1 0.01 0.001 0.001" {GRIP_SOFT}/>'
                 )
+    return obj_xml, pairs
+
+
+def _tip_pairs_xml(scene: Scene, info: ModelInfo) -> list[str]:
+    """The gripper's contact geoms against each surface, with the imperfections' friction;
+    records the pair names in ``info``."""
     imp = scene.imperfections
     mu = imp.static_friction if imp.stick_slip else (imp.static_friction + imp.kinetic_friction) / 2
     soft = (
@@ -594,6 +622,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
         if scene.gripper == "tendon"
         else ("0.008 1", "0.9 0.97 0.003")
     )
+    pairs = []
     for t in info.contact_geoms:
         for s in info.surface_geoms:
             name = f"pair_{t}_{s}"
@@ -603,6 +632,25 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
                 f'friction="{_f(mu, mu, 0.01, 0.001, 0.001)}" '
                 f'solref="{soft[0]}" solimp="{soft[1]}"/>'
             )
+    return pairs
+
+
+def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
+    """The MJCF text of ``scene`` and the names the world uses."""
+    info = ModelInfo(gripper=scene.gripper)
+    z_table = -SENSOR_THICKNESS if scene.sensor else 0.0
+    floor_z = z_table - TABLE_HEIGHT
+    info.floor_z = floor_z
+    n_sub = max(1, round(1.0 / (scene.control_rate * scene.timestep)))
+    dt = 1.0 / (scene.control_rate * n_sub)
+
+    grip_bodies, grip_tendons, grip_acts = gripper_xml(scene.gripper, info)
+    lift0, arm0 = _start_pose(scene, info, floor_z)
+    assets = _assets_xml(scene)
+    world = _table_xml(scene, info, z_table, floor_z) + _lights_cameras_xml(scene, info)
+    robot = _robot_xml(scene, floor_z, grip_bodies)
+    obj_xml, pairs = _objects_xml(scene, info)
+    pairs += _tip_pairs_xml(scene, info)
 
     kp_lift, kp_arm, kp_base = 20000.0, 15000.0, 40000.0
     xml = f"""<mujoco model="vpec_sim_{scene.gripper}">
@@ -638,5 +686,5 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
   {grip_acts}
 </actuator>
 </mujoco>"""
-    info.start = {"lift": lift0, "arm": arm0, "wrist_yaw": start.wrist_yaw}
+    info.start = {"lift": lift0, "arm": arm0, "wrist_yaw": scene.robot.wrist_yaw}
     return xml, info
