@@ -295,6 +295,48 @@ def _build(rig: Rig, skill: str, seed: int, faults: Sequence[FaultSpec]) -> _Bui
     return _Built(fd, fc, fe, det, cam, drv)
 
 
+def _frozen_image_at(
+    log: Sequence[tuple[float, float, bool]], trace: Sequence[dict[str, Any]], safety: Safety
+) -> float | None:
+    """When ``max_identical_frames`` identical images in a row met a lift, arm or base move of
+    more than ``MOVED_M`` since the image last changed."""
+    if safety.max_identical_frames is None:
+        return None
+    n = 0
+    pose: dict[str, float] | None = None
+    for (now, _, same), row in zip(log, trace, strict=False):
+        here = {j: float(row[j]) for j in ("lift", "arm", "base") if row.get(j) is not None}
+        n = n + 1 if same else 0
+        if not same or pose is None:
+            pose = here
+        if n >= safety.max_identical_frames and travel(pose, here) > MOVED_M:
+            return now
+    return None
+
+
+def _stale_stamps_at(log: Sequence[tuple[float, float, bool]], safety: Safety) -> float | None:
+    """When ``max_frozen_frames`` non-advancing timestamps in a row were served."""
+    n, latest = 0, -math.inf
+    for now, served, _ in log:
+        n = n + 1 if served <= latest else 0
+        latest = max(latest, served)
+        if n >= safety.max_frozen_frames:
+            return now
+    return None
+
+
+def _no_estimate_at(b: _Built, safety: Safety) -> float | None:
+    """When the estimate had been unusable for ``stale_after`` (true frame time)."""
+    good: float | None = None
+    served_to_true = {s: t for t, s, _ in b.camera.log}
+    for ts, usable in b.estimator.log:
+        if usable:
+            good = ts
+        elif good is not None and ts - good > safety.stale_after:
+            return served_to_true.get(ts, ts)
+    return None
+
+
 def detectable_at(
     kind: str,
     b: _Built,
@@ -313,40 +355,23 @@ def detectable_at(
     the estimate (empty, bias, spurious, base slip, short drops), the first robot fault flag
     (the motor's guarded contact) if there is one, else None.
     """
-    log = b.camera.log
-    if kind == "drop" and b.camera.gave_up_at is not None:
-        return b.camera.gave_up_at
-    if kind == "freeze" and safety.max_identical_frames is not None:
-        n = 0
-        pose: dict[str, float] | None = None
-        for (now, _, same), row in zip(log, trace, strict=False):
-            here = {j: float(row[j]) for j in ("lift", "arm", "base") if row.get(j) is not None}
-            n = n + 1 if same else 0
-            if not same or pose is None:
-                pose = here
-            if n >= safety.max_identical_frames and travel(pose, here) > MOVED_M:
-                return now
-    if kind == "delay":
-        n, latest = 0, -math.inf
-        for now, served, _ in log:
-            n = n + 1 if served <= latest else 0
-            latest = max(latest, served)
-            if n >= safety.max_frozen_frames:
-                return now
-    if kind == "nan":
-        good: float | None = None
-        served_to_true = {s: t for t, s, _ in log}
-        for ts, usable in b.estimator.log:
-            if usable:
-                good = ts
-            elif good is not None and ts - good > safety.stale_after:
-                return served_to_true.get(ts, ts)
-    if kind in ("driver_raise", "driver_hang", "effort_trip") and b.driver.fault_at is not None:
-        return b.driver.fault_at
-    if kind == "cancel":
+    seen: float | None = None
+    if kind == "drop":
+        seen = b.camera.gave_up_at
+    elif kind == "freeze":
+        seen = _frozen_image_at(b.camera.log, trace, safety)
+    elif kind == "delay":
+        seen = _stale_stamps_at(b.camera.log, safety)
+    elif kind == "nan":
+        seen = _no_estimate_at(b, safety)
+    elif kind in ("driver_raise", "driver_hang", "effort_trip"):
+        seen = b.driver.fault_at
+    elif kind == "cancel":
         return cancel_at
-    if kind == "interrupt":
+    elif kind == "interrupt":
         return b.camera.interrupted_at
+    if seen is not None:
+        return seen
     return b.driver.flag_seen_at
 
 
