@@ -8,6 +8,7 @@ import json
 import os
 import sys
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -164,36 +165,14 @@ class EvaluateCommand(Command):
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
-        from vpec_vpecnet.checkpoint import bundled_path, load_model, model_path
-        from vpec_vpecnet.dataset import split_sequences
-        from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude, resolve_tta
+        from vpec_vpecnet.checkpoint import bundled_path
         from vpec_vpecnet.estimator import pick_device
-        from vpec_vpecnet.evaluate import (
-            eval_dataset,
-            format_by_force,
-            format_table,
-            save_figures,
-        )
 
         models = args.model or [g for g in GRIPPERS if bundled_path(g, args.variant).is_file()]
         if not models:
             raise InvalidInputError("no bundled models and no --model given")
         device = pick_device(args.device)
-        rows: dict[str, dict[str, Any]] = {}
-        fresh: dict[str, Path] = {}
-        look: dict[str, Any] = {}
-        fresh_flags = [f for f, v in (("--sequences", args.sequences), ("--seed", args.seed))
-                       if v is not None]
-        with contextlib.suppress(InvalidInputError):
-            src = dataset_source()
-            look = src.options(args)
-            fresh_flags += src.given_flags(args)
-        if (args.data or args.tune_decode) and fresh_flags:
-            raise InvalidInputError(
-                f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "
-                "with --data or --tune-decode, which use a campaign's own test split; drop one "
-                "or the other"
-            )
+        look = _fresh_look(args)
         if args.tune_decode:
             return self._tune(args)
         if args.per_data and not (args.data and len(args.data) > 1):
@@ -202,54 +181,12 @@ class EvaluateCommand(Command):
         seed = args.seed if args.seed is not None else FRESH_SEED
         if sequences < 1:
             raise InvalidInputError(f"--sequences must be at least 1, got {sequences}")
+        rows: dict[str, dict[str, Any]] = {}
         with tempfile.TemporaryDirectory(prefix="vpec-eval-") as tmp:
+            draw = _FreshDraw(Path(tmp), sequences, seed, look)
             for spec in models:
-                path = model_path(spec, args.variant)
-                model, ck = load_model(path)
-                model.to(device)
-                model.flip_average = resolve_tta(args.tta, ck)
-                gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)
-                if gripper is None:
-                    raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
-                if args.data:
-                    seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
-                else:
-                    if gripper not in fresh:
-                        per, stride = fresh_layout(args.frames, sequences)
-                        fresh[gripper] = fresh_heldout(
-                            gripper, Path(tmp) / gripper, sequences, per, seed, stride=stride,
-                            workers=min(4, os.cpu_count() or 1), **look)
-                    seqs = split_sequences(fresh[gripper], "test", gripper)
-                rule = resolve(args.decode, ck)
-                mag = resolve_magnitude(args.magnitude, ck)
-                gate = resolve_gate(args.frame_gate, ck)
-                kw: dict[str, Any] = dict(max_frames=args.frames, device=device,
-                                          show_progress=not args.json, decode=rule,
-                                          magnitude=mag, frame_gate=gate)
-                key = gripper if gripper not in rows else f"{gripper} ({path.name})"
-                rows[key] = _result_row(model, gripper, path, seqs, kw, args.by_force)
-                if args.figures:
-                    save_figures(model, eval_dataset(seqs, model, gripper), gripper,
-                                 args.figures, decode=rule, magnitude=mag, frame_gate=gate)
-                if args.per_data:
-                    parts = {d: _result_row(model, gripper, path,
-                                            split_sequences(d, "test", gripper), kw,
-                                            args.by_force) for d in args.data}
-                    rows.update({f"{key} [{d}]": r for d, r in parts.items()})
-                    mean = {m: float(np.mean([r[m] for r in parts.values()]))
-                            for m in ("temporal_accuracy", "contact_iou", "volumetric_iou",
-                                      "mae_pa")}
-                    mean["frames"] = float(sum(r["frames"] for r in parts.values()))
-                    rows[f"{key} (mean of {len(parts)})"] = _result_row(
-                        model, gripper, path, seqs, kw, False, mean)
-        if args.json:
-            emit_json(rows)
-        else:
-            print(format_table(rows))
-            for key, row in rows.items():
-                if "by_force" in row:
-                    print(f"\n{key}: temporal accuracy's errors by the sensor's true force")
-                    print(format_by_force(row["by_force"]))
+                rows.update(_evaluate_model(args, spec, device, draw, rows))
+        _print_rows(args, rows)
         return 0
 
     def _tune(self, args: argparse.Namespace) -> int:
@@ -300,6 +237,104 @@ class EvaluateCommand(Command):
             print(f"chosen: {summary['decode']} (mean {100 * res['score']:.1f}%) on {used:,} of "
                   f"{len(ds):,} test frames{capped}; wrote {out}")
         return 0
+
+
+def _fresh_look(args: argparse.Namespace) -> dict[str, Any]:
+    """The data set source's settings for fresh frames; refuses fresh-frame flags beside
+    ``--data`` or ``--tune-decode``, which use a campaign's own test split."""
+    look: dict[str, Any] = {}
+    fresh_flags = [f for f, v in (("--sequences", args.sequences), ("--seed", args.seed))
+                   if v is not None]
+    with contextlib.suppress(InvalidInputError):
+        src = dataset_source()
+        look = src.options(args)
+        fresh_flags += src.given_flags(args)
+    if (args.data or args.tune_decode) and fresh_flags:
+        raise InvalidInputError(
+            f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "
+            "with --data or --tune-decode, which use a campaign's own test split; drop one "
+            "or the other"
+        )
+    return look
+
+
+@dataclass
+class _FreshDraw:
+    """Fresh held-out frames, drawn once per gripper into a temporary folder."""
+
+    root: Path
+    sequences: int
+    seed: int
+    look: dict[str, Any]
+    drawn: dict[str, Path] = field(default_factory=dict)
+
+    def sequences_of(self, gripper: str, frames: int) -> list[Path]:
+        """The test sequences of ``gripper``, recording them on first use."""
+        from vpec_vpecnet.dataset import split_sequences
+
+        if gripper not in self.drawn:
+            per, stride = fresh_layout(frames, self.sequences)
+            self.drawn[gripper] = fresh_heldout(
+                gripper, self.root / gripper, self.sequences, per, self.seed, stride=stride,
+                workers=min(4, os.cpu_count() or 1), **self.look)
+        return split_sequences(self.drawn[gripper], "test", gripper)
+
+
+def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _FreshDraw,
+                    rows: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """The rows of one ``--model``: its figures (and with ``--per-data``, each campaign's and
+    their mean); ``rows`` are those so far, to keep keys apart."""
+    from vpec_vpecnet.checkpoint import load_model, model_path
+    from vpec_vpecnet.dataset import split_sequences
+    from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude, resolve_tta
+    from vpec_vpecnet.evaluate import eval_dataset, save_figures
+
+    path = model_path(spec, args.variant)
+    model, ck = load_model(path)
+    model.to(device)
+    model.flip_average = resolve_tta(args.tta, ck)
+    gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)
+    if gripper is None:
+        raise InvalidInputError(f"{path} does not say its gripper; pass --gripper")
+    if args.data:
+        seqs = [s for d in args.data for s in split_sequences(d, "test", gripper)]
+    else:
+        seqs = draw.sequences_of(gripper, args.frames)
+    rule = resolve(args.decode, ck)
+    mag = resolve_magnitude(args.magnitude, ck)
+    gate = resolve_gate(args.frame_gate, ck)
+    kw: dict[str, Any] = dict(max_frames=args.frames, device=device,
+                              show_progress=not args.json, decode=rule,
+                              magnitude=mag, frame_gate=gate)
+    key = gripper if gripper not in rows else f"{gripper} ({path.name})"
+    out = {key: _result_row(model, gripper, path, seqs, kw, args.by_force)}
+    if args.figures:
+        save_figures(model, eval_dataset(seqs, model, gripper), gripper,
+                     args.figures, decode=rule, magnitude=mag, frame_gate=gate)
+    if args.per_data:
+        parts = {d: _result_row(model, gripper, path, split_sequences(d, "test", gripper), kw,
+                                args.by_force) for d in args.data}
+        out.update({f"{key} [{d}]": r for d, r in parts.items()})
+        mean = {m: float(np.mean([r[m] for r in parts.values()]))
+                for m in ("temporal_accuracy", "contact_iou", "volumetric_iou", "mae_pa")}
+        mean["frames"] = float(sum(r["frames"] for r in parts.values()))
+        out[f"{key} (mean of {len(parts)})"] = _result_row(
+            model, gripper, path, seqs, kw, False, mean)
+    return out
+
+
+def _print_rows(args: argparse.Namespace, rows: dict[str, dict[str, Any]]) -> None:
+    """The evaluation's table (or JSON), and each row's errors by force when asked."""
+    from vpec_vpecnet.evaluate import format_by_force, format_table
+
+    if args.json:
+        emit_json(rows)
+        return
+    print(format_table(rows))
+    for key, row in rows.items():
+        if "by_force" in row:
+            print(f"\n{key}: temporal accuracy's errors by the sensor's true force")
+            print(format_by_force(row["by_force"]))
 
 
 def _result_row(
