@@ -1,4 +1,4 @@
-"""``vpec sim snapshot`` and ``vpec sim presets``."""
+"""``vpec sim snapshot``, ``vpec sim presets`` and ``vpec data``."""
 
 from __future__ import annotations
 
@@ -45,3 +45,15 @@ def test_presets_and_bad_scene(tmp_path: Path, capsys: pytest.CaptureFixture[str
     rc = main(["sim", "snapshot", "--scene", "nope", "--out", str(tmp_path)])
     assert rc == 1
     assert "no scene preset" in capsys.readouterr().err
+
+
+def test_data_synth_then_info(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "camp"
+    assert main(["data", "synth", "--gripper", "tendon", "--out", str(out), "--sequences", "1",
+                 "--frames", "2", "--cameras", "1", "--width", "96", "--height", "80",
+                 "--test-fraction", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert (res["recorded"], res["test"]) == (1, 1)
+    assert main(["data", "info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["parts"]["tendon/test"] == {"sequences": 1, "frames": 2, "images": 2}

@@ -74,3 +74,18 @@ def test_fresh_heldout_records_its_layout(tmp_path: Path) -> None:
                           image_size=(480, 384))
     assert SequenceReader(next((small / "pneumatic").iterdir())).frame(0, 0).image.shape == (
         384, 480, 3)
+
+
+def test_fresh_frames_come_from_a_data_set_source() -> None:
+    from vpec_vpecnet.heldout import dataset_source
+
+    from vpec_skills.interfaces import DatasetSource
+
+    assert isinstance(dataset_source(), DatasetSource)
+    with pytest.raises(InvalidInputError, match="pass --data instead"):
+        dataset_source("no_such_source")
+
+
+def test_fresh_heldout_names_a_missing_source(tmp_path: Path) -> None:
+    with pytest.raises(InvalidInputError, match="'nowhere'"):
+        fresh_heldout("tendon", tmp_path, sequences=1, frames=1, source="nowhere")
