@@ -2,12 +2,12 @@
 
 The frames come from a data set source plugin (:class:`vpec_skills.interfaces.DatasetSource`,
 the ``sim`` one by default), so this package never imports the simulator. The draw is one full
-cycle of the simulated campaign's plan: 24
-sequences, so every action meets every force level and both speeds, under all three lightings,
-each seen by the rig's four cameras, on a seed no training campaign uses. A handful of time steps
-per sequence, spread over its first three seconds, keeps it at a few hundred frames. A smaller
-draw (the first four sequences, say) holds one force level per action and one lighting, and its
-figures swing by tens of points with which sequences it happened to draw.
+cycle of the simulated campaign's plan: 24 sequences, so every action meets every force level
+and both speeds, under all three lightings, each seen by the rig's four cameras, on a seed no
+training campaign uses. A handful of time steps per sequence, spread over its first three
+seconds, keeps it at a few hundred frames. A smaller draw (the first four sequences, say) holds
+one force level per action and one lighting, and its figures swing by tens of points with
+which sequences it happened to draw.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from typing import Any
 
 from vpec_skills.errors import InvalidInputError, PluginError
 from vpec_skills.interfaces import DatasetSource
+from vpec_skills.registry import load_dataset
 
 FRESH_SEED = 90_001
 """Seed of the fresh frames: no training campaign uses it."""
@@ -58,8 +59,6 @@ def spread_stride(steps: int) -> int:
 
 def dataset_source(name: str = SOURCE) -> DatasetSource:
     """The data set source plugin ``name``; :class:`InvalidInputError` when none is installed."""
-    from vpec_skills.registry import load_dataset
-
     try:
         return load_dataset(name)
     except PluginError as exc:
