@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -149,3 +150,37 @@ def test_a_lifted_tip_rides_along_with_its_partner() -> None:
     for k in range(40, 80):
         s = f.update(blob_image([(40 + k, 60)], [2.0], timestamp=k / 30))
     assert s.right is None
+
+
+def test_reported_uncertainty_sets_the_measurement_noise() -> None:
+    rng = np.random.default_rng(3)
+    quiet, trusting = PressureFilter(force_gate=50.0), PressureFilter(force_gate=50.0)
+    swing_quiet, swing_trusting = [], []
+    for k in range(150):
+        noisy = 2.0 + rng.normal(0, 0.5)
+        img = blob_image([(50, 60), (90, 60)], [noisy / 2] * 2, timestamp=k / 12)
+        told = dataclasses.replace(img, force_std=0.5)
+        a, b = quiet.update(told), trusting.update(img)
+        if k > 30:
+            swing_quiet.append(a.force)
+            swing_trusting.append(b.force)
+    assert np.std(swing_quiet) < 0.8 * np.std(swing_trusting)
+    assert abs(np.mean(swing_quiet) - 2.0) < 0.15
+
+
+def test_innovation_gate_skips_a_lone_spike_but_follows_a_step() -> None:
+    f = PressureFilter()
+    for k in range(30):
+        s = f.update(blob_image([(50, 60), (90, 60)], [1.0, 1.0], timestamp=k / 12))
+    spike = f.update(blob_image([(50, 60), (90, 60)], [4.0, 4.0], timestamp=30 / 12))
+    assert spike.force == pytest.approx(2.0, abs=0.1)
+    assert f.stats.rejected_forces == 1
+    assert f.stats.force_innovation > f.config.force_gate
+    s = f.update(blob_image([(50, 60), (90, 60)], [1.0, 1.0], timestamp=31 / 12))
+    assert s.force == pytest.approx(2.0, abs=0.1)
+    for k in range(32, 35):
+        s = f.update(blob_image([(50, 60), (90, 60)], [3.0, 3.0], timestamp=k / 12))
+    assert s.force == pytest.approx(6.0, abs=0.3)
+    assert f.stats.rejected_forces == 2
+    with pytest.raises(InvalidInputError, match="force_gate_frames"):
+        FilterConfig(force_gate_frames=-1)

@@ -215,3 +215,43 @@ def test_lagged_fit_needs_pairs_that_line_up() -> None:
     flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
     assert fit_lagged_stiffness(flat) is None
     assert fit_lagged_stiffness(line[:3]) is None
+
+
+class _LateDriver(FakeDriver):
+    """A fake driver whose lift commands act ``latency`` s of frame time after they are sent."""
+
+    def __init__(self, world: FakeWorld, latency: float) -> None:
+        super().__init__(world)
+        self.latency = latency
+        self._queue: list[tuple[float, float]] = []
+
+    def move_to(self, joint, value):  # type: ignore[no-untyped-def]
+        if joint != "lift":
+            return super().move_to(joint, value)
+        self._queue.append((self.world.t + self.latency, value))
+        return None
+
+    def state(self):  # type: ignore[no-untyped-def]
+        while self._queue and self._queue[0][0] <= self.world.t + 1e-9:
+            super().move_to("lift", self._queue.pop(0)[1])
+        return super().state()
+
+
+@pytest.mark.parametrize("target", [1.0, 4.0])
+def test_settles_despite_command_latency_and_limit_cycles_without_the_predictor(
+    target: float,
+) -> None:
+    """0.15 s from frame to command at 12 Hz: the predictor waits for its steps in flight."""
+    results = {}
+    for dead_time in (None, 0.0):
+        w = FakeWorld(stiffness=2000.0, rate=12.0)
+        d = _LateDriver(w, 0.15)
+        ctx = SkillContext(d, FakeCamera(w), FakeEstimator(w))
+        r = MakeContact(target_force=target, tolerance=0.3, timeout=20.0,
+                        force={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
+        results[dead_time] = (r, w.force())
+    r, f = results[None]
+    assert r.succeeded, r.message
+    assert abs(f - target) <= 0.3
+    assert ctx.latency == pytest.approx(0.15)
+    assert results[0.0][0].reason is Reason.TIMEOUT

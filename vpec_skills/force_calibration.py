@@ -31,6 +31,8 @@ from vpec_skills.types import FloatArray, PressureImage
 FORMAT = "vpec-force-calibration/1"
 MIN_PAIRS = 20
 """Fewest in-contact frames a fit accepts."""
+CONTACT_N = 0.05
+"""Force (N) above which an estimate or a reading counts as contact."""
 SPREAD_FLOOR = 0.02
 """Smallest spread (N) a calibration reports: no estimate is exact."""
 
@@ -127,7 +129,8 @@ class ForceCalibration:
                 "frames": self.frames, "source": self.source}
 
     @classmethod
-    def from_dict(cls, doc: Mapping[str, Any], where: str = "force calibration") -> ForceCalibration:
+    def from_dict(cls, doc: Mapping[str, Any], where: str = "force calibration"
+                  ) -> ForceCalibration:
         """Read :meth:`to_dict`'s form; a clear error naming ``where`` when it is not one."""
         if not isinstance(doc, Mapping) or doc.get("format") != FORMAT:
             raise InvalidInputError(f"{where} is not a force calibration (format {FORMAT!r})")
@@ -153,10 +156,13 @@ def fit_force_calibration(
 ) -> ForceCalibration:
     """Fit :class:`ForceCalibration` to per-frame (estimated, true) force pairs (N).
 
-    Frames where neither force exceeds 0.05 N say nothing about the map and are left out. The
-    map is the isotonic regression of the true force on the estimated one, averaged into
-    ``bins`` quantile knots and anchored at (0, 0); the spread is the residuals' standard
-    deviation in ``spread_bins`` quantile bins of the calibrated force, made non-decreasing.
+    Only frames in which both forces show contact (above :data:`CONTACT_N`) enter the fit: a
+    missed touch (estimate 0, true force > 0) or a phantom (the reverse) is a detection error,
+    which the contact logic handles; mixing them in would pull the map up near zero, so a
+    faint estimate would read as a firm press. The map is the isotonic regression of the true
+    force on the estimated one, averaged into ``bins`` quantile knots and anchored at (0, 0);
+    the spread is the residuals' standard deviation in ``spread_bins`` quantile bins of the
+    calibrated force, made non-decreasing.
     """
     e = np.asarray(estimated, dtype=np.float64).ravel()
     t = np.asarray(true, dtype=np.float64).ravel()
@@ -164,11 +170,11 @@ def fit_force_calibration(
         raise InvalidInputError(f"{len(e)} estimated forces but {len(t)} true ones")
     ok = np.isfinite(e) & np.isfinite(t)
     e, t = np.clip(e[ok], 0, None), np.clip(t[ok], 0, None)
-    keep = (e > 0.05) | (t > 0.05)
+    keep = (e > CONTACT_N) & (t > CONTACT_N)
     e, t = e[keep], t[keep]
     if len(e) < MIN_PAIRS:
         raise InvalidInputError(
-            f"only {len(e)} frames with force to fit a calibration on (at least {MIN_PAIRS}): "
+            f"only {len(e)} frames in contact to fit a calibration on (at least {MIN_PAIRS}): "
             "record presses across the whole force range"
         )
     order = np.argsort(e, kind="stable")
@@ -198,11 +204,16 @@ def calibration_report(cal: ForceCalibration, estimated: FloatArray, true: Float
     """How far the raw and the calibrated estimates sit from the truth (N), in contact."""
     e = np.asarray(estimated, float)
     t = np.asarray(true, float)
-    ok = np.isfinite(e) & np.isfinite(t) & ((e > 0.05) | (t > 0.05))
+    seen = np.isfinite(e) & np.isfinite(t) & ((e > CONTACT_N) | (t > CONTACT_N))
+    ok = seen & (e > CONTACT_N) & (t > CONTACT_N)
+    missed = int(np.sum(seen & (e <= CONTACT_N)))
+    phantom = int(np.sum(seen & (t <= CONTACT_N)))
     e, t = e[ok], t[ok]
     c = np.array([cal.apply(v) for v in e])
     return {
         "frames": len(e),
+        "missed_frames": missed,
+        "phantom_frames": phantom,
         "raw_mae": float(np.mean(np.abs(e - t))) if len(e) else math.nan,
         "calibrated_mae": float(np.mean(np.abs(c - t))) if len(e) else math.nan,
         "raw_bias": float(np.mean(e - t)) if len(e) else math.nan,

@@ -88,7 +88,7 @@ def record_episode(spec: EpisodeSpec, path: str | os.PathLike[str]) -> dict[str,
     robot = {"x": float(rng.uniform(*SPOT[0])), "y": float(rng.uniform(*SPOT[1])),
              "height": float(rng.uniform(0.03, 0.05)),
              "gripper": float(rng.uniform(0.03, 0.05))}
-    look = {"sensor_look": "table"} if spec.table_look else {}
+    look: dict[str, Any] = {"sensor_look": "table"} if spec.table_look else {}
     driver = SimDriver(f"{spec.gripper}_sensor", seed=spec.seed, control_rate=spec.rate,
                        latency=0.0, robot=robot, **look)
     driver.connect()
@@ -170,7 +170,7 @@ def record_calibration(
     are trained, tuned and evaluated on. Every other episode draws the sensor with the
     robot experiments' table look.
     """
-    from vpec_skills.cli.base import progress
+    from vpec_skills.utils import progress
 
     if episodes < 1:
         raise InvalidInputError(f"episodes must be at least 1, got {episodes}")

@@ -177,9 +177,25 @@ class SimCommand(Command):
         pr.add_argument("--out", type=Path, help="also write probe.json (every sample) and "
                         "probe.png here")
         add_json_flag(pr)
+        rc = sub.add_parser(
+            "record-calibration", help="record force-calibration episodes (press, slide, close "
+            "as the skills do) as VPEC sequences for `vpec calibrate force`")
+        rc.add_argument("--out", required=True, help="folder for the episodes")
+        rc.add_argument("--gripper", choices=["tendon", "pneumatic"], default="tendon")
+        rc.add_argument("--episodes", type=int, default=40)
+        rc.add_argument("--seed", type=int, default=500000,
+                        help="first world seed (keep apart from training and evaluation seeds)")
+        rc.add_argument("--rate", type=float, default=12.0, help="camera rate (Hz)")
+        rc.add_argument("--view", type=int, default=0, help="rig camera")
+        rc.add_argument("--width", type=int, default=480)
+        rc.add_argument("--height", type=int, default=384)
+        add_json_flag(rc)
 
     def run(self, args: argparse.Namespace) -> int:
         from vpec_sim.scene import presets
+
+        if args.sim_command == "record-calibration":
+            return self._record_calibration(args)
 
         if args.sim_command == "presets":
             names = presets()
@@ -192,7 +208,7 @@ class SimCommand(Command):
             return self._probe(args)
         if args.sim_command != "snapshot":
             raise InvalidInputError(
-                "choose an action: vpec sim snapshot | vpec sim presets | vpec sim probe"
+                "choose an action: vpec sim snapshot | presets | probe | record-calibration"
             )
         views = None if args.view == "all" else [int(args.view)]
         doc = snapshot(
@@ -213,6 +229,23 @@ class SimCommand(Command):
                 f"scene {doc['scene']} ({doc['gripper']}): force {doc['force_n']:.2f} N, "
                 f"{len(doc['files'])} files in {args.out}"
             )
+        return 0
+
+    @staticmethod
+    def _record_calibration(args: argparse.Namespace) -> int:
+        from vpec_sim.calibration_recording import record_calibration
+
+        rows = record_calibration(args.out, args.gripper, args.episodes, args.seed, args.rate,
+                                  args.view, args.width, args.height,
+                                  show_progress=not args.json)
+        if args.json:
+            emit_json({"out": args.out, "episodes": rows})
+            return 0
+        frames = sum(r["frames"] for r in rows)
+        touch = sum(r["frames"] * r["contact_fraction"] for r in rows)
+        print(f"{len(rows)} episodes, {frames} frames ({touch:.0f} in contact) in {args.out}")
+        print(f"next: vpec calibrate force --model {args.gripper} --data {args.out} --out "
+              f"{args.gripper}_calibrated.pt")
         return 0
 
     @staticmethod

@@ -92,6 +92,7 @@ def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
             "robot": {"x": 0.1156, "y": 0.0656, "height": 0.04, "gripper": 0.06},
         },
         seed=0,
+        latency=0.0,
     )
     target = 1.5
     assert drv.press_until(target) >= target
@@ -114,7 +115,7 @@ def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
 
 def test_grasp_preset_lifts_the_penny() -> None:
     """The grasp_penny preset with a cruder script: press 3 N, bang-bang hold, lift."""
-    drv = SimDriver("grasp_penny", seed=0)
+    drv = SimDriver("grasp_penny", seed=0, latency=0.0)
     assert drv.press_until(3.0) >= 3.0
     drv.move_to("gripper", -0.02)
     for _ in range(60):
@@ -128,3 +129,30 @@ def test_grasp_preset_lifts_the_penny() -> None:
     drv.wait_until_idle(5.0)
     drv.advance(3.0)
     assert drv.ground_truth().held["penny"]
+
+
+def test_commands_act_a_latency_later() -> None:
+    """The honest clock: a command reaches the world ``latency`` s of sim time after it is sent,
+    state() says the robot is moving meanwhile, and stop() drops what is still in flight."""
+    from vpec_sim.clock import default_latency
+
+    drv = SimDriver("tendon_table", seed=0, control_rate=30.0)
+    assert drv.latency == pytest.approx(default_latency("tendon"))
+    lock = SimDriver("tendon_table", seed=0, control_rate=30.0, latency=0.0)
+    for d in (drv, lock):
+        d.move_by("lift", 0.01)
+    goal0 = drv.world.axes["lift"].goal
+    assert lock.world.axes["lift"].goal == pytest.approx(goal0 + 0.01)
+    assert drv.in_flight == 1 and drv.state().moving
+    drv.step(1)
+    assert drv.world.axes["lift"].goal == pytest.approx(goal0)
+    drv.step(1)
+    assert drv.world.axes["lift"].goal == pytest.approx(goal0 + 0.01)
+    assert drv.in_flight == 0
+    drv.move_by("lift", 0.01)
+    drv.stop()
+    drv.step(3)
+    assert drv.in_flight == 0
+    assert drv.world.axes["lift"].goal <= goal0 + 0.01 + 1e-9
+    with pytest.raises(InvalidInputError, match="latency"):
+        SimDriver("tendon_table", latency=-0.1)

@@ -43,4 +43,4 @@ def test_sensor_on_its_own_100_hz_clock() -> None:
     gaps = [b - a for a, b in itertools.pairwise(stamps)]
     assert all(0.02 < g < 0.045 for g in gaps)
     sen.close()
-    assert not drv.world.substep_hooks
+    assert sen._sample not in drv.world.substep_hooks

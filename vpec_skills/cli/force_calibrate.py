@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.cli.base import emit_json, parse_options, progress
+from vpec_skills.cli.base import emit_json, parse_options
 from vpec_skills.data import SequenceReader, find_sequences
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.force_calibration import (
@@ -18,6 +18,7 @@ from vpec_skills.force_calibration import (
 )
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.types import FloatArray
+from vpec_skills.utils import progress
 
 BATCH = 16
 
@@ -98,12 +99,14 @@ def run_force_calibration(args: argparse.Namespace) -> int:
     out = estimator.save_force_calibration(cal, args.out)
     plot = Path(args.plot) if args.plot else out.with_suffix(".png")
     plot_calibration(cal, est, true, plot)
+    np.savez_compressed(out.with_name(out.stem + "_pairs.npz"), estimated=est, true=true)
     report = {"output": str(out), "plot": str(plot), "sequences": len(sequences),
               **calibration_report(cal, est, true), "calibration": cal.to_dict()}
     if args.json:
         emit_json(report)
         return 0
-    print(f"frames with force: {report['frames']} of {len(est)} ({len(sequences)} sequences)")
+    print(f"frames in contact: {report['frames']} of {len(est)} ({len(sequences)} sequences); "
+          f"missed touches {report['missed_frames']}, phantoms {report['phantom_frames']}")
     print(f"mean abs error: raw {report['raw_mae']:.3f} N -> calibrated "
           f"{report['calibrated_mae']:.3f} N (bias {report['raw_bias']:+.3f} -> "
           f"{report['calibrated_bias']:+.3f} N)")

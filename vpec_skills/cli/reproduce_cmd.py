@@ -38,7 +38,10 @@ class ReproduceCommand(Command):
                             help=f"comma-separated subset of {','.join(EXPERIMENTS)}")
         parser.add_argument("--rate", type=float, default=None,
                             help="camera/control rate in Hz for all experiments (default: 12 Hz, "
-                            "the paper's, for force and trajectory; 30 Hz for grasping)")
+                            "the paper's)")
+        parser.add_argument("--latency", type=float, default=None, metavar="S",
+                            help="the sim's frame-to-command latency in s (default: the bundled "
+                            "estimator's measured one; 0 = lock-step)")
         parser.add_argument("--workers", type=int, default=1,
                             help="parallel worker processes for the trials")
         parser.add_argument("--trials", type=int, default=None,
@@ -64,7 +67,8 @@ class ReproduceCommand(Command):
             else EXPERIMENTS
         over = {"seed": args.seed, "scene": args.scene, "estimator": args.estimator,
                 "variant": args.variant, "with_oracle": args.oracle,
-                "experiments": only, "rate": args.rate, "workers": args.workers}
+                "experiments": only, "rate": args.rate, "latency": args.latency,
+                "workers": args.workers}
         if args.trials is not None:
             if args.trials < 1:
                 raise InvalidInputError(f"--trials must be at least 1, got {args.trials}")

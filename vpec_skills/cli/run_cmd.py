@@ -172,8 +172,10 @@ class RunCommand(Command):
             result = self._run_with_progress(skill, ctx, quiet=args.json)
             recorder.finish(result, skill)
             stats = dataclasses.asdict(ctx.filter.stats)
+            latency = ctx.latency
         doc = result.to_dict()
         doc["filter"] = stats
+        doc["command_latency_s"] = latency
         doc["run_dir"] = str(out)
         doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
         if notes:
@@ -192,6 +194,7 @@ class RunCommand(Command):
                     print(f"  {k}: {v:.4g}")
                 elif v is not None:
                     print(f"  {k}: {v}")
+            print(f"  command latency: {1000 * latency:.0f} ms (frame to command)")
             print(f"run folder: {out}")
         return 0 if result.succeeded else 1
 

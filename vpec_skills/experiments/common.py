@@ -45,7 +45,7 @@ TABLE_II: dict[str, tuple[str, int]] = {
 """The paper's Table II: object -> (L x W x H in mm, grasp successes out of 10)."""
 
 QUICK_OBJECTS = ("penny", "screw", "bottle_cap")
-DEFAULT_RATES = {"estimation": 30.0, "force": 12.0, "trajectory": 12.0, "grasping": 30.0}
+DEFAULT_RATES = {"estimation": 30.0, "force": 12.0, "trajectory": 12.0, "grasping": 12.0}
 """Camera/control rate per experiment (Hz) unless ``--rate`` sets one for all."""
 
 
@@ -65,8 +65,10 @@ class ReproduceConfig:
         models: (gripper, checkpoint path) pairs replacing the bundled vpecnet models.
         with_oracle: also run the oracle beside the learned model, as the upper bound.
         rate: camera / control rate (Hz) for every experiment, or None for each one's default:
-            12 Hz (the paper's VPEC-Net rate) for force control and the trajectory, 30 Hz for
-            grasping (the rate the grasp skill is tuned at; at 12 Hz its close phase overshoots).
+            12 Hz (the paper's VPEC-Net rate) for the three robot experiments.
+        latency: the sim's frame-to-command latency (s) in the robot experiments, or None
+            for the honest clock's default, the bundled estimator's on 2 CPU cores
+            (:mod:`vpec_sim.clock`); 0 runs the world lock-step.
         width, height: camera image size (px).
         view: which rig camera the robot experiments use.
         workers: parallel worker processes for the trials (1 = in this process).
@@ -93,6 +95,7 @@ class ReproduceConfig:
     models: tuple[tuple[str, str], ...] = ()
     with_oracle: bool = True
     rate: float | None = None
+    latency: float | None = None
     width: int = 480
     height: int = 384
     view: int = 0
@@ -124,6 +127,8 @@ class ReproduceConfig:
             )
         if self.rate is not None and not (1.0 <= self.rate <= 60.0):
             raise InvalidInputError(f"rate must be within 1-60 Hz, got {self.rate}")
+        if self.latency is not None and not 0.0 <= self.latency < 5.0:
+            raise InvalidInputError(f"latency must lie in [0, 5) s, got {self.latency}")
         if self.workers < 1:
             raise InvalidInputError(f"workers must be at least 1, got {self.workers}")
         unknown = sorted(set(self.grasp_objects) - set(TABLE_II))
@@ -238,10 +243,13 @@ def sim_world(
     width: int = 480,
     height: int = 384,
     camera_options: dict[str, Any] | None = None,
+    latency: float | None = None,
     **overrides: Any,
 ) -> Iterator[tuple[RobotDriver, Camera]]:
-    """A fresh simulated world (driver + one camera), closed afterwards."""
-    driver = load_driver("sim", scene=scene, seed=seed, control_rate=rate, **overrides)
+    """A fresh simulated world (driver + one camera), closed afterwards; ``latency`` None is
+    the honest clock's default."""
+    driver = load_driver("sim", scene=scene, seed=seed, control_rate=rate,
+                         latency="auto" if latency is None else latency, **overrides)
     with driver:
         camera = load_camera("sim", driver=driver, view=view, width=width, height=height,
                              **(camera_options or {}))

@@ -48,6 +48,7 @@ class ForceTrial:
     variant: str = "light"
     timeout: float = 30.0
     models: tuple[tuple[str, str], ...] = ()
+    latency: float | None = None
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
@@ -58,7 +59,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
         for ti, target in enumerate(cfg.force_targets):
             out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
                                   cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant,
-                                  cfg.force_timeout, cfg.models))
+                                  cfg.force_timeout, cfg.models, cfg.latency))
     return out
 
 
@@ -70,7 +71,8 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
     y = CENTRE[1] + float(rng.uniform(-0.01, 0.01))
     robot = {"x": x, "y": y, "height": height, "gripper": 0.04}
     scene = t.scene or SCENE
-    with sim_world(scene, t.seed, t.rate, t.view, t.width, t.height, robot=robot) as (drv, cam):
+    with sim_world(scene, t.seed, t.rate, t.view, t.width, t.height, robot=robot,
+                   latency=t.latency) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         ctx = SkillContext(drv, cam, est)
         rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
@@ -98,6 +100,7 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
                        time_to_contact=finite(r.metrics.get("time_to_contact")),
                        stiffness=finite(r.metrics.get("stiffness")))
         rec["reported"] = rec["status"] == "SUCCEEDED"
+        rec["latency_s"] = finite(getattr(drv, "latency", None))
         rec["frames"] = len(ctx.trace)
         return rec
 

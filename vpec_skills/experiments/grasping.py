@@ -102,6 +102,7 @@ class GraspTrial:
     variant: str = "light"
     models: tuple[tuple[str, str], ...] = ()
     max_force: float = 8.0
+    latency: float | None = None
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
@@ -113,7 +114,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
         n = min(n, cfg.oracle_grasp_trials)
     return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
                        cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant,
-                       models=cfg.models)
+                       models=cfg.models, latency=cfg.latency)
             for k in range(n) for oi, kind in enumerate(cfg.grasp_objects)]
 
 
@@ -130,7 +131,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
         "robot": {"x": START[0], "y": START[1], "height": START_HEIGHT, "gripper": ap},
     }
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
-                   **overrides) as (drv, cam):
+                   latency=t.latency, **overrides) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         det, det_name = detector_for(t.kind, drv)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
@@ -160,6 +161,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),
             "duration": finite(r.duration), "frames": len(ctx.trace), "detector": det_name,
+            "latency_s": finite(getattr(drv, "latency", None)),
         }
 
 

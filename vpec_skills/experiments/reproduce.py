@@ -262,6 +262,20 @@ def _rates(cfg: dict[str, Any]) -> str:
     return ", ".join(f"{k} {v:g} Hz" for k, v in DEFAULT_RATES.items() if k != "estimation")
 
 
+def _latency(doc: dict[str, Any]) -> str:
+    """The frame-to-command latencies the robot experiments' trials ran with, in words."""
+    seen: dict[str, set[float]] = {}
+    for exp in ("force", "trajectory", "grasping"):
+        for res in (doc.get(exp) or {}).values():
+            for rec in res.get("trials", []) if isinstance(res, dict) else []:
+                lat = rec.get("latency_s")
+                if isinstance(lat, (int, float)):
+                    seen.setdefault(exp, set()).add(round(1000 * lat))
+    if not seen:
+        return "not recorded"
+    return ", ".join(f"{e} {'/'.join(str(v) for v in sorted(ms))} ms" for e, ms in seen.items())
+
+
 def _pct(x: Any) -> str:
     return "-" if x is None else f"{100 * x:.1f}%"
 
@@ -329,7 +343,7 @@ def markdown(doc: dict[str, Any]) -> str:
         kind = f"merged from {len(doc['runs'])} runs (listed below; the first one's settings)"
     L.append(f"- run: {kind}, seed {cfg['seed']}, "
              f"scene {cfg['scene'] or 'per-experiment presets'}, camera rate "
-             f"{_rates(cfg)}, "
+             f"{_rates(cfg)}, command latency {_latency(doc)}, "
              f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
     models = ", ".join(f"{g}: {p}" for g, p in cfg.get("models") or ()) or "bundled"
     L.append(f"- estimators: {', '.join(doc['estimators']) or 'none'} "

@@ -52,6 +52,7 @@ class TraceTrial:
     height: int
     variant: str = "light"
     models: tuple[tuple[str, str], ...] = ()
+    latency: float | None = None
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
@@ -59,7 +60,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
     rate = cfg.rate_for("trajectory")
     return [TraceTrial(estimator, mode, k, trial_seed(cfg.seed, 6, k), cfg.traj_side,
                        cfg.traj_speed, cfg.scene, rate, cfg.view, cfg.width, cfg.height,
-                       cfg.variant, cfg.models)
+                       cfg.variant, cfg.models, cfg.latency)
             for k in range(cfg.traj_trials) for mode in MODES]
 
 
@@ -76,7 +77,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
     y0 = 0.0656 - t.side / 2 + float(rng.uniform(-0.004, 0.004))
     robot = {"x": x0, "y": y0, "height": 0.03, "gripper": 0.0}
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
-                   robot=robot) as (drv, cam):
+                   robot=robot, latency=t.latency) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         ctx = SkillContext(drv, cam, est)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
@@ -86,7 +87,8 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         rec: dict[str, Any] = {"estimator": t.estimator, "mode": t.mode, "index": t.index,
                                "seed": t.seed, "status": str(r.status), "reason": str(r.reason),
                                "message": r.message.splitlines()[0] if r.message else "",
-                               "frames": len(ctx.trace)}
+                               "frames": len(ctx.trace),
+                               "latency_s": finite(getattr(drv, "latency", None))}
         for k in ("rms_error_px", "max_error_px", "gt_rms_error_m", "gt_max_error_m"):
             rec[f"skill_{k}"] = finite(r.metrics.get(k))
         path_px = skill.path_px
