@@ -83,7 +83,7 @@ class _Parent(Skill[_Params]):
     def _begin(self) -> None:
         self.steps: list[ChildStep] = []
         child: Skill[Any] = (_BrokenChild() if self.params.broken_child
-                             else MakeContact(target_force=self.params.target))
+                             else MakeContact(target_force=self.params.target, max_descent=0.05))
         self.child = self.start_child(child)
         self.enter(_Phase.TOUCH)
 

@@ -35,6 +35,7 @@ import yaml
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import InvalidInputError, VpecError
 from vpec_skills.registry import require
+from vpec_skills.utils import jsonable as _jsonable
 
 SKILLS = ("make-contact", "trace-path", "grasp")
 
@@ -171,8 +172,10 @@ class RunCommand(Command):
             result = self._run_with_progress(skill, ctx, quiet=args.json)
             recorder.finish(result, skill)
             stats = dataclasses.asdict(ctx.filter.stats)
+            latency = ctx.latency
         doc = result.to_dict()
         doc["filter"] = stats
+        doc["command_latency_s"] = latency
         doc["run_dir"] = str(out)
         doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
         if notes:
@@ -191,6 +194,7 @@ class RunCommand(Command):
                     print(f"  {k}: {v:.4g}")
                 elif v is not None:
                     print(f"  {k}: {v}")
+            print(f"  command latency: {1000 * latency:.0f} ms (frame to command)")
             print(f"run folder: {out}")
         return 0 if result.succeeded else 1
 
@@ -351,14 +355,6 @@ def _rate(ctx: Any) -> float:
     rate = getattr(ctx.driver, "world", None)
     r = getattr(rate, "control_rate", None)
     return float(r) if r else 12.0
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    return str(obj)
 
 
 def _truth_summary(result: Any) -> dict[str, Any]:
