@@ -114,8 +114,10 @@ def test_unfinished_and_bad_input(tmp_path: Path) -> None:
     w = SequenceWriter(tmp_path / "a", [_calibration()], "pneumatic")
     w.add([np.zeros((H, W, 3), np.uint8)], np.zeros((105, 185)), 0.0)
     assert find_sequences(tmp_path) == []
+    unfinished = SequenceReader(tmp_path / "a")
+    assert not unfinished.closed and len(unfinished) == 1
     with pytest.raises(InvalidInputError, match=r"metadata\.json"):
-        SequenceReader(tmp_path / "a")
+        SequenceReader(tmp_path / "nothing")
     with pytest.raises(InvalidInputError, match="1 images"):
         w.add([], np.zeros((105, 185)), 0.1)
     with pytest.raises(InvalidInputError, match="shape"):

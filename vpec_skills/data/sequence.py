@@ -5,19 +5,30 @@ Layout (as VPEC / PressureVision record it)::
     seq/metadata.json            num_cameras, num_frames, timesteps, camera_calibrations{...}
     seq/camera_{c}/{t:05d}.jpg   camera images
     seq/force/{t:05d}.pkl        Sensel raw counts, (105, 185), pickled numpy array
+    seq/recording.json           while recording: the metadata without its frames
+    seq/frames.jsonl             while recording: one line per complete frame (sizes, CRC-32)
 
 Each calibration carries VPEC's intrinsics keys (fx, fy, cx, cy, k1..k6) and a ``homography``
 from sensel coordinates (column, row of the pressure array, as ``cv2.warpPerspective`` uses it)
 to image pixels, plus ``"MYCAGE": true`` so VPEC's reader uses that homography. Our own keys
 (gripper, pitch, surface-metre homographies, extras) live under ``"vpec_skills"``. The reader
 also loads real VPEC recordings that only carry ``ModelViewMatrix`` extrinsics.
+
+Recording is crash-proof: each frame's files are written whole (temporary name, then rename)
+before its line goes to ``frames.jsonl``, and the journal is fsynced every second, so a killed
+recording reads back up to its last complete frame (:class:`SequenceReader` says ``closed`` is
+False) and :func:`repair` turns it into a sequence VPEC's own reader loads. ``metadata.json``
+is written by a clean close only, so a folder with it is a finished sequence. Pressure pickles
+are read with :func:`vpec_skills.data.safe_pickle.load_array`, which runs no code.
 """
 
 from __future__ import annotations
 
+import datetime as _dt
 import json
 import os
 import pickle
+import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +39,14 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from vpec_skills.data.journal import (
+    Journal,
+    fsync_path,
+    read_journal,
+    write_atomic,
+    write_json_atomic,
+)
+from vpec_skills.data.safe_pickle import load_array
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import (
     CameraIntrinsics,
@@ -50,6 +69,10 @@ SENSEL_SHAPE = (105, 185)
 
 FORMAT_VERSION = 1
 _OURS = "vpec_skills"
+HEADER = "recording.json"
+"""An unfinished recording's metadata without its frames (written when recording starts)."""
+INDEX = "frames.jsonl"
+"""An unfinished recording's frame journal: one line per complete frame."""
 
 
 def counts_to_kpa(counts: npt.ArrayLike, pitch: float = SENSEL_PITCH) -> FloatArray:
@@ -289,18 +312,17 @@ def _vpec_rig_homography(mvm: FloatArray, K: FloatArray, pitch: float) -> FloatA
     return np.asarray(Hs @ np.linalg.inv(sensel_to_surface(pitch)), dtype=np.float64)
 
 
-def _atomic_write_json(path: Path, doc: Any) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(doc, f, indent=2)
-    os.replace(tmp, path)
-
-
 class SequenceWriter:
-    """Write one sequence in the VPEC format.
+    """Write one sequence in the VPEC format, each frame durable as it is added.
 
-    ``metadata.json`` is written by :meth:`close`, so a folder without it is an unfinished
-    sequence (a capture campaign can redo it).
+    Each frame's images and pressure pickle are written whole (temporary name, then rename),
+    then one line naming their sizes and CRC-32s is appended to ``frames.jsonl``; the journal
+    is fsynced every ``sync_every`` seconds. A recording killed at any moment therefore reads
+    back (:class:`SequenceReader`) up to its last complete frame, and a power cut loses at most
+    ``sync_every`` seconds. :meth:`close` writes ``metadata.json`` and removes the journal, so a
+    folder with ``metadata.json`` is a finished sequence (a capture campaign redoes the others).
+    Leaving the ``with`` block on an exception does not close: the recording stays unfinished
+    but readable, and :func:`repair` closes it.
     """
 
     def __init__(
@@ -312,6 +334,7 @@ class SequenceWriter:
         shape: tuple[int, int] = SENSEL_SHAPE,
         extra: dict[str, Any] | None = None,
         jpeg_quality: int = 95,
+        sync_every: float = 1.0,
     ) -> None:
         if not calibrations:
             raise InvalidInputError("a sequence needs at least one camera calibration")
@@ -329,24 +352,19 @@ class SequenceWriter:
         (self.path / "force").mkdir(exist_ok=True)
         for c in range(len(self.calibrations)):
             (self.path / f"camera_{c}").mkdir(exist_ok=True)
+        (self.path / "metadata.json").unlink(missing_ok=True)
+        (self.path / INDEX).unlink(missing_ok=True)
+        write_json_atomic(self.path / HEADER, self.metadata())
+        self._journal = Journal(self.path / INDEX, sync_every=sync_every, default=_jsonable)
 
     @property
     def num_frames(self) -> int:
         """Frames added so far."""
         return len(self.timesteps)
 
-    def add(
-        self,
-        images: Sequence[UInt8Array],
-        pressure_kpa: npt.ArrayLike,
-        timestamp: float,
-        info: dict[str, Any] | None = None,
-    ) -> int:
-        """Add one time step: one RGB uint8 image per camera and the sensor's kPa frame.
-
-        Returns:
-            The frame index.
-        """
+    def _check_frame(
+        self, images: Sequence[UInt8Array], pressure_kpa: npt.ArrayLike, timestamp: float
+    ) -> tuple[list[np.ndarray], FloatArray]:
         if self._closed:
             raise InvalidInputError(f"sequence {self.path} is already closed")
         if len(images) != len(self.calibrations):
@@ -358,7 +376,7 @@ class SequenceWriter:
             raise InvalidInputError(f"pressure must have shape {self.shape}, got {p.shape}")
         if not np.isfinite(timestamp):
             raise InvalidInputError(f"timestamp must be finite, got {timestamp}")
-        t = len(self.timesteps)
+        out = []
         for c, (img, cal) in enumerate(zip(images, self.calibrations, strict=True)):
             a = np.asarray(img)
             if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
@@ -370,18 +388,59 @@ class SequenceWriter:
                     f"camera {c} image is {a.shape[1]} x {a.shape[0]}, its calibration says "
                     f"{cal.width} x {cal.height}"
                 )
-            ok = cv2.imwrite(
-                str(self.path / f"camera_{c}" / f"{t:05d}.jpg"),
-                cv2.cvtColor(a, cv2.COLOR_RGB2BGR),
+            out.append(a)
+        return out, p
+
+    def _encode(self, images: list[np.ndarray], p: FloatArray, t: int) -> list[tuple[str, bytes]]:
+        blobs: list[tuple[str, bytes]] = []
+        for c, a in enumerate(images):
+            ok, buf = cv2.imencode(
+                ".jpg", cv2.cvtColor(a, cv2.COLOR_RGB2BGR),
                 [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality],
             )
             if not ok:
-                raise InvalidInputError(f"could not write camera {c} image under {self.path}")
+                raise InvalidInputError(f"could not encode camera {c} image for {self.path}")
+            blobs.append((f"camera_{c}/{t:05d}.jpg", buf.tobytes()))
         counts = kpa_to_counts(np.clip(p, 0.0, None), self.pitch).astype(np.float32)
-        with open(self.path / "force" / f"{t:05d}.pkl", "wb") as f:
-            pickle.dump(counts, f, protocol=pickle.HIGHEST_PROTOCOL)
+        blobs.append((f"force/{t:05d}.pkl", pickle.dumps(counts, protocol=pickle.HIGHEST_PROTOCOL)))
+        return blobs
+
+    def add(
+        self,
+        images: Sequence[UInt8Array],
+        pressure_kpa: npt.ArrayLike,
+        timestamp: float,
+        info: dict[str, Any] | None = None,
+    ) -> int:
+        """Add one time step: one RGB uint8 image per camera and the sensor's kPa frame.
+
+        The frame is complete, on disk and in the journal, when this returns; one interrupted
+        part-way leaves no file of it behind.
+
+        Returns:
+            The frame index.
+        """
+        imgs, p = self._check_frame(images, pressure_kpa, timestamp)
+        t = len(self.timesteps)
+        blobs = self._encode(imgs, p, t)
+        written: list[Path] = []
+        try:
+            for rel, data in blobs:
+                write_atomic(self.path / rel, data)
+                written.append(self.path / rel)
+            record: dict[str, Any] = {
+                "t": t,
+                "timestamp": float(timestamp),
+                "files": {rel: [len(data), zlib.crc32(data)] for rel, data in blobs},
+                "info": dict(info or {}),
+            }
+            self._journal.append(record, written)
+        except BaseException:
+            for f in [*written, *(self.path / (rel + ".tmp") for rel, _ in blobs)]:
+                f.unlink(missing_ok=True)
+            raise
         self.timesteps.append(float(timestamp))
-        self.frame_info.append(dict(info or {}))
+        self.frame_info.append(record["info"])
         return t
 
     def metadata(self) -> dict[str, Any]:
@@ -405,12 +464,23 @@ class SequenceWriter:
             },
         }
 
+    def flush(self) -> None:
+        """Make every frame added so far durable now (fsync), not at the next periodic sync."""
+        self._journal.sync()
+
     def close(self) -> None:
-        """Write metadata.json. Idempotent."""
+        """Finish the sequence: write metadata.json, remove the journal. Idempotent."""
         if self._closed:
             return
-        _atomic_write_json(self.path / "metadata.json", self.metadata())
+        self._journal.close()
+        write_json_atomic(self.path / "metadata.json", self.metadata(), default=_jsonable)
+        (self.path / INDEX).unlink(missing_ok=True)
+        (self.path / HEADER).unlink(missing_ok=True)
         self._closed = True
+
+    def abandon(self) -> None:
+        """Stop writing without finishing: the recording stays readable, unfinished."""
+        self._journal.close()
 
     def __enter__(self) -> Self:
         return self
@@ -421,34 +491,103 @@ class SequenceWriter:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        if exc_type is None:
+            self.close()
+        else:
+            self.abandon()
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def _crc_file(path: Path) -> tuple[int, int] | None:
+    try:
+        data = path.read_bytes()
+    except OSError:
+        return None
+    return len(data), zlib.crc32(data)
+
+
+def _recovered(path: Path) -> tuple[dict[str, Any], int]:
+    """The metadata of an unfinished recording from its header and journal, and frames dropped.
+
+    A frame counts when its journal line is whole and every file it names has the size and
+    CRC-32 recorded; from the first frame that fails, the rest are dropped.
+    """
+    try:
+        with open(path / HEADER, encoding="utf-8") as f:
+            meta: dict[str, Any] = json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise InvalidInputError(f"cannot read {path / HEADER}: {exc}") from exc
+    records, torn = read_journal(path / INDEX)
+    good: list[dict[str, Any]] = []
+    for i, rec in enumerate(records):
+        try:
+            ok = rec["t"] == i and all(
+                _crc_file(path / rel) == (int(v[0]), int(v[1])) for rel, v in rec["files"].items()
+            )
+            float(rec["timestamp"])
+        except (KeyError, TypeError, ValueError, IndexError):
+            ok = False
+        if not ok:
+            break
+        good.append(rec)
+    meta["num_frames"] = len(good)
+    meta["timesteps"] = [float(r["timestamp"]) for r in good]
+    meta.setdefault(_OURS, {})["frame_info"] = [dict(r.get("info") or {}) for r in good]
+    return meta, torn + len(records) - len(good)
 
 
 class SequenceReader:
-    """Read one sequence in the VPEC format (ours, or a real VPEC / PressureVision recording)."""
+    """Read one sequence in the VPEC format (ours, or a real VPEC / PressureVision recording).
+
+    An unfinished recording (killed before it closed) reads up to its last complete frame;
+    ``closed`` is then False and ``dropped_frames`` counts what its end lost.
+    """
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = Path(path)
         meta_path = self.path / "metadata.json"
-        if not meta_path.is_file():
-            raise InvalidInputError(f"{self.path} is not a VPEC sequence: no metadata.json")
-        try:
-            with open(meta_path, encoding="utf-8") as f:
-                self.metadata: dict[str, Any] = json.load(f)
-        except (OSError, json.JSONDecodeError) as exc:
-            raise InvalidInputError(f"cannot read {meta_path}: {exc}") from exc
+        self.closed = True
+        self.dropped_frames = 0
+        if meta_path.is_file():
+            try:
+                with open(meta_path, encoding="utf-8") as f:
+                    self.metadata: dict[str, Any] = json.load(f)
+            except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+                raise InvalidInputError(f"cannot read {meta_path}: {exc}") from exc
+        elif (self.path / HEADER).is_file():
+            self.metadata, self.dropped_frames = _recovered(self.path)
+            self.closed = False
+        else:
+            raise InvalidInputError(
+                f"{self.path} is not a VPEC sequence: no metadata.json (nor {HEADER} of an "
+                "unfinished recording)"
+            )
+        if not isinstance(self.metadata, dict):
+            raise InvalidInputError(f"{meta_path} is not a JSON object")
         try:
             self.num_cameras = int(self.metadata["num_cameras"])
             self.num_frames = int(self.metadata["num_frames"])
             self.timesteps = [float(x) for x in self.metadata["timesteps"]]
-        except (KeyError, TypeError, ValueError) as exc:
+            ours = self.metadata.get(_OURS, {})
+            self.pitch = float(ours.get("pitch", SENSEL_PITCH))
+            self.shape = tuple(int(x) for x in ours.get("shape", SENSEL_SHAPE))
+            self.extra: dict[str, Any] = dict(ours.get("extra", {}))
+            self.frame_info: list[dict[str, Any]] = list(ours.get("frame_info", []))
+            gripper = ours.get("gripper")
+        except (KeyError, TypeError, ValueError, AttributeError) as exc:
             raise InvalidInputError(f"{meta_path} lacks VPEC key or value: {exc}") from None
-        ours = self.metadata.get(_OURS, {})
-        self.pitch = float(ours.get("pitch", SENSEL_PITCH))
-        self.shape = tuple(ours.get("shape", SENSEL_SHAPE))
-        self.extra: dict[str, Any] = dict(ours.get("extra", {}))
-        self.frame_info: list[dict[str, Any]] = list(ours.get("frame_info", []))
-        self._gripper: str | None = ours.get("gripper") or self._guess_gripper()
+        if len(self.timesteps) < self.num_frames:
+            raise InvalidInputError(
+                f"{meta_path} says {self.num_frames} frames but has {len(self.timesteps)} timesteps"
+            )
+        self._gripper: str | None = (str(gripper) if gripper else None) or self._guess_gripper()
         self._cals: dict[int, CameraCalibration] = {}
 
     def _guess_gripper(self) -> str | None:
@@ -511,12 +650,12 @@ class SequenceReader:
         """Sensor frame ``t`` in kPa, (105, 185)."""
         self._check(t)
         p = self.path / "force" / f"{t:05d}.pkl"
-        try:
-            with open(p, "rb") as f:
-                counts = pickle.load(f)
-        except (OSError, pickle.UnpicklingError, EOFError) as exc:
-            raise InvalidInputError(f"cannot read pressure frame {p}: {exc}") from exc
-        return counts_to_kpa(np.asarray(counts), self.pitch)
+        counts = load_array(p)
+        if counts.shape != tuple(self.shape):
+            raise InvalidInputError(
+                f"pressure frame {p} has shape {counts.shape}, the sequence says {self.shape}"
+            )
+        return counts_to_kpa(counts, self.pitch)
 
     def sensor_frame(self, t: int) -> SensorFrame:
         """Sensor frame ``t`` in Pa, as the core type."""
@@ -547,3 +686,61 @@ def find_sequences(root: str | os.PathLike[str]) -> list[Path]:
     if is_sequence(r):
         return [r]
     return sorted(p.parent for p in r.rglob("metadata.json"))
+
+
+def is_recording(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` holds a sequence, finished or not (metadata.json or recording.json)."""
+    p = Path(path)
+    return (p / "metadata.json").is_file() or (p / HEADER).is_file()
+
+
+def sequence_info(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """What a sequence folder holds and whether it was closed cleanly (or repaired)."""
+    r = SequenceReader(path)
+    ours = r.metadata.get(_OURS, {})
+    repaired = ours.get("repaired") if isinstance(ours, dict) else None
+    ts = r.timesteps[: r.num_frames]
+    return {
+        "path": str(r.path),
+        "closed": r.closed,
+        "repaired": repaired,
+        "frames": r.num_frames,
+        "dropped_frames": r.dropped_frames,
+        "cameras": r.num_cameras,
+        "gripper": r.gripper,
+        "duration_s": ts[-1] - ts[0] if len(ts) > 1 else 0.0,
+    }
+
+
+def repair(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Turn a killed recording into a finished sequence VPEC's own reader loads.
+
+    Keeps every complete frame (see :class:`SequenceReader`), deletes the files of the frame
+    that was being written and any temporary file, writes ``metadata.json`` (noting the repair
+    under ``vpec_skills.repaired``) and removes the journal. A finished sequence is left alone.
+
+    Returns:
+        :func:`sequence_info` of the result, with ``"changed"``: whether anything was done.
+    """
+    p = Path(path)
+    reader = SequenceReader(p)
+    if reader.closed:
+        return {**sequence_info(p), "changed": False}
+    n = reader.num_frames
+    meta = reader.metadata
+    meta[_OURS]["repaired"] = {
+        "frames_kept": n,
+        "frames_dropped": reader.dropped_frames,
+        "at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    }
+    folders = ["force", *(f"camera_{c}" for c in range(reader.num_cameras))]
+    for folder in folders:
+        for f in (p / folder).glob("*"):
+            stem = f.name.split(".", 1)[0]
+            if f.name.endswith(".tmp") or (stem.isdigit() and int(stem) >= n):
+                f.unlink(missing_ok=True)
+        fsync_path(p / folder)
+    write_json_atomic(p / "metadata.json", meta, default=_jsonable)
+    (p / INDEX).unlink(missing_ok=True)
+    (p / HEADER).unlink(missing_ok=True)
+    return {**sequence_info(p), "changed": True}
