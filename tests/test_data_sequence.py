@@ -12,13 +12,18 @@ import numpy as np
 import pytest
 
 from vpec_skills.data.sequence import (
+    INDEX,
     SENSEL_PITCH,
     CameraCalibration,
     SequenceReader,
     SequenceWriter,
     counts_to_kpa,
     find_sequences,
+    is_recording,
+    is_sequence,
     kpa_to_counts,
+    repair,
+    sequence_info,
 )
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import warp_to_image
@@ -164,3 +169,135 @@ def test_a_degenerate_homography_is_refused_by_name(h: np.ndarray, named: str) -
              "width": 64, "height": 48}
     with pytest.raises(InvalidInputError, match=re.escape(named)):
         CameraCalibration.from_json(entry)
+
+
+class _Touch:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple[object, ...]:
+        import os
+
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_code_running_pickle_in_a_sequence_is_refused(tmp_path: Path) -> None:
+    """A downloaded sequence whose force frame would run code is refused, and nothing runs."""
+    _write(tmp_path / "seq")
+    marker = tmp_path / "ran"
+    with open(tmp_path / "seq" / "force" / "00001.pkl", "wb") as f:
+        pickle.dump(_Touch(marker), f, protocol=2)
+    r = SequenceReader(tmp_path / "seq")
+    assert r.pressure_kpa(0).shape == (105, 185)
+    with pytest.raises(InvalidInputError, match=r"force/00001\.pkl.*refused global"):
+        r.pressure_kpa(1)
+    with pytest.raises(InvalidInputError, match="refused global"):
+        r.sensor_frame(1)
+    assert not marker.exists()
+
+
+@pytest.mark.parametrize("protocol", [2, 3, 4, 5])
+def test_vpec_frames_pickled_by_python3_load(tmp_path: Path, protocol: int) -> None:
+    _write(tmp_path / "seq", n=1)
+    counts = np.arange(105 * 185, dtype=np.float64).reshape(105, 185)
+    with open(tmp_path / "seq" / "force" / "00000.pkl", "wb") as f:
+        pickle.dump(counts, f, protocol=protocol)
+    kpa = SequenceReader(tmp_path / "seq").pressure_kpa(0)
+    assert np.allclose(kpa, counts_to_kpa(counts))
+
+
+def test_the_writer_writes_what_vpec_reads(tmp_path: Path) -> None:
+    """VPEC's own reader: ``pickle.load`` of each force frame and metadata.json; no journal."""
+    _, press = _write(tmp_path / "seq")
+    names = sorted(p.name for p in (tmp_path / "seq").iterdir())
+    assert names == ["camera_0", "camera_1", "force", "metadata.json"]
+    for t, p in enumerate(press):
+        with open(tmp_path / "seq" / "force" / f"{t:05d}.pkl", "rb") as f:
+            counts = pickle.load(f)
+        assert counts.dtype == np.float32
+        assert np.allclose(counts_to_kpa(counts), p, rtol=1e-5, atol=1e-6)
+
+
+def _killed(path: Path, n: int) -> SequenceWriter:
+    """A recording left as a killed process leaves it: frames written, never closed."""
+    rng = np.random.default_rng(1)
+    w = SequenceWriter(path, [_calibration()], "tendon", extra={"take": 1})
+    for t in range(n):
+        w.add([np.full((H, W, 3), 10 * t, np.uint8)], _pressure(rng), 0.1 * t, info={"i": t})
+    return w
+
+
+def test_a_recording_never_closed_reads_to_its_last_frame(tmp_path: Path) -> None:
+    _killed(tmp_path / "k", 5)
+    assert not is_sequence(tmp_path / "k") and is_recording(tmp_path / "k")
+    r = SequenceReader(tmp_path / "k")
+    assert not r.closed and r.num_frames == 5 and r.dropped_frames == 0
+    assert r.timesteps == pytest.approx([0.0, 0.1, 0.2, 0.3, 0.4])
+    assert r.frame_info[4] == {"i": 4} and r.extra == {"take": 1} and r.gripper == "tendon"
+    assert r.image(4, 0)[0, 0, 0] == pytest.approx(40, abs=2)
+    assert r.pressure_kpa(4).shape == (105, 185)
+
+
+def test_a_half_written_last_frame_is_dropped(tmp_path: Path) -> None:
+    seq = tmp_path / "k"
+    _killed(seq, 4)
+    index = seq / INDEX
+    text = index.read_text()
+    index.write_text(text[: len(text) - 40])
+    assert SequenceReader(seq).num_frames == 3
+    assert SequenceReader(seq).dropped_frames == 1
+    (seq / "camera_0" / "00002.jpg").write_bytes(b"\xff\xd8 torn")
+    r = SequenceReader(seq)
+    assert r.num_frames == 2 and r.dropped_frames == 2
+
+
+def test_a_frame_interrupted_while_written_leaves_no_file(tmp_path: Path) -> None:
+    w = _killed(tmp_path / "k", 2)
+
+    def boom(*_: object, **__: object) -> None:
+        raise KeyboardInterrupt
+
+    w._journal.append = boom  # type: ignore[method-assign]
+    with pytest.raises(KeyboardInterrupt):
+        w.add([np.zeros((H, W, 3), np.uint8)], np.zeros((105, 185)), 0.5)
+    assert not (tmp_path / "k" / "camera_0" / "00002.jpg").exists()
+    assert not (tmp_path / "k" / "force" / "00002.pkl").exists()
+    assert w.num_frames == 2
+
+
+def test_repair_makes_a_killed_recording_a_sequence(tmp_path: Path) -> None:
+    seq = tmp_path / "k"
+    _killed(seq, 4)
+    (seq / "force" / "00004.pkl.tmp").write_bytes(b"half")
+    (seq / "camera_0" / "00004.jpg").write_bytes(b"orphan")
+    before = sequence_info(seq)
+    assert before["closed"] is False and before["frames"] == 4
+    out = repair(seq)
+    assert out["changed"] is True and out["closed"] is True and out["frames"] == 4
+    assert out["repaired"]["frames_kept"] == 4
+    meta = json.loads((seq / "metadata.json").read_text())
+    assert meta["num_frames"] == 4 and len(meta["timesteps"]) == 4
+    assert sorted(p.name for p in seq.iterdir()) == ["camera_0", "force", "metadata.json"]
+    assert sorted(p.name for p in (seq / "force").iterdir())[-1] == "00003.pkl"
+    assert not (seq / "camera_0" / "00004.jpg").exists()
+    assert repair(seq)["changed"] is False
+    assert find_sequences(tmp_path) == [seq]
+
+
+def test_an_exception_leaves_the_recording_unfinished_but_readable(tmp_path: Path) -> None:
+    with pytest.raises(RuntimeError), SequenceWriter(tmp_path / "e", [_calibration()],
+                                                      "tendon") as w:
+        w.add([np.zeros((H, W, 3), np.uint8)], np.zeros((105, 185)), 0.0)
+        raise RuntimeError("driver died")
+    r = SequenceReader(tmp_path / "e")
+    assert not r.closed and r.num_frames == 1
+    assert sequence_info(tmp_path / "e")["closed"] is False
+
+
+def test_writing_over_a_finished_sequence_unfinishes_it_until_closed(tmp_path: Path) -> None:
+    _write(tmp_path / "seq", n=3)
+    w = _killed(tmp_path / "seq", 1)
+    assert not is_sequence(tmp_path / "seq")
+    assert SequenceReader(tmp_path / "seq").num_frames == 1
+    w.close()
+    assert SequenceReader(tmp_path / "seq").closed

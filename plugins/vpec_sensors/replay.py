@@ -14,6 +14,10 @@ from vpec_skills.types import SensorFrame
 class ReplaySensor(PressureSensor):
     """Replays ``force/*.pkl`` of a VPEC sequence folder as SensorFrames (Pa) with its timesteps.
 
+    The pickles are read without running code (a downloaded one that would is refused with a
+    ``SensorError`` naming the file); an unfinished recording replays up to its last complete
+    frame.
+
     Args:
         path: the sequence folder (with metadata.json).
         loop: start over at the end (timestamps keep increasing) instead of raising.
@@ -66,7 +70,10 @@ class ReplaySensor(PressureSensor):
             self._next, self._lap = self.start, self._lap + 1
         t = self._next
         self._next += 1
-        frame = seq.sensor_frame(t)
+        try:
+            frame = seq.sensor_frame(t)
+        except InvalidInputError as exc:
+            raise SensorError(f"replay sensor: {exc}") from exc
         if self._lap == 0:
             return frame
         ts = seq.timesteps
