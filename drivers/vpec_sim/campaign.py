@@ -27,7 +27,14 @@ import numpy as np
 
 from vpec_sim.scene import SENSOR_LOOKS, Scene
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
-from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter, is_sequence
+from vpec_skills.data.journal import write_json_atomic
+from vpec_skills.data.sequence import (
+    CameraCalibration,
+    SequenceReader,
+    SequenceWriter,
+    is_recording,
+    is_sequence,
+)
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS, check_gripper
 
@@ -444,20 +451,18 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             )
     elif not cfg.resume and any(is_sequence(root / s.name) for s in specs):
         raise InvalidInputError(f"{root} already holds sequences; pass --resume or a new --out")
-    camp.write_text(
-        json.dumps(
-            {
-                "config": doc,
-                "actions": ACTIONS,
-                "force_levels": list(cfg.force_levels),
-                "speeds": SPEEDS,
-                "lightings": LIGHTINGS,
-            },
-            indent=2,
-        )
+    write_json_atomic(
+        camp,
+        {
+            "config": doc,
+            "actions": ACTIONS,
+            "force_levels": list(cfg.force_levels),
+            "speeds": SPEEDS,
+            "lightings": LIGHTINGS,
+        },
     )
     sp = split(specs, cfg.test_fraction, cfg.seed)
-    (root / SPLIT_FILE).write_text(json.dumps(sp, indent=2))
+    write_json_atomic(root / SPLIT_FILE, sp)
     todo = [s for s in specs if not (cfg.resume and is_sequence(root / s.name))]
     done = len(specs) - len(todo)
     results: list[dict[str, Any]] = []
@@ -498,13 +503,19 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
 
 
 def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
-    """What a campaign folder holds: sequences and frames per gripper and split part."""
+    """What a campaign folder holds: sequences and frames per gripper and split part.
+
+    ``unfinished`` names the sequences whose recording was killed (``--resume`` redoes them).
+    """
     r = Path(root)
     sp = json.loads((r / SPLIT_FILE).read_text()) if (r / SPLIT_FILE).is_file() else {}
     rows: dict[str, dict[str, int]] = {}
+    unfinished = []
     for part in ("train", "test"):
         for name in sp.get(part, []):
             if not is_sequence(r / name):
+                if is_recording(r / name):
+                    unfinished.append(name)
                 continue
             rd = SequenceReader(r / name)
             row = rows.setdefault(
@@ -513,7 +524,7 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
             row["sequences"] += 1
             row["frames"] += rd.num_frames
             row["images"] += rd.num_frames * rd.num_cameras
-    return {"out": str(r), "parts": rows}
+    return {"out": str(r), "parts": rows, "unfinished": unfinished}
 
 
 def add_look_flags(parser: argparse.ArgumentParser) -> None:
@@ -561,7 +572,8 @@ def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 
 class DataCommand(Command):
-    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
+    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up
+    (a campaign, or one sequence: was it closed cleanly?); `repair` closes a killed recording."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         sub = parser.add_subparsers(dest="data_cmd", required=True)
@@ -583,11 +595,24 @@ class DataCommand(Command):
                        help="force levels the sequences cycle through (default: all three)")
         s.add_argument("--resume", action="store_true", help="keep finished sequences")
         add_json_flag(s)
-        i = sub.add_parser("info", help="sequences and frames of a campaign folder")
+        i = sub.add_parser("info", help="sequences and frames of a campaign folder, or one "
+                           "sequence and whether it was closed cleanly")
         i.add_argument("out")
         add_json_flag(i)
+        rp = sub.add_parser("repair", help="turn a killed recording into a finished sequence")
+        rp.add_argument("out", metavar="PATH")
+        add_json_flag(rp)
 
     def run(self, args: argparse.Namespace) -> int:
+        if args.data_cmd == "repair" or (args.data_cmd == "info" and is_recording(args.out)):
+            from vpec_skills.data.sequence import describe, repair, sequence_info
+
+            seq = repair(args.out) if args.data_cmd == "repair" else sequence_info(args.out)
+            if args.json:
+                emit_json(seq)
+            else:
+                print(describe(seq))
+            return 0
         if args.data_cmd == "info":
             info = campaign_info(args.out)
             if args.json:
@@ -598,6 +623,9 @@ class DataCommand(Command):
                         f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
                         f"{v['images']:>7} images"
                     )
+                if info["unfinished"]:
+                    print(f"unfinished (killed; --resume redoes them): "
+                          f"{', '.join(info['unfinished'])}")
             return 0
         grippers = list(GRIPPERS) if args.gripper == "both" else [args.gripper]
         cfg = CampaignConfig(

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from vpec_sim.campaign import ACTIONS, CampaignConfig, campaign_info, plan, run_campaign, split
 
-from vpec_skills.data.sequence import SequenceReader
+from vpec_skills.data.sequence import SequenceReader, SequenceWriter
 from vpec_skills.errors import InvalidInputError
 
 
@@ -57,7 +57,15 @@ def test_records_readable_sequences_and_resumes(tmp_path: Path) -> None:
     assert campaign_info(tmp_path)["parts"]["tendon/train"]["frames"] == 30
     with pytest.raises(InvalidInputError, match="--resume"):
         run_campaign(cfg)
+    killed = tmp_path / sp["test"][0]
+    w = SequenceWriter(killed, [r.calibration(0)], "tendon")
+    w.add([r.image(0, 0)], np.zeros((105, 185)), 0.0)
+    assert campaign_info(tmp_path)["unfinished"] == [sp["test"][0]]
+    assert not SequenceReader(killed).closed
     cfg.resume = True
+    res = run_campaign(cfg)
+    assert (res["skipped"], res["recorded"]) == (1, 1), "a killed sequence is redone"
+    assert SequenceReader(killed).closed and SequenceReader(killed).num_frames == 30
     assert run_campaign(cfg)["skipped"] == 2
     camp = tmp_path / "campaign.json"
     doc = json.loads(camp.read_text())

@@ -744,3 +744,17 @@ def repair(path: str | os.PathLike[str]) -> dict[str, Any]:
     (p / INDEX).unlink(missing_ok=True)
     (p / HEADER).unlink(missing_ok=True)
     return {**sequence_info(p), "changed": True}
+
+
+def describe(info: dict[str, Any]) -> str:
+    """One line for people from :func:`sequence_info` (or :func:`repair`)."""
+    if info["closed"] and info.get("repaired"):
+        state = (f"repaired (closed after a kill; {info['repaired'].get('frames_dropped', 0)} "
+                 "incomplete frame(s) dropped)")
+    elif info["closed"]:
+        state = "closed cleanly"
+    else:
+        state = (f"NOT closed (killed while recording; {info['dropped_frames']} incomplete "
+                 f"frame(s) dropped on reading; `vpec data repair {info['path']}` closes it)")
+    return (f"{info['path']}: {info['frames']} frames from {info['cameras']} camera(s) over "
+            f"{info['duration_s']:.2f} s, gripper {info['gripper']}; {state}")
