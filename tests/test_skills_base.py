@@ -107,6 +107,7 @@ def test_keyboard_interrupt_stops_robot_and_propagates() -> None:
     with pytest.raises(KeyboardInterrupt):
         sk.run(ctx)
     assert sk.status is Status.CANCELLED and w.stops == 1
+    assert sk.result is not None and sk.result.reason is Reason.INTERRUPTED
 
 
 class _BrokenDriver(FakeDriver):
@@ -202,3 +203,14 @@ def test_lift_from_force_off_keeps_the_given_fraction() -> None:
     r = MakeContact(target_force=5.0, max_force=6.0, timeout=10.0, safety=safety).run(ctx)
     assert r.succeeded
     assert max(peak) > 9.0
+
+
+def test_cancel_can_say_it_was_an_interrupt() -> None:
+    w = FakeWorld()
+    ctx = SkillContext(FakeDriver(w), FakeCamera(w), FakeEstimator(w))
+    sk = MakeContact(target_force=2.0)
+    sk.start(ctx)
+    sk.tick()
+    sk.cancel(Reason.INTERRUPTED)
+    assert sk.result is not None and sk.result.reason is Reason.INTERRUPTED
+    assert sk.status is Status.CANCELLED and w.stops == 1

@@ -54,7 +54,11 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, object]]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``vpec``; errors print one line on stderr and give a non-zero exit code."""
+    """Run ``vpec``; errors print one line on stderr and give a non-zero exit code.
+
+    Ctrl-C or SIGTERM exits 130 or 143 once the command has stopped the robot and kept what it
+    had (:mod:`vpec_skills.cli.signals`); a second one exits at once.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser, commands = build_parser()
     args = parser.parse_args(argv)
@@ -65,14 +69,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     if isinstance(cmd, Exception):
         print(f"vpec {args.command}: this command failed to load: {cmd}", file=sys.stderr)
         return 1
+    from vpec_skills.cli.signals import Interrupts
+
+    interrupts = Interrupts().install()
     try:
         return int(cmd.run(args) or 0)  # type: ignore[attr-defined]
     except VpecError as exc:
         print(f"vpec {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"vpec {args.command}: interrupted", file=sys.stderr)
-        return 130
+        print(f"vpec {args.command}: interrupted ({interrupts.name})", file=sys.stderr)
+        return interrupts.exit_code
     except (OSError, ValueError) as exc:
         print(f"vpec {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return 1
@@ -85,6 +92,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+    finally:
+        interrupts.restore()
 
 
 if __name__ == "__main__":

@@ -1,6 +1,12 @@
 """``vpec record``: capture synchronised camera frames and pressure-sensor frames into the VPEC
 sequence format (``vpec train`` reads it).
 
+Every frame is on disk and in the sequence's journal as soon as it is read, so a recording
+killed outright (SIGKILL, a crash, a power cut) reads back up to its last complete frame, and
+``vpec data repair`` closes it. Ctrl-C or SIGTERM stops the rig's robot, closes the sequence
+with the frames so far and exits 130 or 143; the sequence is closed too when a camera or the
+sensor fails part-way.
+
 Each time step reads every camera once (each blocks until its next frame) and then the sensor's
 latest frame; the step's timestamp is the first camera's. The skew between the sensor's and the
 camera's timestamps is kept per frame and summarised. Cameras and sensors are plugins, named on
@@ -27,6 +33,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from vpec_skills.cli import signals
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame
@@ -101,6 +108,14 @@ def _with_driver(namespace: str, spec: PluginSpec, driver: Any) -> dict[str, Any
     return with_shared(namespace, spec.name, spec.options, driver=driver)
 
 
+def _stop(driver: Any) -> None:
+    """Stop the rig's robot (an interrupted recording leaves nothing moving)."""
+    from vpec_skills.skills.base import call_with_timeout
+
+    with contextlib.suppress(Exception):
+        call_with_timeout("stop()", driver.stop, 1.0)
+
+
 def _calibration_for(spec: PluginSpec, frame: Frame, index: int) -> Any:
     from vpec_skills.calibration import load_calibration
     from vpec_skills.data.sequence import CameraCalibration
@@ -168,6 +183,7 @@ class RecordCommand(Command):
             raise InvalidInputError(f"unknown gripper {rig.gripper!r}; grippers: {GRIPPERS}")
 
         summary: dict[str, Any] = {"output": str(out), "status": "complete"}
+        interrupts = signals.current()
         skews: list[float] = []
         forces: list[float] = []
         writer: SequenceWriter | None = None
@@ -178,6 +194,8 @@ class RecordCommand(Command):
             driver = None
             if rig.driver is not None:
                 driver = stack.enter_context(load_driver(rig.driver.name, **rig.driver.options))
+                interrupts.add_stop(driver.stop)
+                stack.callback(interrupts.remove_stop, driver.stop)
             cams = [
                 stack.enter_context(
                     load_camera(c.name, **_with_driver("vpec_skills.cameras", c, driver)))
@@ -199,12 +217,13 @@ class RecordCommand(Command):
                     if writer is None:
                         cals = [_calibration_for(c, f, i)
                                 for i, (c, f) in enumerate(zip(rig.cameras, frames, strict=True))]
-                        writer = stack.enter_context(SequenceWriter(
+                        writer = SequenceWriter(
                             out, cals, rig.gripper, pitch=sf.pitch, shape=sf.pressure.shape,
                             extra={"recorded_with": "vpec record",
                                    "cameras": [c.name for c in rig.cameras],
                                    "sensor": rig.sensor.name},
-                        ))
+                        )
+                        stack.callback(writer.close)
                     skew = sf.timestamp - ts
                     writer.add([f.image for f in frames], sf.pressure / 1000.0, ts,
                                info={"camera_timestamps": [f.timestamp for f in frames],
@@ -217,6 +236,9 @@ class RecordCommand(Command):
                         break
             except KeyboardInterrupt:
                 summary["status"] = "interrupted"
+                summary["signal"] = interrupts.name
+                if driver is not None:
+                    _stop(driver)
         n = 0 if writer is None else writer.num_frames
         span = 0.0 if t0 is None or t_last is None else t_last - t0
         summary.update({
@@ -229,6 +251,9 @@ class RecordCommand(Command):
             "mean_force_n": float(np.mean(forces)) if forces else None,
             "max_force_n": max(forces, default=None),
         })
+        if n == 0 and summary["status"] == "interrupted":
+            print(f"interrupted ({interrupts.name}) before the first frame", file=sys.stderr)
+            return interrupts.exit_code
         if n == 0:
             raise InvalidInputError("no frame was recorded (is --duration shorter than a frame?)")
         if args.json:
@@ -238,4 +263,4 @@ class RecordCommand(Command):
             print(f"recorded {n} frames from {len(rig.cameras)} camera(s) over {span:.2f} s "
                   f"({fps}); max sensor skew {summary['max_abs_skew_s']:.3f} s; peak force "
                   f"{summary['max_force_n']:.2f} N -> {out}", file=sys.stderr)
-        return 130 if summary["status"] == "interrupted" else 0
+        return interrupts.exit_code if summary["status"] == "interrupted" else 0

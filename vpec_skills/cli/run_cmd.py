@@ -32,7 +32,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from vpec_skills.cli import signals
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
+from vpec_skills.data.journal import Journal, read_journal, write_json_atomic
 from vpec_skills.errors import InvalidInputError, VpecError
 from vpec_skills.registry import require
 
@@ -162,13 +164,19 @@ class RunCommand(Command):
         )
         out.mkdir(parents=True, exist_ok=True)
         notes: list[str] = []
+        interrupts = signals.current()
         with contextlib.ExitStack() as stack:
             ctx, truth = self._context(args, specs, stack, notes)
+            interrupts.add_stop(ctx.driver.stop)
+            stack.callback(interrupts.remove_stop, ctx.driver.stop)
             skill = self._skill(args, ctx)
             recorder = Recorder(out, fps=_rate(ctx), video=not args.no_video)
             stack.enter_context(recorder)
             ctx.observers.append(recorder.observe)
-            result = self._run_with_progress(skill, ctx, quiet=args.json)
+            result, interrupted = self._run_with_progress(skill, ctx, quiet=args.json)
+            if interrupted:
+                notes.append(f"interrupted ({interrupts.name}): the robot was stopped; "
+                             "telemetry, plots and the video so far are kept")
             recorder.finish(result, skill)
             stats = dataclasses.asdict(ctx.filter.stats)
         doc = result.to_dict()
@@ -179,7 +187,7 @@ class RunCommand(Command):
             doc["notes"] = notes
         if truth:
             doc["ground_truth"] = _truth_summary(result)
-        (out / "result.json").write_text(json.dumps(doc, indent=2, default=_jsonable))
+        write_json_atomic(out / "result.json", doc, default=_jsonable)
         if args.json:
             emit_json(doc)
         else:
@@ -192,6 +200,8 @@ class RunCommand(Command):
                 elif v is not None:
                     print(f"  {k}: {v}")
             print(f"run folder: {out}")
+        if interrupted:
+            return interrupts.exit_code
         return 0 if result.succeeded else 1
 
     def _specs(self, args: argparse.Namespace) -> dict[str, PluginSpec | None]:
@@ -326,25 +336,44 @@ class RunCommand(Command):
         )
 
     @staticmethod
-    def _run_with_progress(skill: Any, ctx: Any, quiet: bool) -> Any:
-        from vpec_skills.skills import Status
+    def _run_with_progress(skill: Any, ctx: Any, quiet: bool) -> tuple[Any, bool]:
+        """Tick the skill to its end; on Ctrl-C or SIGTERM stop it, ``CANCELLED`` (``INTERRUPTED``).
+
+        Returns:
+            The result, and whether it was interrupted.
+        """
+        from vpec_skills.skills import Reason, Status
 
         bar = progress(total=None, unit="frame", desc=skill.name, disable=True if quiet else None)
-        skill.start(ctx)
+        interrupted = False
         try:
+            skill.start(ctx)
             while skill.tick() is Status.RUNNING:
                 s = ctx.last.state if ctx.last is not None else None
                 if s is not None:
                     bar.set_postfix_str(f"{skill.phase} F={s.force:.2f} N", refresh=False)
                 bar.update(1)
         except KeyboardInterrupt:
-            skill.cancel()
-            raise
+            interrupted = True
+            skill.cancel(Reason.INTERRUPTED)
         finally:
             if skill.status is Status.RUNNING:
                 skill.cancel()
             bar.close()
-        return skill.result
+        if skill.result is None:
+            return _interrupted_while_finishing(skill, ctx), True
+        return skill.result, interrupted
+
+
+def _interrupted_while_finishing(skill: Any, ctx: Any) -> Any:
+    """The result of a skill whose own ending a Ctrl-C cut short: stop again, keep the trace."""
+    from vpec_skills.skills import Reason, SkillResult, Status
+    from vpec_skills.skills.base import call_with_timeout
+
+    with contextlib.suppress(Exception):
+        call_with_timeout("stop()", ctx.driver.stop, 1.0)
+    return SkillResult(skill.name, Status.CANCELLED, Reason.INTERRUPTED,
+                       "interrupted while the skill was ending", trace=list(ctx.trace))
 
 
 def _rate(ctx: Any) -> float:
@@ -379,8 +408,31 @@ def _truth_summary(result: Any) -> dict[str, Any]:
     return out
 
 
+TELEMETRY_JOURNAL = "telemetry.jsonl"
+"""A run's telemetry as it is written: one JSON line per frame, until ``telemetry.json``."""
+
+
+def read_telemetry(run_dir: str | Path) -> tuple[list[dict[str, Any]], bool]:
+    """A run folder's telemetry rows, and whether the run finished writing them.
+
+    A run that finished has ``telemetry.json``; one that was killed has only its journal,
+    ``telemetry.jsonl``, read up to its last whole row (a torn last line is dropped).
+    """
+    d = Path(run_dir)
+    if (d / "telemetry.json").is_file():
+        try:
+            rows = json.loads((d / "telemetry.json").read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError(f"cannot read {d / 'telemetry.json'}: {exc}") from None
+        return list(rows), True
+    if (d / TELEMETRY_JOURNAL).is_file():
+        return read_journal(d / TELEMETRY_JOURNAL)[0], False
+    raise InvalidInputError(f"{d} holds no telemetry (telemetry.json or {TELEMETRY_JOURNAL})")
+
+
 class Recorder:
-    """Writes the run folder as frames arrive: video frames now, tables and plots at the end."""
+    """Writes the run folder as frames arrive: each telemetry row to ``telemetry.jsonl`` and a
+    video frame now (a killed run keeps its rows up to the last), tables and plots at the end."""
 
     def __init__(self, out: Path, fps: float, video: bool = True) -> None:
         self.out = out
@@ -392,15 +444,21 @@ class Recorder:
         self._object: tuple[float, float] | None = None
         self._hooks: list[Callable[[Any, dict[str, Any]], None]] = []
         self._last: tuple[Any, dict[str, Any]] | None = None
+        self._journal: Journal | None = None
 
     def __enter__(self) -> Recorder:
         from vpec_skills import viz
 
+        (self.out / "telemetry.json").unlink(missing_ok=True)
+        (self.out / TELEMETRY_JOURNAL).unlink(missing_ok=True)
+        self._journal = Journal(self.out / TELEMETRY_JOURNAL, default=_jsonable)
         if self.video_on:
             self._video = viz.VideoWriter(self.out / "overlay.mp4", fps=self.fps)
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._journal is not None:
+            self._journal.close()
         if self._video is not None:
             self._video.close()
 
@@ -436,8 +494,10 @@ class Recorder:
         return viz.hstack(panels) if len(panels) > 1 else panels[0]
 
     def observe(self, obs: Any, row: dict[str, Any]) -> None:
-        """Observer hook of the SkillContext: one video frame per control step, a few stills."""
+        """Observer hook of the SkillContext: the row to the journal, a video frame, stills."""
         self._last = (obs, row)
+        if self._journal is not None:
+            self._journal.append(row)
         need_still = (
             "first" not in self.snapshots
             or (row.get("contact") and "contact" not in self.snapshots)
@@ -462,7 +522,11 @@ class Recorder:
         from vpec_skills import viz
 
         rows = result.trace
-        (self.out / "telemetry.json").write_text(json.dumps(rows, default=_jsonable))
+        write_json_atomic(self.out / "telemetry.json", rows, default=_jsonable, indent=None)
+        if self._journal is not None:
+            self._journal.close()
+            self._journal = None
+        (self.out / TELEMETRY_JOURNAL).unlink(missing_ok=True)
         keys: list[str] = []
         for r in rows:
             keys.extend(k for k in r if k not in keys)

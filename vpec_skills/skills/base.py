@@ -87,6 +87,7 @@ class Reason(enum.StrEnum):
     CAMERA_ERROR = "CAMERA_ERROR"
     JACOBIAN = "JACOBIAN"
     CANCELLED = "CANCELLED"
+    INTERRUPTED = "INTERRUPTED"
     BAD_INPUT = "BAD_INPUT"
     INTERNAL_ERROR = "INTERNAL_ERROR"
 
@@ -534,7 +535,7 @@ class Skill(abc.ABC, Generic[P]):
         except VpecError as exc:
             self._finish(Status.FAILED, Reason.DRIVER_ERROR, f"{type(exc).__name__}: {exc}")
         except KeyboardInterrupt:
-            self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted (Ctrl-C)")
+            self._finish(Status.CANCELLED, Reason.INTERRUPTED, "interrupted (Ctrl-C)")
             raise
         except Exception as exc:
             tb = traceback.format_exc(limit=3)
@@ -568,7 +569,7 @@ class Skill(abc.ABC, Generic[P]):
         except InvalidInputError as exc:
             self._finish(Status.FAILED, Reason.BAD_INPUT, str(exc))
         except KeyboardInterrupt:
-            self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted (Ctrl-C)")
+            self._finish(Status.CANCELLED, Reason.INTERRUPTED, "interrupted (Ctrl-C)")
             raise
         except VpecError as exc:
             self._finish(Status.FAILED, Reason.DRIVER_ERROR, f"{type(exc).__name__}: {exc}")
@@ -577,14 +578,18 @@ class Skill(abc.ABC, Generic[P]):
             self._finish(Status.FAILED, Reason.INTERNAL_ERROR, f"{type(exc).__name__}: {exc}\n{tb}")
         return self._status
 
-    def cancel(self) -> None:
-        """Stop now and end CANCELLED. Idempotent; does nothing when idle or finished."""
+    def cancel(self, reason: Reason = Reason.CANCELLED) -> None:
+        """Stop now and end CANCELLED. Idempotent; does nothing when idle or finished.
+
+        ``reason`` INTERRUPTED says a person or a signal (Ctrl-C, SIGTERM) stopped it.
+        """
         if self._status is not Status.RUNNING:
             return
         if self._in_tick:
             self._cancel_requested = True
             return
-        self._finish(Status.CANCELLED, Reason.CANCELLED, "cancelled")
+        message = "interrupted" if reason is Reason.INTERRUPTED else "cancelled"
+        self._finish(Status.CANCELLED, reason, message)
 
     def run(self, ctx: SkillContext) -> SkillResult:
         """Start and tick until done; always returns a result (re-raises KeyboardInterrupt)."""
@@ -594,7 +599,7 @@ class Skill(abc.ABC, Generic[P]):
                 pass
         finally:
             if self._status is Status.RUNNING:
-                self._finish(Status.CANCELLED, Reason.CANCELLED, "interrupted")
+                self._finish(Status.CANCELLED, Reason.INTERRUPTED, "interrupted")
         assert self._result is not None
         return self._result
 
