@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import signal
 from pathlib import Path
 
 import cv2
@@ -13,8 +14,10 @@ import pytest
 
 from vpec_skills.cli.main import main
 from vpec_skills.cli.record_cmd import load_rig
-from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter
+from vpec_skills.data.sequence import INDEX, CameraCalibration, SequenceReader, SequenceWriter
 from vpec_skills.errors import InvalidInputError
+
+from killing import finish, spawn_vpec, wait_for_lines
 
 W, H = 64, 48
 N = 5
@@ -152,3 +155,52 @@ def test_record_sim_camera_and_sensor(tmp_path: Path, capsys: pytest.CaptureFixt
     seq = SequenceReader(out)
     assert seq.image(0, 0).shape == (128, 160, 3)
     assert seq.pressure_kpa(0).shape == (105, 185)
+
+
+_SIM = ("--driver", "sim", "--driver-option", "scene=tendon_sensor", "--camera", "sim",
+        "--camera-option", "width=160", "height=128", "--sensor", "sim")
+needs_sim = pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs mujoco")
+
+
+@pytest.mark.slow
+@needs_sim
+def test_a_recording_killed_outright_reads_to_its_last_frames(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """kill -9 after N frames: every frame the journal holds reads back; repair closes it."""
+    out = tmp_path / "rec"
+    proc = spawn_vpec("record", str(out), *_SIM, "--frames", "100000")
+    seen = wait_for_lines(proc, out / INDEX, 15)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    assert not (out / "metadata.json").exists()
+    seq = SequenceReader(out)
+    assert not seq.closed and seq.num_frames >= seen and seq.dropped_frames <= 1
+    assert np.all(np.diff(seq.timesteps) > 0)
+    for t in range(seq.num_frames):
+        assert seq.image(t, 0).shape == (128, 160, 3)
+        assert seq.pressure_kpa(t).shape == (105, 185)
+    assert main(["data", "info", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["closed"] is False
+    assert main(["data", "repair", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["closed"] is True and doc["frames"] == seq.num_frames
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["num_frames"] == seq.num_frames
+    assert len(list((out / "force").glob("*.pkl"))) == seq.num_frames
+
+
+@pytest.mark.slow
+@needs_sim
+def test_sigterm_closes_the_recording_and_exits_143(tmp_path: Path) -> None:
+    out = tmp_path / "rec"
+    proc = spawn_vpec("record", str(out), *_SIM, "--frames", "100000", "--json")
+    seen = wait_for_lines(proc, out / INDEX, 10)
+    proc.send_signal(signal.SIGTERM)
+    rc, stdout, _ = finish(proc)
+    assert rc == 143
+    doc = json.loads(stdout)
+    assert doc["status"] == "interrupted" and doc["signal"] == "SIGTERM"
+    seq = SequenceReader(out)
+    assert seq.closed and seq.num_frames >= seen and doc["frames"] == seq.num_frames
+    assert sorted(p.name for p in out.iterdir()) == ["camera_0", "force", "metadata.json"]

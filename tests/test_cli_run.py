@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import signal
 from pathlib import Path
 
+import cv2
 import pytest
+from killing import finish, spawn_vpec, wait_for_lines
 
 from vpec_skills.cli.base import parse_options
 from vpec_skills.cli.main import main
-from vpec_skills.cli.run_cmd import default_scene, load_rig
+from vpec_skills.cli.run_cmd import TELEMETRY_JOURNAL, default_scene, load_rig, read_telemetry
 from vpec_skills.errors import InvalidInputError
 
 pytest.importorskip("mujoco")
@@ -74,3 +77,48 @@ def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     rc = main(["run", "make-contact", "--estimator-opt", "a=1", "--out", str(tmp_path / "y")])
     assert rc == 1
     assert "--estimator-opt given without --estimator" in capsys.readouterr().err
+
+
+_RUN = ("run", "make-contact", "--estimator", "oracle", "--force", "3", "--max-force", "8")
+
+
+@pytest.mark.slow
+def test_a_run_killed_outright_keeps_its_telemetry(tmp_path: Path) -> None:
+    """kill -9 after N frames: the telemetry journal reads back every row it held."""
+    out = tmp_path / "run"
+    proc = spawn_vpec(*_RUN, "--out", str(out), "--no-video")
+    seen = wait_for_lines(proc, out / TELEMETRY_JOURNAL, 12)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    rows, complete = read_telemetry(out)
+    assert not complete and len(rows) >= seen
+    assert [r["t"] for r in rows] == sorted(r["t"] for r in rows)
+    assert all("force" in r and "lift" in r for r in rows)
+    assert not (out / "result.json").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("sig", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_an_interrupted_run_stops_and_keeps_what_it_has(
+    tmp_path: Path, sig: int, code: int
+) -> None:
+    out = tmp_path / "run"
+    args = [*_RUN, "--out", str(out), "--json"]
+    if sig == signal.SIGTERM:
+        args.append("--no-video")
+    proc = spawn_vpec(*args)
+    seen = wait_for_lines(proc, out / TELEMETRY_JOURNAL, 12)
+    proc.send_signal(sig)
+    rc, stdout, _ = finish(proc)
+    assert rc == code
+    doc = json.loads(stdout)
+    assert (doc["status"], doc["reason"]) == ("CANCELLED", "INTERRUPTED")
+    assert json.loads((out / "result.json").read_text())["reason"] == "INTERRUPTED"
+    assert any(signal.Signals(sig).name in n for n in doc["notes"])
+    rows, complete = read_telemetry(out)
+    assert complete and len(rows) >= seen
+    assert (out / "force.png").exists() and not (out / TELEMETRY_JOURNAL).exists()
+    if sig == signal.SIGINT:
+        cap = cv2.VideoCapture(str(out / "overlay.mp4"))
+        assert cap.get(cv2.CAP_PROP_FRAME_COUNT) >= seen - 1, "the video so far is kept"
+        cap.release()
