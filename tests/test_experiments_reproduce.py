@@ -193,3 +193,35 @@ def test_merge_combines_runs_per_estimator(tmp_path: Path) -> None:
     assert "run 2: estimator oracle" in md and "| force control | vpecnet |" in md
     assert "stopped part-way" in md and "DROPPED x1" in md
     assert (tmp_path / "merged" / "results_force.png").stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_an_interrupted_reproduce_keeps_its_report(tmp_path: Path) -> None:
+    """Ctrl-C after the first trial: exit 130, the report so far CANCELLED (INTERRUPTED)."""
+    import signal
+
+    from killing import finish, spawn_vpec, wait_for_lines
+
+    out = tmp_path / "rep"
+    proc = spawn_vpec("reproduce", "--quick", "--only", "force", "--estimator", "oracle",
+                      "--out", str(out), "--json")
+    wait_for_lines(proc, out / "trials_force_oracle.jsonl", 1)
+    proc.send_signal(signal.SIGINT)
+    rc, stdout, _ = finish(proc)
+    assert rc == 130
+    assert json.loads(stdout)["reason"] == "INTERRUPTED"
+    doc = json.loads((out / "report.json").read_text())
+    assert (doc["status"], doc["reason"]) == ("CANCELLED", "INTERRUPTED")
+    assert doc["interrupted"]["signal"] == "SIGINT"
+    assert doc["partial"]["force [oracle]"] >= 1
+    assert len(doc["force"]["oracle"]["trials"]) == doc["partial"]["force [oracle]"]
+    assert "interrupted** by SIGINT" in (out / "report.md").read_text()
+
+
+def test_recover_drops_a_torn_last_trial(tmp_path: Path) -> None:
+    cfg = ReproduceConfig.preset(True, experiments=("force",), estimator="oracle")
+    (tmp_path / "report.json").write_text(json.dumps({"config": cfg.to_dict()}))
+    whole = json.dumps({"target": 1.0, "seed": 1, "final_error": 0.1})
+    (tmp_path / "trials_force_oracle.jsonl").write_text(whole + "\n" + whole[:20])
+    doc = reproduce.recover(tmp_path)
+    assert doc["partial"] == {"force [oracle]": 1}

@@ -96,7 +96,10 @@ class ReproduceCommand(Command):
                 raise InvalidInputError(f"no such report: {', '.join(missing)}")
             doc = reproduce.merge(args.merge, args.out)
         else:
-            doc = reproduce.run(cfg, args.out, show_progress=not args.json, log=log)
+            try:
+                doc = reproduce.run(cfg, args.out, show_progress=not args.json, log=log)
+            except KeyboardInterrupt:
+                return self._interrupted(args)
         if args.json:
             emit_json({k: doc[k] for k in ("headline", "timing_s", "estimators", "unavailable",
                                            "machine", "config")}
@@ -105,3 +108,26 @@ class ReproduceCommand(Command):
             print(reproduce.headline_text(doc))
             print(f"\nreport: {Path(args.out) / 'report.md'} (+ report.json, plots)")
         return 0
+
+    @staticmethod
+    def _interrupted(args: argparse.Namespace) -> int:
+        """Keep an interrupted run: its report so far, ``CANCELLED`` (``INTERRUPTED``)."""
+        from vpec_skills.cli import signals
+        from vpec_skills.experiments import reproduce
+
+        it = signals.current()
+        out = Path(args.out)
+        if not (out / "report.json").is_file():
+            print(f"interrupted ({it.name}) before the first report was written",
+                  file=sys.stderr)
+            return it.exit_code
+        doc = reproduce.keep_interrupted(out, it.name)
+        if args.json:
+            emit_json({k: doc.get(k) for k in ("status", "reason", "partial", "headline",
+                                               "timing_s", "estimators", "config")}
+                      | {"report": str(out / "report.md")})
+        else:
+            print(reproduce.headline_text(doc))
+            print(f"\ninterrupted ({it.name}): the simulated robots were stopped; the report "
+                  f"so far: {out / 'report.md'}", file=sys.stderr)
+        return it.exit_code

@@ -8,6 +8,7 @@ process and the report is built from the dicts alone.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -320,12 +321,24 @@ def run_trials(
             with ProcessPoolExecutor(min(workers, len(specs)), mp_context=ctx,
                                      initializer=_worker_init) as pool:
                 futs = {pool.submit(_safe, fn, s): i for i, s in enumerate(specs)}
-                for fut in as_completed(futs):
-                    keep(futs[fut], fut.result())
-                    bar.update(1)
+                try:
+                    for fut in as_completed(futs):
+                        keep(futs[fut], fut.result())
+                        bar.update(1)
+                except KeyboardInterrupt:
+                    _stop_workers(pool)
+                    raise
     finally:
         bar.close()
     return [r if r is not None else {"error": "not run"} for r in out]
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """On Ctrl-C or SIGTERM: drop the trials not started and end the workers' simulations now."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
 
 
 def _safe(fn: Callable[[S], dict[str, Any]], spec: S) -> dict[str, Any]:

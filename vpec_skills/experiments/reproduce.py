@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from vpec_skills.data.journal import read_journal
 from vpec_skills.experiments import estimation, force, grasping, trajectory
 from vpec_skills.experiments.common import (
     EXPERIMENTS,
@@ -147,12 +148,27 @@ def recover(path: str | Path) -> dict[str, Any]:
         name, est = log.stem.split("_", 2)[1:]
         if name in doc and est in doc[name]:
             continue
-        recs = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        recs = read_journal(log)[0]
         if not recs:
             continue
         doc.setdefault(name, {})[est] = {"trials": recs, "summary": summarisers[name](recs)}
         doc.setdefault("partial", {})[f"{name} [{est}]"] = len(recs)
     doc["headline"] = headline(doc)
+    return doc
+
+
+def keep_interrupted(out_dir: str | Path, signal_name: str) -> dict[str, Any]:
+    """Write the report of a run stopped by a signal: what finished, the trials logged so far,
+    ``status`` CANCELLED and ``reason`` INTERRUPTED."""
+    out = Path(out_dir)
+    doc = recover(out)
+    doc.update(status="CANCELLED", reason="INTERRUPTED", interrupted={
+        "signal": signal_name,
+        "at": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    })
+    plots(doc, out)
+    _write_json(out / "report.json", doc)
+    (out / "report.md").write_text(markdown(doc))
     return doc
 
 
@@ -348,6 +364,9 @@ def markdown(doc: dict[str, Any]) -> str:
                  f"{', '.join(c['experiments'])}, grasp trials/object {c['grasp_trials']}, "
                  f"seed {c['seed']}, workers {c['workers']}, code {r.get('code') or '?'}, "
                  f"{r.get('started')} - {r.get('finished')}")
+    if doc.get("interrupted"):
+        L.append(f"- **interrupted** by {doc['interrupted']['signal']} at "
+                 f"{doc['interrupted']['at']}: {doc['status']} ({doc['reason']})")
     for k, v in doc.get("partial", {}).items():
         L.append(f"- **stopped part-way**: {k}: only {v} trials finished (summarised as they are)")
     L.append("\n## Headline\n")
