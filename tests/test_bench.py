@@ -59,3 +59,46 @@ def test_estimator_bench_refuses_a_checkpoint_that_does_not_load(tmp_path: Path)
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError):
         bench.bench_estimator(("light",), 1, threads=1, models=(str(bad),))
+
+
+def test_a_short_soak_leaks_no_thread_or_file_and_bounds_memory() -> None:
+    """The CI version of ``vpec bench soak``: 40 MakeContact runs in this process."""
+    r = bench.soak(40, "spring", warmup=5, sample_every=20)
+    assert r["outcomes"] == {"SUCCEEDED OK": 40}
+    assert r["threads_started"] >= r["frames"] - 45 * 5, "a watchdog thread per command"
+    assert r["growth"]["fds"] <= bench.SOAK_BOUNDS["fds"]
+    assert r["growth"]["threads"] <= bench.SOAK_BOUNDS["threads"]
+    assert r["growth"]["rss_mb"] <= bench.SOAK_BOUNDS["rss_mb"]
+    assert r["within_bounds"] and len(r["samples"]) == 3
+
+
+def test_the_soak_sees_a_leak(monkeypatch: pytest.MonkeyPatch) -> None:
+    import os
+    import threading
+
+    kept: list[object] = []
+    stop = threading.Event()
+
+    def leaky(rig: str, seed: int) -> tuple[str, int]:
+        kept.append(os.open(os.devnull, os.O_RDONLY))
+        t = threading.Thread(target=stop.wait, daemon=True)
+        t.start()
+        return "SUCCEEDED OK", 1
+
+    monkeypatch.setattr(bench, "_soak_run", leaky)
+    try:
+        r = bench.soak(4, "spring", warmup=1, sample_every=2)
+    finally:
+        stop.set()
+        for fd in kept:
+            os.close(fd)  # type: ignore[arg-type]
+    assert r["growth"]["fds"] == 4 and r["growth"]["threads"] == 4
+    assert not r["within_bounds"]
+
+
+def test_bench_soak_cli(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "soak", "-n", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "3 MakeContact runs on the spring rig" in out and "within bounds" in out
+    with pytest.raises(SystemExit):
+        main(["bench", "soak", "--rig", "moon"])

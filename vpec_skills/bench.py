@@ -7,6 +7,7 @@ measurement, not by timed assertions in tests.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import platform
 import time
@@ -208,3 +209,173 @@ def bench_loop(n: int = 500, width: int = 480, height: int = 384) -> dict[str, A
     out.update({"width": width, "height": height, "target_ms": 5.0})
     out["meets_target"] = out["mean_ms"] <= 5.0
     return out
+
+
+def _spring_rig(width: int = 160, height: int = 120) -> tuple[Any, Any, Any]:
+    """A scripted lock-step rig in which MakeContact can succeed: a lift pressing on a spring.
+
+    The lift's tip meets the table 20 mm below its start; the force is 400 N/m times the
+    press, shown as two fingertip pressure blobs. Each camera read advances 1/30 s.
+    """
+    from vpec_skills.interfaces import Camera, PressureEstimator, RobotDriver
+    from vpec_skills.pressure import pixel_area_map
+    from vpec_skills.types import Frame, Joint, PressureImage, RobotState
+
+    H = np.array([[1000.0, 0, 10.0], [0, 1000.0, 10.0], [0, 0, 1]])
+    area = pixel_area_map(H, width, height)
+    vv, uu = np.indices((height, width))
+    blob = np.zeros((height, width))
+    for u in (width * 0.4, width * 0.6):
+        blob += np.exp(-((uu - u) ** 2 + (vv - height / 2) ** 2) / 18.0)
+    unit = blob / float((blob * area).sum())
+    image = np.zeros((height, width, 3), np.uint8)
+
+    class Spring(RobotDriver):
+        def __init__(self) -> None:
+            self.pos = {"lift": 0.5, "arm": 0.2, "base": 0.0, "wrist_yaw": 0.0, "gripper": 0.05}
+            self.t = 0.0
+
+        def force(self) -> float:
+            return 400.0 * max(0.0, 0.48 - self.pos["lift"])
+
+        def connect(self) -> None: ...
+        def state(self) -> RobotState:
+            return RobotState(self.t, dict(self.pos), dict.fromkeys(self.pos, 0.0))
+        def move_to(self, joint: Joint, value: float) -> None:
+            self.pos[joint] = value
+        def move_by(self, joint: Joint, delta: float) -> None:
+            self.pos[joint] += delta
+        def stop(self) -> None: ...
+        def joint_limits(self) -> dict[str, tuple[float, float]]:
+            return {j: (-10.0, 10.0) for j in self.pos}
+        def set_effort_limit(self, joint: Joint, fraction: float) -> None: ...
+        def effort_limits(self) -> dict[str, float]:
+            return {}
+        def wait_until_idle(self, timeout: float) -> bool:
+            return True
+
+    drv = Spring()
+
+    class Clock(Camera):
+        def read(self) -> Frame:
+            drv.t += 1 / 30
+            return Frame(image, drv.t, "soak", homography=H)
+
+    class Pressing(PressureEstimator):
+        def estimate(self, frame: Frame) -> PressureImage:
+            return PressureImage(unit * drv.force(), H, area, frame.timestamp, frame.camera)
+
+    return Clock(), Pressing(), drv
+
+
+def process_resources() -> dict[str, float]:
+    """This process's resident memory (MB), open file descriptors and threads (Linux /proc)."""
+    import threading
+
+    out: dict[str, float] = {"threads_python": float(threading.active_count())}
+    try:
+        with open("/proc/self/status", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    out["rss_mb"] = int(line.split()[1]) / 1024.0
+                elif line.startswith("Threads:"):
+                    out["threads"] = float(line.split()[1])
+        out["fds"] = float(len(os.listdir("/proc/self/fd")))
+    except OSError:
+        import resource
+
+        out["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return out
+
+
+SOAK_BOUNDS = {"rss_mb": 20.0, "fds": 0.0, "threads": 0.0}
+"""Largest growth soak() accepts from after its warm-up runs to the end: resident memory (MB),
+open file descriptors and OS threads."""
+
+
+def _soak_run(rig: str, seed: int) -> tuple[str, int]:
+    """One MakeContact run on a fresh rig; its outcome and the driver commands it sent."""
+    from vpec_skills.skills import MakeContact, SkillContext
+
+    if rig == "spring":
+        cam, est, drv = _spring_rig()
+        ctx = SkillContext(driver=drv, camera=cam, estimator=est)
+        r = MakeContact(target_force=3.0, tolerance=0.3, max_force=8.0).run(ctx)
+        return f"{r.status} {r.reason}", len(r.trace)
+    with contextlib.ExitStack() as stack:
+        sdrv = stack.enter_context(load_driver("sim", seed=seed, scene="tendon_table"))
+        scam = stack.enter_context(load_camera("sim", driver=sdrv, view=0, width=160,
+                                               height=128))
+        sest = stack.enter_context(load_estimator("oracle", driver=sdrv, camera=scam))
+        ctx = SkillContext(driver=sdrv, camera=scam, estimator=sest)
+        r = MakeContact(target_force=3.0, tolerance=0.3, max_force=8.0).run(ctx)
+    return f"{r.status} {r.reason}", len(r.trace)
+
+
+def soak(runs: int = 500, rig: str = "spring", warmup: int = 5,
+         sample_every: int = 50) -> dict[str, Any]:
+    """Run MakeContact ``runs`` times in this process and measure what grows.
+
+    Each run builds a fresh rig (``spring``: the scripted rig of :func:`_spring_rig`;
+    ``sim``: the sim driver, its camera at 160 x 128 and the oracle, through the registry),
+    runs the skill under the default safety guard (a watchdog thread per driver command) and
+    closes the rig. Resident memory, open file descriptors and threads are sampled after
+    ``warmup`` runs (caches and lazy imports settle there) and every ``sample_every`` runs; the
+    growth from the first sample to the last is checked against :data:`SOAK_BOUNDS`.
+    """
+    import gc
+    import threading
+
+    if rig not in ("spring", "sim"):
+        raise InvalidInputError(f"soak rig must be 'spring' or 'sim', got {rig!r}")
+    if runs < 1 or warmup < 0 or sample_every < 1:
+        raise InvalidInputError("soak needs runs >= 1, warmup >= 0 and sample_every >= 1")
+    started = threading.Thread.start
+    count = [0]
+
+    def counting_start(self: threading.Thread) -> None:
+        count[0] += 1
+        started(self)
+
+    outcomes: dict[str, int] = {}
+    samples: list[dict[str, float]] = []
+    peak_threads = 0.0
+    frames = 0
+    t0 = time.perf_counter()
+    threading.Thread.start = counting_start  # type: ignore[method-assign]
+    try:
+        for i in range(warmup + runs):
+            outcome, n = _soak_run(rig, i)
+            frames += n
+            if i >= warmup:
+                outcomes[outcome] = outcomes.get(outcome, 0) + 1
+            peak_threads = max(peak_threads, process_resources().get("threads", 0.0))
+            k = i - warmup + 1
+            if i + 1 == warmup or (k > 0 and (k % sample_every == 0 or k == runs)):
+                gc.collect()
+                samples.append({"run": float(max(k, 0)), **process_resources()})
+    finally:
+        threading.Thread.start = started  # type: ignore[method-assign]
+    if warmup == 0:
+        samples.insert(0, {"run": 0.0, **samples[0]})
+    first, last = samples[0], samples[-1]
+    growth: dict[str, float] = {
+        k: last[k] - first[k] for k in ("rss_mb", "fds", "threads") if k in first
+    }
+    return {
+        "rig": rig,
+        "runs": runs,
+        "warmup": warmup,
+        "frames": frames,
+        "wall_s": round(time.perf_counter() - t0, 1),
+        "outcomes": outcomes,
+        "threads_started": count[0],
+        "peak_threads": peak_threads,
+        "start": first,
+        "end": last,
+        "growth": growth,
+        "bounds": dict(SOAK_BOUNDS),
+        "within_bounds": all(growth.get(k, 0.0) <= b for k, b in SOAK_BOUNDS.items()),
+        "samples": samples,
+        "machine": machine(),
+    }

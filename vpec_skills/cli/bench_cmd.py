@@ -7,11 +7,13 @@ from typing import Any
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
 
-TARGETS = ("estimator", "loop", "sim", "all")
+TARGETS = ("estimator", "loop", "sim", "all", "soak")
 
 
 class BenchCommand(Command):
-    """Benchmark the estimator, the control loop's overhead and the simulated world."""
+    """Benchmark the estimator, the control loop's overhead and the simulated world; `soak`
+    runs a skill hundreds of times in one process and reports what grows (memory, files,
+    threads), exiting 1 when a growth passes its bound."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("target", nargs="?", default="all", choices=TARGETS)
@@ -21,6 +23,8 @@ class BenchCommand(Command):
         parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
         parser.add_argument("--device", default=None, help="torch device (default: cuda if any)")
         parser.add_argument("--scene", default=None, help="sim scene for the sim benchmark")
+        parser.add_argument("--rig", choices=("spring", "sim"), default="spring",
+                            help="soak: the scripted spring rig or the simulated world")
         parser.add_argument(
             "--variants", default="full,light", help="estimator variants, comma-separated"
         )
@@ -37,6 +41,8 @@ class BenchCommand(Command):
             from vpec_skills.errors import InvalidInputError
 
             raise InvalidInputError(f"-n must be at least 1, got {args.n}")
+        if args.target == "soak":
+            return _soak(args)
         doc: dict[str, Any] = {"machine": bench.machine()}
         todo = ("estimator", "loop", "sim") if args.target == "all" else (args.target,)
         if "sim" in todo:
@@ -77,3 +83,22 @@ def _print(doc: dict[str, Any]) -> None:
         print(
             f"{name:<40} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {r['p99_ms']:8.2f}"
         )
+
+
+def _soak(args: argparse.Namespace) -> int:
+    from vpec_skills import bench
+
+    doc = bench.soak(args.n or 500, args.rig)
+    if args.json:
+        emit_json(doc)
+    else:
+        m, g = doc["machine"], doc["growth"]
+        print(f"machine: {m['cpu']}, {m['cores']} cores, python {m['python']}")
+        print(f"soak: {doc['runs']} MakeContact runs on the {doc['rig']} rig in {doc['wall_s']} s "
+              f"({doc['frames']} frames, {doc['threads_started']} threads started, "
+              f"peak {doc['peak_threads']:.0f} at once); outcomes {doc['outcomes']}")
+        for k, unit in (("rss_mb", "MB resident"), ("fds", "open files"), ("threads", "threads")):
+            print(f"  {unit:<12} {doc['start'][k]:9.1f} -> {doc['end'][k]:9.1f} "
+                  f"(growth {g[k]:+.1f}, bound {doc['bounds'][k]:+.1f})")
+        print("within bounds" if doc["within_bounds"] else "OUT OF BOUNDS")
+    return 0 if doc["within_bounds"] else 1
