@@ -154,6 +154,29 @@ def test_bad_checkpoints_raise_checkpoint_errors(
     assert words in msg and str(checkpoints[which]) in msg
 
 
+class _Touch:
+    """Pickled, it runs ``touch marker`` when loaded with plain ``torch.load``/``pickle.load``."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (os.system, (f"touch {self.marker}",))
+
+
+@needs_net
+def test_a_checkpoint_that_would_run_code_is_refused(tmp_path: Path) -> None:
+    """Checkpoints load with ``weights_only=True``: a code-running pickle is refused unrun."""
+    import torch
+
+    marker = tmp_path / "ran"
+    evil = tmp_path / "evil.pt"
+    torch.save({"format": "vpecnet", "state_dict": _Touch(marker)}, evil)
+    with pytest.raises(CheckpointError, match=r"evil\.pt"):
+        load_estimator("vpecnet", model=str(evil))
+    assert not marker.exists()
+
+
 @needs_net
 @pytest.mark.parametrize(
     "which", ["missing", "corrupt", "mismatched", "garbled"]

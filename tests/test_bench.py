@@ -68,7 +68,7 @@ def test_a_short_soak_leaks_no_thread_or_file_and_bounds_memory() -> None:
     assert r["threads_started"] >= r["frames"] - 45 * 5, "a watchdog thread per command"
     assert r["growth"]["fds"] <= bench.SOAK_BOUNDS["fds"]
     assert r["growth"]["threads"] <= bench.SOAK_BOUNDS["threads"]
-    assert r["growth"]["rss_mb"] <= bench.SOAK_BOUNDS["rss_mb"]
+    assert r["growth"]["live_mb"] <= bench.SOAK_BOUNDS["live_mb"]
     assert r["within_bounds"] and len(r["samples"]) == 3
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import re
 from pathlib import Path
 from typing import Any
 
@@ -89,3 +90,24 @@ def test_garbage_truncation_and_size_are_named(tmp_path: Path) -> None:
         load_array(big)
     with pytest.raises(InvalidInputError, match="cannot read"):
         load_array(tmp_path / "missing.pkl")
+
+
+_UNSAFE = re.compile(
+    r"pickle\.loads?\(|yaml\.(?:load|unsafe_load|full_load)\(|Unpickler\(|"
+    r"allow_pickle\s*=\s*True|torch\.load\((?![^)]*weights_only=True)"
+)
+
+
+def test_no_loader_in_the_code_base_can_run_code() -> None:
+    """Everything the project reads goes through safe loaders: this module's unpickler,
+    ``yaml.safe_load``, ``json``, and ``torch.load(..., weights_only=True)``."""
+    root = Path(__file__).resolve().parents[1]
+    hits = []
+    for folder in ("vpec_skills", "plugins", "drivers"):
+        for py in (root / folder).rglob("*.py"):
+            if py.name == "safe_pickle.py":
+                continue
+            for n, line in enumerate(py.read_text(encoding="utf-8").splitlines(), 1):
+                if _UNSAFE.search(line):
+                    hits.append(f"{py.relative_to(root)}:{n}: {line.strip()}")
+    assert hits == []

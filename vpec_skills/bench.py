@@ -268,29 +268,58 @@ def _spring_rig(width: int = 160, height: int = 120) -> tuple[Any, Any, Any]:
     return Clock(), Pressing(), drv
 
 
-def process_resources() -> dict[str, float]:
-    """This process's resident memory (MB), open file descriptors and threads (Linux /proc)."""
-    import threading
-
-    out: dict[str, float] = {"threads_python": float(threading.active_count())}
+def _rss_mb() -> float:
     try:
         with open("/proc/self/status", encoding="utf-8") as f:
             for line in f:
                 if line.startswith("VmRSS:"):
-                    out["rss_mb"] = int(line.split()[1]) / 1024.0
-                elif line.startswith("Threads:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _malloc_trim() -> bool:
+    """Hand the C heap's free pages back to the OS (glibc ``malloc_trim``); False elsewhere."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name)
+        libc.malloc_trim(0)
+    except (OSError, AttributeError, TypeError):
+        return False
+    return True
+
+
+def process_resources(trim: bool = False) -> dict[str, float]:
+    """This process's resident memory (MB), open file descriptors and threads (Linux /proc).
+
+    With ``trim``, also ``live_mb``: resident memory once the C heap has handed its free pages
+    back to the OS, the memory really in use (glibc keeps freed blocks resident otherwise).
+    """
+    import threading
+
+    out: dict[str, float] = {"rss_mb": _rss_mb(), "threads_python": float(threading.active_count())}
+    try:
+        with open("/proc/self/status", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("Threads:"):
                     out["threads"] = float(line.split()[1])
         out["fds"] = float(len(os.listdir("/proc/self/fd")))
     except OSError:
-        import resource
-
-        out["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        pass
+    if trim and _malloc_trim():
+        out["live_mb"] = _rss_mb()
     return out
 
 
-SOAK_BOUNDS = {"rss_mb": 20.0, "fds": 0.0, "threads": 0.0}
-"""Largest growth soak() accepts from after its warm-up runs to the end: resident memory (MB),
-open file descriptors and OS threads."""
+SOAK_BOUNDS = {"live_mb": 20.0, "fds": 0.0, "threads": 0.0}
+"""Largest growth soak() accepts from after its warm-up runs to the end: memory in use (MB,
+resident after the C heap returns its free pages), open file descriptors and OS threads."""
 
 
 def _soak_run(rig: str, seed: int) -> tuple[str, int]:
@@ -319,9 +348,10 @@ def soak(runs: int = 500, rig: str = "spring", warmup: int = 5,
     Each run builds a fresh rig (``spring``: the scripted rig of :func:`_spring_rig`;
     ``sim``: the sim driver, its camera at 160 x 128 and the oracle, through the registry),
     runs the skill under the default safety guard (a watchdog thread per driver command) and
-    closes the rig. Resident memory, open file descriptors and threads are sampled after
-    ``warmup`` runs (caches and lazy imports settle there) and every ``sample_every`` runs; the
-    growth from the first sample to the last is checked against :data:`SOAK_BOUNDS`.
+    closes the rig. Resident memory (as the OS sees it, and in use: see
+    :func:`process_resources`), open file descriptors and threads are sampled after ``warmup``
+    runs (caches and lazy imports settle there) and every ``sample_every`` runs; the growth from
+    the first sample to the last is checked against :data:`SOAK_BOUNDS`.
     """
     import gc
     import threading
@@ -353,14 +383,14 @@ def soak(runs: int = 500, rig: str = "spring", warmup: int = 5,
             k = i - warmup + 1
             if i + 1 == warmup or (k > 0 and (k % sample_every == 0 or k == runs)):
                 gc.collect()
-                samples.append({"run": float(max(k, 0)), **process_resources()})
+                samples.append({"run": float(max(k, 0)), **process_resources(trim=True)})
     finally:
         threading.Thread.start = started  # type: ignore[method-assign]
     if warmup == 0:
         samples.insert(0, {"run": 0.0, **samples[0]})
     first, last = samples[0], samples[-1]
     growth: dict[str, float] = {
-        k: last[k] - first[k] for k in ("rss_mb", "fds", "threads") if k in first
+        k: last[k] - first[k] for k in ("live_mb", "rss_mb", "fds", "threads") if k in first
     }
     return {
         "rig": rig,

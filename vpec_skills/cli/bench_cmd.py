@@ -97,8 +97,12 @@ def _soak(args: argparse.Namespace) -> int:
         print(f"soak: {doc['runs']} MakeContact runs on the {doc['rig']} rig in {doc['wall_s']} s "
               f"({doc['frames']} frames, {doc['threads_started']} threads started, "
               f"peak {doc['peak_threads']:.0f} at once); outcomes {doc['outcomes']}")
-        for k, unit in (("rss_mb", "MB resident"), ("fds", "open files"), ("threads", "threads")):
-            print(f"  {unit:<12} {doc['start'][k]:9.1f} -> {doc['end'][k]:9.1f} "
-                  f"(growth {g[k]:+.1f}, bound {doc['bounds'][k]:+.1f})")
+        for k, unit in (("live_mb", "MB in use"), ("rss_mb", "MB resident"),
+                        ("fds", "open files"), ("threads", "threads")):
+            if k in g:
+                bound = doc["bounds"].get(k)
+                print(f"  {unit:<12} {doc['start'][k]:9.1f} -> {doc['end'][k]:9.1f} "
+                      f"(growth {g[k]:+.1f}" + (f", bound {bound:+.1f})" if bound is not None
+                                                else ", not bounded)"))
         print("within bounds" if doc["within_bounds"] else "OUT OF BOUNDS")
     return 0 if doc["within_bounds"] else 1
