@@ -52,3 +52,25 @@ def test_errors(tmp_path: Path, seq: Path) -> None:
 
 def test_registry(seq: Path) -> None:
     assert isinstance(load_sensor("replay", path=str(seq)), ReplaySensor)
+
+
+class _Touch:
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple[object, ...]:
+        import os
+
+        return (os.system, (f"touch {self.marker}",))
+
+
+def test_a_replayed_frame_that_would_run_code_is_refused(seq: Path, tmp_path: Path) -> None:
+    import pickle
+
+    marker = tmp_path / "ran"
+    (seq / "force" / "00001.pkl").write_bytes(pickle.dumps(_Touch(marker), protocol=4))
+    with ReplaySensor(seq) as s:
+        s.read()
+        with pytest.raises(SensorError, match=r"00001\.pkl.*refused global"):
+            s.read()
+    assert not marker.exists()

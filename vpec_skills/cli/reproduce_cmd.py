@@ -1,4 +1,9 @@
-"""``vpec reproduce``: re-run the paper's four experiments in the simulated world."""
+"""``vpec reproduce``: re-run the paper's four experiments in the simulated world.
+
+Ctrl-C or SIGTERM stops the trial running (and the worker processes), writes the report of
+what finished and the trials logged so far, ``CANCELLED`` (``INTERRUPTED``), and exits 130 or
+143.
+"""
 
 from __future__ import annotations
 

@@ -12,6 +12,11 @@ Each run writes a folder: ``result.json`` (the skill's result, metrics and, in t
 truth), ``telemetry.json`` and ``telemetry.csv`` (one row per frame), ``overlay.mp4`` (pressure
 heat map on the image with fingertip peaks, target and object; the true pressure beside it in
 the sim), ``force.png`` (force over time) and, for trace-path, ``path.png``.
+
+Telemetry goes to ``telemetry.jsonl`` row by row as it is measured, so a run killed outright
+keeps it (:func:`read_telemetry`). Ctrl-C or SIGTERM stops the robot, ends the skill
+``CANCELLED`` (``INTERRUPTED``), writes the whole folder with what there is and exits 130 or
+143; a second one exits at once after stopping the robot again.
 """
 
 from __future__ import annotations
