@@ -214,3 +214,25 @@ def test_cancel_can_say_it_was_an_interrupt() -> None:
     sk.cancel(Reason.INTERRUPTED)
     assert sk.result is not None and sk.result.reason is Reason.INTERRUPTED
     assert sk.status is Status.CANCELLED and w.stops == 1
+
+
+def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
+    """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
+    after the stop that follows would move the robot again)."""
+    import _thread
+    import threading
+
+    from vpec_skills.skills.base import call_with_timeout
+
+    go = threading.Event()
+    done: list[str] = []
+
+    def command() -> None:
+        go.wait(5.0)
+        done.append("landed")
+
+    threading.Timer(0.05, _thread.interrupt_main).start()
+    threading.Timer(0.3, go.set).start()
+    with pytest.raises(KeyboardInterrupt):
+        call_with_timeout("move_to(lift)", command, 3.0)
+    assert done == ["landed"]

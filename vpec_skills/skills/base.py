@@ -250,7 +250,11 @@ def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -
 
     worker = threading.Thread(target=target, name=f"vpec-call:{what}", daemon=True)
     worker.start()
-    worker.join(timeout)
+    try:
+        worker.join(timeout)
+    except KeyboardInterrupt:
+        worker.join(timeout)  # the command lands before the stop that Ctrl-C leads to
+        raise
     if worker.is_alive():
         raise DriverError(f"driver call {what} did not return within {timeout:g} s (hung)")
     if "error" in box:
