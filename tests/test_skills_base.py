@@ -219,10 +219,13 @@ def test_cancel_can_say_it_was_an_interrupt() -> None:
 def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
     after the stop that follows would move the robot again)."""
-    import _thread
+    import signal
     import threading
 
     from vpec_skills.skills.base import call_with_timeout
+
+    main_thread = threading.main_thread().ident
+    assert main_thread is not None
 
     go = threading.Event()
     done: list[str] = []
@@ -231,7 +234,7 @@ def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
         go.wait(5.0)
         done.append("landed")
 
-    threading.Timer(0.05, _thread.interrupt_main).start()
+    threading.Timer(0.05, signal.pthread_kill, (main_thread, signal.SIGINT)).start()
     threading.Timer(0.3, go.set).start()
     with pytest.raises(KeyboardInterrupt):
         call_with_timeout("move_to(lift)", command, 3.0)

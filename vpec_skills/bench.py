@@ -382,6 +382,9 @@ def soak(runs: int = 500, rig: str = "spring", warmup: int = 5,
             peak_threads = max(peak_threads, process_resources().get("threads", 0.0))
             k = i - warmup + 1
             if i + 1 == warmup or (k > 0 and (k % sample_every == 0 or k == runs)):
+                for t in threading.enumerate():
+                    if t.name.startswith("vpec-call:"):
+                        t.join(1.0)  # a watchdog thread that has returned, still exiting
                 gc.collect()
                 samples.append({"run": float(max(k, 0)), **process_resources(trim=True)})
     finally:

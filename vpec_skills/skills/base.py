@@ -241,21 +241,24 @@ def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -
     if timeout is None:
         return fn()
     box: dict[str, Any] = {}
+    returned = threading.Event()
 
     def target() -> None:
         try:
             box["value"] = fn()
         except BaseException as exc:
             box["error"] = exc
+        finally:
+            returned.set()
 
     worker = threading.Thread(target=target, name=f"vpec-call:{what}", daemon=True)
     worker.start()
     try:
-        worker.join(timeout)
+        returned.wait(timeout)
     except KeyboardInterrupt:
-        worker.join(timeout)  # the command lands before the stop that Ctrl-C leads to
+        returned.wait(timeout)  # the command lands before the stop that Ctrl-C leads to
         raise
-    if worker.is_alive():
+    if not returned.is_set():
         raise DriverError(f"driver call {what} did not return within {timeout:g} s (hung)")
     if "error" in box:
         raise box["error"]
