@@ -182,17 +182,16 @@ class RunCommand(Command):
             if interrupted:
                 notes.append(f"interrupted ({interrupts.name}): the robot was stopped; "
                              "telemetry, plots and the video so far are kept")
+            doc = result.to_dict()
+            doc["filter"] = dataclasses.asdict(ctx.filter.stats)
+            doc["run_dir"] = str(out)
+            doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
+            if notes:
+                doc["notes"] = notes
+            if truth:
+                doc["ground_truth"] = _truth_summary(result)
+            write_json_atomic(out / "result.json", doc, default=_jsonable)
             recorder.finish(result, skill)
-            stats = dataclasses.asdict(ctx.filter.stats)
-        doc = result.to_dict()
-        doc["filter"] = stats
-        doc["run_dir"] = str(out)
-        doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
-        if notes:
-            doc["notes"] = notes
-        if truth:
-            doc["ground_truth"] = _truth_summary(result)
-        write_json_atomic(out / "result.json", doc, default=_jsonable)
         if args.json:
             emit_json(doc)
         else:
