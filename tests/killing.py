@@ -35,7 +35,7 @@ def wait_for_lines(proc: subprocess.Popen[bytes], path: Path, n: int,
         if got >= n:
             return got
         if proc.poll() is not None:
-            out, err = proc.communicate()
+            _, err = proc.communicate()
             raise AssertionError(f"vpec ended ({proc.returncode}) before {n} lines in {path}: "
                                  f"{err.decode()[-2000:]}")
         time.sleep(0.02)

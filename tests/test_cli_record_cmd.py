@@ -11,13 +11,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from killing import finish, spawn_vpec, wait_for_lines
 
 from vpec_skills.cli.main import main
 from vpec_skills.cli.record_cmd import load_rig
 from vpec_skills.data.sequence import INDEX, CameraCalibration, SequenceReader, SequenceWriter
 from vpec_skills.errors import InvalidInputError
-
-from killing import finish, spawn_vpec, wait_for_lines
 
 W, H = 64, 48
 N = 5

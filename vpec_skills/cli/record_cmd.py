@@ -251,16 +251,23 @@ class RecordCommand(Command):
             "mean_force_n": float(np.mean(forces)) if forces else None,
             "max_force_n": max(forces, default=None),
         })
-        if n == 0 and summary["status"] == "interrupted":
-            print(f"interrupted ({interrupts.name}) before the first frame", file=sys.stderr)
-            return interrupts.exit_code
-        if n == 0:
-            raise InvalidInputError("no frame was recorded (is --duration shorter than a frame?)")
-        if args.json:
-            emit_json(summary)
-        else:
-            fps = f"{summary['fps']:.1f} fps" if summary["fps"] else "one frame"
-            print(f"recorded {n} frames from {len(rig.cameras)} camera(s) over {span:.2f} s "
-                  f"({fps}); max sensor skew {summary['max_abs_skew_s']:.3f} s; peak force "
-                  f"{summary['max_force_n']:.2f} N -> {out}", file=sys.stderr)
-        return interrupts.exit_code if summary["status"] == "interrupted" else 0
+        return _report(summary, args.json, interrupts)
+
+
+def _report(summary: dict[str, Any], as_json: bool, interrupts: signals.Interrupts) -> int:
+    """Print what was recorded; the exit code (130 / 143 when interrupted)."""
+    n, interrupted = summary["frames"], summary["status"] == "interrupted"
+    if n == 0 and interrupted:
+        print(f"interrupted ({interrupts.name}) before the first frame", file=sys.stderr)
+        return interrupts.exit_code
+    if n == 0:
+        raise InvalidInputError("no frame was recorded (is --duration shorter than a frame?)")
+    if as_json:
+        emit_json(summary)
+    else:
+        fps = f"{summary['fps']:.1f} fps" if summary["fps"] else "one frame"
+        print(f"recorded {n} frames from {summary['cameras']} camera(s) over "
+              f"{summary['duration_s']:.2f} s ({fps}); max sensor skew "
+              f"{summary['max_abs_skew_s']:.3f} s; peak force {summary['max_force_n']:.2f} N -> "
+              f"{summary['output']}", file=sys.stderr)
+    return interrupts.exit_code if interrupted else 0
