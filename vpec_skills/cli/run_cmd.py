@@ -183,8 +183,10 @@ class RunCommand(Command):
             if interrupted:
                 notes.append(f"interrupted ({interrupts.name}): the robot was stopped; "
                              "telemetry, plots and the video so far are kept")
+            latency = ctx.latency
             doc = result.to_dict()
             doc["filter"] = dataclasses.asdict(ctx.filter.stats)
+            doc["command_latency_s"] = latency
             doc["run_dir"] = str(out)
             doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
             if notes:
@@ -204,6 +206,7 @@ class RunCommand(Command):
                     print(f"  {k}: {v:.4g}")
                 elif v is not None:
                     print(f"  {k}: {v}")
+            print(f"  command latency: {1000 * latency:.0f} ms (frame to command)")
             print(f"run folder: {out}")
         if interrupted:
             return interrupts.exit_code
