@@ -107,6 +107,7 @@ def test_keyboard_interrupt_stops_robot_and_propagates() -> None:
     with pytest.raises(KeyboardInterrupt):
         sk.run(ctx)
     assert sk.status is Status.CANCELLED and w.stops == 1
+    assert sk.result is not None and sk.result.reason is Reason.INTERRUPTED
 
 
 class _BrokenDriver(FakeDriver):
@@ -202,3 +203,39 @@ def test_lift_from_force_off_keeps_the_given_fraction() -> None:
     r = MakeContact(target_force=5.0, max_force=6.0, timeout=10.0, safety=safety).run(ctx)
     assert r.succeeded
     assert max(peak) > 9.0
+
+
+def test_cancel_can_say_it_was_an_interrupt() -> None:
+    w = FakeWorld()
+    ctx = SkillContext(FakeDriver(w), FakeCamera(w), FakeEstimator(w))
+    sk = MakeContact(target_force=2.0)
+    sk.start(ctx)
+    sk.tick()
+    sk.cancel(Reason.INTERRUPTED)
+    assert sk.result is not None and sk.result.reason is Reason.INTERRUPTED
+    assert sk.status is Status.CANCELLED and w.stops == 1
+
+
+def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
+    """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
+    after the stop that follows would move the robot again)."""
+    import signal
+    import threading
+
+    from vpec_skills.skills.base import call_with_timeout
+
+    main_thread = threading.main_thread().ident
+    assert main_thread is not None
+
+    go = threading.Event()
+    done: list[str] = []
+
+    def command() -> None:
+        go.wait(5.0)
+        done.append("landed")
+
+    threading.Timer(0.05, signal.pthread_kill, (main_thread, signal.SIGINT)).start()
+    threading.Timer(0.3, go.set).start()
+    with pytest.raises(KeyboardInterrupt):
+        call_with_timeout("move_to(lift)", command, 3.0)
+    assert done == ["landed"]

@@ -26,7 +26,14 @@ from typing import Any
 import numpy as np
 
 from vpec_sim.scene import SENSOR_LOOKS, Scene
-from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter, is_sequence
+from vpec_skills.data.journal import write_json_atomic
+from vpec_skills.data.sequence import (
+    CameraCalibration,
+    SequenceReader,
+    SequenceWriter,
+    is_recording,
+    is_sequence,
+)
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS, check_gripper
 from vpec_skills.utils import progress
@@ -444,20 +451,18 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
             )
     elif not cfg.resume and any(is_sequence(root / s.name) for s in specs):
         raise InvalidInputError(f"{root} already holds sequences; pass --resume or a new --out")
-    camp.write_text(
-        json.dumps(
-            {
-                "config": doc,
-                "actions": ACTIONS,
-                "force_levels": list(cfg.force_levels),
-                "speeds": SPEEDS,
-                "lightings": LIGHTINGS,
-            },
-            indent=2,
-        )
+    write_json_atomic(
+        camp,
+        {
+            "config": doc,
+            "actions": ACTIONS,
+            "force_levels": list(cfg.force_levels),
+            "speeds": SPEEDS,
+            "lightings": LIGHTINGS,
+        },
     )
     sp = split(specs, cfg.test_fraction, cfg.seed)
-    (root / SPLIT_FILE).write_text(json.dumps(sp, indent=2))
+    write_json_atomic(root / SPLIT_FILE, sp)
     todo = [s for s in specs if not (cfg.resume and is_sequence(root / s.name))]
     done = len(specs) - len(todo)
     results: list[dict[str, Any]] = []
@@ -498,13 +503,19 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
 
 
 def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
-    """What a campaign folder holds: sequences and frames per gripper and split part."""
+    """What a campaign folder holds: sequences and frames per gripper and split part.
+
+    ``unfinished`` names the sequences whose recording was killed (``--resume`` redoes them).
+    """
     r = Path(root)
     sp = json.loads((r / SPLIT_FILE).read_text()) if (r / SPLIT_FILE).is_file() else {}
     rows: dict[str, dict[str, int]] = {}
+    unfinished = []
     for part in ("train", "test"):
         for name in sp.get(part, []):
             if not is_sequence(r / name):
+                if is_recording(r / name):
+                    unfinished.append(name)
                 continue
             rd = SequenceReader(r / name)
             row = rows.setdefault(
@@ -513,7 +524,7 @@ def campaign_info(root: str | os.PathLike[str]) -> dict[str, Any]:
             row["sequences"] += 1
             row["frames"] += rd.num_frames
             row["images"] += rd.num_frames * rd.num_cameras
-    return {"out": str(r), "parts": rows}
+    return {"out": str(r), "parts": rows, "unfinished": unfinished}
 
 
 def add_look_flags(parser: argparse.ArgumentParser) -> None:

@@ -290,7 +290,8 @@ class SimCommand(Command):
 
 
 class DataCommand(Command):
-    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up."""
+    """Data sets: `vpec data synth` records the simulated capture campaign; `info` sums one up
+    (a campaign, or one sequence: was it closed cleanly?); `repair` closes a killed recording."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         from vpec_sim.campaign import FORCE_LEVELS, add_look_flags
@@ -315,14 +316,33 @@ class DataCommand(Command):
                        help="force levels the sequences cycle through (default: all three)")
         s.add_argument("--resume", action="store_true", help="keep finished sequences")
         add_json_flag(s)
-        i = sub.add_parser("info", help="sequences and frames of a campaign folder")
+        i = sub.add_parser("info", help="sequences and frames of a campaign folder, or one "
+                           "sequence and whether it was closed cleanly")
         i.add_argument("out")
         add_json_flag(i)
+        rp = sub.add_parser("repair", help="turn a killed recording into a finished sequence")
+        rp.add_argument("out", metavar="PATH")
+        add_json_flag(rp)
 
     def run(self, args: argparse.Namespace) -> int:
+        from vpec_skills.data.sequence import is_recording
+
+        if args.data_cmd == "repair" or (args.data_cmd == "info" and is_recording(args.out)):
+            return self._sequence(args)
         if args.data_cmd == "info":
             return self._info(args)
         return self._synth(args)
+
+    @staticmethod
+    def _sequence(args: argparse.Namespace) -> int:
+        from vpec_skills.data.sequence import describe, repair, sequence_info
+
+        seq = repair(args.out) if args.data_cmd == "repair" else sequence_info(args.out)
+        if args.json:
+            emit_json(seq)
+        else:
+            print(describe(seq))
+        return 0
 
     @staticmethod
     def _info(args: argparse.Namespace) -> int:
@@ -337,6 +357,9 @@ class DataCommand(Command):
                     f"{k:<18} {v['sequences']:>4} sequences {v['frames']:>6} frames "
                     f"{v['images']:>7} images"
                 )
+            if info["unfinished"]:
+                print(f"unfinished (killed; --resume redoes them): "
+                      f"{', '.join(info['unfinished'])}")
         return 0
 
     @staticmethod
