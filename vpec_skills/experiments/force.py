@@ -27,6 +27,10 @@ SCENE = "tendon_sensor"
 CENTRE = (0.1156, 0.0656)
 """Middle of the sensor (surface m)."""
 
+APPROACH_SPEED = 0.003
+"""MakeContact's approach (m/s) in these trials: at 12 Hz each frame of approach adds up to
+2,000 N/m x v / 12 to the first frame in contact, 0.5 N at 3 mm/s (1.7 N at the skill's
+default 1 cm/s), and the 0 N target is that frame."""
 GOAL_MAE = 0.3
 NO_CONTACT_N = 0.05
 """A reported target with less true force than this was reported in the air."""
@@ -78,7 +82,8 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
         rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
                                "seed": t.seed, "start_height": height}
         if t.target <= 0.0:
-            skill = MakeContact(target_force=1.0, timeout=t.timeout)
+            skill = MakeContact(target_force=1.0, timeout=t.timeout,
+                                approach_speed=APPROACH_SPEED)
             skill.start(ctx)
             while skill.tick() is Status.RUNNING and skill.phase != "regulate":
                 pass
@@ -92,7 +97,8 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
                        gt_force=finite(obs.truth.force) if obs and obs.truth else None,
                        time=finite(obs.t) if obs else None)
         else:
-            r = MakeContact(target_force=t.target, timeout=t.timeout).run(ctx)
+            r = MakeContact(target_force=t.target, timeout=t.timeout,
+                            approach_speed=APPROACH_SPEED).run(ctx)
             rec.update(status=str(r.status), reason=str(r.reason),
                        est_force=finite(r.metrics.get("force")),
                        gt_force=finite(r.metrics.get("gt_force")),

@@ -289,7 +289,7 @@ class MakeContactParams:
     max_force: float = 8.0
     settle_time: float = 0.6
     settle_band: float | None = None
-    approach_speed: float = 0.003
+    approach_speed: float = 0.01
     max_descent: float = 0.15
     timeout: float = 30.0
     force: ForceParams = field(default_factory=ForceParams)
