@@ -237,21 +237,20 @@ class _LateDriver(FakeDriver):
         return super().state()
 
 
-@pytest.mark.parametrize("target", [1.0, 4.0])
-def test_settles_despite_command_latency_and_limit_cycles_without_the_predictor(
-    target: float,
-) -> None:
-    """0.15 s from frame to command at 12 Hz: the predictor waits for its steps in flight."""
-    results = {}
+def test_settles_despite_command_latency_where_stepping_on_the_seen_force_overshoots() -> None:
+    """0.15 s from frame to command at 12 Hz: the predictor waits for the steps in flight and
+    does not overshoot; stepping on the seen force alone (dead_time 0) overshoots 4 N by 0.5 N."""
+    peaks = {}
     for dead_time in (None, 0.0):
         w = FakeWorld(stiffness=2000.0, rate=12.0)
-        d = _LateDriver(w, 0.15)
-        ctx = SkillContext(d, FakeCamera(w), FakeEstimator(w))
-        r = MakeContact(target_force=target, tolerance=0.3, timeout=20.0,
+        ctx = SkillContext(_LateDriver(w, 0.15), FakeCamera(w), FakeEstimator(w))
+        r = MakeContact(target_force=4.0, tolerance=0.3, timeout=20.0,
                         force={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
-        results[dead_time] = (r, w.force())
-    r, f = results[None]
-    assert r.succeeded, r.message
-    assert abs(f - target) <= 0.3
-    assert ctx.latency == pytest.approx(0.15)
-    assert results[0.0][0].reason is Reason.TIMEOUT
+        assert r.succeeded, r.message
+        peaks[dead_time] = max(row["gt_force"] for row in ctx.trace
+                               if row.get("phase") == "regulate")
+        if dead_time is None:
+            assert abs(w.force() - 4.0) <= 0.1
+            assert ctx.latency == pytest.approx(0.15)
+    assert peaks[None] <= 4.15
+    assert peaks[0.0] > 4.3

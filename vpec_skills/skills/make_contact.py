@@ -268,11 +268,11 @@ class MakeContactParams:
         target_force: force to reach (N).
         tolerance: the band around the target the reported force lies in (N).
         max_force: safety ceiling (N).
-        settle_time: frame time the filtered force must stay settled before the target is
-            reported (s): within ``settle_band`` of it, with the regulator at rest.
-        settle_band: how close to the target the filtered force must settle (N); default
-            half the tolerance, so a force still creeping up through the band's edge is not
-            reported as reached.
+        settle_time: frame time the filtered force must stay within tolerance before the
+            target is reported (s).
+        settle_band: how close to the target the filtered force must average over the last
+            ``settle_time`` (N); default half the tolerance, so a force still creeping up
+            through the band's edge is not reported as reached.
         approach_speed: lift descent speed before contact (m/s); the lift holds still on a
             frame with no usable estimate, so a blind approach does not keep pressing.
         max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
@@ -344,6 +344,7 @@ class MakeContact(Skill[MakeContactParams]):
         self._t_contact: float | None = None
         self._lift_contact: float | None = None
         self._t_in_band: float | None = None
+        self._band_errors: list[float] = []
         self._last_obs: Observation | None = None
         self._effort0: float | None = None
         self._felt: float | None = None
@@ -389,25 +390,38 @@ class MakeContact(Skill[MakeContactParams]):
         reg.step(obs, p.target_force)
         if self.ctx is not None:
             self.ctx.annotate(target_force=p.target_force)
-        band = p.tolerance / 2.0 if p.settle_band is None else p.settle_band
-        if abs(obs.state.force - p.target_force) <= band and reg.at_rest:
-            if self._t_in_band is None:
-                self._t_in_band = self.elapsed
-            if self.elapsed - self._t_in_band >= p.settle_time:
-                self._felt = self._felt_force(obs)
-                if self._felt is not None and self._felt < p.effort_check * obs.state.force:
-                    return fail(
-                        Reason.UNCONFIRMED,
-                        f"the estimate says {obs.state.force:.2f} N but the lift's effort "
-                        f"accounts for {self._felt:.2f} N: pressure seen without contact?",
-                    )
-                return succeed(
-                    f"force {obs.state.force:.2f} N held within {p.tolerance} N of "
-                    f"{p.target_force} N for {p.settle_time} s"
-                )
-        else:
+        err = obs.state.force - p.target_force
+        if abs(err) > p.tolerance:
             self._t_in_band = None
-        return None
+            self._band_errors.clear()
+            return None
+        if self._t_in_band is None:
+            self._t_in_band = self.elapsed
+        self._band_errors.append(err)
+        if self.elapsed - self._t_in_band < p.settle_time or not self._settled():
+            return None
+        self._felt = self._felt_force(obs)
+        if self._felt is not None and self._felt < p.effort_check * obs.state.force:
+            return fail(
+                Reason.UNCONFIRMED,
+                f"the estimate says {obs.state.force:.2f} N but the lift's effort "
+                f"accounts for {self._felt:.2f} N: pressure seen without contact?",
+            )
+        return succeed(
+            f"force {obs.state.force:.2f} N held within {p.tolerance} N of "
+            f"{p.target_force} N for {p.settle_time} s"
+        )
+
+    def _settled(self) -> bool:
+        """Whether the in-band frames of the settle window average within the settle band:
+        a force still creeping up through the band's edge averages outside it, while a noisy
+        estimate around the target averages in."""
+        p = self.params
+        band = p.tolerance / 2.0 if p.settle_band is None else p.settle_band
+        dt = self._last_obs.dt if self._last_obs is not None and self._last_obs.dt > 0 else 1 / 30
+        n = max(1, round(p.settle_time / dt))
+        recent = list(self._band_errors)[-n:]
+        return abs(sum(recent) / len(recent)) <= band
 
     def _felt_force(self, obs: Observation) -> float | None:
         """The press (N) the lift's effort change since the start tells, where it can."""
