@@ -151,7 +151,7 @@ class ReproduceConfig:
                 est_frames=12,
                 force_targets=(0.0, 1.0, 3.0, 5.0),
                 force_trials=1,
-                force_timeout=12.0,
+                force_timeout=25.0,
                 traj_side=0.03,
                 traj_speed=0.02,
                 traj_trials=1,
