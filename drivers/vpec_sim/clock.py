@@ -16,8 +16,10 @@ CAMERA_LATENCY = 0.020
 """Exposure midpoint plus readout and USB transfer of a 30 fps RGB camera (s)."""
 
 ESTIMATOR_P90 = {"tendon": 0.035, "pneumatic": 0.075}
-"""p90 of the bundled light models' ``estimate()`` (crop, network, decode, warp back), torch on
-2 CPU threads, measured with ``vpec bench estimator`` on the 2-core development machine (s)."""
+"""The bundled light models' ``estimate()`` time (crop, network, decode, warp back) charged per
+command (s). ``vpec bench estimator`` (torch, 2 threads) on the 2-core development machine,
+2026-12-18, measured a p90 of 19 ms (tendon) and 56 ms (pneumatic) with the machine quiet, and
+a tendon p50 of 35 ms with other processes on it; these figures keep that margin."""
 
 
 def default_latency(gripper: str) -> float:

@@ -115,7 +115,6 @@ class VpecNetEstimator(PressureEstimator):
         tta: str = AUTO,
         force_calibration: str | os.PathLike[str] = AUTO,
     ) -> None:
-        self._calibration_spec = force_calibration
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
         name = str(model)
@@ -124,7 +123,7 @@ class VpecNetEstimator(PressureEstimator):
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
             self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode,
-                        magnitude, frame_gate, tta)
+                        magnitude, frame_gate, tta, force_calibration)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -146,7 +145,8 @@ class VpecNetEstimator(PressureEstimator):
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate, tta)
+        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate, tta,
+                    force_calibration)
 
     @classmethod
     def from_model(
@@ -178,6 +178,7 @@ class VpecNetEstimator(PressureEstimator):
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
         tta: str = AUTO,
+        force_calibration: str | os.PathLike[str] = AUTO,
     ) -> None:
         self.decode = resolve(decode, checkpoint)
         self.magnitude = resolve_magnitude(magnitude, checkpoint)
@@ -193,8 +194,7 @@ class VpecNetEstimator(PressureEstimator):
         self.batch_size = max(1, int(batch_size))
         self._values = torch.as_tensor(class_values(self.gripper), dtype=torch.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
-        self.force_calibration = resolve_calibration(
-            getattr(self, "_calibration_spec", AUTO), checkpoint, path)
+        self.force_calibration = resolve_calibration(force_calibration, checkpoint, path)
 
     def save_force_calibration(
         self, calibration: ForceCalibration, out: str | os.PathLike[str]

@@ -188,3 +188,21 @@ def test_untrained_model_for_benchmarks_keeps_the_interface() -> None:
     out = est.estimate(frame)
     assert isinstance(est, VpecNetEstimator) and est.variant == "light"
     assert out.pressure.shape == (96, 120)
+
+
+def test_force_calibration_travels_in_the_checkpoint_and_as_json(tmp_path: Path) -> None:
+    import json
+
+    from vpec_skills.force_calibration import ForceCalibration
+
+    cal = ForceCalibration((0.0, 2.0, 6.0), (0.0, 1.0, 4.0), (1.0, 4.0), (0.3, 0.6))
+    est = VpecNetEstimator(model="tendon")
+    assert est.force_calibration is None
+    out = est.save_force_calibration(cal, tmp_path / "tendon_cal.pt")
+    assert VpecNetEstimator(model=str(out)).force_calibration == cal
+    assert VpecNetEstimator(model=str(out), force_calibration="none").force_calibration is None
+    side = est.save_force_calibration(cal, tmp_path / "cal.json")
+    assert json.loads(side.read_text())["calibration"]["true"] == [0.0, 1.0, 4.0]
+    assert VpecNetEstimator(model="tendon", force_calibration=str(side)).force_calibration == cal
+    with pytest.raises(InvalidInputError, match="cannot read force calibration"):
+        VpecNetEstimator(model="tendon", force_calibration=str(tmp_path / "missing.json"))

@@ -72,7 +72,7 @@ def plot_calibration(cal: ForceCalibration, est: FloatArray, true: FloatArray, p
     grid = np.linspace(0, max(cal.estimated[-1], 1.0), 100)
     ax[1].plot(grid, [cal.apply(v) for v in grid], label="map: estimated -> true")
     f = np.linspace(0, max(cal.spread_force[-1], 1.0), 100)
-    ax[1].plot(f, [cal.std(v) for v in f], label="spread (1 sd) at true force")
+    ax[1].plot(f, [cal.std(v) for v in f], label="spread (1 sd) at calibrated force")
     ax[1].set(xlabel="force (N)", ylabel="N", title=f"calibration ({cal.frames} frames)")
     ax[1].legend(loc="upper left")
     fig.tight_layout()

@@ -142,8 +142,6 @@ class ForceRegulator:
         self._samples: list[tuple[tuple[float, ...], float]] = []
         self._lifts: deque[float] = deque(maxlen=FIT_LAGS + 1)
         self._sent: deque[tuple[float, float]] = deque()
-        self.at_rest = False
-        """Whether the last step's predicted force lay within the deadband of its target."""
         self.lift_ref: float | None = None
         self.controller: ForceController = self._make_controller()
 
@@ -247,9 +245,7 @@ class ForceRegulator:
             self.skill.command("lift", self.lift_ref)
             return 0.0
         dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        predicted = self.predicted_force(obs, lift)
-        self.at_rest = abs(predicted - target) <= self.deadband
-        delta = self.controller.update(target, predicted, dt)
+        delta = self.controller.update(target, self.predicted_force(obs, lift), dt)
         ref = self.lift_ref + delta
         lead = self.p.max_lead
         before = self.lift_ref
