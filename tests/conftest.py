@@ -9,6 +9,12 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _export_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Keep the estimator's ONNX exports of test checkpoints out of the user's cache."""
+    os.environ.setdefault("VPEC_CACHE_DIR", str(tmp_path_factory.mktemp("export_cache")))
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Skip tests marked ``hardware`` unless VPEC_HARDWARE=1 says a real robot is attached."""
     if os.environ.get("VPEC_HARDWARE") == "1":

@@ -27,6 +27,11 @@ class PluginInterfaceError(PluginError, TypeError):
     """A loaded plugin does not implement the interface its namespace requires."""
 
 
+class BackendUnavailableError(PluginError, ImportError):
+    """An optional runtime (ONNX Runtime, OpenVINO) was asked for but is not installed here; the
+    message names the package or extra that brings it."""
+
+
 class CheckpointError(VpecError):
     """A model checkpoint is missing, corrupt or does not match the model."""
 

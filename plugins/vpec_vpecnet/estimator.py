@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -20,15 +20,18 @@ from vpec_skills.types import GRIPPERS, FloatArray, Frame, PressureImage, check_
 from vpec_vpecnet.checkpoint import bundled_path, load_model, read_checkpoint
 from vpec_vpecnet.decode import (
     AUTO,
-    decode_pressure,
     describe,
     resolve,
     resolve_gate,
     resolve_magnitude,
     resolve_tta,
 )
+from vpec_vpecnet.fastdecode import decode_batch
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
+from vpec_vpecnet.onnx_export import cached_export, export_bytes, read_onnx
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
+from vpec_vpecnet.runtime import AUTO as AUTO_BACKEND
+from vpec_vpecnet.runtime import TORCH, Network, TorchNetwork, choose_backend, onnx_network
 
 UNTRAINED = "untrained"
 """Model name for an untrained network of the chosen variant: for timing only, its output
@@ -78,8 +81,9 @@ class VpecNetEstimator(PressureEstimator):
 
     Args:
         model: a bundled model by gripper name ("tendon", "pneumatic"), a checkpoint path
-            (ours, or one of VPEC's released state dicts such as ``stretch_nopinch_59.pt``), or
-            ``"untrained"`` (random weights of ``variant``; for benchmarks only).
+            (ours, or one of VPEC's released state dicts such as ``stretch_nopinch_59.pt``), an
+            ``.onnx`` file from ``vpec export onnx``, or ``"untrained"`` (random weights of
+            ``variant``; for benchmarks only).
         variant: "light" (bundled, real-time on a CPU) or "full" (the paper's network); only
             used with a bundled name.
         device: torch device; default CUDA when present, else CPU.
@@ -99,6 +103,9 @@ class VpecNetEstimator(PressureEstimator):
         force_calibration: the force calibration (:mod:`vpec_skills.force_calibration`)
             applied to every estimate: "auto" (the checkpoint's, else none), "none", or a
             calibration JSON written by ``vpec calibrate force``.
+        backend: where the network runs (:mod:`vpec_vpecnet.runtime`): "auto" (the fastest
+            installed; torch on a GPU), "torch", "onnxruntime" or "openvino". An ``.onnx``
+            model needs one of the last two. :attr:`backend` says which one runs.
     """
 
     def __init__(
@@ -114,6 +121,7 @@ class VpecNetEstimator(PressureEstimator):
         frame_gate: str | float = AUTO,
         tta: str = AUTO,
         force_calibration: str | os.PathLike[str] = AUTO,
+        backend: str = AUTO_BACKEND,
     ) -> None:
         if variant not in VARIANTS:
             raise InvalidInputError(f"unknown variant {variant!r}; variants: {', '.join(VARIANTS)}")
@@ -123,7 +131,7 @@ class VpecNetEstimator(PressureEstimator):
                 torch.set_num_threads(int(threads))
             net = build_model(variant)
             self._setup(net, gripper or "tendon", device, batch_size, Path(UNTRAINED), {}, decode,
-                        magnitude, frame_gate, tta, force_calibration)
+                        magnitude, frame_gate, tta, force_calibration, backend, threads)
             return
         if name in GRIPPERS:
             path = bundled_path(name, variant)
@@ -138,15 +146,20 @@ class VpecNetEstimator(PressureEstimator):
             default_gripper = _gripper_from_name(path)
         if threads is not None:
             torch.set_num_threads(int(threads))
-        net, ck = load_model(path)
+        onnx: bytes | None = None
+        if path.suffix.lower() == ".onnx":
+            onnx, ck = read_onnx(path)
+            loaded: FPN | None = None
+        else:
+            loaded, ck = load_model(path)
         g = gripper or ck.get("gripper") or default_gripper
         if g is None:
             raise InvalidInputError(
                 f"cannot tell which gripper {path.name} is for; pass gripper='tendon' or "
                 "'pneumatic'"
             )
-        self._setup(net, g, device, batch_size, path, ck, decode, magnitude, frame_gate, tta,
-                    force_calibration)
+        self._setup(loaded, g, device, batch_size, path, ck, decode, magnitude, frame_gate, tta,
+                    force_calibration, backend, threads, onnx)
 
     @classmethod
     def from_model(
@@ -159,16 +172,18 @@ class VpecNetEstimator(PressureEstimator):
         magnitude: str = AUTO,
         frame_gate: str | float = AUTO,
         tta: str = AUTO,
+        backend: str = TORCH,
+        threads: int | None = None,
     ) -> VpecNetEstimator:
-        """Wrap an in-memory model (benchmarks, training previews)."""
+        """Wrap an in-memory model (benchmarks, training previews); torch unless asked."""
         est = cls.__new__(cls)
         est._setup(net.eval(), gripper, device, batch_size, Path("<memory>"), {}, decode,
-                   magnitude, frame_gate, tta)
+                   magnitude, frame_gate, tta, AUTO, backend, threads)
         return est
 
     def _setup(
         self,
-        net: FPN,
+        net: FPN | None,
         gripper: str,
         device: str | torch.device | None,
         batch_size: int,
@@ -179,22 +194,47 @@ class VpecNetEstimator(PressureEstimator):
         frame_gate: str | float = AUTO,
         tta: str = AUTO,
         force_calibration: str | os.PathLike[str] = AUTO,
+        backend: str = AUTO_BACKEND,
+        threads: int | None = None,
+        onnx: bytes | None = None,
     ) -> None:
         self.decode = resolve(decode, checkpoint)
         self.magnitude = resolve_magnitude(magnitude, checkpoint)
         self.frame_gate = resolve_gate(frame_gate, checkpoint)
-        flip = resolve_tta(tta, checkpoint)
+        self.flip_average = resolve_tta(tta, checkpoint)
         self.device = pick_device(device)
-        fuse_batchnorm(net.eval())
-        self.net, self.checkpoint, self.path = net.to(self.device), checkpoint, path
-        self.net.flip_average = flip
+        self.checkpoint, self.path = checkpoint, path
         self.gripper = check_gripper(gripper)
-        self.variant = self.net.variant
-        self.input_size = self.net.input_size
         self.batch_size = max(1, int(batch_size))
-        self._values = torch.as_tensor(class_values(self.gripper), dtype=torch.float32)
+        self.backend = choose_backend(backend, self.device)
+        if net is None and self.backend == TORCH:
+            raise InvalidInputError(
+                f"{path.name} is an ONNX model: run it with backend='onnxruntime' or "
+                "'openvino' (or 'auto' with one installed)")
+        self.net: FPN | None = None
+        if net is not None:
+            fuse_batchnorm(net.eval())
+            self.net = net.to(self.device)
+            self.net.flip_average = self.flip_average
+            self.variant, self.input_size = self.net.variant, self.net.input_size
+        else:
+            w, h = checkpoint["input_size"]
+            self.variant, self.input_size = str(checkpoint["variant"]), (int(w), int(h))
+        self.network = self._network(net, onnx, threads)
+        self._values = class_values(self.gripper).astype(np.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
         self.force_calibration = resolve_calibration(force_calibration, checkpoint, path)
+
+    def _network(self, net: FPN | None, onnx: bytes | None, threads: int | None) -> Network:
+        """The forward pass on :attr:`backend`; a checkpoint is exported to ONNX if need be."""
+        if self.backend == TORCH:
+            assert self.net is not None
+            return TorchNetwork(self.net, self.device)
+        if onnx is None:
+            assert net is not None
+            onnx = cached_export(net, self.path) if self.path.is_file() else export_bytes(net)
+        n = int(threads) if threads is not None else torch.get_num_threads()
+        return onnx_network(self.backend, onnx, n, self.flip_average)
 
     def save_force_calibration(
         self, calibration: ForceCalibration, out: str | os.PathLike[str]
@@ -204,7 +244,7 @@ class VpecNetEstimator(PressureEstimator):
         dest = Path(out)
         if dest.suffix != ".pt":
             return super().save_force_calibration(calibration, dest)
-        if not self.path.is_file():
+        if not self.path.is_file() or self.path.suffix.lower() == ".onnx":
             raise InvalidInputError(
                 f"this estimator's model ({self.path}) is not a checkpoint file; write the "
                 "calibration as JSON instead (an --out path ending in .json)")
@@ -220,7 +260,7 @@ class VpecNetEstimator(PressureEstimator):
     @property
     def decoding(self) -> str:
         """The decoding rule in use, in words."""
-        return describe(self.decode, self.magnitude, self.frame_gate, self.net.flip_average)
+        return describe(self.decode, self.magnitude, self.frame_gate, self.flip_average)
 
     def _pixel_area(self, frame: Frame) -> FloatArray:
         assert frame.homography is not None
@@ -238,15 +278,35 @@ class VpecNetEstimator(PressureEstimator):
         crop = frame_crop(frame, self.input_size)
         return normalise(crop_image(frame.image, crop)), crop
 
+    def _decode(self, logits: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        return decode_batch(logits, self._values, self.decode, self.magnitude, self.frame_gate)
+
+    def _pressure_crops(self, batch: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        return self._decode(self.network(np.ascontiguousarray(batch, dtype=np.float32)))
+
     def predict_crops(self, batch: npt.NDArray[np.float32]) -> FloatArray:
         """Normalised crops (N, 3, H, W) -> crop-space pressure (N, H, W) in Pa."""
-        x = torch.from_numpy(np.ascontiguousarray(batch)).to(self.device)
-        with torch.inference_mode():
-            p = decode_pressure(self.net(x), self._values, self.decode, self.magnitude,
-                              self.frame_gate).cpu()
-        return np.asarray(p.numpy(), dtype=np.float64)
+        return np.asarray(self._pressure_crops(batch), dtype=np.float64)
 
-    def _finish(self, pressure_crop: FloatArray, crop: Crop, frame: Frame) -> PressureImage:
+    def stages(self, frame: Frame) -> dict[str, Callable[[], object]]:
+        """One call per stage of :meth:`estimate` on ``frame``, each on the previous stage's
+        output, so ``vpec bench estimator`` can time where a frame's time goes."""
+        crop = frame_crop(frame, self.input_size)
+        rgb = crop_image(frame.image, crop)
+        x = normalise(rgb)[None]
+        logits = self.network(x)
+        pressure = self._decode(logits)[0]
+        return {
+            "crop": lambda: crop_image(frame.image, frame_crop(frame, self.input_size)),
+            "normalise": lambda: normalise(rgb),
+            "network": lambda: self.network(x),
+            "decode": lambda: self._decode(logits),
+            "warp_back": lambda: self._finish(pressure, crop, frame),
+        }
+
+    def _finish(
+        self, pressure_crop: npt.NDArray[np.floating[Any]], crop: Crop, frame: Frame
+    ) -> PressureImage:
         assert frame.homography is not None
         pimg = PressureImage(
             pressure=np.clip(uncrop(pressure_crop, crop), 0.0, None),
@@ -261,7 +321,7 @@ class VpecNetEstimator(PressureEstimator):
     def estimate(self, frame: Frame) -> PressureImage:
         """Estimate per-pixel pressure (Pa) for one frame, aligned with its pixels."""
         x, crop = self._prepare(frame)
-        return self._finish(self.predict_crops(x[None])[0], crop, frame)
+        return self._finish(self._pressure_crops(x[None])[0], crop, frame)
 
     def estimate_batch(self, frames: Sequence[Frame]) -> list[PressureImage]:
         """Estimate several frames, ``batch_size`` per forward pass."""
@@ -269,7 +329,7 @@ class VpecNetEstimator(PressureEstimator):
         for i in range(0, len(frames), self.batch_size):
             chunk = frames[i : i + self.batch_size]
             prepared = [self._prepare(f) for f in chunk]
-            preds = self.predict_crops(np.stack([p[0] for p in prepared]))
+            preds = self._pressure_crops(np.stack([p[0] for p in prepared]))
             out += [
                 self._finish(p, c, f)
                 for p, (_, c), f in zip(preds, prepared, chunk, strict=True)
