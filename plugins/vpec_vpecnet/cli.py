@@ -423,6 +423,8 @@ class EstimateCommand(Command):
                             "one the checkpoint was tuned with, else none), none, or flip "
                             "(average with the left-right mirror: the network runs twice)")
         parser.add_argument("--device")
+        parser.add_argument("--backend", default="auto", help="where the network runs: auto "
+                            "(the fastest installed), torch, onnxruntime or openvino")
         add_json_flag(parser)
 
     def _frames(self, args: argparse.Namespace) -> tuple[list[Frame], float]:
@@ -488,7 +490,7 @@ class EstimateCommand(Command):
         est = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
                                device=args.device, decode=args.decode,
                                magnitude=args.magnitude, frame_gate=args.frame_gate,
-                               tta=args.tta)
+                               tta=args.tta, backend=args.backend)
         frames, fps = self._frames(args)
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
@@ -508,7 +510,7 @@ class EstimateCommand(Command):
             if video is not None:
                 video.close()
         doc = {"model": str(est.path), "gripper": est.gripper, "variant": est.variant,
-               "decode": est.decoding, "frames": records}
+               "decode": est.decoding, "backend": est.backend, "frames": records}
         (out / "estimate.json").write_text(json.dumps(doc, indent=2))
         if args.json:
             emit_json(doc)
