@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.errors import CheckpointError, InvalidInputError
+from vpec_skills.errors import BackendUnavailableError, CheckpointError, InvalidInputError
 from vpec_skills.registry import load_camera, load_driver, load_estimator
 from vpec_skills.types import GRIPPERS
 
@@ -53,13 +53,28 @@ def machine() -> dict[str, Any]:
 
 def timings(fn: Callable[[], object], n: int, warmup: int = 3) -> dict[str, float]:
     """Call ``fn`` ``n`` times after ``warmup`` calls; rate and latency percentiles in ms."""
+    return interleaved({"fn": fn}, n, warmup)["fn"]
+
+
+def interleaved(
+    fns: dict[str, Callable[[], object]], n: int, warmup: int = 3
+) -> dict[str, dict[str, float]]:
+    """:func:`timings` of several calls taken in turn, one of each per round, so that load
+    coming and going on a shared machine falls on all of them alike."""
     for _ in range(warmup):
-        fn()
-    lat = np.empty(n)
+        for fn in fns.values():
+            fn()
+    lat = {k: np.empty(n) for k in fns}
     for i in range(n):
-        t0 = time.perf_counter()
-        fn()
-        lat[i] = time.perf_counter() - t0
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            lat[k][i] = time.perf_counter() - t0
+    return {k: _stats(v) for k, v in lat.items()}
+
+
+def _stats(lat: np.ndarray) -> dict[str, float]:
+    n = len(lat)
     return {
         "n": float(n),
         "fps": float(n / lat.sum()),
@@ -98,15 +113,20 @@ def bench_estimator(
     threads: int | None = None,
     device: str | None = None,
     models: tuple[str, ...] = ("tendon",),
+    backends: tuple[str, ...] = (),
 ) -> dict[str, Any]:
-    """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant.
+    """Frames per second of the ``vpecnet`` estimator, batch 1, per model variant and backend.
 
     Each variant runs each model in ``models`` (a bundled one by gripper, or a checkpoint
-    path; their input sizes may differ). Where no bundled model ships (the full model is too
+    path; their input sizes may differ) on each of ``backends`` (none: the estimator's
+    default, the fastest installed). Where no bundled model ships (the full model is too
     large to bundle) an untrained network of the same architecture stands in: the speed is
-    the same. A checkpoint path that does not load is an error, not a stand-in.
-    Results are keyed by variant, or by ``variant/model`` when more than one model is asked
-    for.
+    the same. A checkpoint path that does not load is an error, not a stand-in; a backend
+    that is not installed is reported in its entry. All estimators are loaded first, then
+    timed in turn (:func:`interleaved`): end to end, and each stage the estimator names
+    (``stages``: crop, normalise, network, decode, warp back), so ``network`` is the network
+    alone on the same input. Results are keyed by variant, then ``/model`` when more than one
+    model is asked for, then ``/backend`` when backends are.
     """
     import torch
 
@@ -121,26 +141,58 @@ def bench_estimator(
     out: dict[str, Any] = {}
     if not models:
         raise InvalidInputError("bench_estimator needs at least one model")
-    for variant in variants:
-        for model in models:
-            weights = f"bundled {model} model" if model in GRIPPERS else model
-            try:
-                est = load_estimator("vpecnet", variant=variant, model=model, device=device)
-            except CheckpointError:
-                if model not in GRIPPERS:
-                    raise
-                weights = "untrained (no bundled model of this variant; timing only)"
-                est = load_estimator("vpecnet", variant=variant, model="untrained",
-                                     device=device)
-            with est:
-                r: dict[str, Any] = dict(timings(partial(est.estimate, frame), n, warmup=2))
-                r["input_size"] = list(getattr(est, "input_size", ()))
-                r["decoding"] = str(getattr(est, "decoding", ""))
-            r["device"] = str(getattr(est, "device", device or "cpu"))
-            r["weights"] = weights
-            out[variant if len(models) == 1 else f"{variant}/{model}"] = r
+    calls: dict[str, Callable[[], object]] = {}
+    with contextlib.ExitStack() as stack:
+        for variant in variants:
+            for model in models:
+                for backend in backends or (None,):
+                    key = "/".join([variant, *([model] if len(models) > 1 else []),
+                                    *([backend] if backend else [])])
+                    try:
+                        est, weights = _bench_estimator(variant, model, device, threads, backend)
+                    except BackendUnavailableError as exc:
+                        out[key] = {"error": str(exc), "backend": backend}
+                        continue
+                    stack.enter_context(est)
+                    out[key] = {
+                        "input_size": list(getattr(est, "input_size", ())),
+                        "decoding": str(getattr(est, "decoding", "")),
+                        "device": str(getattr(est, "device", device or "cpu")),
+                        "backend": str(getattr(est, "backend", "torch")),
+                        "weights": weights,
+                    }
+                    calls[key] = partial(est.estimate, frame)
+                    stages = getattr(est, "stages", None)
+                    for stage, fn in (stages(frame) if stages else {}).items():
+                        calls[f"{key}#{stage}"] = fn
+        timed = interleaved(calls, n, warmup=2)
+    for name, r in timed.items():
+        key, _, stage = name.partition("#")
+        if stage:
+            out[key].setdefault("stages", {})[stage] = r
+        else:
+            out[key].update(r)
     out["target_fps_light"] = 30.0
     return out
+
+
+def _bench_estimator(
+    variant: str, model: str, device: str | None, threads: int | None, backend: str | None
+) -> tuple[Any, str]:
+    """The vpecnet estimator to time, and what its weights are."""
+    opts: dict[str, Any] = {"variant": variant, "device": device}
+    if threads:
+        opts["threads"] = threads
+    if backend:
+        opts["backend"] = backend
+    try:
+        est = load_estimator("vpecnet", model=model, **opts)
+    except CheckpointError:
+        if model not in GRIPPERS:
+            raise
+        return (load_estimator("vpecnet", model="untrained", **opts),
+                "untrained (no bundled model of this variant; timing only)")
+    return est, f"bundled {model} model" if model in GRIPPERS else model
 
 
 def _loop_fixtures(width: int, height: int) -> tuple[Any, Any, Any]:

@@ -21,11 +21,23 @@ from vpec_vpecnet.decode import CLASS, GEOMETRIC, MAGNITUDES, Decode
 F32 = npt.NDArray[np.float32]
 
 
-def _softmax_parts(logits: F32) -> tuple[F32, F32, F32]:
-    """exp(logits - max) per class, their sum, and the pressure classes' sum, per pixel."""
-    e = np.exp(logits - logits.max(axis=0))
+def _softmax_parts(logits: F32, top: F32) -> tuple[F32, F32, F32]:
+    """exp(logits - top) per class, their sum, and the pressure classes' sum, per pixel."""
+    e = np.exp(logits - top)
     rest = e[1:].sum(axis=0)
     return e, e[0] + rest, rest
+
+
+def first_argmax(planes: F32, top: F32) -> npt.NDArray[np.intp]:
+    """``planes.argmax(axis=0)`` given the maximum ``top``: the first plane equal to it.
+
+    NumPy's argmax across the first axis of a C-ordered array reads it with strides, several
+    times slower than these elementwise passes.
+    """
+    idx = np.zeros(top.shape, np.intp)
+    for k in range(len(planes) - 1, -1, -1):
+        idx = np.where(planes[k] == top, k, idx)
+    return idx
 
 
 def decode_frame(
@@ -44,14 +56,18 @@ def decode_frame(
     if magnitude not in MAGNITUDES:
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
     v = np.asarray(values, dtype=np.float32)
+    top_pressed = logits[1:].max(axis=0)
+    top = np.maximum(logits[0], top_pressed)
     need_prob = rule is not None or gate is not None or magnitude == GEOMETRIC
-    e, total, rest = _softmax_parts(logits) if need_prob else (logits, logits[0], logits[0])
+    e, total, rest = (_softmax_parts(logits, top) if need_prob
+                      else (logits, logits[0], logits[0]))
     contact = 1.0 - e[0] / total if rule is not None or gate is not None else None
     if rule is None:
-        classes = logits.argmax(axis=0)
+        classes = first_argmax(logits, top)
     else:
         assert contact is not None
-        classes = np.where(contact >= np.float32(rule), logits[1:].argmax(axis=0) + 1, 0)
+        likeliest = first_argmax(logits[1:], top_pressed) + 1
+        classes = np.where(contact >= np.float32(rule), likeliest, 0)
     if magnitude == CLASS:
         pressure: F32 = v[classes]
     else:

@@ -150,11 +150,25 @@ def crop_sensor_pressure(
     return np.asarray(out, dtype=np.float64)
 
 
+def _normalised_levels() -> npt.NDArray[np.float32]:
+    """(3, 256): what each 8-bit level of each channel normalises to, in float32."""
+    x = np.arange(256, dtype=np.float32)[:, None] * np.float32(1.0 / 255.0)
+    return np.ascontiguousarray(((x - IMAGENET_MEAN) / IMAGENET_STD).T, dtype=np.float32)
+
+
+_LEVELS = _normalised_levels()
+
+
 def normalise(rgb: UInt8Array) -> npt.NDArray[np.float32]:
-    """RGB uint8 (H, W, 3) -> float32 (3, H, W): [0, 1], then ImageNet mean and std."""
-    x = rgb.astype(np.float32) * np.float32(1.0 / 255.0)
-    x = (x - IMAGENET_MEAN) / IMAGENET_STD
-    return np.ascontiguousarray(x.transpose(2, 0, 1), dtype=np.float32)
+    """RGB uint8 (H, W, 3) -> float32 (3, H, W): [0, 1], then ImageNet mean and std.
+
+    A table lookup per channel plane: the same float32 values as computing it, in one pass.
+    """
+    img = np.asarray(rgb, dtype=np.uint8)
+    out = np.empty((3, *img.shape[:2]), dtype=np.float32)
+    for c in range(3):
+        np.take(_LEVELS[c], img[:, :, c], out=out[c])
+    return out
 
 
 def frame_crop(frame: Frame, size: tuple[int, int], region: npt.ArrayLike | None = None) -> Crop:

@@ -88,7 +88,12 @@ class TorchNetwork:
 
 
 class OnnxRuntimeNetwork:
-    """An ONNX Runtime CPU session on the exported graph, all graph optimisations on."""
+    """An ONNX Runtime CPU session on the exported graph, all graph optimisations on.
+
+    Its threads sleep between runs rather than spin: on two cores shared with the simulator
+    (or torch), spinning workers took the cores the others needed, and on the loaded
+    development machine a spinning session ran the light network at half the speed.
+    """
 
     backend = ONNXRUNTIME
 
@@ -98,6 +103,7 @@ class OnnxRuntimeNetwork:
         opts.intra_op_num_threads = max(1, int(threads))
         opts.inter_op_num_threads = 1
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         self.session: Any = ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
         self.flip = flip
         self.version = str(ort.__version__)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 from vpec_vpecnet.decode import CLASS, GEOMETRIC, decode_pressure
-from vpec_vpecnet.fastdecode import decode_batch, decode_frame
+from vpec_vpecnet.fastdecode import decode_batch, decode_frame, first_argmax
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import class_values
@@ -61,3 +61,8 @@ def test_extreme_logits_stay_finite() -> None:
 def test_refuses_an_unknown_magnitude() -> None:
     with pytest.raises(InvalidInputError, match="magnitude"):
         decode_frame(np.zeros((9, 2, 2), np.float32), class_values("tendon"), None, "loud")
+
+
+def test_first_argmax_breaks_ties_as_numpy_does() -> None:
+    planes = np.random.default_rng(3).integers(0, 3, (9, 16, 16)).astype(np.float32)
+    assert np.array_equal(first_argmax(planes, planes.max(axis=0)), planes.argmax(axis=0))

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 from vpec_vpecnet.preprocess import (
     IMAGENET_MEAN,
+    IMAGENET_STD,
     crop_for,
     crop_image,
     crop_sensor_pressure,
+    normalise,
     preprocess,
     surface_region,
     to_pressure_image,
@@ -92,6 +94,15 @@ def test_preprocess_normalises_and_needs_a_homography() -> None:
     assert float(x[0].mean()) == pytest.approx((1 - IMAGENET_MEAN[0]) / 0.229, rel=1e-4)
     with pytest.raises(InvalidInputError, match="no homography"):
         preprocess(Frame(img, 0.0), (240, 192))
+
+
+def test_normalise_is_the_computed_normalisation_bit_for_bit() -> None:
+    rgb = np.random.default_rng(4).integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    x = rgb.astype(np.float32) * np.float32(1.0 / 255.0)
+    ref = ((x - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)
+    out = normalise(rgb)
+    assert out.dtype == np.float32 and out.flags.c_contiguous
+    assert np.array_equal(out, ref)
 
 
 def test_to_pressure_image_force() -> None:

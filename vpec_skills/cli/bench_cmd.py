@@ -17,7 +17,8 @@ class BenchCommand(Command):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("target", nargs="?", default="all", choices=TARGETS)
-        parser.add_argument("-n", type=int, default=None, help="iterations (default per target)")
+        parser.add_argument("-n", "--repeat", dest="n", type=int, default=None,
+                            help="iterations (default per target)")
         parser.add_argument("--width", type=int, default=480)
         parser.add_argument("--height", type=int, default=384)
         parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
@@ -31,6 +32,10 @@ class BenchCommand(Command):
         parser.add_argument(
             "--models", default="tendon", help="estimator models, comma-separated: bundled "
             "ones by gripper or checkpoint paths (e.g. tendon,pneumatic)"
+        )
+        parser.add_argument(
+            "--backends", default="", help="estimator backends timed side by side, "
+            "comma-separated (torch,onnxruntime,openvino); default: the estimator's own (auto)"
         )
         add_json_flag(parser)
 
@@ -52,9 +57,10 @@ class BenchCommand(Command):
         if "estimator" in todo:
             variants = tuple(v for v in args.variants.split(",") if v)
             models = tuple(m for m in args.models.split(",") if m)
+            backends = tuple(b for b in args.backends.split(",") if b)
             doc["estimator"] = bench.bench_estimator(
                 variants, args.n or 20, args.width, args.height, args.threads, args.device,
-                models,
+                models, backends,
             )
         if args.json:
             emit_json(doc)
@@ -77,11 +83,12 @@ def _print(doc: dict[str, Any]) -> None:
             print(f"estimator {k}: {v['error']}")
         elif isinstance(v, dict):
             size = "x".join(str(d) for d in v.get("input_size", []))
-            rows.append((f"estimator {k} {size} ({v.get('device')})", v))
-    print(f"{'what':<40} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8}")
+            rows.append((f"estimator {k} {size} ({v.get('device')}, {v.get('backend')})", v))
+            rows += [(f"  {stage}", r) for stage, r in v.get("stages", {}).items()]
+    print(f"{'what':<52} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'p99 ms':>8}")
     for name, r in rows:
         print(
-            f"{name:<40} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {r['p99_ms']:8.2f}"
+            f"{name:<52} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {r['p99_ms']:8.2f}"
         )
 
 
