@@ -51,6 +51,7 @@ def test_run_make_contact_writes_a_run_folder(
     assert rc == 0 and doc["status"] == "SUCCEEDED"
     assert abs(doc["ground_truth"]["force"] - 2.0) <= 0.3
     assert doc["plugins"]["estimator"] == "oracle"
+    assert doc["estimator_backend"] is None, "the oracle runs no network"
     for name in ("result.json", "telemetry.json", "telemetry.csv", "force.png",
                  "still_first.png"):
         assert (out / name).exists(), name
@@ -67,6 +68,19 @@ def test_run_with_a_timeout_reports_it(tmp_path: Path, capsys: pytest.CaptureFix
     doc = json.loads(capsys.readouterr().out)
     assert rc == 1 and doc["reason"] == "TIMEOUT"
     assert (tmp_path / "r" / "overlay.mp4").stat().st_size > 0
+
+
+def test_the_default_estimator_reports_where_its_network_ran(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = main(["run", "make-contact", "--timeout", "0.3", "--out", str(tmp_path / "r"),
+               "--no-video"])
+    out = capsys.readouterr().out
+    doc = json.loads((tmp_path / "r" / "result.json").read_text())
+    if doc["plugins"]["estimator"] != "vpecnet":
+        pytest.skip("no bundled vpecnet model here")
+    assert rc == 1 and doc["estimator_backend"] in ("torch", "onnxruntime", "openvino")
+    assert f"estimator: vpecnet on {doc['estimator_backend']}" in out
 
 
 def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -225,3 +225,13 @@ def test_recover_drops_a_torn_last_trial(tmp_path: Path) -> None:
     (tmp_path / "trials_force_oracle.jsonl").write_text(whole + "\n" + whole[:20])
     doc = reproduce.recover(tmp_path)
     assert doc["partial"] == {"force [oracle]": 1}
+
+
+def test_learned_backend_names_where_the_bundled_model_runs() -> None:
+    from vpec_skills.experiments.common import learned_backend
+
+    backend = learned_backend("tendon")
+    if estimator_available("vpecnet", "tendon") is None:
+        assert backend in ("torch", "onnxruntime", "openvino")
+    else:
+        assert backend is None

@@ -189,6 +189,7 @@ class RunCommand(Command):
             doc["command_latency_s"] = latency
             doc["run_dir"] = str(out)
             doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
+            doc["estimator_backend"] = getattr(ctx.estimator, "backend", None)
             if notes:
                 doc["notes"] = notes
             if truth:
@@ -207,6 +208,8 @@ class RunCommand(Command):
                 elif v is not None:
                     print(f"  {k}: {v}")
             print(f"  command latency: {1000 * latency:.0f} ms (frame to command)")
+            if doc["estimator_backend"]:
+                print(f"  estimator: {doc['plugins']['estimator']} on {doc['estimator_backend']}")
             print(f"run folder: {out}")
         if interrupted:
             return interrupts.exit_code

@@ -205,6 +205,18 @@ def learned_estimator(
     return est
 
 
+def learned_backend(
+    gripper: str = "tendon", variant: str = "light", models: tuple[tuple[str, str], ...] = ()
+) -> str | None:
+    """Where the learned estimator runs its network (its ``backend``, e.g. "onnxruntime");
+    None when it cannot be loaded."""
+    try:
+        est = learned_estimator(gripper, variant, models)
+    except Exception:  # reported by estimator_available; here only the backend is wanted
+        return None
+    return str(getattr(est, "backend", "torch"))
+
+
 def gripper_of(driver: RobotDriver) -> str:
     """The simulated world's gripper ("tendon" unless the driver says otherwise)."""
     return str(getattr(driver, "gripper", "tendon"))

@@ -22,6 +22,7 @@ from vpec_skills.experiments.common import (
     EXPERIMENTS,
     ReproduceConfig,
     estimator_available,
+    learned_backend,
     stats,
 )
 from vpec_skills.utils import jsonable
@@ -96,6 +97,8 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "unavailable": missing,
         "timing_s": {},
     }
+    if "vpecnet" in estimators:
+        doc["vpecnet_backend"] = learned_backend(variant=cfg.variant, models=cfg.models)
     if out is not None:
         _write_json(out / "report.json", doc)
     logs = str(out) if out is not None else None
@@ -363,8 +366,8 @@ def markdown(doc: dict[str, Any]) -> str:
              f"{cfg['width']}x{cfg['height']}, view {cfg['view']}, workers {cfg['workers']}")
     models = ", ".join(f"{g}: {p}" for g, p in cfg.get("models") or ()) or "bundled"
     L.append(f"- estimators: {', '.join(doc['estimators']) or 'none'} "
-             f"(vpecnet = {cfg['variant']} models: {models}; oracle = ground truth, upper "
-             "bound)")
+             f"(vpecnet = {cfg['variant']} models: {models}, on "
+             f"{doc.get('vpecnet_backend') or 'torch'}; oracle = ground truth, upper bound)")
     for est, why in doc.get("unavailable", {}).items():
         L.append(f"- **{est} unavailable**: {why}")
     L.append(f"- machine: {m.get('cpu')}, {m.get('cores')} cores, python {m.get('python')}, "
