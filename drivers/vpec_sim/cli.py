@@ -260,10 +260,14 @@ class SimCommand(Command):
                           forces_n=tuple(sorted(args.forces)), surfaces=tuple(args.surfaces),
                           poses=args.poses, views=tuple(args.views), seed=args.seed)
 
+        backends: list[str] = []
+
         def make(driver: Any, camera: Any) -> Any:
             kw = with_shared("vpec_skills.estimators", args.estimator, opts, driver=driver,
                              camera=camera)
-            return load_estimator(args.estimator, **kw)
+            est = load_estimator(args.estimator, **kw)
+            backends.append(str(getattr(est, "backend", "")))
+            return est
 
         bar = progress(total=1, desc=f"probe {args.estimator}", unit="stop",
                        disable=True if args.json else None)
@@ -277,7 +281,7 @@ class SimCommand(Command):
             res = run_probe(make, cfg, progress=tick)
         finally:
             bar.close()
-        doc = res.to_dict()
+        doc = {**res.to_dict(), "estimator_backend": next((b for b in backends if b), None)}
         if args.out is not None:
             args.out.mkdir(parents=True, exist_ok=True)
             (args.out / "probe.json").write_text(json.dumps(doc, indent=2))
@@ -286,6 +290,8 @@ class SimCommand(Command):
             emit_json({k: v for k, v in doc.items() if k != "samples"})
         else:
             print(format_summary(args.estimator, res))
+            if doc["estimator_backend"]:
+                print(f"estimator: {args.estimator} on {doc['estimator_backend']}")
         return 0
 
 
