@@ -22,6 +22,32 @@ def test_timings_counts_calls() -> None:
 def test_machine_names_cpu_and_cores() -> None:
     m = bench.machine()
     assert m["cores"] >= 1 and m["cpu"] and m["python"]
+    assert {"onnxruntime", "openvino"} <= set(m), "the optional runtimes' versions, or None"
+
+
+def test_interleaved_times_each_call_once_per_round() -> None:
+    order: list[str] = []
+    res = bench.interleaved({"a": lambda: order.append("a"), "b": lambda: order.append("b")},
+                            3, warmup=1)
+    assert order == ["a", "b"] * 4
+    assert set(res) == {"a", "b"} and res["a"]["n"] == 3
+    assert res["a"]["p50_ms"] <= res["a"]["p90_ms"] <= res["a"]["p99_ms"]
+
+
+def test_estimator_bench_times_backends_side_by_side_with_stages(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["bench", "estimator", "--variants", "light", "--backends", "torch,openvino",
+                 "--repeat", "2", "--threads", "1", "--json"]) == 0
+    est = json.loads(capsys.readouterr().out)["estimator"]
+    assert est["light/torch"]["backend"] == "torch"
+    assert set(est["light/torch"]["stages"]) == {"crop", "normalise", "network", "decode",
+                                                 "warp_back"}
+    for stage in est["light/torch"]["stages"].values():
+        assert stage["n"] == 2 and stage["p99_ms"] > 0
+    ov = est["light/openvino"]
+    assert ov.get("backend") == "openvino"
+    assert "fps" in ov or "vpec-skills[openvino]" in ov["error"], "timed, or why not"
 
 
 def test_loop_benchmark_runs_the_real_skill_loop() -> None:

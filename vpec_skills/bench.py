@@ -23,7 +23,8 @@ from vpec_skills.types import GRIPPERS
 
 
 def machine() -> dict[str, Any]:
-    """What this benchmark ran on: CPU model, cores, Python, numpy and torch versions, GPU."""
+    """What this benchmark ran on: CPU model, cores, Python, numpy, torch, ONNX Runtime and
+    OpenVINO versions, GPU."""
     cpu = platform.processor() or platform.machine()
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
@@ -48,6 +49,13 @@ def machine() -> dict[str, Any]:
         info["gpu"] = torch.cuda.get_device_name(0) if torch.cuda.is_available() else None
     except ImportError:
         info["torch"] = None
+    from importlib.metadata import PackageNotFoundError, version
+
+    for runtime in ("onnxruntime", "openvino"):
+        try:
+            info[runtime] = version(runtime)
+        except PackageNotFoundError:
+            info[runtime] = None
     return info
 
 

@@ -71,7 +71,8 @@ class BenchCommand(Command):
 
 def _print(doc: dict[str, Any]) -> None:
     m = doc["machine"]
-    print(f"machine: {m['cpu']}, {m['cores']} cores, python {m['python']}, torch {m.get('torch')}")
+    print(f"machine: {m['cpu']}, {m['cores']} cores, python {m['python']}, torch {m.get('torch')}, "
+          f"onnxruntime {m.get('onnxruntime')}, openvino {m.get('openvino')}")
     rows: list[tuple[str, dict[str, Any]]] = []
     if "sim" in doc:
         sim = doc["sim"]
