@@ -1,4 +1,5 @@
-"""`vpec train`, `vpec evaluate --data` and `vpec estimate IMAGE` end to end on tiny data."""
+"""`vpec train`, `vpec evaluate --data`, `vpec estimate IMAGE` end to end on tiny data, and
+`vpec export onnx`."""
 
 from __future__ import annotations
 
@@ -9,10 +10,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from vpec_vpecnet.estimator import VpecNetEstimator
 from vpecnet_synthetic import make_sequences
 
 from vpec_skills.cli.main import main
 from vpec_skills.data.sequence import SequenceReader
+from vpec_skills.force_calibration import ForceCalibration
 
 
 @pytest.mark.slow
@@ -202,3 +205,39 @@ def test_tune_decode_writes_a_checkpoint_evaluate_uses(
     assert main(["evaluate", "--model", str(src), "--data", str(data), "--tune-decode",
                  str(out), "--seed", "5"]) == 1
     assert "--seed" in capsys.readouterr().err
+
+
+def test_export_onnx_writes_the_bundled_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("onnx")
+    pytest.importorskip("onnxruntime")
+    out = tmp_path / "tendon.onnx"
+    assert main(["export", "onnx", "--model", "tendon", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["gripper"] == "tendon" and doc["input_size"] == [240, 192]
+    assert doc["max_abs_logit_difference"] < 1e-2
+    est = VpecNetEstimator(str(out))
+    assert est.decoding == VpecNetEstimator("tendon", backend="torch").decoding == doc["decoding"]
+
+
+def test_export_onnx_keeps_a_force_calibration(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("onnx")
+    pytest.importorskip("onnxruntime")
+    cal = ForceCalibration((0.0, 2.0, 6.0), (0.0, 1.0, 4.0), (1.0, 4.0), (0.3, 0.6))
+    side = VpecNetEstimator("tendon", backend="torch").save_force_calibration(
+        cal, tmp_path / "cal.json")
+    out = tmp_path / "m.onnx"
+    assert main(["export", "onnx", "--model", "tendon", "--force-calibration", str(side),
+                 "--out", str(out)]) == 0
+    assert "force calibration kept" in capsys.readouterr().out
+    assert VpecNetEstimator(str(out)).force_calibration == cal
+
+
+def test_export_onnx_refuses_another_suffix(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["export", "onnx", "--out", str(tmp_path / "m.pt")]) == 1
+    assert ".onnx" in capsys.readouterr().err
