@@ -196,7 +196,7 @@ def test_force_calibration_travels_in_the_checkpoint_and_as_json(tmp_path: Path)
     from vpec_skills.force_calibration import ForceCalibration
 
     cal = ForceCalibration((0.0, 2.0, 6.0), (0.0, 1.0, 4.0), (1.0, 4.0), (0.3, 0.6))
-    est = VpecNetEstimator(model="tendon")
+    est = VpecNetEstimator(model="tendon", force_calibration="none")
     assert est.force_calibration is None
     out = est.save_force_calibration(cal, tmp_path / "tendon_cal.pt")
     assert VpecNetEstimator(model=str(out)).force_calibration == cal
@@ -206,3 +206,10 @@ def test_force_calibration_travels_in_the_checkpoint_and_as_json(tmp_path: Path)
     assert VpecNetEstimator(model="tendon", force_calibration=str(side)).force_calibration == cal
     with pytest.raises(InvalidInputError, match="cannot read force calibration"):
         VpecNetEstimator(model="tendon", force_calibration=str(tmp_path / "missing.json"))
+
+
+def test_the_bundled_tendon_model_carries_its_force_calibration() -> None:
+    est = VpecNetEstimator(model="tendon")
+    cal = est.force_calibration
+    assert cal is not None and cal.frames > 1000
+    assert cal.apply(4.56) == pytest.approx(3.0, abs=0.3)
