@@ -103,6 +103,11 @@ class ObjectDetector(_Resource, abc.ABC):
     def detect(self, frame: Frame) -> list[Detection]:
         """Return detections, best first; an empty list when nothing is found."""
 
+    def describe(self) -> str:
+        """What the detector looks for and where, and why its last frame found nothing, in
+        words: skills quote it when they find no object."""
+        return type(self).__name__
+
 
 class PressureSensor(_Resource, abc.ABC):
     """A planar pressure sensor lying on the surface (ground truth for data collection)."""

@@ -204,6 +204,9 @@ class ColorDetector(ObjectDetector):
         self.border_px = int(border_px)
         self._area_cache: tuple[bytes, tuple[int, int], FloatArray] | None = None
         self.last_mask: npt.NDArray[np.bool_] | None = None
+        self.preset = preset
+        self.last_rejected: dict[str, int] = {}
+        """Why the last frame's blobs of the object's colour were dropped: reason -> count."""
 
     @property
     def area_m2(self) -> float | None:
@@ -276,6 +279,8 @@ class ColorDetector(ObjectDetector):
         """Blobs of the object's colour, best first (an empty list when there are none)."""
         m = self.mask(frame)
         self.last_mask = m
+        rejected: dict[str, int] = {}
+        self.last_rejected = rejected
         n, lab, stats, cents = cv2.connectedComponentsWithStats(m.astype(np.uint8), connectivity=8)
         if n <= 1:
             return []
@@ -283,29 +288,39 @@ class ColorDetector(ObjectDetector):
         grip = self.gripper_mask(frame.image, areas) if self.exclude_gripper else None
         want = self.area_m2
         cands: list[tuple[float, Detection]] = []
+
+        def reject(why: str) -> None:
+            rejected[why] = rejected.get(why, 0) + 1
+
         for i in range(1, n):
             a_px = int(stats[i, cv2.CC_STAT_AREA])
             if not self.min_area_px <= a_px <= self.max_area_px:
+                reject(f"outside {self.min_area_px}-{self.max_area_px} px")
                 continue
             blob = lab == i
             if grip is not None and (blob & grip).any():
+                reject("touching the gripper")
                 continue
             score = min(1.0, a_px / 200.0)
             if areas is not None and want is not None:
                 a_m2 = float(areas[blob].sum())
                 ratio = a_m2 / want if want > 0 else math.inf
                 if not 1 / self.area_tolerance <= ratio <= self.area_tolerance:
+                    reject("too small for the footprint" if ratio < 1 else
+                           "too large for the footprint")
                     continue
                 score = math.exp(-abs(math.log(ratio)))
             x, y, w, h = (int(stats[i, k]) for k in (0, 1, 2, 3))
             b = self.border_px
             H_img, W_img = m.shape
             if b > 0 and (x < b or y < b or x + w > W_img - b or y + h > H_img - b):
+                reject("at the image border")
                 continue
             if self.roi_m is not None and frame.homography is not None:
                 sx, sy = apply_homography(np.linalg.inv(frame.homography), cents[i])[0]
                 x0, y0, x1, y1 = self.roi_m
                 if not (min(x0, x1) <= sx <= max(x0, x1) and min(y0, y1) <= sy <= max(y0, y1)):
+                    reject("outside roi_m")
                     continue
             det = Detection(
                 label=self.label,
@@ -317,6 +332,28 @@ class ColorDetector(ObjectDetector):
             cands.append((score, det))
         cands.sort(key=lambda c: -c[0])
         return [d for _, d in cands[: self.max_detections]]
+
+    def describe(self) -> str:
+        """The colour, footprint and region looked in, and what the last frame's blobs of that
+        colour were dropped for (the options to change are named as ``--detector-opt`` takes
+        them)."""
+        what = f"preset {self.preset!r}: " if self.preset else ""
+        ranges = ", ".join(f"{list(lo)}-{list(hi)}" for lo, hi in self.ranges)
+        out = f"colour {what}HSV ranges {ranges}"
+        if self.size_m is not None:
+            out += (f", size_m {self.size_m[0] * 1000:.0f} x {self.size_m[1] * 1000:.0f} mm "
+                    f"(area_tolerance x{self.area_tolerance:g})")
+        out += (" within roi_m " + ", ".join(f"{v:g}" for v in self.roi_m) + " m"
+                if self.roi_m is not None else " anywhere in the image")
+        out += f", {self.border_px} px clear of its border"
+        if self.exclude_gripper:
+            out += ", not touching the gripper"
+        if self.last_rejected:
+            why = ", ".join(f"{k} {v}" for k, v in sorted(self.last_rejected.items()))
+            out += f"; last frame's blobs of that colour dropped: {why}"
+        elif self.last_mask is not None:
+            out += "; the last frame had no pixels of that colour"
+        return out
 
     @property
     def ranges_are_dark(self) -> bool:

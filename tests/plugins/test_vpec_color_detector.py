@@ -100,6 +100,20 @@ def test_nothing_found_and_bad_options() -> None:
         ColorDetector(ranges="[[")
 
 
+def test_describe_says_what_was_sought_and_why_blobs_were_dropped() -> None:
+    det = ColorDetector(preset="penny", size_m=(0.01, 0.01), area_tolerance=1.5)
+    assert det.detect(Frame(_scene(), 0.0, homography=HOM)) == []
+    text = det.describe()
+    assert "'penny'" in text and "[5, 120, 90]-[19, 255, 255]" in text
+    assert "10 x 10 mm" in text and "anywhere in the image" in text
+    assert det.last_rejected == {"too large for the footprint": 1, "touching the gripper": 1}
+    assert "touching the gripper 1" in text
+    det.detect(Frame(np.full((40, 40, 3), 240, np.uint8), 0.0))
+    assert det.describe().endswith("no pixels of that colour")
+    roi = ColorDetector(ranges="[[[0, 0, 0], [179, 255, 40]]]", roi_m="0,0,0.03,0.03")
+    assert "within roi_m 0, 0, 0.03, 0.03 m" in roi.describe()
+
+
 def test_hsv_mask_and_presets_are_sane() -> None:
     img = np.zeros((2, 2, 3), np.uint8)
     img[0, 0] = (184, 115, 51)

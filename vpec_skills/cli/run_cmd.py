@@ -51,8 +51,23 @@ TRACE_START = (0.0756, 0.0256)
 ground-truth pressure grid (0.231 x 0.131 m)."""
 
 GRASP_ROBOT = (0.1156, 0.0656)
-GRASP_OFFSET = (0.02, -0.015)
-"""The sim's grasp scene: the robot above GRASP_ROBOT, the object GRASP_OFFSET (m) away."""
+GRASP_OFFSET = (0.0, 0.03)
+"""The sim's grasp scene: the robot above GRASP_ROBOT, the object GRASP_OFFSET (m) away, the
+centre of the grasping experiment's placement region: on the camera's side of the open
+fingertips, so that no part of the gripper hides it or touches it in the view (the colour
+detector drops blobs that touch the gripper, which is how it tells a held object from one on
+the table)."""
+GRASP_YAW = math.pi / 2
+"""Long objects (cable, battery, screw) lie across the closing direction (x), as one would lay
+them out to be picked."""
+
+
+NO_OBJECT_HINT = (
+    "the detector's options change what it looks for and where: --detector-opt KEY=VALUE, "
+    "e.g. ranges='[[[5,120,90],[19,255,255]]]' (HSV), size_m=0.019x0.019, "
+    "area_tolerance=4, roi_m=x0,y0,x1,y1 (surface m); docs/plugins.md lists them"
+)
+"""Printed with a grasp that found no object."""
 
 
 @dataclass
@@ -97,13 +112,16 @@ def _with(namespace: str, spec: PluginSpec, **shared: Any) -> dict[str, Any]:
 def default_scene(skill: str, obj: str | None) -> dict[str, Any]:
     """The sim scene a skill runs in when no --scene is given."""
     if skill == "grasp":
+        from vpec_skills.experiments.grasping import aperture_for
+
         kind = obj or "penny"
         ox, oy = GRASP_ROBOT[0] + GRASP_OFFSET[0], GRASP_ROBOT[1] + GRASP_OFFSET[1]
         return {
             "gripper": "tendon",
             "sensor": False,
-            "objects": [{"kind": kind, "x": ox, "y": oy, "yaw": 0.0}],
-            "robot": {"x": GRASP_ROBOT[0], "y": GRASP_ROBOT[1], "height": 0.04, "gripper": 0.05},
+            "objects": [{"kind": kind, "x": ox, "y": oy, "yaw": GRASP_YAW}],
+            "robot": {"x": GRASP_ROBOT[0], "y": GRASP_ROBOT[1], "height": 0.04,
+                      "gripper": aperture_for(kind)},
         }
     if skill == "trace-path":
         return {
@@ -183,6 +201,8 @@ class RunCommand(Command):
             if interrupted:
                 notes.append(f"interrupted ({interrupts.name}): the robot was stopped; "
                              "telemetry, plots and the video so far are kept")
+            if str(result.reason) == "NO_OBJECT":
+                notes.append(NO_OBJECT_HINT)
             latency = ctx.latency
             doc = result.to_dict()
             doc["filter"] = dataclasses.asdict(ctx.filter.stats)

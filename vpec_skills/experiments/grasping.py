@@ -79,7 +79,10 @@ def _detection_error(det: ObjectDetector, frame: Frame, label: str, xy: tuple[fl
 
 
 def aperture_for(kind: str) -> float:
-    """Open the fingertips wider than the object's width (paper's L x W x H) with margin."""
+    """Open the fingertips wider than the object's width (paper's L x W x H) with margin;
+    5 cm for a kind not in Table II."""
+    if kind not in TABLE_II:
+        return 0.05
     dims = [float(v) for v in TABLE_II[kind][0].split(" x ")]
     width = min(dims[0], dims[1]) / 1000.0
     return float(min(0.08, max(0.045, width + 0.025)))

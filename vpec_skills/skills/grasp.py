@@ -53,6 +53,11 @@ class GraspParams:
             calibrate it per gripper).
         verify_visually: after lifting, look for the object where it lay: still there = not
             grasped; back there while holding = dropped.
+        hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
+            from where it was when the hold began (None = no such check). A held object keeps
+            the squeezed fingertips apart; once it slips out they spring to a new aperture at
+            once (the tendon gripper's 4 mm when a penny falls), while a firm hold drifts by
+            tens of micrometres in two minutes.
         drop_zone_px: how close (px) to the object's first centroid a detection counts as
             "where it lay"; None (default) = anywhere: an object the closing fingertips pushed
             or rolled aside is still on the table, not held.
@@ -88,6 +93,7 @@ class GraspParams:
     close_aperture: float | None = -0.02
     min_held_aperture: float | None = None
     verify_visually: bool = True
+    hold_slip: float | None = 0.001
     drop_zone_px: float | None = None
     max_force: float = 8.0
     force_tolerance: float = 0.4
@@ -114,6 +120,8 @@ class GraspParams:
             raise InvalidInputError("force + force_tolerance must stay below max_force")
         if self.close_speed is not None and not self.close_speed > 0:
             raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
+        if self.hold_slip is not None and not self.hold_slip > 0:
+            raise InvalidInputError(f"hold_slip must be positive, got {self.hold_slip}")
 
 
 class GraspPhase(enum.StrEnum):
@@ -184,6 +192,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._lift_goal: float | None = None
         self._servo_error: float | None = None
         self._closed_aperture: float | None = None
+        self._hold_aperture: float | None = None
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
         self._last_obs: Observation | None = None
@@ -239,9 +248,10 @@ class GraspSmallObject(Skill[GraspParams]):
             )
             return None
         if self._detect_tries >= p.detect_frames:
-            what = f"{p.label!r}" if p.label else "any object"
+            what = f"{p.label!r}" if p.label else "an object"
             return fail(Reason.NO_OBJECT, f"the detector found {what} in "
-                        f"{len(self._detections)} of {self._detect_tries} frames")
+                        f"{len(self._detections)} of {self._detect_tries} frames (3 needed); "
+                        f"it looked for {self._det.describe()}")
         return None
 
     def _contact(self, obs: Observation) -> Outcome | None:
@@ -378,14 +388,20 @@ class GraspSmallObject(Skill[GraspParams]):
             if not self._held(obs):
                 return fail(Reason.NOT_GRASPED, "after lifting, the object still lies where it "
                             "was (or the gripper closed on nothing)")
+            self._hold_aperture = obs.robot.positions.get("gripper")
             self.enter(GraspPhase.HOLD)
         return None
 
     def _hold(self, obs: Observation) -> Outcome | None:
         p = self.params
+        ap = obs.robot.positions.get("gripper", 0.0)
+        held_for = self.phase_time
+        ref = self._hold_aperture
+        if p.hold_slip is not None and ref is not None and abs(ap - ref) > p.hold_slip:
+            return fail(Reason.DROPPED, f"the object slipped out after {held_for:.1f} s of "
+                        f"holding: the aperture moved from {ref * 1000:.2f} to "
+                        f"{ap * 1000:.2f} mm")
         if not self._held(obs):
-            ap = obs.robot.positions.get("gripper", 0.0)
-            held_for = self.phase_time
             return fail(Reason.DROPPED, f"the object dropped after {held_for:.1f} s of holding "
                         f"(aperture {ap * 1000:.1f} mm)")
         if self.phase_time >= p.hold_time:
@@ -398,6 +414,7 @@ class GraspSmallObject(Skill[GraspParams]):
             "label": self.detection.label if self.detection else self.params.label,
             "servo_error_px": self._servo_error,
             "closed_aperture_m": self._closed_aperture,
+            "hold_aperture_m": self._hold_aperture,
             "phase_reached": self.phase,
         }
         if self.centroid is not None:
