@@ -81,18 +81,68 @@ def test_needs_a_detector() -> None:
     assert r.reason is Reason.BAD_INPUT and "detector" in r.message
 
 
-def _sim_grasp(kind: str, hold_time: float = 5.0):  # type: ignore[no-untyped-def]
+def _sim_grasp(kind: str, hold_time: float = 5.0, rate: float = 30.0,  # type: ignore[no-untyped-def]
+               observer=None):
     pytest.importorskip("mujoco")
     from vpec_skills.cli.run_cmd import default_scene
     from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
     from vpec_skills.skills import SkillContext
 
-    drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)
+    drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0, control_rate=rate)
     with load_camera("sim", driver=drv, view=0) as cam:
         est = load_estimator("oracle", driver=drv, camera=cam)
         ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind))
+        if observer is not None:
+            ctx.observers.append(lambda obs, row: observer(drv, row))
         r = GraspSmallObject(force=3.0, radius=4.0, lift_height=0.05, hold_time=hold_time).run(ctx)
     return drv, r
+
+
+def _penny_below_tips(drv) -> float:  # type: ignore[no-untyped-def]
+    """How far (m) the penny's centre lies below the fingertips' midpoint, in the palm frame."""
+    w = drv.world
+    d = w.data
+    rel = d.xpos[w.model.body(w.info.object_bodies["penny"]).id] - w.tip_positions().mean(0)
+    return -float((d.xmat[w._palm].reshape(3, 3).T @ rel)[2])
+
+
+@pytest.mark.slow
+def test_sim_grasp_holds_the_penny_for_a_minute() -> None:
+    held: list[bool] = []
+    below: list[float] = []
+
+    def watch(drv, row: dict) -> None:  # type: ignore[no-untyped-def]
+        if row.get("phase") == "hold":
+            held.append(bool(drv.ground_truth().held["penny"]))
+            below.append(_penny_below_tips(drv))
+
+    _drv, r = _sim_grasp("penny", hold_time=60.0, rate=12.0, observer=watch)
+    assert r.succeeded, r.message
+    assert len(held) >= 60 * 12 and all(held)
+    assert abs(below[-1] - below[0]) < 0.25e-3, "the pinched penny creeps through the cups"
+
+
+@pytest.mark.slow
+def test_sim_grasp_reports_dropped_the_frame_the_world_does() -> None:
+    lost: list[int] = []
+    frames: list[int] = []
+
+    def slip(drv, row: dict) -> None:  # type: ignore[no-untyped-def]
+        if row.get("phase") != "hold":
+            return
+        frames.append(len(frames))
+        m = drv.world.model
+        if len(frames) == 12:
+            obj = {m.geom(g).id for g in drv.world.info.object_geoms["penny"]}
+            for p in range(m.npair):
+                if int(m.pair_geom1[p]) in obj or int(m.pair_geom2[p]) in obj:
+                    m.pair_friction[p, :2] = 0.001
+        if not drv.ground_truth().held["penny"] and not lost:
+            lost.append(frames[-1])
+
+    _drv, r = _sim_grasp("penny", hold_time=10.0, rate=12.0, observer=slip)
+    assert r.reason is Reason.DROPPED, r.message
+    assert lost and abs(frames[-1] - lost[0]) <= 1
 
 
 @pytest.mark.slow
