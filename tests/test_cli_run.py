@@ -38,6 +38,39 @@ def test_default_scenes_put_the_object_near_the_robot() -> None:
     sc = default_scene("grasp", "washer")
     assert sc["objects"][0]["kind"] == "washer"
     assert abs(sc["objects"][0]["x"] - sc["robot"]["x"]) < 0.05
+    assert 0.015 <= sc["objects"][0]["y"] - sc["robot"]["y"] <= 0.045
+    assert default_scene("grasp", "tape_roll")["robot"]["gripper"] > 0.036 + 0.02
+
+
+@pytest.mark.slow
+def test_the_detector_finds_every_kind_in_its_default_grasp_scene() -> None:
+    from vpec_skills.experiments.common import TABLE_II
+    from vpec_skills.pressure import apply_homography
+    from vpec_skills.registry import load_camera, load_detector, load_driver
+
+    for kind in TABLE_II:
+        drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)
+        with drv, load_camera("sim", driver=drv, view=0) as cam:
+            frame = cam.read()
+            x, y, *_ = drv.ground_truth().objects[kind]  # type: ignore[attr-defined]
+        true = apply_homography(frame.homography, [[x, y]])[0]
+        dets = load_detector("color", preset=kind).detect(frame)
+        assert dets, kind
+        assert abs(dets[0].centroid[0] - true[0]) < 8 and abs(dets[0].centroid[1] - true[1]) < 8, kind
+
+
+def test_a_grasp_that_finds_nothing_points_to_the_detector_options(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    rc = main(["run", "grasp", "--driver", "sim", "--estimator", "oracle", "--object", "penny",
+               "--detector-opt", "ranges=[[[90,250,250],[91,255,255]]]", "--out", str(out),
+               "--no-video", "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 1 and doc["reason"] == "NO_OBJECT"
+    assert "[90, 250, 250]-[91, 255, 255]" in doc["message"]
+    assert "no pixels of that colour" in doc["message"]
+    assert any("--detector-opt" in n for n in doc["notes"])
 
 
 @pytest.mark.slow

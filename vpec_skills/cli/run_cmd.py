@@ -237,6 +237,8 @@ class RunCommand(Command):
             load_rig(args.rig) if args.rig
             else {"driver": None, "camera": None, "estimator": None, "detector": None}
         )
+        if args.skill == "grasp" and specs["detector"] is None and not args.detector:
+            specs["detector"] = PluginSpec("color", {"preset": args.object or "penny"})
         for key in ("driver", "camera", "estimator", "detector"):
             name = getattr(args, key)
             opts = parse_options(getattr(args, f"{key}_opt"))
@@ -265,8 +267,6 @@ class RunCommand(Command):
         cam = specs["camera"]
         if cam is not None and cam.name == "sim":
             cam.options.setdefault("view", args.view if args.view is not None else 0)
-        if args.skill == "grasp" and specs["detector"] is None:
-            specs["detector"] = PluginSpec("color", {"preset": args.object or "penny"})
         return specs
 
     def _context(
