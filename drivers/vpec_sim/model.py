@@ -38,13 +38,13 @@ ARM_MAX = 0.52
 LIFT_MAX = 1.1
 
 OBJ_SOFT = 'solref="0.004 1" solimp="0.95 0.99 0.0005"'
-GRIP_SOFT = 'solref="0.004 1" solimp="0.9995 0.99995 0.0005"'
+GRIP_SOFT = 'solref="0.004 1" solimp="0.999 0.9999 0.0005"'
 """The fingertip-object contacts' softness. MuJoCo's soft contacts let a contact slide at a speed
 proportional to any sustained tangential load, however far inside the friction cone, and the
 speed scales with the constraint's regularisation, (1 - impedance) / impedance. At the
 impedance it had until 2026-12-18 (0.99-0.999), a pinched penny slid down the cups at 34 um/s
-with 2 % of its friction in use and fell out 45 s into the hold; at 0.9995-0.99995 it creeps
-2.4 um/s (stiffer still, 0.9999-0.99999, stops it but spoils the scripted thin-object pinches).
+with 2 % of its friction in use and fell out 45 s into the hold; at 0.999-0.9999 it creeps
+5.5 um/s. Stiffer still (0.9995-0.99995) made the pinched penny squirt out as it left the table.
 The cups' give is the rubber joint and the flexures, not this regularisation
 (docs/simulation.md, Contacts)."""
 BIT_SURFACE, BIT_LINK, BIT_OBJECT, BIT_LEFT, BIT_RIGHT = 1, 2, 4, 8, 16
