@@ -37,16 +37,16 @@ WRIST_DROP = 0.055
 ARM_MAX = 0.52
 LIFT_MAX = 1.1
 
+NOSLIP_ITERATIONS = 10
+"""Iterations of MuJoCo's no-slip solver, run after the main one on the friction dimensions.
+MuJoCo's soft contacts let a contact slide at a speed proportional to any sustained tangential
+load, however far inside the friction cone: a pinched penny slid down the cups at 34 um/s with
+2 % of its friction in use and fell out 45 s into the hold. Rubber pressed on copper with so
+little of its friction in use does not slide; with the pass the penny creeps 4.7 um/s. A stiffer
+tip-object impedance instead changes the normal response and squeezed pills and pennies out of
+the pinch (docs/simulation.md, Contacts)."""
 OBJ_SOFT = 'solref="0.004 1" solimp="0.95 0.99 0.0005"'
-GRIP_SOFT = 'solref="0.004 1" solimp="0.999 0.9999 0.0005"'
-"""The fingertip-object contacts' softness. MuJoCo's soft contacts let a contact slide at a speed
-proportional to any sustained tangential load, however far inside the friction cone, and the
-speed scales with the constraint's regularisation, (1 - impedance) / impedance. At the
-impedance it had until 2026-12-18 (0.99-0.999), a pinched penny slid down the cups at 34 um/s
-with 2 % of its friction in use and fell out 45 s into the hold; at 0.999-0.9999 it creeps
-5.5 um/s. Stiffer still (0.9995-0.99995) made the pinched penny squirt out as it left the table.
-The cups' give is the rubber joint and the flexures, not this regularisation
-(docs/simulation.md, Contacts)."""
+GRIP_SOFT = 'solref="0.004 1" solimp="0.99 0.999 0.0005"'
 BIT_SURFACE, BIT_LINK, BIT_OBJECT, BIT_LEFT, BIT_RIGHT = 1, 2, 4, 8, 16
 
 # Tendon gripper: rest shape of one finger in its own plane, (outward, down) metres from the root.
@@ -664,7 +664,7 @@ def build_mjcf(scene: Scene) -> tuple[str, ModelInfo]:
     xml = f"""<mujoco model="vpec_sim_{scene.gripper}">
 <compiler angle="radian" autolimits="true"/>
 <option timestep="{dt:.8g}" integrator="implicitfast" cone="elliptic" impratio="10"
-        gravity="0 0 -9.81"/>
+        noslip_iterations="{NOSLIP_ITERATIONS}" gravity="0 0 -9.81"/>
 <size memory="20M"/>
 <visual>
   <global offwidth="1920" offheight="1200"/>

@@ -81,9 +81,14 @@ def test_velocity_mode() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("kind", ["penny", "microsd_card", "washer"])
-def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
-    """Scripted with ground truth: press, close while holding 1.5 N, lift 8 cm, hold 2 s."""
+@pytest.mark.parametrize(("kind", "target"), [("penny", 1.5), ("microsd_card", 1.5),
+                                              ("washer", 2.0)])
+def test_open_loop_thin_object_grasp_lifts_it(kind: str, target: float) -> None:
+    """Scripted with ground truth: press, close while holding ``target`` N, lift 8 cm, hold 2 s.
+
+    The 1 mm washer needs 2 N since friction holds (the no-slip pass): at 1.0-1.5 N a tip
+    stuck to the table until its flexure had loaded, then jumped 9 mm over the washer.
+    """
     drv = SimDriver(
         {
             "gripper": "tendon",
@@ -94,7 +99,6 @@ def test_open_loop_thin_object_grasp_lifts_it(kind: str) -> None:
         seed=0,
         latency=0.0,
     )
-    target = 1.5
     assert drv.press_until(target) >= target
     drv.set_speed("gripper", 0.03)
     drv.move_to("gripper", -0.02)
