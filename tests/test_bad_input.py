@@ -90,7 +90,7 @@ def test_bad_timestamp_and_empty_pressure() -> None:
 
 
 def test_a_mis_shaped_estimate_is_a_dropped_frame_with_a_reason() -> None:
-    from fake_world import AREA, HOMOGRAPHY, make_context
+    from vpec_fake import AREA, HOMOGRAPHY, make_context
 
     _w, _d, ctx = make_context()
 
@@ -328,7 +328,7 @@ def test_grasp_rejects_a_force_above_the_ceiling() -> None:
 
 
 def test_trace_path_rejects_a_waypoint_off_the_surface() -> None:
-    from fake_world import make_context
+    from vpec_fake import make_context
 
     from vpec_skills.skills import TracePath
 

@@ -253,7 +253,7 @@ class Ticking(Camera):
 
 
 def _fake_rig(faults: list[FaultSpec], **safety: object) -> tuple[object, FaultyDriver, object]:
-    from fake_world import make_context
+    from vpec_fake import make_context
 
     from vpec_skills.skills.base import Safety, SkillContext
     from vpec_skills.skills.make_contact import MakeContact

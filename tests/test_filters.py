@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from fake_world import blob_image
+from vpec_fake import blob_image
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.filters import FilterConfig, PressureFilter

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from fake_world import blob_image
+from vpec_fake import blob_image
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.force_calibration import (

@@ -6,7 +6,7 @@ import dataclasses
 import json
 
 import pytest
-from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
+from vpec_fake import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, Safety, SkillContext, Status

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fake_world import FakeWorld, make_context
+from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import (

@@ -6,7 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 
 import pytest
-from fake_world import FakeWorld, make_context
+from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import GraspSmallObject, Reason, Status

@@ -7,7 +7,7 @@ import dataclasses
 from contextlib import contextmanager
 
 import pytest
-from fake_world import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
+from vpec_fake import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, SkillContext, Status

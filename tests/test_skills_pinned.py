@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from fake_world import FakeDriver, FakeWorld, make_context
+from vpec_fake import FakeDriver, FakeWorld, make_context
 
 from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills import (

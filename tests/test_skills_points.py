@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from fake_world import HOMOGRAPHY, PX_PER_M
+from vpec_fake import HOMOGRAPHY, PX_PER_M
 
 from vpec_skills.skills.points import (
     kinematic_jacobian,

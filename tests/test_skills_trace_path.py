@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from fake_world import make_context
+from vpec_fake import make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import ProbeJacobian, Reason, Status, TracePath, square

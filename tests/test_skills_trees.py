@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import py_trees
-from fake_world import make_context
+from vpec_fake import make_context
 
 from vpec_skills.skills import MakeContact, Reason, Status
 from vpec_skills.skills.trees import SkillBehaviour

@@ -1,9 +1,11 @@
-"""A small scripted world for unit tests of filters, control and skills (not a plugin).
+"""The scripted world behind the ``fake`` rig: a gripper above a table, 1 px = 1 mm.
 
-A gripper above a table, 1 px = 1 mm: lift with a linear compliance, base (x) and arm (y)
-position joints with speed limits, an optional base scale error and fingertip stick-slip, two
-Gaussian fingertip pressure patches, and one flat object that a closing gripper can pinch.
-Time advances only when the camera is read (lock-step, like the sim).
+It models a lift with a linear compliance (a table ``tip_length`` below the lift, ``stiffness``
+N/m), base (x) and arm (y) position joints with speed limits, an optional base scale error
+(odometry does not see it) and fingertip stick-slip, a lift effort limit that trips a fault,
+two Gaussian fingertip pressure patches, and one flat object that a closing gripper can pinch.
+Time advances only when the camera is read (lock-step, like the sim), so a run is the same
+every time.
 """
 
 from __future__ import annotations
@@ -13,16 +15,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vpec_skills.errors import EffortLimitError
-from vpec_skills.interfaces import Camera, ObjectDetector, PressureEstimator, RobotDriver
 from vpec_skills.pressure import pixel_area_map
-from vpec_skills.skills.base import SkillContext
-from vpec_skills.types import Detection, Frame, GroundTruth, Joint, PressureImage, RobotState
+from vpec_skills.types import PressureImage
 
 W, H = 160, 120
 PX_PER_M = 1000.0
 HOMOGRAPHY = np.array([[PX_PER_M, 0.0, 10.0], [0.0, PX_PER_M, 10.0], [0.0, 0.0, 1.0]])
 AREA = pixel_area_map(HOMOGRAPHY, W, H)
+PA_PER_LEVEL = 500.0
+"""Pressure (Pa) per green level when :attr:`FakeWorld.show_pressure` draws it (255 = 127.5 kPa,
+about 14 N over the two patches)."""
 
 
 def to_px(xy: tuple[float, float]) -> tuple[float, float]:
@@ -50,7 +52,26 @@ def blob_image(
 
 @dataclass
 class FakeWorld:
-    """The state of the scripted world; see the module doc."""
+    """The state of the scripted world (SI units: m, N, N/m, m/s, s); see the module doc.
+
+    Attributes:
+        rate: frames per second; each :meth:`step` is one frame period.
+        stiffness: table stiffness under the fingertips (N/m).
+        tip_length: lift height at which the fingertips meet the table (m).
+        lift, base, arm, aperture: the joints' starting positions (m).
+        lift_speed, lateral_speed, grip_speed: speed limits (m/s).
+        lift_max_force: the lift's full-scale effort (N).
+        base_scale: how far the base moves per metre commanded (odometry sees 1).
+        friction: fingertip friction coefficient (0 = no stick-slip).
+        lateral_stiffness: fingertip shear stiffness for stick-slip (N/m).
+        object_xy: the pinchable object's surface position (m), or None for none.
+        object_width: the object's width (m); the gripper cannot close past it while held.
+        pinch_tolerance: how close the fingertips' midpoint must be to pinch it (m).
+        runstop: whether the run-stop is engaged (the driver refuses commands).
+        show_pressure: draw the true pressure into the camera image's green channel
+            (:data:`PA_PER_LEVEL` Pa per level), so an estimator that sees only the frame (a
+            served one, in another process) can recover it; off by default.
+    """
 
     rate: float = 30.0
     stiffness: float = 400.0
@@ -80,6 +101,8 @@ class FakeWorld:
     stops: int = 0
     freeze_time: bool = False
     odom: float = 0.0
+    runstop: bool = False
+    show_pressure: bool = False
 
     def __post_init__(self) -> None:
         self.targets = {
@@ -93,9 +116,11 @@ class FakeWorld:
         self.odom = self.base
 
     def tip_z(self) -> float:
+        """Fingertip height above the table (m); negative while pressing."""
         return self.lift - self.tip_length
 
     def force(self) -> float:
+        """Normal force of the fingertips on the table (N)."""
         return max(0.0, -self.tip_z()) * self.stiffness
 
     def centre(self) -> tuple[float, float]:
@@ -103,6 +128,7 @@ class FakeWorld:
         return self.base + self.slip[0], self.arm + self.slip[1]
 
     def tips(self) -> list[tuple[float, float]]:
+        """The two fingertips' surface points (m)."""
         cx, cy = self.centre()
         half = max(self.aperture, 0.0) / 2.0
         return [(cx - half, cy), (cx + half, cy)]
@@ -167,139 +193,20 @@ class FakeWorld:
             self.object_z = 0.0
 
     def pressure(self, timestamp: float) -> PressureImage:
+        """The true pressure now: half the force under each fingertip."""
         f = self.force()
         pts = [to_px(p) for p in self.tips()]
         return blob_image(pts, [f / 2, f / 2], timestamp)
 
     def image(self) -> np.ndarray:
+        """The camera image: a grey table with the object as a red disc while it lies there
+        (and the pressure in green with :attr:`show_pressure`)."""
         img = np.full((H, W, 3), 90, np.uint8)
         if self.object_xy is not None and self.object_z < 0.005:
             u, v = to_px(self.object_xy)
             vv, uu = np.indices((H, W))
             img[(uu - u) ** 2 + (vv - v) ** 2 <= 7**2] = (200, 40, 40)
+        if self.show_pressure:
+            levels = np.rint(self.pressure(self.t).pressure / PA_PER_LEVEL)
+            img[..., 1] = np.clip(levels, 0, 255).astype(np.uint8)
         return img
-
-
-class FakeDriver(RobotDriver):
-    """Commands the :class:`FakeWorld`."""
-
-    def __init__(self, world: FakeWorld, raise_on_fault: bool = False) -> None:
-        self.world = world
-        self.raise_on_fault = raise_on_fault
-        self.commands: list[tuple[str, str, float]] = []
-
-    def connect(self) -> None:
-        pass
-
-    def state(self) -> RobotState:
-        w = self.world
-        if self.raise_on_fault and w.faults:
-            raise EffortLimitError("lift over its effort limit", frozenset(w.faults))
-        moving = any(
-            abs(w.targets[j] - v) > 1e-5
-            for j, v in (("lift", w.lift), ("base", w.odom), ("arm", w.arm))
-        )
-        return RobotState(
-            timestamp=w.t,
-            positions={"lift": w.lift, "base": w.odom, "arm": w.arm, "gripper": w.aperture,
-                       "wrist_yaw": 0.0},
-            efforts={"lift": -w.force() / w.lift_max_force, "base": 0.0, "arm": 0.0,
-                     "gripper": 0.0, "wrist_yaw": 0.0},
-            faults=frozenset(w.faults),
-            moving=moving,
-        )
-
-    def move_to(self, joint: Joint, value: float) -> None:
-        self.commands.append(("move_to", joint, value))
-        self.world.targets[joint] = value
-
-    def move_by(self, joint: Joint, delta: float) -> None:
-        self.commands.append(("move_by", joint, delta))
-        self.world.targets[joint] += delta
-
-    def stop(self) -> None:
-        w = self.world
-        w.stops += 1
-        self.commands.append(("stop", "all", 0.0))
-        w.targets.update(lift=w.lift, base=w.odom, arm=w.arm, gripper=w.aperture)
-
-    def joint_limits(self) -> dict[str, tuple[float, float]]:
-        return {"lift": (0.0, 1.1), "arm": (0.0, 0.52), "base": (-10.0, 10.0),
-                "gripper": (0.0, 0.1), "wrist_yaw": (-1.4, 4.4)}
-
-    def set_effort_limit(self, joint: Joint, fraction: float) -> None:
-        self.world.limits[joint] = fraction
-
-    def effort_limits(self) -> dict[str, float]:
-        return dict(self.world.limits)
-
-    def max_efforts(self) -> dict[str, float]:
-        return {"lift": self.world.lift_max_force}
-
-    def wait_until_idle(self, timeout: float) -> bool:
-        return True
-
-    def ground_truth(self) -> GroundTruth:
-        w = self.world
-        f = w.force()
-        objects = {}
-        if w.object_xy is not None:
-            objects["penny"] = (w.object_xy[0], w.object_xy[1], w.object_z, 0.0)
-        tips = np.array(w.tips()) if f > 0 else np.zeros((0, 2))
-        return GroundTruth(
-            timestamp=w.t, force=f, fingertips=tips,
-            cop=w.centre() if f > 0 else None, objects=objects, held={"penny": w.held},
-        )
-
-
-class FakeCamera(Camera):
-    """Each read advances the world one frame period and returns its image."""
-
-    def __init__(self, world: FakeWorld, fail_after: int | None = None) -> None:
-        self.world = world
-        self.fail_after = fail_after
-        self.reads = 0
-
-    def read(self) -> Frame:
-        self.reads += 1
-        self.world.step()
-        return Frame(self.world.image(), self.world.t, "fake", homography=HOMOGRAPHY)
-
-
-class FakeEstimator(PressureEstimator):
-    """Exact pressure of the world; ``drop`` = set of frame indices to fail."""
-
-    def __init__(self, world: FakeWorld, drop: set[int] | None = None) -> None:
-        self.world = world
-        self.drop = drop or set()
-        self.calls = 0
-
-    def estimate(self, frame: Frame) -> PressureImage:
-        self.calls += 1
-        if self.calls in self.drop:
-            raise RuntimeError("estimator hiccup")
-        return self.world.pressure(frame.timestamp)
-
-
-class FakeDetector(ObjectDetector):
-    """Finds the world's object while it lies on the table."""
-
-    def __init__(self, world: FakeWorld) -> None:
-        self.world = world
-
-    def detect(self, frame: Frame) -> list[Detection]:
-        w = self.world
-        if w.object_xy is None or w.object_z > 0.005:
-            return []
-        return [Detection("penny", to_px(w.object_xy), 1.0)]
-
-
-def make_context(
-    world: FakeWorld | None = None, drop: set[int] | None = None, detector: bool = True, **kw: float
-) -> tuple[FakeWorld, FakeDriver, SkillContext]:
-    """A world, its driver and a SkillContext over it (kw go to FakeWorld)."""
-    w = world or FakeWorld(**kw)  # type: ignore[arg-type]
-    d = FakeDriver(w)
-    det = FakeDetector(w) if detector else None
-    ctx = SkillContext(d, FakeCamera(w), FakeEstimator(w, drop), det)
-    return w, d, ctx

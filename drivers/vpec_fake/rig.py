@@ -1,0 +1,33 @@
+"""A whole ``fake`` rig in one call: world, driver and a ready :class:`SkillContext`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from vpec_fake.camera import FakeCamera
+from vpec_fake.detector import FakeDetector
+from vpec_fake.driver import FakeDriver
+from vpec_fake.estimator import FakeEstimator
+from vpec_fake.world import FakeWorld
+from vpec_skills.skills.context import SkillContext
+
+
+def make_context(
+    world: FakeWorld | None = None,
+    drop: set[int] | None = None,
+    detector: bool = True,
+    **world_options: Any,
+) -> tuple[FakeWorld, FakeDriver, SkillContext]:
+    """A world, its driver and a :class:`SkillContext` over them.
+
+    Args:
+        world: the world to use; a new ``FakeWorld(**world_options)`` when None.
+        drop: estimator calls (1-based) that fail, as dropped frames.
+        detector: give the context the fake object detector.
+        world_options: :class:`FakeWorld` fields.
+    """
+    w = world or FakeWorld(**world_options)
+    d = FakeDriver(w)
+    det = FakeDetector(w) if detector else None
+    ctx = SkillContext(d, FakeCamera(w), FakeEstimator(w, drop), det)
+    return w, d, ctx
