@@ -1,0 +1,70 @@
+"""The pytest11 fixtures, and the example planner test in docs/testing.md, run as a user would."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from vpec_fake.world import FakeWorld
+from vpec_skills.skills import MakeContact, SkillContext
+
+pytest_plugins = ["pytester"]
+
+DOC = Path(__file__).resolve().parents[2] / "docs" / "testing.md"
+
+
+def _example() -> str:
+    blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S)
+    assert blocks, "docs/testing.md has no python example"
+    return str(blocks[0])
+
+
+def test_docs_example_passes_in_a_fresh_pytest(pytester: pytest.Pytester) -> None:
+    pytester.makepyfile(test_my_plan=_example())
+    result = pytester.runpytest_subprocess("-q", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2)
+
+
+def test_a_failing_planner_test_fails(pytester: pytest.Pytester) -> None:
+    pytester.makepyfile(test_bad="""
+from vpec_skills.skills import MakeContact
+
+def test_too_strong(vpec_fake_context):
+    assert MakeContact(target_force=2.0).run(vpec_fake_context).metrics["force"] > 5.0
+""")
+    result = pytester.runpytest_subprocess("-q", "-p", "no:cacheprovider")
+    result.assert_outcomes(failed=1)
+
+
+def test_context_is_on_the_fake_rig(vpec_fake_context: SkillContext,
+                                    vpec_fake_world: FakeWorld) -> None:
+    assert vpec_fake_context.driver.world is vpec_fake_world  # type: ignore[attr-defined]
+    assert vpec_fake_context.detector is not None
+    assert MakeContact(target_force=2.0).run(vpec_fake_context).succeeded
+    assert vpec_fake_world.force() == pytest.approx(2.0, abs=0.5)
+
+
+@pytest.mark.vpec_fake(stiffness=250.0, object_xy=None)
+def test_marker_sets_world_fields(vpec_fake_world: FakeWorld) -> None:
+    assert vpec_fake_world.stiffness == 250.0
+    assert vpec_fake_world.object_xy is None
+
+
+def test_fixture_closes_the_driver(pytester: pytest.Pytester) -> None:
+    pytester.makepyfile(test_close="""
+STOPS = []
+
+def test_a(vpec_fake_world):
+    STOPS.append(vpec_fake_world)
+
+def test_b():
+    assert STOPS[0].stops == 1
+""")
+    result = pytester.runpytest_subprocess("-q", "-p", "no:cacheprovider")
+    result.assert_outcomes(passed=2)
+
+
+def test_sim_context_runs_or_skips(vpec_sim_context: SkillContext) -> None:
+    assert vpec_sim_context.camera.read().homography is not None
