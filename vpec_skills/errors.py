@@ -67,6 +67,11 @@ class UnsupportedCommandError(DriverError):
     """The driver does not support this command (e.g. velocity mode on a joint)."""
 
 
+class EstimatorError(VpecError):
+    """The pressure estimator gave no estimate for a frame (a timeout, an absent server, a
+    refused frame). A skill counts it as a dropped frame."""
+
+
 class CameraError(VpecError):
     """A camera is missing or stopped delivering frames."""
 
