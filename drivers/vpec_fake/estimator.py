@@ -49,11 +49,17 @@ class FakeEstimator(PressureEstimator):
         return decode_pressure(frame)
 
 
+FLOOR_LEVELS = 2
+"""Green levels below this read as no pressure, so JPEG ringing over the whole frame does not
+add up to a force."""
+
+
 def decode_pressure(frame: Frame) -> PressureImage:
     """The pressure a :attr:`FakeWorld.show_pressure` frame carries in its green channel."""
     if frame.homography is None:
         raise InvalidInputError("the fake estimator needs frames with a homography")
     w, h = frame.size
-    p = frame.image[..., 1].astype(np.float64) * PA_PER_LEVEL
+    levels = frame.image[..., 1].astype(np.float64)
+    p = np.where(levels >= FLOOR_LEVELS, levels, 0.0) * PA_PER_LEVEL
     return PressureImage(p, frame.homography, pixel_area_map(frame.homography, w, h),
                          frame.timestamp, frame.camera)

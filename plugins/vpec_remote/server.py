@@ -8,7 +8,6 @@ cannot use is answered with an error and the server goes on serving.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
 
 import zmq
 
@@ -42,20 +41,22 @@ class EstimatorServer:
         self.refused = 0
         self.superseded = 0
 
-    def serve(self, stop: threading.Event | None = None,
-              on_request: Callable[[], None] | None = None) -> None:
-        """Answer requests until ``stop`` is set (or forever); ``on_request`` runs per batch."""
+    def serve(self, stop: threading.Event | None = None) -> None:
+        """Answer requests until ``stop`` is set (or forever)."""
         while stop is None or not stop.is_set():
             if not self._sock.poll(100):
                 continue
             batch: list[list[bytes]] = []
             while self._sock.poll(0):
                 batch.append(self._sock.recv_multipart())
-            newest = {msg[0]: i for i, msg in enumerate(batch) if self._is_frame(msg)}
-            for i, msg in enumerate(batch):
-                self._answer(msg, superseded=newest.get(msg[0], i) != i)
-            if on_request is not None:
-                on_request()
+            self.answer(batch)
+
+    def answer(self, batch: list[list[bytes]]) -> None:
+        """Answer received messages (``[client identity, header, buffers...]`` each), each
+        client's newest frame with its pressure and its older frames as superseded."""
+        newest = {msg[0]: i for i, msg in enumerate(batch) if self._is_frame(msg)}
+        for i, msg in enumerate(batch):
+            self._answer(msg, superseded=newest.get(msg[0], i) != i)
 
     def _is_frame(self, msg: list[bytes]) -> bool:
         try:
@@ -79,10 +80,10 @@ class EstimatorServer:
             return protocol.info(msg_id, self.name, self.estimator.gripper)
         if head["kind"] != "frame":
             raise protocol.ProtocolError(f"unknown message kind {head['kind']!r}")
-        frame = protocol.decode_frame(head, buffers)
         if superseded:
             self.superseded += 1
             return protocol.error(msg_id, "superseded by a newer frame")
+        frame = protocol.decode_frame(head, buffers)
         try:
             pimg = self.estimator.estimate(frame)
         except Exception as exc:
