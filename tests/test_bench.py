@@ -102,3 +102,9 @@ def test_bench_soak_cli(capsys: pytest.CaptureFixture[str]) -> None:
     assert "3 MakeContact runs on the spring rig" in out and "within bounds" in out
     with pytest.raises(SystemExit):
         main(["bench", "soak", "--rig", "moon"])
+
+
+def test_rig_bench_runs_make_contact_on_the_fake_rig(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "rig", "-n", "2", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)["rig"]
+    assert r["n"] == 2 and r["frames_per_run"] > 10 and "meets_target" in r

@@ -211,6 +211,27 @@ def bench_loop(n: int = 500, width: int = 480, height: int = 384) -> dict[str, A
     return out
 
 
+def bench_rig(n: int = 20) -> dict[str, Any]:
+    """Wall time of one whole MakeContact (2 N) on a fresh ``fake`` rig, loaded by name."""
+    from vpec_skills.skills import MakeContact, SkillContext
+
+    ticks: list[int] = []
+
+    def run() -> None:
+        drv = load_driver("fake", object_xy=None)
+        ctx = SkillContext(drv, load_camera("fake", driver=drv), load_estimator("fake", driver=drv))
+        r = MakeContact(target_force=2.0).run(ctx)
+        if not r.succeeded:
+            raise InvalidInputError(f"MakeContact on the fake rig failed: {r.message}")
+        ticks.append(len(r.trace))
+
+    out: dict[str, Any] = dict(timings(run, n, warmup=1))
+    out["frames_per_run"] = ticks[-1]
+    out["target_ms"] = 1000.0
+    out["meets_target"] = out["p90_ms"] < 1000.0
+    return out
+
+
 def _spring_rig(width: int = 160, height: int = 120) -> tuple[Any, Any, Any]:
     """A scripted lock-step rig in which MakeContact can succeed: a lift pressing on a spring.
 

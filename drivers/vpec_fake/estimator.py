@@ -39,6 +39,7 @@ class FakeEstimator(PressureEstimator):
         self.world = world_of(world, driver, "estimator") if has_world else None
         self.drop = drop or set()
         self.calls = 0
+        self._areas: dict[tuple[bytes, int, int], np.ndarray] = {}
 
     def estimate(self, frame: Frame) -> PressureImage:
         self.calls += 1
@@ -46,7 +47,13 @@ class FakeEstimator(PressureEstimator):
             raise RuntimeError("estimator hiccup")
         if self.world is not None:
             return self.world.pressure(frame.timestamp)
-        return decode_pressure(frame)
+        if frame.homography is None:
+            raise InvalidInputError("the fake estimator needs frames with a homography")
+        w, h = frame.size
+        key = (frame.homography.tobytes(), w, h)
+        if key not in self._areas:
+            self._areas = {key: pixel_area_map(frame.homography, w, h)}
+        return decode_pressure(frame, self._areas[key])
 
 
 FLOOR_LEVELS = 2
@@ -54,12 +61,13 @@ FLOOR_LEVELS = 2
 add up to a force."""
 
 
-def decode_pressure(frame: Frame) -> PressureImage:
-    """The pressure a :attr:`FakeWorld.show_pressure` frame carries in its green channel."""
+def decode_pressure(frame: Frame, pixel_area: np.ndarray | None = None) -> PressureImage:
+    """The pressure a :attr:`FakeWorld.show_pressure` frame carries in its green channel
+    (``pixel_area``: the frame's pixel areas, when already known)."""
     if frame.homography is None:
         raise InvalidInputError("the fake estimator needs frames with a homography")
     w, h = frame.size
+    area = pixel_area if pixel_area is not None else pixel_area_map(frame.homography, w, h)
     levels = frame.image[..., 1].astype(np.float64)
     p = np.where(levels >= FLOOR_LEVELS, levels, 0.0) * PA_PER_LEVEL
-    return PressureImage(p, frame.homography, pixel_area_map(frame.homography, w, h),
-                         frame.timestamp, frame.camera)
+    return PressureImage(p, frame.homography, area, frame.timestamp, frame.camera)

@@ -49,6 +49,8 @@ class RemoteEstimator(PressureEstimator):
         self._ctx: zmq.Context[Any] | None = None
         self._sock: zmq.Socket[Any] | None = None
         self._id = 0
+        self.frame_bytes = 0
+        """Size of the last frame request sent (header and image), bytes."""
 
     def open(self) -> None:
         """Connect and ask the server what it serves; a clear error when nobody answers."""
@@ -80,8 +82,12 @@ class RemoteEstimator(PressureEstimator):
 
     def estimate(self, frame: Frame) -> PressureImage:
         self.open()
-        head, buffers = self._request(
-            lambda i: protocol.encode_frame(frame, i, self.encoding, self.quality), self.timeout)
+        def build(msg_id: int) -> list[bytes]:
+            parts = protocol.encode_frame(frame, msg_id, self.encoding, self.quality)
+            self.frame_bytes = sum(len(p) for p in parts)
+            return parts
+
+        head, buffers = self._request(build, self.timeout)
         if head["kind"] != "pressure":
             raise EstimatorError(f"{self.address} answered a {head['kind']!r}, not pressure")
         return protocol.decode_pressure(head, buffers)

@@ -7,13 +7,14 @@ from typing import Any
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
 
-TARGETS = ("estimator", "loop", "sim", "all", "soak")
+TARGETS = ("estimator", "loop", "sim", "all", "soak", "rig", "remote")
 
 
 class BenchCommand(Command):
     """Benchmark the estimator, the control loop's overhead and the simulated world; `soak`
     runs a skill hundreds of times in one process and reports what grows (memory, files,
-    threads), exiting 1 when a growth passes its bound."""
+    threads), exiting 1 when a growth passes its bound; `rig` times a whole MakeContact on the
+    fake rig; `remote` the latency a served estimator adds on localhost."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("target", nargs="?", default="all", choices=TARGETS)
@@ -32,6 +33,10 @@ class BenchCommand(Command):
             "--models", default="tendon", help="estimator models, comma-separated: bundled "
             "ones by gripper or checkpoint paths (e.g. tendon,pneumatic)"
         )
+        parser.add_argument("--estimator", default="fake",
+                            help="remote: the estimator to serve (default fake)")
+        parser.add_argument("--opt", action="append", metavar="KEY=VALUE",
+                            help="remote: an option of that estimator (repeatable)")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -43,7 +48,11 @@ class BenchCommand(Command):
             raise InvalidInputError(f"-n must be at least 1, got {args.n}")
         if args.target == "soak":
             return _soak(args)
+        if args.target == "remote":
+            return _remote(args)
         doc: dict[str, Any] = {"machine": bench.machine()}
+        if args.target == "rig":
+            doc["rig"] = bench.bench_rig(args.n or 20)
         todo = ("estimator", "loop", "sim") if args.target == "all" else (args.target,)
         if "sim" in todo:
             doc["sim"] = bench.bench_sim(args.n or 100, args.width, args.height, args.scene)
@@ -72,6 +81,9 @@ def _print(doc: dict[str, Any]) -> None:
         rows.append((f"sim step+render+GT {sim['width']}x{sim['height']}", sim))
     if "loop" in doc:
         rows.append(("control loop (no network)", doc["loop"]))
+    if "rig" in doc:
+        rows.append((f"MakeContact on the fake rig ({doc['rig']['frames_per_run']} frames)",
+                     doc["rig"]))
     for k, v in doc.get("estimator", {}).items():
         if isinstance(v, dict) and "error" in v:
             print(f"estimator {k}: {v['error']}")
@@ -83,6 +95,28 @@ def _print(doc: dict[str, Any]) -> None:
         print(
             f"{name:<40} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {r['p99_ms']:8.2f}"
         )
+
+
+def _remote(args: argparse.Namespace) -> int:
+    from vpec_skills.bench_remote import ENCODINGS, bench_remote
+    from vpec_skills.cli.base import parse_options
+
+    doc = bench_remote(args.estimator, parse_options(args.opt), args.n or 200, args.width,
+                       args.height)
+    if args.json:
+        emit_json(doc)
+        return 0
+    m = doc["machine"]
+    print(f"machine: {m['cpu']}, {m['cores']} cores, python {m['python']}")
+    print(f"{args.estimator} {doc['width']}x{doc['height']}, served on localhost")
+    print(f"{'what':<22} {'fps':>8} {'p50 ms':>8} {'p90 ms':>8} {'+p50 ms':>8} {'+p90 ms':>8}"
+          f" {'bytes':>9}")
+    for name in ("local", *ENCODINGS):
+        r = doc[name]
+        added = (f"{r['added_p50_ms']:8.2f} {r['added_p90_ms']:8.2f} {r['frame_bytes']:9d}"
+                 if name != "local" else f"{'':8} {'':8} {'':9}")
+        print(f"{name:<22} {r['fps']:8.1f} {r['p50_ms']:8.2f} {r['p90_ms']:8.2f} {added}")
+    return 0
 
 
 def _soak(args: argparse.Namespace) -> int:
