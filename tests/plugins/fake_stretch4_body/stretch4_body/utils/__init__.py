@@ -1,0 +1,1 @@
+"""stretch4_body.utils (double)."""
