@@ -122,3 +122,12 @@ def test_an_interrupted_run_stops_and_keeps_what_it_has(
         cap = cv2.VideoCapture(str(out / "overlay.mp4"))
         assert cap.get(cv2.CAP_PROP_FRAME_COUNT) >= seen - 1, "the video so far is kept"
         cap.release()
+
+
+def test_grasp_on_the_fake_rig_gives_the_detector_the_driver(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    code = main(["run", "grasp", "--driver", "fake", "--camera", "fake", "--estimator", "fake",
+                 "--detector", "fake", "--force", "2", "--no-video", "--out", str(out)])
+    assert code == 0
+    result = json.loads((out / "result.json").read_text())
+    assert result["status"] == "SUCCEEDED", result["message"]

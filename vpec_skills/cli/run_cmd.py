@@ -278,7 +278,9 @@ class RunCommand(Command):
         detector = None
         if specs["detector"] is not None:
             dspec = specs["detector"]
-            detector = stack.enter_context(load_detector(dspec.name, **dspec.options))
+            detector = stack.enter_context(
+                load_detector(dspec.name, **_with("vpec_skills.detectors", dspec, driver=driver))
+            )
         truth = isinstance(driver, GroundTruthSource)
         return SkillContext(driver, camera, estimator, detector), truth
 
