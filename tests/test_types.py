@@ -84,3 +84,12 @@ def test_joint_and_intrinsics_checks() -> None:
         check_joint("elbow")
     with pytest.raises(InvalidInputError, match="fx, fy"):
         CameraIntrinsics(np.zeros((3, 3)))
+
+
+def test_check_effort_fraction() -> None:
+    from vpec_skills.types import check_effort_fraction
+
+    assert check_effort_fraction("lift", 1) == 1.0
+    for bad in (0.0, 1.5, float("nan"), -0.1):
+        with pytest.raises(InvalidInputError, match="lift"):
+            check_effort_fraction("lift", bad)

@@ -39,6 +39,15 @@ def check_joint(joint: str) -> Joint:
     return joint  # type: ignore[return-value]
 
 
+def check_effort_fraction(joint: str, fraction: float) -> float:
+    """Return ``fraction`` as a float if it is a valid effort limit (0, 1] for ``joint``."""
+    f = float(fraction)
+    if not (math.isfinite(f) and 0.0 < f <= 1.0):
+        raise InvalidInputError(
+            f"effort limit of {joint} must be a fraction in (0, 1], got {fraction}")
+    return f
+
+
 def check_gripper(gripper: str) -> Gripper:
     """Return ``gripper`` if it names a known gripper, else raise an error listing them."""
     if gripper not in GRIPPERS:

@@ -16,7 +16,14 @@ from vpec_sim.scene import Scene
 from vpec_sim.world import World
 from vpec_skills.errors import InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
-from vpec_skills.types import GroundTruth, Joint, RobotState, check_gripper, check_joint
+from vpec_skills.types import (
+    GroundTruth,
+    Joint,
+    RobotState,
+    check_effort_fraction,
+    check_gripper,
+    check_joint,
+)
 
 
 class SimDriver(RobotDriver):
@@ -179,10 +186,7 @@ class SimDriver(RobotDriver):
         return {n: (a.spec.lo, a.spec.hi) for n, a in self.world.axes.items()}
 
     def set_effort_limit(self, joint: Joint, fraction: float) -> None:
-        check_joint(joint)
-        if not (0.0 < fraction <= 1.0):
-            raise InvalidInputError(f"{joint}: effort limit must be in (0, 1], got {fraction}")
-        self.world.axes[joint].limit = float(fraction)
+        self.world.axes[check_joint(joint)].limit = check_effort_fraction(joint, fraction)
 
     def effort_limits(self) -> dict[str, float]:
         return {n: a.limit for n, a in self.world.axes.items()}

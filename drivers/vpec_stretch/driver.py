@@ -37,7 +37,7 @@ from vpec_skills.errors import (
     UnsupportedCommandError,
 )
 from vpec_skills.interfaces import RobotDriver
-from vpec_skills.types import JOINTS, Joint, RobotState, check_joint
+from vpec_skills.types import JOINTS, Joint, RobotState, check_effort_fraction, check_joint
 from vpec_stretch.gripper import GripperModel, gripper_model, model_for_robot
 
 log = logging.getLogger(__name__)
@@ -101,7 +101,7 @@ class StretchDriver(RobotDriver):
         self._speeds = {check_joint(j): float(v) for j, v in (speeds or {}).items()}
         self._limits: dict[str, float] = {}
         for j, f in (effort_limits or {}).items():
-            self._limits[check_joint(j)] = self._check_fraction(j, f)
+            self._limits[check_joint(j)] = check_effort_fraction(j, f)
         self._check_fleet = check_fleet
         self._robot: Any = None
         self._latched: set[str] = set()
@@ -295,17 +295,8 @@ class StretchDriver(RobotDriver):
         self._latched = {f for f in self._latched if not f.startswith(f"{joint}:")}
 
     # ----------------------------------------------------------------- limits
-    @staticmethod
-    def _check_fraction(joint: str, fraction: float) -> float:
-        f = float(fraction)
-        if not (math.isfinite(f) and 0.0 < f <= 1.0):
-            raise InvalidInputError(
-                f"effort limit of {joint} must be a fraction in (0, 1], got {fraction}"
-            )
-        return f
-
     def set_effort_limit(self, joint: Joint, fraction: float) -> None:
-        self._limits[check_joint(joint)] = self._check_fraction(joint, fraction)
+        self._limits[check_joint(joint)] = check_effort_fraction(joint, fraction)
 
     def effort_limits(self) -> dict[str, float]:
         """Active limits; joints without one report the robot's default contact thresholds,

@@ -36,7 +36,7 @@ from vpec_skills.errors import (
     UnsupportedCommandError,
 )
 from vpec_skills.interfaces import RobotDriver
-from vpec_skills.types import JOINTS, Joint, RobotState, check_joint
+from vpec_skills.types import JOINTS, Joint, RobotState, check_effort_fraction, check_joint
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +82,7 @@ class Stretch4Driver(RobotDriver):
         self._home = bool(home)
         self._speeds = {check_joint(j): float(v) for j, v in (speeds or {}).items()}
         self._limits: dict[str, float] = {
-            check_joint(j): _fraction(j, f) for j, f in (effort_limits or {}).items()}
+            check_joint(j): check_effort_fraction(j, f) for j, f in (effort_limits or {}).items()}
         self._server_timeout = server_timeout
         self._client: Any = None
         self._tool: Any = None
@@ -229,7 +229,7 @@ class Stretch4Driver(RobotDriver):
 
     # ----------------------------------------------------------------- limits
     def set_effort_limit(self, joint: Joint, fraction: float) -> None:
-        self._limits[check_joint(joint)] = _fraction(joint, fraction)
+        self._limits[check_joint(joint)] = check_effort_fraction(joint, fraction)
 
     def effort_limits(self) -> dict[str, float]:
         out: dict[str, float] = dict.fromkeys(JOINTS, 1.0)
@@ -419,14 +419,6 @@ class Stretch4Driver(RobotDriver):
                 if f"{j}:effort_limit" not in self._latched:
                     self._latched.add(f"{j}:effort_limit")
                     self.stop()
-
-
-def _fraction(joint: str, fraction: float) -> float:
-    f = float(fraction)
-    if not (math.isfinite(f) and 0.0 < f <= 1.0):
-        raise InvalidInputError(
-            f"effort limit of {joint} must be a fraction in (0, 1], got {fraction}")
-    return f
 
 
 def _import_client() -> Any:
