@@ -72,3 +72,17 @@ def test_state_and_ground_truth_agree_with_the_world() -> None:
     assert s.efforts["lift"] == pytest.approx(-4.0 / 20.0)
     assert gt.cop == pytest.approx((0.040, 0.050))
     assert d.max_efforts() == {"lift": 20.0}
+
+
+def test_its_faults_run_through_wrap_faults_and_the_skill_stops() -> None:
+    from vpec_fake.camera import FakeCamera
+    from vpec_fake.estimator import FakeEstimator
+    from vpec_skills.faults import wrap_faults
+    from vpec_skills.skills import MakeContact, Reason, SkillContext
+
+    d = FakeDriver(object_xy=None, faults=[{"kind": "effort_trip", "start": 0.5,
+                                            "joint": "lift"}])
+    drv, cam, est = wrap_faults(d, FakeCamera(driver=d), FakeEstimator(driver=d))
+    r = MakeContact(target_force=2.0).run(SkillContext(drv, cam, est))
+    assert r.reason is Reason.EFFORT_LIMIT
+    assert d.world.stops >= 1
