@@ -10,25 +10,26 @@ camera read. Usage::
 
 or :func:`vpec_fake.rig.make_context` for a ready :class:`~vpec_skills.skills.SkillContext`,
 or the pytest fixtures in :mod:`vpec_fake.pytest_plugin` (``vpec_fake_context``).
+
+The names below are imported on first use, so that pytest, which loads the fixtures module in
+every run, does not import the skills until a test asks for the rig.
 """
 
-from vpec_fake.camera import FakeCamera
-from vpec_fake.detector import FakeDetector
-from vpec_fake.driver import FakeDriver
-from vpec_fake.estimator import FakeEstimator
-from vpec_fake.rig import make_context
-from vpec_fake.world import AREA, HOMOGRAPHY, PX_PER_M, FakeWorld, blob_image, to_px
+from __future__ import annotations
 
-__all__ = [
-    "AREA",
-    "HOMOGRAPHY",
-    "PX_PER_M",
-    "FakeCamera",
-    "FakeDetector",
-    "FakeDriver",
-    "FakeEstimator",
-    "FakeWorld",
-    "blob_image",
-    "make_context",
-    "to_px",
-]
+import importlib
+from typing import Any
+
+_WHERE = {
+    "AREA": "world", "HOMOGRAPHY": "world", "PX_PER_M": "world", "FakeWorld": "world",
+    "blob_image": "world", "to_px": "world", "FakeCamera": "camera", "FakeDetector": "detector",
+    "FakeDriver": "driver", "FakeEstimator": "estimator", "make_context": "rig",
+}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _WHERE:
+        raise AttributeError(f"module 'vpec_fake' has no attribute {name!r}")
+    return getattr(importlib.import_module(f"vpec_fake.{_WHERE[name]}"), name)

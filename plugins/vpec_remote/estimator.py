@@ -9,6 +9,7 @@ predicts, and its ``stale_after`` stops the robot if no estimate comes back.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import zmq
@@ -92,7 +93,7 @@ class RemoteEstimator(PressureEstimator):
             raise EstimatorError(f"{self.address} answered a {head['kind']!r}, not pressure")
         return protocol.decode_pressure(head, buffers)
 
-    def _request(self, build: Any, timeout: float,
+    def _request(self, build: Callable[[int], list[bytes]], timeout: float,
                  wait_for_peer: bool = False) -> tuple[dict[str, Any], list[bytes]]:
         sock = self._sock
         assert sock is not None
