@@ -28,6 +28,7 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 
+from vpec_skills.effort import trip_effort_limits
 from vpec_skills.errors import (
     DriverError,
     DriverUnavailableError,
@@ -494,12 +495,7 @@ class StretchDriver(RobotDriver):
         for j, name in EOA_NAMES.items():
             if eoa[name].get("stall_overload"):
                 faults.add(f"{j}:stall_overload")
-        for j, f in self._limits.items():
-            if abs(eff[j]) > f:
-                faults.add(f"{j}:effort_limit")
-                if f"{j}:effort_limit" not in self._latched:
-                    self._latched.add(f"{j}:effort_limit")
-                    self._stop_joint(j)
+        faults |= trip_effort_limits(eff, self._limits, self._latched, self._stop_joint)
         if s["pimu"].get("over_tilt_alert"):
             faults.add("over_tilt")
         ts = float(s["lift"].get("timestamp_pc") or s["base"].get("timestamp_pc") or 0.0)

@@ -27,6 +27,7 @@ import math
 from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
+from vpec_skills.effort import trip_effort_limits
 from vpec_skills.errors import (
     DriverError,
     DriverUnavailableError,
@@ -407,18 +408,9 @@ class Stretch4Driver(RobotDriver):
             if st.get("stall_overload"):
                 faults.add(f"{j}:stall_overload")
             moving = moving or bool(st.get("is_moving"))
-        self._check_limits(eff, faults)
+        faults |= trip_effort_limits(eff, self._limits, self._latched, lambda _j: self.stop())
         return RobotState(float(s["lift"].get("timestamp_pc") or 0.0), pos, eff,
                           frozenset(faults), moving)
-
-    def _check_limits(self, eff: Mapping[str, float], faults: set[str]) -> None:
-        """Flag and stop any joint whose effort passes its limit (once per command)."""
-        for j, f in self._limits.items():
-            if j in eff and abs(eff[j]) > f:
-                faults.add(f"{j}:effort_limit")
-                if f"{j}:effort_limit" not in self._latched:
-                    self._latched.add(f"{j}:effort_limit")
-                    self.stop()
 
 
 def _import_client() -> Any:
