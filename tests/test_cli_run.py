@@ -7,6 +7,7 @@ import signal
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pytest
 from killing import finish, spawn_vpec, wait_for_lines
 
@@ -56,7 +57,8 @@ def test_the_detector_finds_every_kind_in_its_default_grasp_scene() -> None:
         true = apply_homography(frame.homography, [[x, y]])[0]
         dets = load_detector("color", preset=kind).detect(frame)
         assert dets, kind
-        assert abs(dets[0].centroid[0] - true[0]) < 8 and abs(dets[0].centroid[1] - true[1]) < 8, kind
+        off = float(np.hypot(dets[0].centroid[0] - true[0], dets[0].centroid[1] - true[1]))
+        assert off < 16.0, (kind, off)  # a 13 mm tall cap or roll shows its top, 13 px up
 
 
 def test_a_grasp_that_finds_nothing_points_to_the_detector_options(
