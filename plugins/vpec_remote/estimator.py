@@ -100,15 +100,13 @@ class RemoteEstimator(PressureEstimator):
         self._id += 1
         msg_id = self._id
         deadline = time.monotonic() + timeout
-        while True:
-            try:
-                sock.send_multipart(build(msg_id), flags=zmq.NOBLOCK)
-                break
-            except zmq.Again:
-                if not wait_for_peer or time.monotonic() >= deadline:
-                    raise EstimatorError(
-                        f"no estimator server connected at {self.address}") from None
-                time.sleep(0.01)
+        parts = build(msg_id)
+        if wait_for_peer:
+            sock.poll(max(1, int(timeout * 1000)), zmq.POLLOUT)
+        try:
+            sock.send_multipart(parts, flags=zmq.NOBLOCK)
+        except zmq.Again:
+            raise EstimatorError(f"no estimator server connected at {self.address}") from None
         while True:
             left = deadline - time.monotonic()
             if left <= 0 or not sock.poll(max(1, int(left * 1000))):
