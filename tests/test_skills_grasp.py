@@ -223,6 +223,46 @@ def test_a_close_paused_on_the_force_is_not_taken_for_closed() -> None:
     assert w.held
 
 
+@dataclass
+class _PushedAsideOnce(FakeWorld):
+    """The first close nudges the object ``push`` m along the base axis just before the
+    fingertips reach it (a tip that sticks and jumps on the table), so that close misses."""
+
+    push: float = 0.012
+    pushes: int = 0
+
+    def _pinch(self, f: float) -> None:
+        if (not self.held and not self.pushes and self.object_xy is not None
+                and self.aperture <= self.object_width + 0.004):
+            self.pushes += 1
+            self.object_xy = (self.object_xy[0] + self.push, self.object_xy[1])
+        super()._pinch(f)
+
+
+def test_a_missed_close_reopens_finds_the_object_again_and_grasps_it() -> None:
+    w, _d, ctx = make_context(_PushedAsideOnce())
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.pushes == 1 and w.held
+    assert r.metrics["attempts"] == 2
+    phases = [row.get("phase") for row in r.trace]
+    reopen = phases.index("reopen")
+    assert phases[reopen:].count("close") > 0 and "probe" not in phases[reopen:]
+
+
+def test_a_single_attempt_ends_not_grasped_when_the_close_misses() -> None:
+    w, _d, ctx = make_context(_PushedAsideOnce())
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, attempts=1).run(ctx)
+    assert r.reason is Reason.NOT_GRASPED, r.message
+    assert "reopen" not in [row.get("phase") for row in r.trace]
+    assert w.targets["lift"] == pytest.approx(w.lift, abs=1e-9)
+
+
+def test_attempts_must_be_at_least_one() -> None:
+    with pytest.raises(InvalidInputError, match="attempts"):
+        GraspSmallObject(attempts=0)
+
+
 def test_grasp_sizes_its_force_steps_with_a_margin() -> None:
     from vpec_skills.skills.grasp import STIFFNESS_MARGIN, GraspParams
 

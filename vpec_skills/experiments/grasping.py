@@ -160,6 +160,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "skill_status": str(r.status), "skill_reason": str(r.reason),
             "message": r.message.splitlines()[0] if r.message else "",
             "phase_reached": r.metrics.get("phase_reached"), "gt_held": held, "gt_object_z": z,
+            "attempts": r.metrics.get("attempts"),
             "servo_error_px": finite(r.metrics.get("servo_error_px")),
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),
@@ -183,11 +184,13 @@ def summarise(records: list[dict[str, Any]], objects: tuple[str, ...], trials_ea
                                                                    for r in mine),
                      "trials": len(mine), "paper": TABLE_II[kind][1], "failures": reasons}
     total = sum(v["successes"] for v in per.values())
+    first = sum(bool(r.get("success")) and r.get("attempts", 1) == 1
+                for r in records if r.get("object") in per)
     n = sum(v["trials"] for v in per.values())
     full = len(objects) == len(TABLE_II) and all(v["trials"] >= max(trials_each, 10)
                                                  for v in per.values())
     detectors = sorted({str(r.get("detector")) for r in records if r.get("detector")})
-    return {"per_object": per, "successes": total, "trials": n,
+    return {"per_object": per, "successes": total, "first_close_successes": first, "trials": n,
             "rate": total / n if n else None, "goal": GOAL_SUCCESSES if full else None,
             "meets_goal": (total >= GOAL_SUCCESSES) if full else None,
             "paper_successes": PAPER_SUCCESSES, "detectors": detectors}

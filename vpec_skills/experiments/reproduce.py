@@ -333,7 +333,9 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     for est, r in doc.get("grasping", {}).items():
         s = r["summary"]
         rows.append({"experiment": "grasping", "estimator": est,
-                     "value": f"{s['successes']}/{s['trials']}",
+                     "value": (f"{s['successes']}/{s['trials']} ("
+                               f"{s.get('first_close_successes', s['successes'])} on the "
+                               "first close)"),
                      "goal": ">= 105/110 (paper 102/110)" if s["goal"] else "(reduced run)",
                      "meets": s["meets_goal"]})
     return rows
@@ -499,6 +501,9 @@ def _md_grasping(g: dict[str, Any], png: str | None) -> list[str]:
                  + " | ".join(cells) + f" | {'; '.join(reasons) or '-'} |")
     tot = [f"{g[e]['summary']['successes']}/{g[e]['summary']['trials']}" for e in ests]
     L.append("| **total** | | 102/110 | " + " | ".join(tot) + " | |")
+    first = [f"{g[e]['summary'].get('first_close_successes', g[e]['summary']['successes'])}"
+             f"/{g[e]['summary']['trials']}" for e in ests]
+    L.append("| of them on the first close | | | " + " | ".join(first) + " | |")
     dets = sorted({d for e in ests for d in g[e]["summary"].get("detectors", [])})
     if dets:
         L.append(f"\nDetector: {', '.join(dets)}.")

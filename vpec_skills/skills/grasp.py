@@ -2,7 +2,8 @@
 
 Find the object's centroid with the detector; make contact; servo the mean of the two fingertip
 pressure peaks to the centroid while holding force; within ``radius`` close the gripper, still
-holding force; lift; verify the object stays held for ``hold_time``.
+holding force; lift; verify the object stays held for ``hold_time``. A close that leaves the
+object on the table reopens the gripper and tries again from detection (``attempts``).
 """
 
 from __future__ import annotations
@@ -78,6 +79,13 @@ class GraspParams:
             once). Fingertips that stand still while the closing waits on the force have not
             closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
+        attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
+            table (the lift shows it still there) opens the gripper, finds the object again
+            wherever it now lies, presses and servos to it (the Jacobian already known) and
+            closes again. Fingertips sliding on a table stick and jump; on the simulated
+            tendon gripper a jump that lands at a thin object's edge hops over it, and which
+            close jumps where follows millimetres of the servo's end point.
+        reopen_timeout: frame time allowed to reopen the gripper before a retry (s).
         probe: probing parameters.
         force_params: lift regulation; by default its steps are sized for
             :data:`STIFFNESS_MARGIN` times the stiffness measured at first contact.
@@ -107,6 +115,8 @@ class GraspParams:
     close_timeout: float = 6.0
     close_speed: float | None = 0.03
     redetect: bool = True
+    attempts: int = 2
+    reopen_timeout: float = 3.0
     probe: ProbeParams = field(default_factory=ProbeParams)
     force_params: ForceParams = field(
         default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
@@ -120,6 +130,8 @@ class GraspParams:
             raise InvalidInputError("force + force_tolerance must stay below max_force")
         if self.close_speed is not None and not self.close_speed > 0:
             raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
+        if self.attempts < 1:
+            raise InvalidInputError(f"attempts must be at least 1, got {self.attempts}")
         if self.hold_slip is not None and not self.hold_slip > 0:
             raise InvalidInputError(f"hold_slip must be positive, got {self.hold_slip}")
 
@@ -133,6 +145,7 @@ class GraspPhase(enum.StrEnum):
     SERVO = "servo"
     CLOSE = "close"
     LIFT = "lift"
+    REOPEN = "reopen"
     HOLD = "hold"
 
 
@@ -196,6 +209,8 @@ class GraspSmallObject(Skill[GraspParams]):
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
         self._last_obs: Observation | None = None
+        self._attempt = 1
+        self._open_to: float | None = p.open_aperture
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
 
@@ -215,12 +230,15 @@ class GraspSmallObject(Skill[GraspParams]):
             GraspPhase.SERVO: self._servo,
             GraspPhase.CLOSE: self._close,
             GraspPhase.LIFT: self._lift,
+            GraspPhase.REOPEN: self._reopen,
             GraspPhase.HOLD: self._hold,
         }
 
     def _step(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._last_obs = obs
+        if self._open_to is None:
+            self._open_to = obs.robot.positions.get("gripper")
         if self.ctx is not None and self.centroid is not None:
             self.ctx.annotate(
                 target_u=float(self.centroid[0]), target_v=float(self.centroid[1]),
@@ -380,16 +398,42 @@ class GraspSmallObject(Skill[GraspParams]):
         return False
 
     def _lift(self, obs: Observation) -> Outcome | None:
+        p = self.params
         assert self._lift_goal is not None
         lift = obs.robot.positions.get("lift", 0.0)
         if abs(lift - self._lift_goal) < 2e-3 or (
             not obs.robot.moving and self.phase_time > 0.5
         ):
             if not self._held(obs):
-                return fail(Reason.NOT_GRASPED, "after lifting, the object still lies where it "
-                            "was (or the gripper closed on nothing)")
+                miss = ("after lifting, the object still lies where it was (or the gripper "
+                        "closed on nothing)")
+                if self._attempt < p.attempts:
+                    self._retry()
+                    return None
+                tried = f" on each of {p.attempts} closes" if p.attempts > 1 else ""
+                return fail(Reason.NOT_GRASPED, miss + tried)
             self._hold_aperture = obs.robot.positions.get("gripper")
             self.enter(GraspPhase.HOLD)
+        return None
+
+    def _retry(self) -> None:
+        """Open the gripper for another close (:attr:`GraspParams.attempts`)."""
+        self._attempt += 1
+        if self._open_to is not None:
+            self.command("gripper", self._open_to)
+        self.enter(GraspPhase.REOPEN)
+
+    def _reopen(self, obs: Observation) -> Outcome | None:
+        ap = obs.robot.positions.get("gripper")
+        opened = ap is not None and self._open_to is not None and abs(ap - self._open_to) < 2e-3
+        if (opened and not obs.robot.moving) or self.phase_time > self.params.reopen_timeout:
+            self._detections.clear()
+            self._detect_tries = 0
+            self._within = 0
+            self._q_ref = self._prev_q = self._prev_m = None
+            self._apertures.clear()
+            self._watch = ContactWatch(self.params.contact_lost_time)
+            self.enter(GraspPhase.DETECT)
         return None
 
     def _hold(self, obs: Observation) -> Outcome | None:
@@ -416,6 +460,7 @@ class GraspSmallObject(Skill[GraspParams]):
             "closed_aperture_m": self._closed_aperture,
             "hold_aperture_m": self._hold_aperture,
             "phase_reached": self.phase,
+            "attempts": self._attempt,
         }
         if self.centroid is not None:
             m["centroid_u"], m["centroid_v"] = float(self.centroid[0]), float(self.centroid[1])
