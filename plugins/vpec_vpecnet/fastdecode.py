@@ -12,6 +12,8 @@ rounding.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -40,22 +42,11 @@ def first_argmax(planes: F32, top: F32) -> npt.NDArray[np.intp]:
     return idx
 
 
-def decode_frame(
-    logits: F32, values: npt.ArrayLike, rule: Decode = None, magnitude: str = CLASS,
-    gate: Decode = None,
-) -> F32:
-    """Per-pixel pressure (H, W), in the units of ``values``, from one frame's logits (9, H, W).
-
-    Args:
-        logits: the network's output for one frame.
-        values: the gripper's class pressures, indexed by class (entry 0 is no contact).
-        rule: None (VPEC's argmax) or the contact probability a pressed pixel reaches.
-        magnitude: ``class`` or ``geometric``.
-        gate: the frame gate's probability, or None for none.
-    """
-    if magnitude not in MAGNITUDES:
-        raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
-    v = np.asarray(values, dtype=np.float32)
+def _decode_pixels(
+    logits: F32, v: F32, rule: Decode, magnitude: str, gate: Decode
+) -> tuple[F32, F32 | None]:
+    """Pressure and contact probability (None when no rule needs it) of the pixels ``logits``
+    (9, ...) holds, by :mod:`vpec_vpecnet.decode`'s rules."""
     top_pressed = logits[1:].max(axis=0)
     top = np.maximum(logits[0], top_pressed)
     need_prob = rule is not None or gate is not None or magnitude == GEOMETRIC
@@ -76,11 +67,64 @@ def decode_frame(
         with np.errstate(divide="ignore", invalid="ignore"):
             geometric = np.exp(weighted / rest)
         pressure = np.where(classes > 0, geometric, np.float32(0.0)).astype(np.float32)
+    return pressure, contact
+
+
+def _candidate_floor(rule: Decode, gate: Decode) -> float:
+    """A lead of the best pressure logit over no-contact's below which no rule presses a pixel
+    or lets it pass the gate (-inf where every pixel has to be decoded).
+
+    Argmax presses only a lead above 0. A contact probability ``p`` needs the eight pressure
+    classes to outweigh no contact ``p / (1 - p)`` times, and together they weigh at most eight
+    times the best: a lead of ``logit(p) - log 8``. Half a unit of margin covers rounding.
+    """
+    floors = [] if rule is not None else [0.0]
+    for p in (rule, gate):
+        if p is None:
+            continue
+        if not 0.0 < p < 1.0:
+            return -math.inf
+        floors.append(math.log(p / (1.0 - p)) - math.log(8.0))
+    return min(floors) - 0.5
+
+
+def decode_frame(
+    logits: F32, values: npt.ArrayLike, rule: Decode = None, magnitude: str = CLASS,
+    gate: Decode = None,
+) -> F32:
+    """Per-pixel pressure (H, W), in the units of ``values``, from one frame's logits (9, H, W).
+
+    Only the pixels whose best pressure logit leads no contact's by enough to be pressed are
+    decoded (:func:`_candidate_floor`): in a frame of a gripper a few per cent are, and the
+    others are exactly 0 by every rule.
+
+    Args:
+        logits: the network's output for one frame.
+        values: the gripper's class pressures, indexed by class (entry 0 is no contact).
+        rule: None (VPEC's argmax) or the contact probability a pressed pixel reaches.
+        magnitude: ``class`` or ``geometric``.
+        gate: the frame gate's probability, or None for none.
+    """
+    if magnitude not in MAGNITUDES:
+        raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
+    v = np.asarray(values, dtype=np.float32)
+    floor = _candidate_floor(rule, gate)
+    out = np.zeros(logits.shape[1:], np.float32)
+    if math.isinf(floor):
+        pressure, contact = _decode_pixels(logits, v, rule, magnitude, gate)
+        out[...] = pressure
+    else:
+        lead = logits[1:].max(axis=0) - logits[0]
+        rows, cols = np.nonzero(lead >= np.float32(floor))
+        if not len(rows):
+            return out
+        pressure, contact = _decode_pixels(logits[:, rows, cols], v, rule, magnitude, gate)
+        out[rows, cols] = pressure
     if gate is not None:
         assert contact is not None
         if float(contact.max()) < gate:
-            return np.zeros_like(pressure)
-    return pressure
+            return np.zeros_like(out)
+    return out
 
 
 def decode_batch(

@@ -66,3 +66,32 @@ def test_refuses_an_unknown_magnitude() -> None:
 def test_first_argmax_breaks_ties_as_numpy_does() -> None:
     planes = np.random.default_rng(3).integers(0, 3, (9, 16, 16)).astype(np.float32)
     assert np.array_equal(first_argmax(planes, planes.max(axis=0)), planes.argmax(axis=0))
+
+
+@pytest.mark.parametrize(("rule", "magnitude", "gate"), RULES)
+def test_pixels_at_the_candidate_bound_decode_as_torch_does(
+    rule: float | None, magnitude: str, gate: float | None
+) -> None:
+    """Eight nearly equal pressure logits weigh nearly the most a lead can: pixels around the
+    bound that decides which pixels are decoded must come out as the dense decode has them."""
+    rng = np.random.default_rng(7)
+    bounds = [np.log(p / (1 - p)) - np.log(8.0) for p in (rule, gate) if p is not None]
+    leads = np.concatenate([b + np.linspace(-0.6, 0.6, 49) for b in [0.0, *bounds]])
+    logits = np.zeros((9, 1, len(leads)), np.float32)
+    logits[1:, 0] = leads.astype(np.float32)
+    logits[1:, 0] -= (0.01 * rng.permutation(8)).astype(np.float32)[:, None]
+    logits[:, 0, :3] = rng.standard_normal((9, 3)).astype(np.float32) * 8
+    values = class_values("tendon")
+    ref = decode_pressure(torch.from_numpy(logits[None]),
+                          torch.as_tensor(values, dtype=torch.float32),
+                          rule, magnitude, gate).numpy()[0]
+    got = decode_frame(logits, values, rule, magnitude, gate)
+    assert np.array_equal(got > 0, ref > 0)
+    np.testing.assert_allclose(got, ref, rtol=1e-5, atol=1e-6)
+
+
+def test_a_frame_with_nothing_near_contact_decodes_to_zeros_without_work() -> None:
+    logits = np.full((9, 64, 80), -5.0, np.float32)
+    logits[0] = 10.0
+    for rule, magnitude, gate in RULES:
+        assert not decode_frame(logits, class_values("pneumatic"), rule, magnitude, gate).any()
