@@ -268,3 +268,10 @@ def test_grasp_sizes_its_force_steps_with_a_margin() -> None:
 
     assert STIFFNESS_MARGIN > 1.0
     assert GraspParams().force_params.stiffness_margin == STIFFNESS_MARGIN
+
+
+def test_a_hold_longer_than_the_budget_does_not_time_out() -> None:
+    _w, _d, ctx = make_context(FakeWorld())
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=20.0, timeout=15.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert r.duration > 20.0

@@ -89,7 +89,8 @@ class GraspParams:
         probe: probing parameters.
         force_params: lift regulation; by default its steps are sized for
             :data:`STIFFNESS_MARGIN` times the stiffness measured at first contact.
-        timeout: frame-time budget (s).
+        timeout: frame-time budget (s) for everything before the hold; the default safety's
+            budget adds ``hold_time``, so a planner's long hold does not end ``TIMEOUT``.
     """
 
     force: float = 3.0
@@ -174,7 +175,8 @@ class GraspSmallObject(Skill[GraspParams]):
             kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
         if safety is None:
-            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
+            self.safety = Safety(max_force=self.params.max_force,
+                                 timeout=self.params.timeout + self.params.hold_time)
         self.detector = detector
 
     def _begin(self) -> None:
