@@ -75,6 +75,7 @@ def test_estimator_bench_times_each_bundled_model(capsys: pytest.CaptureFixture[
         assert est[key]["fps"] > 0 and len(est[key]["input_size"]) == 2
         assert est[key]["weights"] == f"bundled {key.split('/')[1]} model"
         assert est[key]["decoding"], "which decoding (and augmentation) was timed"
+        assert est[key]["frame"].startswith(key.split("/")[1] + " pressing")
     assert main(["bench", "estimator", "--variants", "light", "-n", "1", "--threads", "1"]) == 0
     assert "estimator light 240x192" in capsys.readouterr().out
 
@@ -134,3 +135,16 @@ def test_rig_bench_runs_make_contact_on_the_fake_rig(capsys: pytest.CaptureFixtu
     assert main(["bench", "rig", "-n", "2", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)["rig"]
     assert r["n"] == 2 and r["frames_per_run"] > 10 and "meets_target" in r
+
+
+@pytest.mark.parametrize("gripper", ["tendon", "pneumatic"])
+def test_the_bench_frame_shows_the_bundled_model_pressing(gripper: str) -> None:
+    """On random pixels the bundled models press nothing, and the decoding would cost nothing."""
+    from vpec_skills.registry import load_estimator
+
+    frame, what = bench.bench_frame(gripper, 480, 384)
+    assert "pressing" in what and frame.image.shape == (384, 480, 3)
+    with load_estimator("vpecnet", model=gripper) as est:
+        p = est.estimate(frame)
+    assert p.force > 1.0 and 0 < (p.pressure > 0).mean() < 0.05
+    assert bench.bench_frame(gripper, 320, 240)[1] == "random pixels"

@@ -8,18 +8,20 @@ measurement, not by timed assertions in tests.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import platform
 import time
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from vpec_skills.errors import BackendUnavailableError, CheckpointError, InvalidInputError
 from vpec_skills.registry import load_camera, load_driver, load_estimator
-from vpec_skills.types import GRIPPERS
+from vpec_skills.types import GRIPPERS, Frame
 
 
 def machine() -> dict[str, Any]:
@@ -140,12 +142,6 @@ def bench_estimator(
 
     if threads:
         torch.set_num_threads(threads)
-    from vpec_skills.types import Frame
-
-    rng = np.random.default_rng(0)
-    img = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
-    H = np.array([[2000.0, 0, width / 2 - 200], [0, 2000.0, height / 2 - 120], [0, 0, 1]])
-    frame = Frame(img, 0.0, "bench", homography=H)
     out: dict[str, Any] = {}
     if not models:
         raise InvalidInputError("bench_estimator needs at least one model")
@@ -162,7 +158,9 @@ def bench_estimator(
                         out[key] = {"error": str(exc), "backend": backend}
                         continue
                     stack.enter_context(est)
+                    frame, scene = bench_frame(getattr(est, "gripper", "tendon"), width, height)
                     out[key] = {
+                        "frame": scene,
                         "input_size": list(getattr(est, "input_size", ())),
                         "decoding": str(getattr(est, "decoding", "")),
                         "device": str(getattr(est, "device", device or "cpu")),
@@ -182,6 +180,34 @@ def bench_estimator(
             out[key].update(r)
     out["target_fps_light"] = 30.0
     return out
+
+
+BENCH_FRAMES = Path(__file__).parent / "data" / "bench"
+"""Frames of each simulated gripper pressing the sensor at about 3 N (``<gripper>.png`` and
+``.json`` with the homography): a network's output, and so the decoding's work, depends on
+what the frame shows, and on random pixels the bundled models press nothing."""
+
+
+def bench_frame(gripper: str, width: int, height: int) -> tuple[Frame, str]:
+    """The frame ``vpec bench estimator`` times, and what it shows: the gripper's bundled
+    pressing frame at its size (480 x 384), else random pixels."""
+    import cv2
+
+    meta = BENCH_FRAMES / f"{gripper}.json"
+    if meta.exists():
+        info = json.loads(meta.read_text())
+        if tuple(info["size"]) == (width, height):
+            img = cv2.imread(str(meta.with_suffix(".png")), cv2.IMREAD_COLOR)
+            if img is None:
+                raise InvalidInputError(
+                    f"cannot read the bench frame {meta.with_suffix('.png')}")
+            return (Frame(np.ascontiguousarray(img[..., ::-1]), 0.0, "bench",
+                          homography=np.asarray(info["homography"], dtype=np.float64)),
+                    f"{gripper} pressing at {info['true_force_n']:.1f} N (sim)")
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
+    H = np.array([[2000.0, 0, width / 2 - 200], [0, 2000.0, height / 2 - 120], [0, 0, 1]])
+    return Frame(img, 0.0, "bench", homography=H), "random pixels"
 
 
 def _bench_estimator(
