@@ -31,7 +31,16 @@ from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.onnx_export import cached_export, export_bytes, read_onnx
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
 from vpec_vpecnet.runtime import AUTO as AUTO_BACKEND
-from vpec_vpecnet.runtime import TORCH, Network, TorchNetwork, choose_backend, onnx_network
+from vpec_vpecnet.runtime import (
+    ONNX_BACKENDS,
+    TORCH,
+    Network,
+    TorchNetwork,
+    choose_backend,
+    fastest,
+    installed_backends,
+    onnx_network,
+)
 
 UNTRAINED = "untrained"
 """Model name for an untrained network of the chosen variant: for timing only, its output
@@ -207,6 +216,7 @@ class VpecNetEstimator(PressureEstimator):
         self.gripper = check_gripper(gripper)
         self.batch_size = max(1, int(batch_size))
         self.backend = choose_backend(backend, self.device)
+        self._timed = backend == AUTO_BACKEND and self.backend in ONNX_BACKENDS
         if net is None and self.backend == TORCH:
             raise InvalidInputError(
                 f"{path.name} is an ONNX model: run it with backend='onnxruntime' or "
@@ -234,7 +244,13 @@ class VpecNetEstimator(PressureEstimator):
             assert net is not None
             onnx = cached_export(net, self.path) if self.path.is_file() else export_bytes(net)
         n = int(threads) if threads is not None else torch.get_num_threads()
-        return onnx_network(self.backend, onnx, n, self.flip_average)
+        have = [b for b in ONNX_BACKENDS if b in installed_backends()] if self._timed else []
+        if len(have) < 2:
+            return onnx_network(self.backend, onnx, n, self.flip_average)
+        nets = {b: onnx_network(b, onnx, n, self.flip_average) for b in have}
+        w, h = self.input_size
+        self.backend = fastest(nets, np.zeros((1, 3, h, w), np.float32))
+        return nets[self.backend]
 
     def save_force_calibration(
         self, calibration: ForceCalibration, out: str | os.PathLike[str]

@@ -2,8 +2,9 @@
 
 Each backend takes normalised crops (N, 3, H, W) float32 and returns the 9-class logits
 (N, 9, H, W) float32 as NumPy, so decoding is the same code whichever ran. ``auto`` picks the
-fastest one installed (:data:`FASTEST_FIRST`, measured in docs/performance.md) on a CPU, and
-torch on a GPU. ONNX Runtime and OpenVINO run the graph :mod:`vpec_vpecnet.onnx_export` writes,
+fastest one installed on a CPU (:data:`FASTEST_FIRST`; where both ONNX runtimes are installed,
+the estimator times them on the model and keeps the faster, :func:`fastest`), and torch on a
+GPU. ONNX Runtime and OpenVINO run the graph :mod:`vpec_vpecnet.onnx_export` writes,
 in float32 (OpenVINO would otherwise use bf16 on CPUs that have it, and lose the parity); the
 test-time flip is done here, the same way :class:`~vpec_vpecnet.model.FPN` does it in torch.
 """
@@ -11,7 +12,8 @@ test-time flip is done here, the same way :class:`~vpec_vpecnet.model.FPN` does 
 from __future__ import annotations
 
 import importlib.util
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -26,14 +28,35 @@ TORCH, ONNXRUNTIME, OPENVINO = "torch", "onnxruntime", "openvino"
 BACKENDS = (TORCH, ONNXRUNTIME, OPENVINO)
 AUTO = "auto"
 FASTEST_FIRST = (ONNXRUNTIME, OPENVINO, TORCH)
-"""The order ``auto`` tries on a CPU: ONNX Runtime ran the light and full networks fastest on
-the 2-core development machine, then OpenVINO, then torch."""
+"""The order ``auto`` tries on a CPU. Either ONNX runtime ran the networks 1.3-2.5 x faster
+than torch on the 2-core development machine; which of the two was faster changed with the
+model and the run (docs/performance.md), so where both are installed they are timed."""
+ONNX_BACKENDS = (ONNXRUNTIME, OPENVINO)
 EXTRA = {ONNXRUNTIME: "onnx", OPENVINO: "openvino"}
 """The vpec-skills extra that installs each optional backend."""
 
 Logits = npt.NDArray[np.float32]
 Network = Callable[[Logits], Logits]
 """A backend's forward pass: crops (N, 3, H, W) -> logits (N, 9, H, W), float32."""
+
+
+def fastest(
+    networks: Mapping[str, Network], x: Logits, runs: int = 3,
+    clock: Callable[[], float] = time.perf_counter,
+) -> str:
+    """The name of the network that runs ``x`` fastest: one warm-up each, then the median of
+    ``runs`` runs, taken in turn so a change in the machine's load falls on all of them."""
+    if not networks:
+        raise InvalidInputError("fastest() needs at least one network")
+    for net in networks.values():
+        net(x)
+    times: dict[str, list[float]] = {name: [] for name in networks}
+    for _ in range(max(1, runs)):
+        for name, net in networks.items():
+            start = clock()
+            net(x)
+            times[name].append(clock() - start)
+    return min(times, key=lambda name: (float(np.median(times[name])), name))
 
 
 def installed_backends() -> tuple[str, ...]:

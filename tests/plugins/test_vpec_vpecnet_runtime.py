@@ -26,6 +26,7 @@ from vpec_vpecnet.runtime import (
     OPENVINO,
     TORCH,
     choose_backend,
+    fastest,
     installed_backends,
 )
 
@@ -128,5 +129,61 @@ def test_refuses_unknown_backends_and_onnx_on_a_gpu() -> None:
 
 def test_estimator_reports_its_backend(untrained: Path) -> None:
     est: Any = VpecNetEstimator(str(untrained))
-    assert est.backend == choose_backend(AUTO, torch.device("cpu"))
+    both = {ONNXRUNTIME, OPENVINO} <= set(installed_backends())
+    assert est.backend == choose_backend(AUTO, torch.device("cpu")) or (
+        both and est.backend in (ONNXRUNTIME, OPENVINO))
     assert est.network.backend == est.backend
+
+
+def test_fastest_keeps_the_network_with_the_lowest_median_time() -> None:
+    now = [0.0]
+    cost = {"a": [0.010, 0.010, 0.050, 0.010], "b": [0.020, 0.012, 0.012, 0.012]}
+    calls = {"a": 0, "b": 0}
+
+    def net(name: str) -> Any:
+        def run(x: np.ndarray) -> np.ndarray:
+            now[0] += cost[name][calls[name]]
+            calls[name] += 1
+            return x
+        return run
+
+    x = np.zeros((1, 3, 4, 4), np.float32)
+    assert fastest({"a": net("a"), "b": net("b")}, x, runs=3, clock=lambda: now[0]) == "a"
+    assert calls == {"a": 4, "b": 4}, "one warm-up, then three timed runs each"
+    with pytest.raises(InvalidInputError):
+        fastest({}, x)
+
+
+def test_auto_times_both_onnx_runtimes_where_both_are_installed(
+    monkeypatch: pytest.MonkeyPatch, untrained: Path
+) -> None:
+    built: list[str] = []
+    timed: list[set[str]] = []
+
+    class Fake:
+        def __init__(self, backend: str) -> None:
+            self.backend = backend
+
+        def __call__(self, x: np.ndarray) -> np.ndarray:
+            return np.zeros((x.shape[0], 9, *x.shape[2:]), np.float32)
+
+    def make(backend: str, model: bytes, threads: int, flip: bool) -> Fake:
+        built.append(backend)
+        return Fake(backend)
+
+    def pick(nets: Any, x: np.ndarray) -> str:
+        timed.append(set(nets))
+        assert x.shape == (1, 3, 192, 240)
+        return OPENVINO
+
+    both = lambda: (TORCH, ONNXRUNTIME, OPENVINO)  # noqa: E731
+    monkeypatch.setattr("vpec_vpecnet.runtime.installed_backends", both)
+    monkeypatch.setattr("vpec_vpecnet.estimator.installed_backends", both)
+    monkeypatch.setattr("vpec_vpecnet.estimator.onnx_network", make)
+    monkeypatch.setattr("vpec_vpecnet.estimator.fastest", pick)
+    est: Any = VpecNetEstimator(str(untrained))
+    assert timed == [{ONNXRUNTIME, OPENVINO}] and est.backend == OPENVINO
+    assert est.network.backend == OPENVINO
+    built.clear()
+    named: Any = VpecNetEstimator(str(untrained), backend=ONNXRUNTIME)
+    assert built == [ONNXRUNTIME] and named.backend == ONNXRUNTIME, "a named backend is not timed"
