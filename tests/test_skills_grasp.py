@@ -248,6 +248,7 @@ def test_a_missed_close_reopens_finds_the_object_again_and_grasps_it() -> None:
     phases = [row.get("phase") for row in r.trace]
     reopen = phases.index("reopen")
     assert phases[reopen:].count("close") > 0 and "probe" not in phases[reopen:]
+    assert "detect" not in phases[reopen:], "found again before opening, from the lifted view"
 
 
 def test_a_single_attempt_ends_not_grasped_when_the_close_misses() -> None:

@@ -80,9 +80,9 @@ class GraspParams:
             closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
         attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
-            table (the lift shows it still there) opens the gripper, finds the object again
-            wherever it now lies, presses and servos to it (the Jacobian already known) and
-            closes again. Fingertips sliding on a table stick and jump; on the simulated
+            table (the lift shows it still there) finds it again while the gripper is still up
+            and closed (where the open fingertips cannot hide it), opens the gripper, presses
+            and servos to it (the Jacobian already known) and closes again. Fingertips sliding on a table stick and jump; on the simulated
             tendon gripper a jump that lands at a thin object's edge hops over it, and which
             close jumps where follows millimetres of the servo's end point.
         reopen_timeout: frame time allowed to reopen the gripper before a retry (s).
@@ -212,6 +212,8 @@ class GraspSmallObject(Skill[GraspParams]):
         self._ap_cmd: float | None = None
         self._last_obs: Observation | None = None
         self._attempt = 1
+        self._opening = False
+        self._opened_at = 0.0
         self._open_to: float | None = p.open_aperture
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
@@ -255,17 +257,8 @@ class GraspSmallObject(Skill[GraspParams]):
         d = self._pick(self._det.detect(obs.frame))
         if d is not None:
             self._detections.append(d)
-        if len(self._detections) >= 3:
-            c = np.median(np.array([x.centroid for x in self._detections]), axis=0)
-            self.centroid = np.asarray(c, dtype=np.float64)
-            self.detection = self._detections[-1]
-            self.enter(GraspPhase.CONTACT)
-            self._touch = self.start_child(
-                MakeContact(
-                    target_force=p.force, tolerance=p.force_tolerance, max_force=p.max_force,
-                    settle_time=0.3, force=p.force_params, timeout=min(30.0, p.timeout),
-                )
-            )
+        if self._located():
+            self._start_contact()
             return None
         if self._detect_tries >= p.detect_frames:
             what = f"{p.label!r}" if p.label else "an object"
@@ -273,6 +266,25 @@ class GraspSmallObject(Skill[GraspParams]):
                         f"{len(self._detections)} of {self._detect_tries} frames (3 needed); "
                         f"it looked for {self._det.describe()}")
         return None
+
+    def _located(self) -> bool:
+        """Take the median of three detections as the target, once there are three."""
+        if len(self._detections) < 3:
+            return False
+        c = np.median(np.array([x.centroid for x in self._detections]), axis=0)
+        self.centroid = np.asarray(c, dtype=np.float64)
+        self.detection = self._detections[-1]
+        return True
+
+    def _start_contact(self) -> None:
+        p = self.params
+        self.enter(GraspPhase.CONTACT)
+        self._touch = self.start_child(
+            MakeContact(
+                target_force=p.force, tolerance=p.force_tolerance, max_force=p.max_force,
+                settle_time=0.3, force=p.force_params, timeout=min(30.0, p.timeout),
+            )
+        )
 
     def _contact(self, obs: Observation) -> Outcome | None:
         p = self.params
@@ -386,18 +398,18 @@ class GraspSmallObject(Skill[GraspParams]):
         ap = obs.robot.positions.get("gripper", 0.0)
         if p.min_held_aperture is not None and ap <= p.min_held_aperture:
             return False
-        return not (p.verify_visually and self._on_table(obs))
+        return not (p.verify_visually and self._on_table(obs) is not None)
 
-    def _on_table(self, obs: Observation) -> bool:
+    def _on_table(self, obs: Observation) -> Detection | None:
         if self._det is None or self.centroid is None:
-            return False
+            return None
         for d in self._det.detect(obs.frame):
             if self.params.label is not None and d.label != self.params.label:
                 continue
             dist = float(np.hypot(*(np.asarray(d.centroid) - self.centroid)))
             if self.params.drop_zone_px is None or dist <= self.params.drop_zone_px:
-                return True
-        return False
+                return d
+        return None
 
     def _lift(self, obs: Observation) -> Outcome | None:
         p = self.params
@@ -410,7 +422,7 @@ class GraspSmallObject(Skill[GraspParams]):
                 miss = ("after lifting, the object still lies where it was (or the gripper "
                         "closed on nothing)")
                 if self._attempt < p.attempts:
-                    self._retry()
+                    self._retry(obs)
                     return None
                 tried = f" on each of {p.attempts} closes" if p.attempts > 1 else ""
                 return fail(Reason.NOT_GRASPED, miss + tried)
@@ -418,24 +430,46 @@ class GraspSmallObject(Skill[GraspParams]):
             self.enter(GraspPhase.HOLD)
         return None
 
-    def _retry(self) -> None:
-        """Open the gripper for another close (:attr:`GraspParams.attempts`)."""
+    def _retry(self, obs: Observation) -> None:
+        """Prepare another close (:attr:`GraspParams.attempts`): look for the object while the
+        gripper is still up and closed (the view in which the lift just saw it; opened, the
+        fingertips can hide it), then open."""
         self._attempt += 1
-        if self._open_to is not None:
-            self.command("gripper", self._open_to)
+        self._within = 0
+        self._q_ref = self._prev_q = self._prev_m = None
+        self._apertures.clear()
+        self._watch = ContactWatch(self.params.contact_lost_time)
+        seen = self._on_table(obs)
+        self._detections = [seen] if seen is not None else []
+        self._detect_tries = 1
+        self._opening = False
         self.enter(GraspPhase.REOPEN)
 
     def _reopen(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        if not self._opening:
+            if not self._located():
+                d = self._pick(self._det.detect(obs.frame)) if self._det is not None else None
+                if d is not None:
+                    self._detections.append(d)
+                self._detect_tries += 1
+                if not self._located() and self._detect_tries < p.detect_frames:
+                    return None
+            if self._open_to is not None:
+                self.command("gripper", self._open_to)
+            self._opening = True
+            self._opened_at = self.phase_time
+            return None
         ap = obs.robot.positions.get("gripper")
         opened = ap is not None and self._open_to is not None and abs(ap - self._open_to) < 2e-3
-        if (opened and not obs.robot.moving) or self.phase_time > self.params.reopen_timeout:
-            self._detections.clear()
-            self._detect_tries = 0
-            self._within = 0
-            self._q_ref = self._prev_q = self._prev_m = None
-            self._apertures.clear()
-            self._watch = ContactWatch(self.params.contact_lost_time)
-            self.enter(GraspPhase.DETECT)
+        waited = self.phase_time - self._opened_at
+        if (opened and not obs.robot.moving) or waited > p.reopen_timeout:
+            if len(self._detections) >= 3:
+                self._start_contact()
+            else:
+                self._detections.clear()
+                self._detect_tries = 0
+                self.enter(GraspPhase.DETECT)
         return None
 
     def _hold(self, obs: Observation) -> Outcome | None:
