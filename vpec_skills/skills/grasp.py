@@ -82,9 +82,10 @@ class GraspParams:
         attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
             table (the lift shows it still there) finds it again while the gripper is still up
             and closed (where the open fingertips cannot hide it), opens the gripper, presses
-            and servos to it (the Jacobian already known) and closes again. Fingertips sliding on a table stick and jump; on the simulated
-            tendon gripper a jump that lands at a thin object's edge hops over it, and which
-            close jumps where follows millimetres of the servo's end point.
+            and servos to it (the Jacobian already known) and closes again. Fingertips
+            sliding on a table stick and jump; on the simulated tendon gripper a jump that
+            lands at a thin object's edge hops over it, and which close jumps where follows
+            millimetres of the servo's end point.
         reopen_timeout: frame time allowed to reopen the gripper before a retry (s).
         probe: probing parameters.
         force_params: lift regulation; by default its steps are sized for
