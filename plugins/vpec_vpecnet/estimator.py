@@ -216,7 +216,6 @@ class VpecNetEstimator(PressureEstimator):
         self.gripper = check_gripper(gripper)
         self.batch_size = max(1, int(batch_size))
         self.backend = choose_backend(backend, self.device)
-        self._timed = backend == AUTO_BACKEND and self.backend in ONNX_BACKENDS
         if net is None and self.backend == TORCH:
             raise InvalidInputError(
                 f"{path.name} is an ONNX model: run it with backend='onnxruntime' or "
@@ -230,13 +229,16 @@ class VpecNetEstimator(PressureEstimator):
         else:
             w, h = checkpoint["input_size"]
             self.variant, self.input_size = str(checkpoint["variant"]), (int(w), int(h))
-        self.network = self._network(net, onnx, threads)
+        self.network = self._network(net, onnx, threads, timed=backend == AUTO_BACKEND)
         self._values = class_values(self.gripper).astype(np.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
         self.force_calibration = resolve_calibration(force_calibration, checkpoint, path)
 
-    def _network(self, net: FPN | None, onnx: bytes | None, threads: int | None) -> Network:
-        """The forward pass on :attr:`backend`; a checkpoint is exported to ONNX if need be."""
+    def _network(
+        self, net: FPN | None, onnx: bytes | None, threads: int | None, timed: bool
+    ) -> Network:
+        """The forward pass on :attr:`backend`; a checkpoint is exported to ONNX if need be.
+        ``timed`` (``auto``): with both ONNX runtimes installed, keep the faster on this model."""
         if self.backend == TORCH:
             assert self.net is not None
             return TorchNetwork(self.net, self.device)
@@ -244,7 +246,7 @@ class VpecNetEstimator(PressureEstimator):
             assert net is not None
             onnx = cached_export(net, self.path) if self.path.is_file() else export_bytes(net)
         n = int(threads) if threads is not None else torch.get_num_threads()
-        have = [b for b in ONNX_BACKENDS if b in installed_backends()] if self._timed else []
+        have = [b for b in ONNX_BACKENDS if b in installed_backends()] if timed else []
         if len(have) < 2:
             return onnx_network(self.backend, onnx, n, self.flip_average)
         nets = {b: onnx_network(b, onnx, n, self.flip_average) for b in have}

@@ -109,11 +109,10 @@ def decode_frame(
         raise InvalidInputError(f"magnitude must be one of {MAGNITUDES}, got {magnitude!r}")
     v = np.asarray(values, dtype=np.float32)
     floor = _candidate_floor(rule, gate)
-    out = np.zeros(logits.shape[1:], np.float32)
     if math.isinf(floor):
-        pressure, contact = _decode_pixels(logits, v, rule, magnitude, gate)
-        out[...] = pressure
+        out, contact = _decode_pixels(logits, v, rule, magnitude, gate)
     else:
+        out = np.zeros(logits.shape[1:], np.float32)
         lead = logits[1:].max(axis=0) - logits[0]
         rows, cols = np.nonzero(lead >= np.float32(floor))
         if not len(rows):

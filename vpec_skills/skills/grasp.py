@@ -3,7 +3,7 @@
 Find the object's centroid with the detector; make contact; servo the mean of the two fingertip
 pressure peaks to the centroid while holding force; within ``radius`` close the gripper, still
 holding force; lift; verify the object stays held for ``hold_time``. A close that leaves the
-object on the table reopens the gripper and tries again from detection (``attempts``).
+object on the table finds it again, reopens the gripper and closes once more (``attempts``).
 """
 
 from __future__ import annotations
@@ -395,11 +395,14 @@ class GraspSmallObject(Skill[GraspParams]):
 
     def _held(self, obs: Observation) -> bool:
         """False when the aperture collapsed (if calibrated) or the object lies where it was."""
+        return not self._collapsed(obs) and not (
+            self.params.verify_visually and self._on_table(obs) is not None)
+
+    def _collapsed(self, obs: Observation) -> bool:
+        """True when a calibrated ``min_held_aperture`` says nothing is between the tips."""
         p = self.params
         ap = obs.robot.positions.get("gripper", 0.0)
-        if p.min_held_aperture is not None and ap <= p.min_held_aperture:
-            return False
-        return not (p.verify_visually and self._on_table(obs) is not None)
+        return p.min_held_aperture is not None and ap <= p.min_held_aperture
 
     def _on_table(self, obs: Observation) -> Detection | None:
         if self._det is None or self.centroid is None:
@@ -419,11 +422,12 @@ class GraspSmallObject(Skill[GraspParams]):
         if abs(lift - self._lift_goal) < 2e-3 or (
             not obs.robot.moving and self.phase_time > 0.5
         ):
-            if not self._held(obs):
+            seen = self._on_table(obs) if p.verify_visually else None
+            if self._collapsed(obs) or seen is not None:
                 miss = ("after lifting, the object still lies where it was (or the gripper "
                         "closed on nothing)")
                 if self._attempt < p.attempts:
-                    self._retry(obs)
+                    self._retry(seen)
                     return None
                 tried = f" on each of {p.attempts} closes" if p.attempts > 1 else ""
                 return fail(Reason.NOT_GRASPED, miss + tried)
@@ -431,16 +435,15 @@ class GraspSmallObject(Skill[GraspParams]):
             self.enter(GraspPhase.HOLD)
         return None
 
-    def _retry(self, obs: Observation) -> None:
+    def _retry(self, seen: Detection | None) -> None:
         """Prepare another close (:attr:`GraspParams.attempts`): look for the object while the
         gripper is still up and closed (the view in which the lift just saw it; opened, the
-        fingertips can hide it), then open."""
+        fingertips can hide it), then open; ``seen`` is the lift check's sighting."""
         self._attempt += 1
         self._within = 0
         self._q_ref = self._prev_q = self._prev_m = None
         self._apertures.clear()
         self._watch = ContactWatch(self.params.contact_lost_time)
-        seen = self._on_table(obs)
         self._detections = [seen] if seen is not None else []
         self._detect_tries = 1
         self._opening = False
@@ -449,13 +452,13 @@ class GraspSmallObject(Skill[GraspParams]):
     def _reopen(self, obs: Observation) -> Outcome | None:
         p = self.params
         if not self._opening:
-            if not self._located():
+            if len(self._detections) < 3:
                 d = self._pick(self._det.detect(obs.frame)) if self._det is not None else None
                 if d is not None:
                     self._detections.append(d)
                 self._detect_tries += 1
-                if not self._located() and self._detect_tries < p.detect_frames:
-                    return None
+            if not self._located() and self._detect_tries < p.detect_frames:
+                return None
             if self._open_to is not None:
                 self.command("gripper", self._open_to)
             self._opening = True
