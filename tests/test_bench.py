@@ -80,6 +80,25 @@ def test_estimator_bench_times_each_bundled_model(capsys: pytest.CaptureFixture[
     assert "estimator light 240x192" in capsys.readouterr().out
 
 
+def test_estimator_bench_times_a_checkpoint_path_once_whatever_the_variants(
+    tmp_path: Path,
+) -> None:
+    """A file names its own variant: it is keyed ``file/<path>`` and timed once, not once per
+    variant asked for, and its entry says the model's arithmetic."""
+    import torch
+    from vpec_vpecnet.checkpoint import save_model
+    from vpec_vpecnet.model import build_light
+
+    torch.manual_seed(0)
+    path = str(save_model(tmp_path / "m.pt", build_light(), "tendon"))
+    est = bench.bench_estimator(("full", "light"), 1, threads=1, models=("tendon", path),
+                                backends=("torch",))
+    keys = {k for k in est if isinstance(est[k], dict)}
+    assert keys == {"full/tendon/torch", "light/tendon/torch", f"file/{path}/torch"}
+    assert est[f"file/{path}/torch"]["weights"] == path
+    assert est[f"file/{path}/torch"]["precision"] == "float32"
+
+
 def test_estimator_bench_refuses_a_checkpoint_that_does_not_load(tmp_path: Path) -> None:
     """A named checkpoint that fails to load is an error, not an untrained stand-in."""
     bad = tmp_path / "bad.pt"

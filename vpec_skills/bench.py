@@ -135,8 +135,9 @@ def bench_estimator(
     that is not installed is reported in its entry. All estimators are loaded first, then
     timed in turn (:func:`interleaved`): end to end, and each stage the estimator names
     (``stages``: crop, normalise, network, decode, warp back), so ``network`` is the network
-    alone on the same input. Results are keyed by variant, then ``/model`` when more than one
-    model is asked for, then ``/backend`` when backends are.
+    alone on the same input. Results are keyed by variant (``file`` for a checkpoint path,
+    which names its own variant and runs once), then ``/model`` when more than one model is
+    asked for, then ``/backend`` when backends are.
     """
     import torch
 
@@ -147,10 +148,13 @@ def bench_estimator(
         raise InvalidInputError("bench_estimator needs at least one model")
     calls: dict[str, Callable[[], object]] = {}
     with contextlib.ExitStack() as stack:
-        for variant in variants:
+        for i, variant in enumerate(variants):
             for model in models:
+                if model not in GRIPPERS and i:
+                    continue
                 for backend in backends or (None,):
-                    key = "/".join([variant, *([model] if len(models) > 1 else []),
+                    key = "/".join([variant if model in GRIPPERS else "file",
+                                    *([model] if len(models) > 1 else []),
                                     *([backend] if backend else [])])
                     try:
                         est, weights = _bench_estimator(variant, model, device, threads, backend)
@@ -165,6 +169,7 @@ def bench_estimator(
                         "decoding": str(getattr(est, "decoding", "")),
                         "device": str(getattr(est, "device", device or "cpu")),
                         "backend": str(getattr(est, "backend", "torch")),
+                        "precision": str(getattr(est, "precision", "float32")),
                         "weights": weights,
                     }
                     calls[key] = partial(est.estimate, frame)

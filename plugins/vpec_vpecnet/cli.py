@@ -290,7 +290,8 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
     from vpec_vpecnet.evaluate import eval_dataset, save_figures
 
     path = model_path(spec, args.variant)
-    model, ck = load_model(path)
+    exported = path.suffix.lower() == ".onnx"
+    model, ck = _model_to_evaluate(path, device) if exported else load_model(path)
     model.to(device)
     model.flip_average = resolve_tta(args.tta, ck)
     gripper = args.gripper or ck.get("gripper") or (spec if spec in GRIPPERS else None)
@@ -321,6 +322,18 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
         out[f"{key} (mean of {len(parts)})"] = _result_row(
             model, gripper, path, seqs, kw, False, mean)
     return out
+
+
+def _model_to_evaluate(path: Path, device: Any) -> tuple[Any, dict[str, Any]]:
+    """An exported ``.onnx`` model (float or int8) on its ONNX backend, and its entries."""
+    from vpec_vpecnet.onnx_export import read_onnx
+    from vpec_vpecnet.runtime import ExportedModel
+
+    if str(device) != "cpu":
+        raise InvalidInputError(f"{path.name} is an ONNX model and runs on the CPU; "
+                                "pass --device cpu")
+    data, meta = read_onnx(path)
+    return ExportedModel(data, meta), meta
 
 
 def _print_rows(args: argparse.Namespace, rows: dict[str, dict[str, Any]]) -> None:
@@ -539,6 +552,16 @@ class ExportCommand(Command):
         parser.add_argument("--force-calibration", default="auto", help="the force calibration "
                             "to carry: auto (the checkpoint's), none, or a calibration JSON")
         parser.add_argument("--out", required=True, help="the .onnx file to write")
+        parser.add_argument("--int8", action="store_true", help="quantise to int8 (ONNX "
+                            "Runtime's static quantisation) on frames of --calibration; judge "
+                            "the result with `vpec evaluate --model OUT` before using it")
+        parser.add_argument("--calibration", action="append", metavar="CAMPAIGN",
+                            help="with --int8: campaign folder (`vpec data synth`) whose train "
+                            "split gives the calibration frames (repeatable)")
+        parser.add_argument("--calibration-frames", type=int, default=64,
+                            help="with --int8: frames to calibrate on (default 64)")
+        parser.add_argument("--full-range", action="store_true", help="with --int8: 8-bit "
+                            "weights (default 7: CPUs without VNNI can saturate on 8)")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -547,11 +570,17 @@ class ExportCommand(Command):
         from vpec_skills.errors import InvalidInputError
         from vpec_vpecnet.estimator import VpecNetEstimator
         from vpec_vpecnet.onnx_export import export_model
+        from vpec_vpecnet.quantize import calibration_crops, quantize_int8
         from vpec_vpecnet.runtime import ONNXRUNTIME, TORCH, installed_backends
 
         out = Path(args.out)
         if out.suffix.lower() != ".onnx":
             raise InvalidInputError(f"--out must end in .onnx, got {out}")
+        if args.int8 and not args.calibration:
+            raise InvalidInputError("--int8 needs --calibration CAMPAIGN: frames of the gripper "
+                                    "to set the int8 ranges from")
+        if (args.calibration or args.full_range) and not args.int8:
+            raise InvalidInputError("--calibration and --full-range only apply with --int8")
         ref = VpecNetEstimator(args.model, variant=args.variant, gripper=args.gripper,
                                device="cpu", backend=TORCH, tta="none",
                                force_calibration=args.force_calibration)
@@ -561,23 +590,43 @@ class ExportCommand(Command):
         if ref.force_calibration is not None:
             ck["force_calibration"] = ref.force_calibration.to_dict()
         export_model(ref.net, ck, out)
+        crops = None
+        if args.int8:
+            crops = calibration_crops(args.calibration, ref.gripper, ref.input_size,
+                                      args.calibration_frames, show_progress=not args.json)
+            quantised = quantize_int8(out.read_bytes(), crops, reduce_range=not args.full_range)
+            tmp = out.with_suffix(".onnx.tmp")
+            tmp.write_bytes(quantised)
+            os.replace(tmp, out)
         doc: dict[str, Any] = {
             "out": str(out), "model": str(ref.path), "gripper": ref.gripper,
             "variant": ref.variant, "input_size": list(ref.input_size),
             "decoding": ref.decoding, "bytes": out.stat().st_size,
             "force_calibration": ref.force_calibration is not None,
+            "precision": "int8" if args.int8 else "float32",
         }
         if ONNXRUNTIME in installed_backends():
             onnx = VpecNetEstimator(str(out), device="cpu", backend=ONNXRUNTIME, tta="none")
-            w, h = ref.input_size
-            x = np.random.default_rng(0).standard_normal((1, 3, h, w)).astype(np.float32)
-            doc["max_abs_logit_difference"] = float(np.abs(onnx.network(x) - ref.network(x)).max())
+            if crops is None:
+                w, h = ref.input_size
+                x = np.random.default_rng(0).standard_normal((1, 3, h, w)).astype(np.float32)
+                doc["max_abs_logit_difference"] = float(
+                    np.abs(onnx.network(x) - ref.network(x)).max())
+            else:
+                x = crops[: min(8, len(crops))]
+                doc["calibration_frames"] = len(crops)
+                doc["class_agreement"] = float(
+                    (onnx.network(x).argmax(1) == ref.network(x).argmax(1)).mean())
         if args.json:
             emit_json(doc)
         else:
             check = doc.get("max_abs_logit_difference")
+            agree = doc.get("class_agreement")
             print(f"wrote {out} ({doc['bytes'] / 1e6:.1f} MB): {doc['variant']} {doc['gripper']} "
-                  f"model, {doc['input_size'][0]}x{doc['input_size'][1]}, {doc['decoding']}, "
-                  f"force calibration {'kept' if doc['force_calibration'] else 'none'}"
-                  + ("" if check is None else f"; ONNX Runtime vs torch logits {check:.1e}"))
+                  f"model, {doc['precision']}, {doc['input_size'][0]}x{doc['input_size'][1]}, "
+                  f"{doc['decoding']}, force calibration "
+                  f"{'kept' if doc['force_calibration'] else 'none'}"
+                  + ("" if check is None else f"; ONNX Runtime vs torch logits {check:.1e}")
+                  + ("" if agree is None else f"; same class as float32 on {100 * agree:.2f} % "
+                     f"of the pixels of {min(8, doc['calibration_frames'])} calibration frames"))
         return 0

@@ -30,6 +30,7 @@ from vpec_vpecnet.fastdecode import decode_batch
 from vpec_vpecnet.model import FPN, VARIANTS, build_model, fuse_batchnorm
 from vpec_vpecnet.onnx_export import cached_export, export_bytes, read_onnx
 from vpec_vpecnet.preprocess import Crop, crop_image, frame_crop, normalise, uncrop
+from vpec_vpecnet.quantize import precision
 from vpec_vpecnet.runtime import AUTO as AUTO_BACKEND
 from vpec_vpecnet.runtime import (
     ONNX_BACKENDS,
@@ -114,7 +115,9 @@ class VpecNetEstimator(PressureEstimator):
             calibration JSON written by ``vpec calibrate force``.
         backend: where the network runs (:mod:`vpec_vpecnet.runtime`): "auto" (the fastest
             installed; torch on a GPU), "torch", "onnxruntime" or "openvino". An ``.onnx``
-            model needs one of the last two. :attr:`backend` says which one runs.
+            model needs one of the last two. :attr:`backend` says which one runs, and
+            :attr:`precision` the model's arithmetic ("float32", or "int8" for a model from
+            ``vpec export onnx --int8``).
     """
 
     def __init__(
@@ -229,6 +232,7 @@ class VpecNetEstimator(PressureEstimator):
         else:
             w, h = checkpoint["input_size"]
             self.variant, self.input_size = str(checkpoint["variant"]), (int(w), int(h))
+        self.precision = precision(checkpoint)
         self.network = self._network(net, onnx, threads, timed=backend == AUTO_BACKEND)
         self._values = class_values(self.gripper).astype(np.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}

@@ -96,7 +96,8 @@ def decode_frame(
 
     Only the pixels whose best pressure logit leads no contact's by enough to be pressed are
     decoded (:func:`_candidate_floor`): in a frame of a gripper a few per cent are, and the
-    others are exactly 0 by every rule.
+    others are exactly 0 by every rule. They are picked by flat index: NumPy's row-and-column
+    indexing took five times as long where most pixels are candidates (an untrained network).
 
     Args:
         logits: the network's output for one frame.
@@ -114,11 +115,12 @@ def decode_frame(
     else:
         out = np.zeros(logits.shape[1:], np.float32)
         lead = logits[1:].max(axis=0) - logits[0]
-        rows, cols = np.nonzero(lead >= np.float32(floor))
-        if not len(rows):
+        idx = np.flatnonzero(lead >= np.float32(floor))
+        if not idx.size:
             return out
-        pressure, contact = _decode_pixels(logits[:, rows, cols], v, rule, magnitude, gate)
-        out[rows, cols] = pressure
+        picked = np.take(logits.reshape(len(logits), -1), idx, axis=1)
+        pressure, contact = _decode_pixels(picked, v, rule, magnitude, gate)
+        out.reshape(-1)[idx] = pressure
     if gate is not None:
         assert contact is not None
         if float(contact.max()) < gate:

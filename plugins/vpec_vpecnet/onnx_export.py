@@ -100,19 +100,24 @@ def read_onnx(path: str | os.PathLike[str]) -> tuple[bytes, dict[str, Any]]:
         data = p.read_bytes()
     except OSError as exc:
         raise CheckpointError(f"cannot read ONNX model {p}: {exc}") from exc
+    return data, metadata_of(data, str(p))
+
+
+def metadata_of(data: bytes, name: str = "the model") -> dict[str, Any]:
+    """The checkpoint entries an exported model's bytes carry; CheckpointError if none."""
     onnx = import_optional("onnx", "onnx")
     try:
         proto = onnx.load_from_string(data)
     except Exception as exc:  # protobuf raises DecodeError and others on garbage
-        raise CheckpointError(f"{p} is not an ONNX model: {type(exc).__name__}: {exc}") from exc
+        raise CheckpointError(f"{name} is not an ONNX model: {type(exc).__name__}: {exc}") from exc
     props = {e.key: e.value for e in proto.metadata_props}
     if METADATA_KEY not in props:
         raise CheckpointError(
-            f"{p} carries no VPEC-Net metadata; export it with `vpec export onnx`")
+            f"{name} carries no VPEC-Net metadata; export it with `vpec export onnx`")
     meta = json.loads(props[METADATA_KEY])
     if not isinstance(meta, dict) or meta.get("format") != "vpecnet":
-        raise CheckpointError(f"{p}: its VPEC-Net metadata is not a vpecnet checkpoint's")
-    return data, meta
+        raise CheckpointError(f"{name}: its VPEC-Net metadata is not a vpecnet checkpoint's")
+    return meta
 
 
 def export_model(

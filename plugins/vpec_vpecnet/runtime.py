@@ -166,3 +166,33 @@ def onnx_network(backend: str, model: bytes, threads: int, flip: bool) -> Networ
     """The ONNX Runtime or OpenVINO network on exported ``model`` bytes."""
     cls = OnnxRuntimeNetwork if backend == ONNXRUNTIME else OpenVinoNetwork
     return cls(model, threads, flip)
+
+
+class ExportedModel(torch.nn.Module):
+    """An exported ``.onnx`` model on an ONNX backend, called as :class:`FPN` is (tensors in,
+    logits tensor out; ``input_size``, ``variant``, ``flip_average``), so the evaluation runs
+    a quantised or exported model through the same code as a checkpoint."""
+
+    def __init__(self, model: bytes, meta: Mapping[str, Any], backend: str = AUTO,
+                 threads: int | None = None) -> None:
+        super().__init__()
+        w, h = meta["input_size"]
+        self.input_size = (int(w), int(h))
+        self.variant = str(meta["variant"])
+        self.classes = int(meta.get("classes", 9))
+        self.flip_average = False
+        self.backend = choose_backend(backend, torch.device("cpu"))
+        if self.backend == TORCH:
+            raise BackendUnavailableError(
+                "an .onnx model needs ONNX Runtime or OpenVINO: pip install 'vpec-skills[onnx]'")
+        self._model = model
+        self._threads = int(threads) if threads is not None else torch.get_num_threads()
+        self._nets: dict[bool, Network] = {}
+        self._anchor = torch.nn.Parameter(torch.zeros(0), requires_grad=False)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        flip = bool(self.flip_average)
+        if flip not in self._nets:
+            self._nets[flip] = onnx_network(self.backend, self._model, self._threads, flip)
+        out = self._nets[flip](x.detach().cpu().numpy().astype(np.float32, copy=False))
+        return torch.from_numpy(out)

@@ -241,3 +241,39 @@ def test_export_onnx_refuses_another_suffix(
 ) -> None:
     assert main(["export", "onnx", "--out", str(tmp_path / "m.pt")]) == 1
     assert ".onnx" in capsys.readouterr().err
+
+
+def test_export_int8_needs_calibration_frames(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = str(tmp_path / "m.onnx")
+    assert main(["export", "onnx", "--int8", "--out", out]) == 1
+    assert "--calibration" in capsys.readouterr().err
+    assert main(["export", "onnx", "--full-range", "--out", out]) == 1
+    assert "only apply with --int8" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["export", "onnx", "--int8", "--calibration", str(empty), "--out", out]) == 1
+    assert "no tendon train sequences" in capsys.readouterr().err
+
+
+def test_export_int8_then_evaluate_it_beside_the_float_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The int8 file carries its precision, loads as a model, and ``vpec evaluate`` runs it
+    through the same metrics as the checkpoint it came from, on the same frames."""
+    pytest.importorskip("onnx")
+    pytest.importorskip("onnxruntime")
+    data = make_sequences(tmp_path / "data", n=2, frames=3)
+    out = tmp_path / "int8.onnx"
+    assert main(["export", "onnx", "--model", "tendon", "--int8", "--calibration", str(data),
+                 "--calibration-frames", "4", "--out", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["precision"] == "int8" and doc["calibration_frames"] == 4
+    assert 0.9 <= doc["class_agreement"] <= 1.0
+    assert VpecNetEstimator(str(out)).precision == "int8"
+    assert main(["evaluate", "--model", "tendon", "--model", str(out), "--data", str(data),
+                 "--device", "cpu", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows["tendon"]["frames"] == rows["tendon (int8.onnx)"]["frames"] > 0
+    assert rows["tendon (int8.onnx)"]["decode"] == rows["tendon"]["decode"]

@@ -21,6 +21,7 @@ from vpec_vpecnet.estimator import VpecNetEstimator
 from vpec_vpecnet.model import build_light
 from vpec_vpecnet.runtime import (
     AUTO,
+    ExportedModel,
     FASTEST_FIRST,
     ONNXRUNTIME,
     OPENVINO,
@@ -125,6 +126,36 @@ def test_refuses_unknown_backends_and_onnx_on_a_gpu() -> None:
         choose_backend("tensorrt", torch.device("cpu"))
     with pytest.raises(InvalidInputError, match="CPU"):
         choose_backend(ONNXRUNTIME, torch.device("cuda"))
+
+
+@pytest.mark.parametrize("backend", ONNX_BACKENDS)
+def test_an_exported_model_evaluates_as_its_checkpoint(backend: str, untrained: Path) -> None:
+    """:class:`ExportedModel` (``vpec evaluate`` on an ``.onnx``) gives torch's logits, with
+    and without the flip, and passes for the model the evaluation code expects."""
+    from vpec_vpecnet.checkpoint import load_model
+    from vpec_vpecnet.onnx_export import checkpoint_metadata, export_bytes
+
+    net, ck = load_model(untrained)
+    meta = checkpoint_metadata(ck, net)
+    model = ExportedModel(export_bytes(net), meta, backend=backend)
+    assert model.input_size == net.input_size and model.variant == "light"
+    assert next(model.parameters()).device.type == "cpu"
+    x = torch.from_numpy(np.random.default_rng(3).standard_normal(
+        (2, 3, net.input_size[1], net.input_size[0])).astype(np.float32))
+    for flip in (False, True):
+        net.flip_average = model.flip_average = flip
+        with torch.inference_mode():
+            _close(model(x).numpy(), net(x).numpy())
+
+
+def test_an_exported_model_needs_an_onnx_runtime(
+    monkeypatch: pytest.MonkeyPatch, untrained: Path
+) -> None:
+    import vpec_vpecnet.runtime as rt
+
+    monkeypatch.setattr(rt, "installed_backends", lambda: (TORCH,))
+    with pytest.raises(BackendUnavailableError, match="ONNX Runtime or OpenVINO"):
+        ExportedModel(b"", {"input_size": [240, 192], "variant": "light"})
 
 
 def test_estimator_reports_its_backend(untrained: Path) -> None:
