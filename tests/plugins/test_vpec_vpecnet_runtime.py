@@ -21,11 +21,11 @@ from vpec_vpecnet.estimator import VpecNetEstimator
 from vpec_vpecnet.model import build_light
 from vpec_vpecnet.runtime import (
     AUTO,
-    ExportedModel,
     FASTEST_FIRST,
     ONNXRUNTIME,
     OPENVINO,
     TORCH,
+    ExportedModel,
     choose_backend,
     fastest,
     installed_backends,
