@@ -99,6 +99,18 @@ def test_estimator_bench_times_a_checkpoint_path_once_whatever_the_variants(
     assert est[f"file/{path}/torch"]["precision"] == "float32"
 
 
+def test_estimator_bench_reports_torch_cannot_run_an_onnx_file(tmp_path: Path) -> None:
+    pytest.importorskip("onnx")
+    pytest.importorskip("onnxruntime")
+    assert main(["export", "onnx", "--model", "tendon", "--out", str(tmp_path / "t.onnx")]) == 0
+    path = str(tmp_path / "t.onnx")
+    est = bench.bench_estimator(("light",), 1, threads=1, models=(path,),
+                                backends=("torch", "onnxruntime"))
+    assert est["file/torch"]["error"] == "torch does not run .onnx models"
+    assert est["file/onnxruntime"]["fps"] > 0
+    assert est["file/onnxruntime"]["precision"] == "float32"
+
+
 def test_estimator_bench_refuses_a_checkpoint_that_does_not_load(tmp_path: Path) -> None:
     """A named checkpoint that fails to load is an error, not an untrained stand-in."""
     bad = tmp_path / "bad.pt"

@@ -156,6 +156,9 @@ def bench_estimator(
                     key = "/".join([variant if model in GRIPPERS else "file",
                                     *([model] if len(models) > 1 else []),
                                     *([backend] if backend else [])])
+                    if backend == "torch" and model.lower().endswith(".onnx"):
+                        out[key] = {"error": "torch does not run .onnx models", "backend": backend}
+                        continue
                     try:
                         est, weights = _bench_estimator(variant, model, device, threads, backend)
                     except BackendUnavailableError as exc:
