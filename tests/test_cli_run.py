@@ -118,6 +118,42 @@ def test_the_default_estimator_reports_where_its_network_ran(
     assert f"estimator: vpecnet on {doc['estimator_backend']}" in out
 
 
+def _vpecnet_fails(monkeypatch: pytest.MonkeyPatch, exc: Exception) -> None:
+    import vpec_skills.registry as registry
+
+    real = registry.load_estimator
+
+    def load(name: str, **opts: object) -> object:
+        if name == "vpecnet":
+            raise exc
+        return real(name, **opts)
+
+    monkeypatch.setattr(registry, "load_estimator", load)
+
+
+def test_the_default_estimator_falls_back_to_the_oracle_only_without_a_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """No bundled model (or no vpecnet plugin): the oracle runs and the run says so. A model
+    that is there but fails to load is an error, not a silent switch to exact pressure."""
+    from vpec_skills.errors import CheckpointError, CheckpointNotFoundError
+
+    _vpecnet_fails(monkeypatch, CheckpointNotFoundError("checkpoint t.pt does not exist"))
+    rc = main(["run", "make-contact", "--timeout", "0.3", "--out", str(tmp_path / "a"),
+               "--no-video"])
+    doc = json.loads((tmp_path / "a" / "result.json").read_text())
+    assert rc == 1 and doc["plugins"]["estimator"] == "oracle"
+    assert any("using the oracle estimator" in n for n in doc["notes"])
+    capsys.readouterr()
+
+    _vpecnet_fails(monkeypatch, CheckpointError("checkpoint tendon_light.pt is corrupt"))
+    rc = main(["run", "make-contact", "--timeout", "0.3", "--out", str(tmp_path / "b"),
+               "--no-video"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "failed to load" in err and "is corrupt" in err
+    assert "--estimator oracle" in err
+
+
 def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     rc = main(["run", "make-contact", "--driver-opt", "seed=1", "--driver", "nosuch",
                "--camera", "sim", "--out", str(tmp_path / "x")])

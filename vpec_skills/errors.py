@@ -36,6 +36,10 @@ class CheckpointError(VpecError):
     """A model checkpoint is missing, corrupt or does not match the model."""
 
 
+class CheckpointNotFoundError(CheckpointError, FileNotFoundError):
+    """The checkpoint file is not there (as opposed to there and unreadable)."""
+
+
 class CalibrationError(VpecError):
     """A calibration could not be computed or loaded."""
 

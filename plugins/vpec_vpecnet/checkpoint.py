@@ -13,7 +13,7 @@ from typing import Any
 
 import torch
 
-from vpec_skills.errors import CheckpointError
+from vpec_skills.errors import CheckpointError, CheckpointNotFoundError
 from vpec_skills.types import GRIPPERS
 from vpec_vpecnet.model import FPN, LIGHT_CONFIG, VARIANTS, build_model
 
@@ -47,7 +47,7 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     """Load a checkpoint file into our dict form; raise CheckpointError naming the problem."""
     p = Path(path)
     if not p.is_file():
-        raise CheckpointError(f"checkpoint {p} does not exist")
+        raise CheckpointNotFoundError(f"checkpoint {p} does not exist")
     try:
         obj = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch.load raises many types on garbage (IndexError included)

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.world import HOMOGRAPHY, FakeWorld
+
 from vpec_skills.errors import InvalidInputError, PluginLoadError
 from vpec_skills.registry import load_camera, load_driver
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.detector import FakeDetector
 from vpec_fake.world import FakeWorld
+
 from vpec_skills.registry import load_detector, load_driver
 
 

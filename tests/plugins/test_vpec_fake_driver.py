@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.driver import FakeDriver
 from vpec_fake.world import FakeWorld
+
 from vpec_skills.errors import EffortLimitError, RunStopError
 from vpec_skills.faults import driver_faults
 from vpec_skills.registry import load_driver
@@ -77,6 +77,7 @@ def test_state_and_ground_truth_agree_with_the_world() -> None:
 def test_its_faults_run_through_wrap_faults_and_the_skill_stops() -> None:
     from vpec_fake.camera import FakeCamera
     from vpec_fake.estimator import FakeEstimator
+
     from vpec_skills.faults import wrap_faults
     from vpec_skills.skills import MakeContact, Reason, SkillContext
 

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.estimator import FakeEstimator, decode_pressure
 from vpec_fake.world import FakeWorld
+
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.registry import load_driver, load_estimator
 from vpec_skills.types import Frame

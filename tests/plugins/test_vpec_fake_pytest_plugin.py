@@ -6,8 +6,8 @@ import re
 from pathlib import Path
 
 import pytest
-
 from vpec_fake.world import FakeWorld
+
 from vpec_skills.skills import MakeContact, SkillContext
 
 pytest_plugins = ["pytester"]

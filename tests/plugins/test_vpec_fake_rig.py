@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.rig import make_context
 from vpec_fake.world import FakeWorld
+
 from vpec_skills.skills import MakeContact
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from vpec_fake.world import AREA, PA_PER_LEVEL, FakeWorld, blob_image, to_px
 
 

@@ -7,12 +7,12 @@ import threading
 from collections.abc import Iterator
 
 import pytest
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.estimator import FakeEstimator
 from vpec_fake.world import FakeWorld
 from vpec_remote.estimator import RemoteEstimator
 from vpec_remote.server import EstimatorServer
+
 from vpec_skills.errors import EstimatorError, InvalidInputError
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.registry import load_estimator

@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.world import FakeWorld
 from vpec_remote import protocol
 from vpec_remote.protocol import ProtocolError
+
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import Frame
 

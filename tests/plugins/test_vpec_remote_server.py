@@ -7,12 +7,12 @@ from collections.abc import Iterator
 
 import pytest
 import zmq
-
 from vpec_fake.camera import FakeCamera
 from vpec_fake.estimator import FakeEstimator
 from vpec_fake.world import FakeWorld
 from vpec_remote import protocol
 from vpec_remote.server import EstimatorServer
+
 from vpec_skills.interfaces import PressureEstimator
 from vpec_skills.types import Frame, PressureImage
 

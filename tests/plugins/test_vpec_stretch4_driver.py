@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from vpec_stretch4.driver import Stretch4Driver
 
 from vpec_skills.errors import (
     DriverError,
@@ -26,7 +27,6 @@ from vpec_skills.errors import (
     UnsupportedCommandError,
 )
 from vpec_skills.registry import load_driver
-from vpec_stretch4.driver import Stretch4Driver
 
 FAKE_DIR = Path(__file__).parent / "fake_stretch4_body"
 REAL = importlib.util.find_spec("stretch4_body") is not None

@@ -40,7 +40,12 @@ import yaml
 from vpec_skills.cli import signals
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
 from vpec_skills.data.journal import Journal, read_journal, write_json_atomic
-from vpec_skills.errors import InvalidInputError, VpecError
+from vpec_skills.errors import (
+    CheckpointNotFoundError,
+    InvalidInputError,
+    PluginNotFoundError,
+    VpecError,
+)
 from vpec_skills.registry import require
 from vpec_skills.utils import jsonable as _jsonable
 
@@ -316,8 +321,13 @@ class RunCommand(Command):
             est = load_estimator("vpecnet", model=gripper)
             est.plugin_name = "vpecnet"  # type: ignore[attr-defined]
             return est
-        except (VpecError, ImportError, OSError) as exc:
+        except (PluginNotFoundError, CheckpointNotFoundError) as exc:
             reason = str(exc).splitlines()[0]
+        except (VpecError, ImportError, OSError) as exc:
+            raise InvalidInputError(
+                f"the vpecnet estimator is installed but failed to load ({exc}); fix it, or "
+                "run on exact pressure with --estimator oracle"
+            ) from exc
         try:
             est = load_estimator("oracle", driver=driver, camera=camera)
         except VpecError as exc:
