@@ -54,6 +54,7 @@ def test_the_detector_finds_every_kind_in_its_default_grasp_scene() -> None:
         with drv, load_camera("sim", driver=drv, view=0) as cam:
             frame = cam.read()
             x, y, *_ = drv.ground_truth().objects[kind]  # type: ignore[attr-defined]
+        assert frame.homography is not None
         true = apply_homography(frame.homography, [[x, y]])[0]
         dets = load_detector("color", preset=kind).detect(frame)
         assert dets, kind

@@ -70,9 +70,10 @@ def test_run_trials_keeps_order_and_isolates_failures() -> None:
 
 
 def test_summaries_compute_errors_from_truth() -> None:
-    recs = [{"target": 1.0, "reported": True, "gt_force": 1.2},
-            {"target": 1.0, "reported": True, "gt_force": 0.9},
-            {"target": 1.0, "reported": False, "gt_force": 3.0, "reason": "TIMEOUT"}]
+    recs: list[dict[str, Any]] = [
+        {"target": 1.0, "reported": True, "gt_force": 1.2},
+        {"target": 1.0, "reported": True, "gt_force": 0.9},
+        {"target": 1.0, "reported": False, "gt_force": 3.0, "reason": "TIMEOUT"}]
     s = force.summarise(recs, (1.0,))
     per = s["per_target"]["1"]
     assert per["mae"] == pytest.approx(0.15) and per["reported"] == 2 and per["trials"] == 3
@@ -174,7 +175,7 @@ def _doc(est: str, mae_force: float) -> dict[str, Any]:
 
 
 def test_merge_combines_runs_per_estimator(tmp_path: Path) -> None:
-    paths = []
+    paths: list[str | Path] = []
     for est, err in (("vpecnet", 0.2), ("oracle", 0.05)):
         p = tmp_path / est / "report.json"
         p.parent.mkdir()

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from typing import Any
 
 import pytest
 from vpec_fake import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.skills import MakeContact, Reason, Safety, SkillContext, Status
+from vpec_skills.skills import MakeContact, Reason, Safety, Skill, SkillContext, Status
 from vpec_skills.skills.base import lift_effort_limit
 from vpec_skills.types import Frame, PressureImage
 
@@ -25,6 +26,11 @@ def test_run_succeeds_stops_robot_and_restores_effort_limits() -> None:
     json.dumps(r.to_dict(with_trace=True))
 
 
+def _status(sk: Skill[Any]) -> Status:
+    """``sk.status`` read afresh: mypy keeps an attribute narrowed across method calls."""
+    return sk.status
+
+
 def test_cancel_mid_skill_stops_robot_and_is_idempotent() -> None:
     w, _d, ctx = make_context()
     sk = MakeContact(target_force=3.0)
@@ -37,7 +43,7 @@ def test_cancel_mid_skill_stops_robot_and_is_idempotent() -> None:
     assert w.targets["lift"] < lift_before
     sk.cancel()
     sk.cancel()
-    assert sk.status is Status.CANCELLED and sk.result is not None
+    assert _status(sk) is Status.CANCELLED and sk.result is not None
     assert sk.result.reason is Reason.CANCELLED
     assert w.stops == 1
     for _ in range(5):

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import pytest
 from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import GraspSmallObject, Reason, Status
+from vpec_skills.types import PressureImage
 
 
 @dataclass
@@ -50,7 +52,7 @@ def _pushed_aside(dx: float, **grasp: object) -> Reason:
     """The closing tips miss the object and push it ``dx`` m aside, where it stays."""
     w, _d, ctx = make_context(pinch_tolerance=0.0)
 
-    def push(obs: object, row: dict) -> None:
+    def push(obs: object, row: dict[str, Any]) -> None:
         if row.get("phase") == "lift" and w.object_xy is not None and not w.held:
             w.object_xy = (0.080 + dx, 0.050)
 
@@ -66,7 +68,7 @@ def test_an_object_pushed_aside_is_not_taken_for_held() -> None:
 def test_dropped_during_hold() -> None:
     w, _d, ctx = make_context()
 
-    def slip_out(obs: object, row: dict) -> None:
+    def slip_out(obs: object, row: dict[str, Any]) -> None:
         if row.get("phase") == "hold" and w.held:
             w.held = False
 
@@ -111,7 +113,7 @@ def test_sim_grasp_holds_the_penny_for_a_minute() -> None:
     held: list[bool] = []
     below: list[float] = []
 
-    def watch(drv, row: dict) -> None:  # type: ignore[no-untyped-def]
+    def watch(drv, row: dict[str, Any]) -> None:  # type: ignore[no-untyped-def]
         if row.get("phase") == "hold":
             held.append(bool(drv.ground_truth().held["penny"]))
             below.append(_penny_below_tips(drv))
@@ -127,7 +129,7 @@ def test_sim_grasp_reports_dropped_the_frame_the_world_does() -> None:
     lost: list[int] = []
     frames: list[int] = []
 
-    def slip(drv, row: dict) -> None:  # type: ignore[no-untyped-def]
+    def slip(drv, row: dict[str, Any]) -> None:  # type: ignore[no-untyped-def]
         if row.get("phase") != "hold":
             return
         frames.append(len(frames))
@@ -201,7 +203,7 @@ class _StuckWhileOverread(FakeWorld):
         if 0 < self.closing <= self.frames:
             self.aperture = held
 
-    def pressure(self, timestamp: float):  # type: ignore[no-untyped-def]
+    def pressure(self, timestamp: float) -> PressureImage:
         pimg = super().pressure(timestamp)
         if self.overread <= self.closing <= self.frames and pimg.force > 0:
             gain = (pimg.force + self.extra) / pimg.force
@@ -210,9 +212,10 @@ class _StuckWhileOverread(FakeWorld):
 
 
 def test_a_close_paused_on_the_force_is_not_taken_for_closed() -> None:
-    w, _d, ctx = make_context(_StuckWhileOverread())
+    w = _StuckWhileOverread()
+    _w, _d, ctx = make_context(w)
 
-    def count(obs: object, row: dict) -> None:
+    def count(obs: object, row: dict[str, Any]) -> None:
         if row.get("phase") == "close":
             w.closing += 1
 
@@ -240,7 +243,8 @@ class _PushedAsideOnce(FakeWorld):
 
 
 def test_a_missed_close_reopens_finds_the_object_again_and_grasps_it() -> None:
-    w, _d, ctx = make_context(_PushedAsideOnce())
+    w = _PushedAsideOnce()
+    _w, _d, ctx = make_context(w)
     r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert w.pushes == 1 and w.held
@@ -252,7 +256,8 @@ def test_a_missed_close_reopens_finds_the_object_again_and_grasps_it() -> None:
 
 
 def test_a_single_attempt_ends_not_grasped_when_the_close_misses() -> None:
-    w, _d, ctx = make_context(_PushedAsideOnce())
+    w = _PushedAsideOnce()
+    _w, _d, ctx = make_context(w)
     r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, attempts=1).run(ctx)
     assert r.reason is Reason.NOT_GRASPED, r.message
     assert "reopen" not in [row.get("phase") for row in r.trace]

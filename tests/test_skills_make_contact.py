@@ -11,6 +11,7 @@ from vpec_fake import FakeCamera, FakeDriver, FakeEstimator, FakeWorld, make_con
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, SkillContext, Status
+from vpec_skills.types import Frame, PressureImage
 
 
 @pytest.mark.parametrize("controller", ["bangbang", "pi"])
@@ -188,9 +189,10 @@ class _LaggingEstimator(FakeEstimator):
     def __init__(self, world: FakeWorld, lag: int) -> None:
         super().__init__(world)
         self.lag = lag
-        self.past: list = []
+        self.past: list[PressureImage] = []
 
-    def estimate(self, frame):  # type: ignore[no-untyped-def]
+    def estimate(self, frame: Frame) -> PressureImage:
+        assert self.world is not None
         self.past.append(self.world.pressure(frame.timestamp))
         old = self.past[max(0, len(self.past) - 1 - self.lag)]
         return dataclasses.replace(old, timestamp=frame.timestamp)

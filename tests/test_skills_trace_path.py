@@ -2,40 +2,49 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
-from vpec_fake import make_context
+from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.skills import ProbeJacobian, Reason, Status, TracePath, square
+from vpec_skills.skills import ProbeJacobian, Reason, SkillResult, Status, TracePath, square
 from vpec_skills.skills.trace_path import point_along, polyline_distance
 
 KIN = ((1000.0, 0.0), (0.0, 1000.0))
 
 
-def _trace(open_loop: bool, **kw: object) -> tuple[object, dict]:
+def _trace(open_loop: bool, **kw: object) -> tuple[FakeWorld, SkillResult]:
     w, _d, ctx = make_context(friction=1.0, base_scale=0.75, object_xy=None)
-    params = dict(waypoints=square(0.04), units="m", force=2.0, open_loop=open_loop,
+    params: dict[str, Any] = dict(waypoints=square(0.04), units="m", force=2.0, open_loop=open_loop,
                   point="fingertips", jacobian=KIN)
     params.update(kw)
     r = TracePath(**params).run(ctx)
     return w, r
 
 
+def _num(r: SkillResult, key: str) -> float:
+    """The numeric metric ``key`` of ``r`` (a metric may also be a string, a flag or None)."""
+    v = r.metrics[key]
+    assert isinstance(v, int | float), (key, v)
+    return v
+
+
 def test_closed_loop_beats_open_loop_by_three() -> None:
     _w, ro = _trace(True)
     _w, rc = _trace(False)
     assert ro.succeeded and rc.succeeded
-    assert rc.metrics["gt_rms_error_m"] < ro.metrics["gt_rms_error_m"] / 3
-    assert rc.metrics["rms_error_px"] < 3.0
-    assert rc.metrics["jacobian_updates"] > 0
+    assert _num(rc, "gt_rms_error_m") < _num(ro, "gt_rms_error_m") / 3
+    assert _num(rc, "rms_error_px") < 3.0
+    assert _num(rc, "jacobian_updates") > 0
 
 
 def test_probed_jacobian_is_used_when_none_given() -> None:
     _w, r = _trace(False, jacobian=None)
     assert r.succeeded, r.message
     assert [c.skill for c in r.children] == ["make_contact", "probe_jacobian"]
-    assert r.metrics["rms_error_px"] < 6.0
+    assert _num(r, "rms_error_px") < 6.0
 
 
 def test_probe_on_a_frictionless_table_finds_the_true_jacobian() -> None:
@@ -83,7 +92,7 @@ def test_open_loop_by_segments_sends_one_move_per_waypoint() -> None:
     assert r.succeeded, r.message
     moves = [c for c in d.commands if c[0] == "move_to" and c[1] in ("base", "arm")]
     assert len(moves) == 8  # 4 segments x 2 joints
-    assert r.metrics["rms_error_px"] < 1.0
+    assert _num(r, "rms_error_px") < 1.0
 
 
 @pytest.mark.slow
@@ -95,7 +104,7 @@ def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
     from vpec_skills.registry import load_camera, load_driver, load_estimator
     from vpec_skills.skills import SkillContext
 
-    rms = {}
+    rms: dict[bool, float] = {}
     for open_loop in (True, False):
         drv = load_driver("sim", scene=default_scene("trace-path", None), seed=0)
         with load_camera("sim", driver=drv, view=0) as cam:
@@ -104,7 +113,7 @@ def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
                           point="fingertips", open_loop=open_loop, open_loop_mode="segments",
                           jacobian="kinematic").run(ctx)
         assert r.succeeded, r.message
-        rms[open_loop] = r.metrics["gt_rms_error_m"]
+        rms[open_loop] = _num(r, "gt_rms_error_m")
     assert rms[False] < 0.004, rms
     assert rms[False] < rms[True], rms
     if not rms[False] < rms[True] / 3:

@@ -56,8 +56,9 @@ def test_save_png_roundtrip(tmp_path: Path) -> None:
     img = np.zeros((8, 9, 3), np.uint8)
     img[..., 0] = 200
     p = viz.save_png(tmp_path / "a" / "x.png", img)
-    back = cv2.imread(str(p))[..., ::-1]
-    assert np.array_equal(back, img)
+    read = cv2.imread(str(p))
+    assert read is not None
+    assert np.array_equal(read[..., ::-1], img)
 
 
 def test_video_writer_writes_frames(tmp_path: Path) -> None:

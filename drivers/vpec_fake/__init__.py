@@ -18,7 +18,20 @@ every run, does not import the skills until a test asks for the rig.
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the same names for type checkers; at run time __getattr__ imports them
+    from vpec_fake.camera import FakeCamera as FakeCamera
+    from vpec_fake.detector import FakeDetector as FakeDetector
+    from vpec_fake.driver import FakeDriver as FakeDriver
+    from vpec_fake.estimator import FakeEstimator as FakeEstimator
+    from vpec_fake.rig import make_context as make_context
+    from vpec_fake.world import AREA as AREA
+    from vpec_fake.world import HOMOGRAPHY as HOMOGRAPHY
+    from vpec_fake.world import PX_PER_M as PX_PER_M
+    from vpec_fake.world import FakeWorld as FakeWorld
+    from vpec_fake.world import blob_image as blob_image
+    from vpec_fake.world import to_px as to_px
 
 _WHERE = {
     "AREA": "world", "HOMOGRAPHY": "world", "PX_PER_M": "world", "FakeWorld": "world",

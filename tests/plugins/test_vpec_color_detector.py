@@ -137,6 +137,7 @@ def test_finds_the_penny_in_the_sim() -> None:
     with load_camera("sim", driver=drv, view=0) as cam:
         f = cam.read()
     x, y, *_ = drv.ground_truth().objects["penny"]  # type: ignore[attr-defined]
+    assert f.homography is not None
     true = apply_homography(f.homography, [[x, y]])[0]
     dets = load_detector("color", preset="penny").detect(f)
     assert dets and np.hypot(*(np.asarray(dets[0].centroid) - true)) < 2.0

@@ -16,6 +16,7 @@ def test_each_read_advances_one_frame() -> None:
     f1, f2 = cam.read(), cam.read()
     assert f2.timestamp - f1.timestamp == pytest.approx(1 / 30)
     assert w.step_count == 2 and f1.size == (160, 120)
+    assert f1.homography is not None
     assert (f1.homography == HOMOGRAPHY).all()
 
 

@@ -20,7 +20,7 @@ def server() -> Iterator[tuple[subprocess.Popen[str], str]]:
         [sys.executable, "-m", "vpec_skills.cli.main", "serve", "estimator",
          "--estimator", "fake", "--bind", "tcp://127.0.0.1:*"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
+    assert proc.stdout is not None and proc.stderr is not None
     line = proc.stdout.readline()
     assert line.startswith("serving fake on tcp://127.0.0.1:"), line + proc.stderr.read()
     try:

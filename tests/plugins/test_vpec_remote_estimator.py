@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import threading
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 
 import pytest
 from vpec_fake.camera import FakeCamera
@@ -34,7 +34,7 @@ class _Gate(PressureEstimator):
         return self.inner.estimate(frame)
 
 
-def _serve(est: PressureEstimator) -> Iterator[str]:
+def _serve(est: PressureEstimator) -> Generator[str, None, None]:
     server = EstimatorServer(est, "tcp://127.0.0.1:*", type(est).__name__)
     stop = threading.Event()
     thread = threading.Thread(target=server.serve, args=(stop,), daemon=True)

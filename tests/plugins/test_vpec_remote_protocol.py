@@ -27,6 +27,7 @@ def test_raw_frame_round_trip_is_exact() -> None:
     assert head["id"] == 7 and head["kind"] == "frame"
     assert (back.image == frame.image).all()
     assert back.timestamp == frame.timestamp
+    assert back.homography is not None
     assert (back.homography == frame.homography).all()
 
 

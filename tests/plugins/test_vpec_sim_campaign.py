@@ -11,6 +11,7 @@ from vpec_sim.campaign import ACTIONS, CampaignConfig, campaign_info, plan, run_
 
 from vpec_skills.data.sequence import SequenceReader, SequenceWriter
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.types import FloatArray
 
 
 def test_plan_covers_the_protocol() -> None:
@@ -86,7 +87,8 @@ def test_records_readable_sequences_and_resumes(tmp_path: Path) -> None:
     ("field", "value"),
     [("approach_m", (0.0, 0.01)), ("approach_m", (0.03, 0.02)), ("hover_m", (0.01, 0.5))],
 )
-def test_bad_heights_are_refused_by_name(tmp_path: Path, field: str, value: tuple) -> None:
+def test_bad_heights_are_refused_by_name(tmp_path: Path, field: str,
+                                          value: tuple[float, float]) -> None:
     cfg = CampaignConfig(out=str(tmp_path), sequences=1, show_progress=False)
     setattr(cfg, field, value)
     with pytest.raises(InvalidInputError, match=f"--{field.split('_')[0]}-m"):
@@ -107,7 +109,7 @@ def test_plan_can_hold_to_chosen_force_levels() -> None:
 
 
 @pytest.mark.parametrize("levels", [(), ("gentle",), ("light", "light")])
-def test_bad_force_levels_are_refused_by_name(tmp_path: Path, levels: tuple) -> None:
+def test_bad_force_levels_are_refused_by_name(tmp_path: Path, levels: tuple[str, ...]) -> None:
     with pytest.raises(InvalidInputError, match="--force-levels"):
         run_campaign(CampaignConfig(out=str(tmp_path / "c"), force_levels=levels,
                                     show_progress=False))
@@ -159,7 +161,7 @@ def test_high_approach_starts_the_gripper_high(tmp_path: Path) -> None:
 
 
 def test_cameras_record_at_the_chosen_size_with_matching_calibration(tmp_path: Path) -> None:
-    sizes = {}
+    sizes: dict[int, FloatArray] = {}
     for w, h in ((480, 384), (960, 768)):
         cfg = CampaignConfig(out=str(tmp_path / f"c{w}"), grippers=["tendon"], sequences=1,
                              frames=2, cameras=1, width=w, height=h, show_progress=False,
@@ -168,6 +170,7 @@ def test_cameras_record_at_the_chosen_size_with_matching_calibration(tmp_path: P
         r = SequenceReader(next((tmp_path / f"c{w}" / "tendon").glob("000_*")))
         f = r.frame(0, 0)
         assert f.image.shape == (h, w, 3)
+        assert f.homography is not None
         sizes[w] = f.homography
     from vpec_skills.pressure import apply_homography
 

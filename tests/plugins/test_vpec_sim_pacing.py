@@ -11,8 +11,8 @@ def test_the_pacer_sleeps_only_while_simulated_time_is_ahead(
 ) -> None:
     clock = {"now": 100.0}
     slept: list[float] = []
-    monkeypatch.setattr(pacing.time, "monotonic", lambda: clock["now"])
-    monkeypatch.setattr(pacing.time, "sleep", slept.append)
+    monkeypatch.setattr("vpec_sim.pacing.time.monotonic", lambda: clock["now"])
+    monkeypatch.setattr("vpec_sim.pacing.time.sleep", slept.append)
     p = pacing.Pacer()
     p.wait(0.0)
     assert slept == [] and p.wall0 == 100.0

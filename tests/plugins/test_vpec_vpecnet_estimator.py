@@ -11,7 +11,7 @@ import pytest
 import torch
 from vpec_vpecnet.checkpoint import save_model
 from vpec_vpecnet.estimator import VpecNetEstimator
-from vpec_vpecnet.model import build_light
+from vpec_vpecnet.model import FPN, build_light
 
 from vpec_skills.errors import CheckpointError, InvalidInputError
 from vpec_skills.types import Frame, PressureImage
@@ -120,6 +120,12 @@ def test_reads_the_checkpoints_tuned_frame_gate(tmp_path: Path) -> None:
         VpecNetEstimator(str(tuned), frame_gate="often")
 
 
+def _net(est: VpecNetEstimator) -> FPN:
+    """The estimator's torch network (None only where it runs an ONNX export)."""
+    assert est.net is not None
+    return est.net
+
+
 def test_reads_the_checkpoints_test_time_augmentation(tmp_path: Path) -> None:
     """A checkpoint tuned with tta "flip" averages each crop with its mirror ("auto"); "none"
     runs one view and reads differently on a lopsided network; a bad option is refused."""
@@ -128,19 +134,19 @@ def test_reads_the_checkpoints_test_time_augmentation(tmp_path: Path) -> None:
     tuned = save_model(tmp_path / "flip.pt", m, "tendon",
                        decode={"contact_probability": 0.5, "tta": "flip"})
     est = VpecNetEstimator(str(tuned))
-    assert est.net.flip_average and est.decoding == "P(contact) >= 0.5, flip-averaged"
+    assert _net(est).flip_average and est.decoding == "P(contact) >= 0.5, flip-averaged"
     one = VpecNetEstimator(str(tuned), tta="none")
-    assert not one.net.flip_average and one.decoding == "P(contact) >= 0.5"
+    assert not _net(one).flip_average and one.decoding == "P(contact) >= 0.5"
     x, _ = est._prepare(_frame())
     with torch.inference_mode():
         t = torch.from_numpy(x[None])
-        single = one.net(t)
-        mean = 0.5 * (single + one.net(t.flip(-1)).flip(-1))
-        assert torch.allclose(est.net(t), mean, atol=1e-4)
+        single = _net(one)(t)
+        mean = 0.5 * (single + _net(one)(t.flip(-1)).flip(-1))
+        assert torch.allclose(_net(est)(t), mean, atol=1e-4)
         assert not torch.allclose(single, mean, atol=1e-3)
-    assert VpecNetEstimator(str(tuned), tta="flip").net.flip_average
+    assert _net(VpecNetEstimator(str(tuned), tta="flip")).flip_average
     plain = save_model(tmp_path / "plain.pt", m, "tendon")
-    assert not VpecNetEstimator(str(plain)).net.flip_average, "untuned: no augmentation"
+    assert not _net(VpecNetEstimator(str(plain))).flip_average, "untuned: no augmentation"
     with pytest.raises(InvalidInputError, match="tta must be"):
         VpecNetEstimator(str(tuned), tta="rotate")
 

@@ -10,6 +10,7 @@ from typing import Any
 import pytest
 import torch
 from vpec_vpecnet.estimator import VpecNetEstimator
+from vpec_vpecnet.model import FPN
 from vpec_vpecnet.train import TrainConfig, lr_at, train, val_score
 from vpecnet_synthetic import make_sequences
 
@@ -19,6 +20,12 @@ from vpec_skills.errors import CheckpointError
 @pytest.fixture(scope="module")
 def data(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return make_sequences(tmp_path_factory.mktemp("seqs"))
+
+
+def _net(est: VpecNetEstimator) -> FPN:
+    """The estimator's torch network (None only where it runs an ONNX export)."""
+    assert est.net is not None
+    return est.net
 
 
 def _cfg(data: Path, out: Path, steps: int, **kw: object) -> TrainConfig:
@@ -69,7 +76,7 @@ def test_init_carries_the_weights_to_another_input_size(data: Path, tmp_path: Pa
     big = train(_cfg(data, tmp_path / "b", 0, init=first["model"], input_size=(96, 80)))
     src, dst = VpecNetEstimator(first["model"]), VpecNetEstimator(big["model"])
     assert dst.input_size == (96, 80) and src.input_size == (64, 48)
-    for (k, v), (k2, v2) in zip(src.net.state_dict().items(), dst.net.state_dict().items(),
+    for (k, v), (k2, v2) in zip(_net(src).state_dict().items(), _net(dst).state_dict().items(),
                                 strict=True):
         assert k == k2 and torch.allclose(v.float(), v2.float(), atol=1e-3), k
 
@@ -80,10 +87,10 @@ def test_init_grows_the_fine_block_from_a_first_layout_model(data: Path, tmp_pat
     torch.manual_seed(0)
     old = train(_cfg(data, tmp_path / "a", 30, fine_channels=0))
     est = VpecNetEstimator(old["model"])
-    assert est.net.fine is None
+    assert _net(est).fine is None
     warm = train(_cfg(data, tmp_path / "b", 2, init=old["model"]))
     assert warm["first_loss"] < 0.8 * old["first_loss"]
-    assert VpecNetEstimator(warm["model"]).net.fine is not None
+    assert _net(VpecNetEstimator(warm["model"])).fine is not None
     with pytest.raises(CheckpointError, match="cannot start from"):
         train(_cfg(data, tmp_path / "c", 1, init=warm["model"], fine_channels=0))
 
@@ -181,7 +188,7 @@ def test_magnitude_loss_counts_classes_off_on_pressed_pixels_only() -> None:
     assert float(magnitude_loss(two_off, target, log2v)) == pytest.approx(2.0, abs=1e-5)
     none = torch.zeros((1, 9, 1, 2), requires_grad=True)
     loss = magnitude_loss(none, torch.zeros((1, 1, 2), dtype=torch.long), log2v)
-    loss.backward()
+    torch.autograd.backward(loss)  # loss.backward(), which torch leaves unannotated
     assert float(loss.detach()) == 0.0 and none.grad is not None
 
 
@@ -210,7 +217,7 @@ def test_frame_loss_asks_each_frame_about_its_surest_pixel() -> None:
     assert float(frame_loss(misplaced, target)) == pytest.approx((30.0 - math.log(7)) / 2, abs=1e-3)
     unsure = torch.zeros((1, 9, 1, 3), requires_grad=True)
     loss = frame_loss(unsure, target[:1])
-    loss.backward()
+    torch.autograd.backward(loss)  # loss.backward(), which torch leaves unannotated
     assert float(loss.detach()) == pytest.approx(-math.log(8 / 9), abs=1e-5)
     assert unsure.grad is not None and float(unsure.grad[0, 0, 0, 2]) > 0
     assert float(unsure.grad[0, :, 0, :2].abs().sum()) == 0.0
@@ -230,9 +237,10 @@ def test_training_with_the_frame_loss_lowers_the_loss(data: Path, tmp_path: Path
 def test_validation_decodes_with_the_chosen_magnitude(data: Path, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     import vpec_vpecnet.train as train_mod
+    from vpec_vpecnet.evaluate import evaluate_model
 
     seen: list[str] = []
-    real = train_mod.evaluate_model
+    real = evaluate_model
 
     def spy(*args: object, **kw: object) -> dict[str, float]:
         seen.append(str(kw.get("magnitude")))
@@ -251,12 +259,13 @@ def test_hard_items_are_light_contacts_and_hovers_near_the_surface(tmp_path: Pat
     from vpecnet_synthetic import H, W, _cal
 
     from vpec_skills.data.sequence import SequenceWriter
+    from vpec_skills.types import FloatArray
 
     light = np.zeros((105, 185))
     light[50:53, 90:93] = 10.0
     hard = np.zeros((105, 185))
     hard[40:64, 80:104] = 40.0
-    frames = [
+    frames: list[tuple[dict[str, Any], FloatArray, bool]] = [
         ({"force_n": 0.5}, light, True),
         ({"force_n": 2.0}, hard, False),
         ({"force_n": 0.0, "tips_m": [[0.1, 0.05, 0.002]]}, np.zeros((105, 185)), True),

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from typing import Any
 
 from stretch_body import _fake
 from stretch_body.stepper import Stepper
@@ -29,13 +30,14 @@ class Base:
                        'y_vel': 0.0, 'theta_vel': 0.0, 'pose_time_s': 0.0, 'effort': [0.0, 0.0],
                        'left_wheel': self.left_wheel.status, 'right_wheel': self.right_wheel.status,
                        'translation_force': 0, 'rotation_torque': 0}
-        self.params = {'motion': {'default': {'vel_m': 0.12, 'accel_m': 0.12},
-                                  'max': {'vel_m': 0.3, 'accel_m': 0.3}},
-                       'sentry_max_velocity': {'limit_vel_m': 0.1, 'limit_accel_m': 0.1},
-                       'contact_models': {'effort_pct': {'contact_thresh_translate_default': 60.0,
-                                                         'contact_thresh_rotate_default': 60.0,
-                                                         'contact_thresh_translate_max': 100.0,
-                                                         'contact_thresh_rotate_max': 100.0}}}
+        self.params: dict[str, Any] = {
+            'motion': {'default': {'vel_m': 0.12, 'accel_m': 0.12},
+                       'max': {'vel_m': 0.3, 'accel_m': 0.3}},
+            'sentry_max_velocity': {'limit_vel_m': 0.1, 'limit_accel_m': 0.1},
+            'contact_models': {'effort_pct': {'contact_thresh_translate_default': 60.0,
+                                              'contact_thresh_rotate_default': 60.0,
+                                              'contact_thresh_translate_max': 100.0,
+                                              'contact_thresh_rotate_max': 100.0}}}
         self._pending = []
 
     def startup(self, threaded=True):

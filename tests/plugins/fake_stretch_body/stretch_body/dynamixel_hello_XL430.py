@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from stretch_body import _fake
 
@@ -26,8 +27,8 @@ class DynamixelHelloXL430:
         self.name = name
         self.chain = chain
         self.status = dynamixel_status()
-        self.params = {'req_calibration': 0, 'range_t': [0, 4095], 'zero_t': 2048,
-                       'flip_encoder_polarity': 0, 'gr': 1.0}
+        self.params: dict[str, Any] = {'req_calibration': 0, 'range_t': [0, 4095], 'zero_t': 2048,
+                                       'flip_encoder_polarity': 0, 'gr': 1.0}
         self.is_calibrated = 1
         self.hw_valid = False
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import Any
 
 from stretch_body import _fake
 from stretch_body.stepper import Stepper
@@ -33,13 +34,14 @@ class PrismaticJoint:
         lo, hi = self.RANGE_M
         effort_pct = {'contact_thresh_default': list(self.CONTACT_THRESH_DEFAULT),
                       'contact_thresh_max': [-100.0, 100.0]}
-        self.params = {'range_m': [lo, hi],
-                       'motion': {'default': {'vel_m': 0.1, 'accel_m': 0.2},
-                                  'max': {'vel_m': self.MAX_VEL_M, 'accel_m': 0.3}},
-                       'contact_models': {'effort_pct': effort_pct},
-                       'i_feedforward': self.I_FEEDFORWARD}
-        self.soft_motion_limits = {'collision': [None, None], 'user': [None, None],
-                                   'hard': [lo, hi], 'current': [lo, hi]}
+        self.params: dict[str, Any] = {'range_m': [lo, hi],
+                                       'motion': {'default': {'vel_m': 0.1, 'accel_m': 0.2},
+                                                  'max': {'vel_m': self.MAX_VEL_M,
+                                                          'accel_m': 0.3}},
+                                       'contact_models': {'effort_pct': effort_pct},
+                                       'i_feedforward': self.I_FEEDFORWARD}
+        self.soft_motion_limits: dict[str, list[Any]] = {
+            'collision': [None, None], 'user': [None, None], 'hard': [lo, hi], 'current': [lo, hi]}
         self.i_feedforward = self.I_FEEDFORWARD
         self.motor.status['effort_pct'] = self.motor.current_to_effort_pct(self.i_feedforward)
         self.motor.status['pos_calibrated'] = int(_fake.HW.homed)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from typing import Any
 
 import stretch_body.arm as arm
 import stretch_body.base as base
@@ -33,8 +34,8 @@ class Robot:
         self.status = {'pimu': self.pimu.status, 'base': self.base.status,
                        'lift': self.lift.status, 'arm': self.arm.status, 'head': {}, 'wacc': {},
                        'end_of_arm': self.end_of_arm.status}
-        self.devices = {'pimu': self.pimu, 'base': self.base, 'lift': self.lift, 'arm': self.arm,
-                        'end_of_arm': self.end_of_arm}
+        self.devices: dict[str, Any] = {'pimu': self.pimu, 'base': self.base, 'lift': self.lift,
+                                        'arm': self.arm, 'end_of_arm': self.end_of_arm}
         self._steppers = [self.lift.motor, self.arm.motor, self.base.left_wheel,
                           self.base.right_wheel]
         self.set_runstop(bool(_fake.HW.runstop))
