@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 import pytest
 import torch
-from vpec_vpecnet.bench import bench_frame
 from vpec_vpecnet.checkpoint import save_model
 from vpec_vpecnet.estimator import VpecNetEstimator
 from vpec_vpecnet.model import build_light
@@ -45,6 +44,19 @@ ONNX_BACKENDS = [
 def _close(got: np.ndarray, ref: np.ndarray) -> None:
     diff = float(np.abs(got - ref).max())
     assert diff <= TOLERANCE * max(1.0, float(np.abs(ref).max())), diff
+
+
+def _random_frame(seed: int = 0, width: int = 480, height: int = 384) -> Frame:
+    """Random pixels, seen by a camera looking obliquely down at the sensor."""
+    import cv2
+
+    K = np.array([[0.9 * width, 0, width / 2], [0, 0.9 * width, height / 2], [0, 0, 1]])
+    tilt = 0.5
+    R = cv2.Rodrigues(np.array([np.pi + tilt, 0.0, 0.0]))[0]
+    cam = np.array([0.115, 0.065 + 0.45 * np.sin(tilt), 0.45 * np.cos(tilt)])
+    H = K @ np.column_stack([R[:, 0], R[:, 1], -R @ cam])
+    img = np.random.default_rng(seed).integers(0, 255, (height, width, 3), dtype=np.uint8)
+    return Frame(img, 0.0, camera="bench", homography=H / H[2, 2])
 
 
 def _sim_frame(gripper: str) -> Frame:
@@ -82,7 +94,7 @@ def test_untrained_logits_match_torch_on_random_input(backend: str, untrained: P
 def test_bundled_models_match_torch_on_random_and_real_frames(backend: str, gripper: str) -> None:
     ref = VpecNetEstimator(gripper, backend=TORCH, threads=2)
     got = VpecNetEstimator(gripper, backend=backend, threads=2)
-    frames = [bench_frame(seed=1), _sim_frame(gripper)]
+    frames = [_random_frame(seed=1), _sim_frame(gripper)]
     for frame in frames:
         x = ref._prepare(frame)[0][None]
         _close(got.network(x), ref.network(x))
@@ -103,7 +115,7 @@ def test_flip_averaging_and_batches_match_torch(backend: str, untrained: Path) -
     w, h = ref.input_size
     x = np.random.default_rng(2).standard_normal((2, 3, h, w)).astype(np.float32)
     _close(got.network(x), ref.network(x))
-    frames = [bench_frame(seed=s) for s in range(3)]
+    frames = [_random_frame(seed=s) for s in range(3)]
     batch = [p.pressure for p in got.estimate_batch(frames)]
     for f, p in zip(frames, batch, strict=True):
         np.testing.assert_allclose(p, got.estimate(f).pressure, rtol=1e-5, atol=1e-4)
