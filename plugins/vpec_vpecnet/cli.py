@@ -569,8 +569,8 @@ class ExportCommand(Command):
 
         from vpec_skills.errors import InvalidInputError
         from vpec_vpecnet.estimator import VpecNetEstimator
-        from vpec_vpecnet.onnx_export import export_model
-        from vpec_vpecnet.quantize import calibration_crops, quantize_int8
+        from vpec_vpecnet.onnx_export import model_bytes, write_model
+        from vpec_vpecnet.quantize import FLOAT32, INT8, calibration_crops, quantize_int8
         from vpec_vpecnet.runtime import ONNXRUNTIME, TORCH, installed_backends
 
         out = Path(args.out)
@@ -589,21 +589,19 @@ class ExportCommand(Command):
         ck["gripper"] = ref.gripper
         if ref.force_calibration is not None:
             ck["force_calibration"] = ref.force_calibration.to_dict()
-        export_model(ref.net, ck, out)
+        data = model_bytes(ref.net, ck)
         crops = None
         if args.int8:
             crops = calibration_crops(args.calibration, ref.gripper, ref.input_size,
                                       args.calibration_frames, show_progress=not args.json)
-            quantised = quantize_int8(out.read_bytes(), crops, reduce_range=not args.full_range)
-            tmp = out.with_suffix(".onnx.tmp")
-            tmp.write_bytes(quantised)
-            os.replace(tmp, out)
+            data = quantize_int8(data, crops, reduce_range=not args.full_range)
+        write_model(data, out)
         doc: dict[str, Any] = {
             "out": str(out), "model": str(ref.path), "gripper": ref.gripper,
             "variant": ref.variant, "input_size": list(ref.input_size),
             "decoding": ref.decoding, "bytes": out.stat().st_size,
             "force_calibration": ref.force_calibration is not None,
-            "precision": "int8" if args.int8 else "float32",
+            "precision": INT8 if args.int8 else FLOAT32,
         }
         if ONNXRUNTIME in installed_backends():
             onnx = VpecNetEstimator(str(out), device="cpu", backend=ONNXRUNTIME, tta="none")

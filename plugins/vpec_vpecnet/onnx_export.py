@@ -120,16 +120,26 @@ def metadata_of(data: bytes, name: str = "the model") -> dict[str, Any]:
     return meta
 
 
+def model_bytes(net: FPN, checkpoint: dict[str, Any]) -> bytes:
+    """``net`` exported, carrying ``checkpoint``'s entries as metadata."""
+    return with_metadata(export_bytes(net), checkpoint_metadata(checkpoint, net))
+
+
+def write_model(data: bytes, out: str | os.PathLike[str]) -> Path:
+    """Write exported model bytes to ``out`` (an ``.onnx`` path), atomically."""
+    dest = Path(out)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dest.with_suffix(dest.suffix + ".tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, dest)
+    return dest
+
+
 def export_model(
     net: FPN, checkpoint: dict[str, Any], out: str | os.PathLike[str]
 ) -> Path:
     """Write ``net`` and ``checkpoint``'s entries to ``out`` (an ``.onnx`` path), atomically."""
-    dest = Path(out)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dest.with_suffix(dest.suffix + ".tmp")
-    tmp.write_bytes(with_metadata(export_bytes(net), checkpoint_metadata(checkpoint, net)))
-    os.replace(tmp, dest)
-    return dest
+    return write_model(model_bytes(net, checkpoint), out)
 
 
 def cache_dir() -> Path:

@@ -24,7 +24,7 @@ from vpec_vpecnet.onnx_export import INPUT, import_optional, metadata_of, with_m
 
 PRECISION_KEY = "precision"
 """The metadata entry naming an exported model's arithmetic: absent (float32) or ``int8``."""
-INT8 = "int8"
+INT8, FLOAT32 = "int8", "float32"
 
 
 class _Crops:
@@ -55,7 +55,7 @@ def quantize_int8(
         BackendUnavailableError: ONNX Runtime is not installed.
     """
     meta = metadata_of(model)
-    if meta.get(PRECISION_KEY, "float32") != "float32":
+    if precision(meta) != FLOAT32:
         raise InvalidInputError(f"the model is already {meta[PRECISION_KEY]}; quantise the "
                                 "float export")
     x = np.ascontiguousarray(crops, dtype=np.float32)
@@ -123,4 +123,4 @@ def calibration_crops(
 
 def precision(meta: dict[str, Any]) -> str:
     """The arithmetic an exported model's metadata names: ``float32`` or ``int8``."""
-    return str(meta.get(PRECISION_KEY, "float32"))
+    return str(meta.get(PRECISION_KEY, FLOAT32))

@@ -21,7 +21,7 @@ import numpy.typing as npt
 import torch
 
 from vpec_skills.errors import BackendUnavailableError, InvalidInputError
-from vpec_vpecnet.model import FPN
+from vpec_vpecnet.model import FPN, NUM_CLASSES
 from vpec_vpecnet.onnx_export import INPUT, import_optional
 
 TORCH, ONNXRUNTIME, OPENVINO = "torch", "onnxruntime", "openvino"
@@ -179,7 +179,7 @@ class ExportedModel(torch.nn.Module):
         w, h = meta["input_size"]
         self.input_size = (int(w), int(h))
         self.variant = str(meta["variant"])
-        self.classes = int(meta.get("classes", 9))
+        self.classes = int(meta.get("classes", NUM_CLASSES))
         self.flip_average = False
         self.backend = choose_backend(backend, torch.device("cpu"))
         if self.backend == TORCH:

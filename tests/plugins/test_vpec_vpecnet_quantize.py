@@ -11,7 +11,7 @@ pytest.importorskip("onnx")
 pytest.importorskip("onnxruntime")
 
 from vpec_vpecnet.estimator import VpecNetEstimator
-from vpec_vpecnet.onnx_export import checkpoint_metadata, export_bytes, metadata_of, with_metadata
+from vpec_vpecnet.onnx_export import metadata_of, model_bytes
 from vpec_vpecnet.quantize import INT8, precision, quantize_int8
 
 from vpec_skills.bench import bench_frame
@@ -22,7 +22,7 @@ def _float_export(est: VpecNetEstimator) -> bytes:
     assert est.net is not None
     ck = {k: v for k, v in est.checkpoint.items() if k != "force_calibration"}
     ck["gripper"] = est.gripper
-    return with_metadata(export_bytes(est.net), checkpoint_metadata(ck, est.net))
+    return model_bytes(est.net, ck)
 
 
 @pytest.fixture(scope="module")
