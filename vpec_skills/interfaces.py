@@ -17,6 +17,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
+from vpec_skills.compliance import Compliance
 from vpec_skills.errors import UnsupportedCommandError
 from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.types import (
@@ -171,6 +172,17 @@ class RobotDriver(_Resource, abc.ABC):
         that cannot say (the default: none) keeps the effort fractions it is given.
         """
         return {}
+
+    def compliance(self) -> Compliance | None:
+        """The mounted gripper unit's fingertip spring (:class:`~vpec_skills.compliance.Compliance`),
+        where the driver was given one; the fused force sense needs it (default: none)."""
+        return None
+
+    def surface_lift(self) -> float | None:
+        """The lift position (m) at which the fingertips meet the working surface, as the
+        camera's calibration gives it (a few millimetres off), where the driver knows it;
+        skills then come down fast to just above it (default: unknown)."""
+        return None
 
     def supports_velocity(self, joint: Joint) -> bool:
         """Whether :meth:`set_velocity` works on ``joint``."""

@@ -249,6 +249,9 @@ class PressureState:
         right: the right fingertip track, None until seen.
         frame_age: seconds since the last frame that carried a measurement.
         homography: surface -> image homography of the frames in use.
+        force_std: standard deviation of ``force`` (N) where the sense states one, else NaN.
+        sense: which force sense made ``force``: "vision" (the pressure filter alone),
+            "mechanics" or "fused" (:mod:`vpec_skills.fusion`).
     """
 
     timestamp: float
@@ -262,6 +265,8 @@ class PressureState:
     right: Track | None = None
     frame_age: float = 0.0
     homography: FloatArray | None = None
+    force_std: float = math.nan
+    sense: str = "vision"
 
     @property
     def fingertip_mean(self) -> tuple[float, float] | None:

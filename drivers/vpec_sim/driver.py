@@ -11,9 +11,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from vpec_sim.clock import check_latency, default_latency
+from vpec_sim.proprioception import DYNAMIXEL_REFRESH
 from vpec_sim.scene import Scene
 from vpec_sim.world import World
+from vpec_skills.compliance import Compliance
 from vpec_skills.errors import InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
 from vpec_skills.types import (
@@ -24,6 +28,17 @@ from vpec_skills.types import (
     check_gripper,
     check_joint,
 )
+
+SURFACE_ERROR_STD = 0.003
+"""How far (m, one standard deviation) a camera calibration's surface height is off: a ChArUco
+board's pose is good to about a millimetre, its placement and the camera-to-robot transform to a
+few more."""
+CALIBRATIONS = Path(__file__).parent / "calibrations"
+
+
+def bundled_compliance(gripper: str) -> Path:
+    """The compliance calibration bundled for ``gripper``'s design (fitted on unit 0)."""
+    return CALIBRATIONS / f"compliance_{gripper}_unit0.json"
 
 
 class SimDriver(RobotDriver):
@@ -41,6 +56,12 @@ class SimDriver(RobotDriver):
             it (:mod:`vpec_sim.clock`): "auto" is the bundled estimator's frame-to-command
             latency for the gripper, 0 the lock-step world. :meth:`stop` and the run-stop act
             at once and drop the commands still in flight.
+        gripper_unit: which unit of the gripper's design is mounted (its fingertips' stiffness
+            is drawn from this, not from ``seed``; :mod:`vpec_sim.proprioception`).
+        compliance: a compliance calibration file (``vpec calibrate compliance``) for the
+            mounted unit; default the one bundled for the design, fitted on unit 0.
+        surface_error: standard deviation (m) of the surface height :meth:`surface_lift`
+            gives, as a camera calibration would (drawn once per world from ``seed``).
         overrides: other top-level scene keys (``sensor=False``, ``imperfections=False``, ...).
     """
 
@@ -52,6 +73,9 @@ class SimDriver(RobotDriver):
         control_rate: float = 30.0,
         realtime: bool = False,
         latency: float | str = "auto",
+        gripper_unit: int = 0,
+        compliance: str | Path | None = None,
+        surface_error: float = SURFACE_ERROR_STD,
         **overrides: Any,
     ) -> None:
         if gripper is not None:
@@ -59,7 +83,14 @@ class SimDriver(RobotDriver):
             if scene is None:
                 scene = f"{gripper}_sensor"
             overrides["gripper"] = gripper
-        self.world = World(scene, seed=seed, control_rate=control_rate, **overrides)
+        self.world = World(scene, seed=seed, control_rate=control_rate,
+                           gripper_unit=int(gripper_unit), **overrides)
+        self._polls = 0
+        self._dxl: dict[str, float] = {}
+        self._compliance_path = Path(compliance) if compliance is not None else None
+        self._compliance: Compliance | None = None
+        rng = np.random.default_rng([seed, 0x5AF])
+        self._surface_error = float(rng.normal(0.0, surface_error)) if surface_error > 0 else 0.0
         self.world.realtime = bool(realtime)
         self.latency = (default_latency(self.world.info.gripper) if latency == "auto"
                         else check_latency(float(latency)))
@@ -169,15 +200,24 @@ class SimDriver(RobotDriver):
     def state(self) -> RobotState:
         """Encoder positions (motor side; base = odometry), efforts as signed fractions of each
         joint's full-scale effort (:meth:`max_efforts`; a fault trips when one passes its
-        :meth:`effort_limits` fraction), fault flags and whether any motion is running."""
+        :meth:`effort_limits` fraction for 50 ms), fault flags and whether any motion is running.
+
+        Efforts are what a Stretch reports (:mod:`vpec_sim.proprioception`): the steppers'
+        filtered commanded current, friction and drift included, in ticks; the Dynamixels'
+        (wrist yaw, gripper) load, refreshed on every third call only."""
         w = self.world
         faults = set(w.faults)
         if w.runstop:
             faults.add("runstop")
+        efforts = w.efforts()
+        if self._polls % DYNAMIXEL_REFRESH == 0 or not self._dxl:
+            self._dxl = {j: efforts[j] for j in ("wrist_yaw", "gripper")}
+        self._polls += 1
+        efforts.update(self._dxl)
         return RobotState(
             timestamp=w.time,
             positions=w.positions(),
-            efforts=w.efforts(),
+            efforts=efforts,
             faults=frozenset(faults),
             moving=w.moving or bool(self._in_flight),
         )
@@ -194,6 +234,21 @@ class SimDriver(RobotDriver):
     def max_efforts(self) -> dict[str, float]:
         """Each joint's full-scale effort (N, N m; pneumatic gripper: fraction of max pressure)."""
         return {n: a.spec.max_effort for n, a in self.world.axes.items()}
+
+    def compliance(self) -> Compliance:
+        """The compliance calibration given for this unit, else the one bundled for the design
+        (fitted on unit 0: within the design's spread of any other unit's spring)."""
+        if self._compliance is None:
+            path = self._compliance_path or bundled_compliance(self.gripper)
+            self._compliance = Compliance.load(path)
+        return self._compliance
+
+    def surface_lift(self) -> float:
+        """The lift position (m) at which the fingertips would meet the surface, as a camera
+        calibration tells it: the truth plus this world's error (``surface_error``)."""
+        w = self.world
+        tip = float(w.tip_positions()[:, 2].min())
+        return w.positions()["lift"] - tip + self._surface_error
 
     def supports_velocity(self, joint: Joint) -> bool:
         return check_joint(joint) in ("base", "arm", "lift", "wrist_yaw")

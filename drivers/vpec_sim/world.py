@@ -50,6 +50,14 @@ from vpec_sim.model import (
 )
 from vpec_sim.pacing import Pacer
 from vpec_sim.poses import object_pose, set_object_pose
+from vpec_sim.proprioception import (
+    GRAVITY_FEED_FORWARD,
+    GUARD_HOLD_S,
+    StepperDraw,
+    StepperEffort,
+    dynamixel_load,
+    unit_stiffness_scale,
+)
 from vpec_sim.scene import Scene, load_scene
 from vpec_sim.visuals import Lip, flare_lips, place_feet, swell_ribs
 from vpec_skills.errors import InvalidInputError
@@ -62,8 +70,12 @@ class World:
 
     Args:
         scene: a :class:`Scene`, preset name, YAML path or dict.
-        seed: seeds every random imperfection (carpet slip noise).
+        seed: seeds every random imperfection (carpet slip noise, the joints' friction and the
+            battery's drift).
         control_rate: control ticks per second (commands and frames happen on ticks).
+        gripper_unit: which unit of the gripper's design is mounted; its fingertips'
+            stiffness differs from the design's by up to 15 %, drawn from the unit's own seed,
+            not the world's (:func:`~vpec_sim.proprioception.unit_stiffness_scale`).
         overrides: top-level scene keys to replace (e.g. ``gripper="pneumatic"``).
     """
 
@@ -72,6 +84,7 @@ class World:
         scene: Scene | str | Path | dict[str, Any] | None = None,
         seed: int | None = None,
         control_rate: float | None = None,
+        gripper_unit: int = 0,
         **overrides: Any,
     ) -> None:
         sc = load_scene(scene)
@@ -87,6 +100,9 @@ class World:
         self.info: ModelInfo = info
         self.model = mujoco.MjModel.from_xml_string(xml)
         self.data = mujoco.MjData(self.model)
+        self.gripper_unit = int(gripper_unit)
+        self.stiffness_scale = unit_stiffness_scale(self.gripper_unit)
+        self._scale_fingers(self.stiffness_scale)
         self.control_rate = float(sc.control_rate)
         self.n_sub = max(1, round(1.0 / (sc.control_rate * sc.timestep)))
         self.dt = 1.0 / (self.control_rate * self.n_sub)
@@ -116,6 +132,10 @@ class World:
             n: int(m.joint(n).qposadr[0])
             for n in ("lift", "arm", "wrist_yaw", "base_x", "base_y", "base_yaw")
         }
+        self._vadr = {
+            n: int(m.joint(n).dofadr[0])
+            for n in ("lift", "arm", "base_x", "base_y")
+        }
         self._pair_ids = [
             mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, p) for p in self.info.tip_pairs
         ]
@@ -142,6 +162,14 @@ class World:
             self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
 
     # ----------------------------------------------------------------- set-up
+    def _scale_fingers(self, scale: float) -> None:
+        """Scale the stiffness of every finger joint (this unit's spring against its design's)."""
+        m = self.model
+        for j in range(m.njnt):
+            name = m.joint(j).name
+            if name[:2] in ("r_", "l_") and not name.endswith("_close"):
+                m.jnt_stiffness[j] *= scale
+
     def reset(self, seed: int | None = None) -> None:
         """Back to the scene's initial state (time 0), reseeding the imperfections."""
         m, d = self.model, self.data
@@ -175,6 +203,13 @@ class World:
             for s in self._tip_site
         ]
         self._axis_list = list(self.axes.values())
+        feel = np.random.default_rng([self.scene.seed if seed is None else seed, 0xEF])
+        self.steppers = {
+            j: StepperEffort(self.axes[j].spec.max_effort, StepperDraw.draw(j, feel),
+                             GRAVITY_FEED_FORWARD.get(j, 0.0))
+            for j in ("lift", "arm", "base")
+        }
+        self._over: dict[str, float] = {}
         self._set_friction()
         self._gt_cache = None
         self.history = {}
@@ -266,18 +301,25 @@ class World:
         d.ctrl[self._act["base_yaw"]] = 0.0
 
     def _raw_efforts(self) -> dict[str, float]:
+        """Each joint's effort this physics step before the firmware's filter: the steppers'
+        commanded current (:class:`~vpec_sim.proprioception.StepperEffort`, filtered there),
+        the Dynamixels' load (wrist yaw, tendon gripper) and the pneumatic pump's pressure error."""
         d = self.data
         f = d.actuator_force
         ax = self.axes
-        act = self._act
-        out = {
-            "lift": float(f[act["lift"]]) / ax["lift"].spec.max_effort,
-            "arm": float(f[act["arm"]]) / ax["arm"].spec.max_effort,
-            "wrist_yaw": float(f[act["wrist_yaw"]]) / ax["wrist_yaw"].spec.max_effort,
-        }
+        act, v = self._act, self._vadr
+        t = float(d.time)
         bx, by = float(f[act["base_x"]]), float(f[act["base_y"]])
         yaw = float(d.qpos[self._qadr["base_yaw"]])
-        out["base"] = (math.cos(yaw) * bx + math.sin(yaw) * by) / ax["base"].spec.max_effort
+        c, sn = math.cos(yaw), math.sin(yaw)
+        base_v = c * float(d.qvel[v["base_x"]]) + sn * float(d.qvel[v["base_y"]])
+        st = self.steppers
+        out = {
+            "lift": st["lift"].step(self.dt, t, float(f[act["lift"]]), float(d.qvel[v["lift"]])),
+            "arm": st["arm"].step(self.dt, t, float(f[act["arm"]]), float(d.qvel[v["arm"]])),
+            "base": st["base"].step(self.dt, t, c * bx + sn * by, base_v),
+            "wrist_yaw": float(f[act["wrist_yaw"]]) / ax["wrist_yaw"].spec.max_effort,
+        }
         g = self._grip_act
         if self.info.gripper == "tendon":
             out["gripper"] = -0.5 * (float(f[g[0]]) + float(f[g[1]])) / TENDON_MAX_TORQUE
@@ -302,11 +344,20 @@ class World:
         raw = self._raw_efforts()
         a = self.dt / EFFORT_TAU
         for name, ax in self.axes.items():
-            ax.effort += (raw[name] - ax.effort) * a
-            if advance_profiles and not ax.faulted and abs(ax.effort) > min(ax.limit, 0.999):
-                ax.faulted = True
-                self.faults.add(f"{name}:effort_limit")
-                self._halt(name)
+            if name in self.steppers:
+                ax.effort = raw[name]
+            else:
+                ax.effort += (raw[name] - ax.effort) * a
+            if not advance_profiles or ax.faulted:
+                continue
+            if abs(ax.effort) > min(ax.limit, 0.999):
+                since = self._over.setdefault(name, float(self.data.time))
+                if self.data.time - since >= GUARD_HOLD_S - 1e-9:
+                    ax.faulted = True
+                    self.faults.add(f"{name}:effort_limit")
+                    self._halt(name)
+            else:
+                self._over.pop(name, None)
 
     def _halt(self, name: str) -> None:
         """Guarded stop: hold the joint where it actually is, so the force stops growing."""
@@ -331,7 +382,7 @@ class World:
         ax = self.axes[joint]
         ax.faulted = False
         self.faults.discard(f"{joint}:effort_limit")
-        ax.effort = 0.0 if abs(ax.effort) > ax.limit else ax.effort
+        self._over.pop(joint, None)
         goal = float(np.clip(goal, ax.spec.lo, ax.spec.hi))
         if joint == "base":
             self._start_base_move(goal)
@@ -387,8 +438,12 @@ class World:
         return out
 
     def efforts(self) -> dict[str, float]:
-        """Filtered efforts as signed fractions of each joint's maximum."""
-        return {n: float(a.effort) for n, a in self.axes.items()}
+        """Efforts as a Stretch reports them, signed fractions of each joint's full effort: the
+        steppers' filtered commanded current in ticks, the Dynamixels' load in 0.1 % steps."""
+        out = {n: dynamixel_load(float(a.effort)) for n, a in self.axes.items()}
+        for name, st in self.steppers.items():
+            out[name] = st.reading()
+        return out
 
     @property
     def moving(self) -> bool:

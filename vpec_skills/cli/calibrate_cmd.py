@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options
+from vpec_skills.cli.compliance_calibrate import add_compliance_arguments
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import UInt8Array
 
@@ -86,12 +87,15 @@ class CalibrateCommand(Command):
     ``vpec calibrate force --model M --data REC --out M2.pt`` fits the estimated -> true force
     map of estimator model M on recording REC (``vpec record`` with a pressure sensor, or
     ``vpec sim record-calibration``) and writes M2, the model carrying it.
+    ``vpec calibrate compliance --driver sim --out unit.json`` presses the fingertips on a
+    pressure sensor and fits the unit's spring for the fused force sense.
     """
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         src = parser.add_argument_group("board image")
         src.add_argument("image", nargs="?",
-                         help="image of the board lying on the surface, or the word 'force'")
+                         help="image of the board lying on the surface, or the word 'force' "
+                         "or 'compliance'")
         src.add_argument("--camera", help="grab the image from this camera plugin instead")
         src.add_argument("--camera-option", action="append", metavar="KEY=VALUE",
                          help="camera plugin option (repeatable), e.g. source=0")
@@ -125,6 +129,7 @@ class CalibrateCommand(Command):
         parser.add_argument("-o", "--output", help="camera calibration JSON to write")
         parser.add_argument("--overlay", help="also save the image with the detection drawn")
         add_force_arguments(parser)
+        add_compliance_arguments(parser)
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -140,6 +145,10 @@ class CalibrateCommand(Command):
             from vpec_skills.cli.force_calibrate import run_force_calibration
 
             return run_force_calibration(args)
+        if args.image == "compliance":
+            from vpec_skills.cli.compliance_calibrate import run_compliance_calibration
+
+            return run_compliance_calibration(args)
         if args.output is None:
             raise InvalidInputError("give -o/--output, the calibration JSON to write")
         if bool(args.image) == bool(args.camera):

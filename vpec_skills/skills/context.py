@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -15,8 +16,10 @@ from typing import Any
 
 import numpy as np
 
+from vpec_skills.compliance import Compliance
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.filters import PressureFilter
+from vpec_skills.fusion import ForceFusion, FusionConfig, check_sense
 from vpec_skills.interfaces import (
     Camera,
     GroundTruthSource,
@@ -48,6 +51,8 @@ class Observation:
     truth: GroundTruth | None
     frozen_frames: int = 0
     identical_frames: int = 0
+    visual: PressureState | None = None
+    """The pressure filter's own state (the camera's sense) where ``state`` is fused."""
 
 
 Observer = Callable[[Observation, dict[str, Any]], None]
@@ -86,13 +91,54 @@ def _unusable(pimg: PressureImage, frame: Frame) -> str | None:
     return None
 
 
+def make_fusion(
+    driver: RobotDriver,
+    sense: str,
+    compliance: Compliance | None = None,
+    config: FusionConfig | None = None,
+) -> ForceFusion | None:
+    """The force fusion for ``sense`` on ``driver``, or None for the vision-only sense.
+
+    The compliance comes from the argument, else the driver's own
+    (:meth:`~vpec_skills.interfaces.RobotDriver.compliance`). A driver that gives neither a
+    compliance nor the lift's full-scale effort gets the vision-only sense, with a warning;
+    ``mechanics`` then is an error, since it has nothing else to go on.
+    """
+    check_sense(sense)
+    if sense == "vision":
+        return None
+    comp = compliance if compliance is not None else driver.compliance()
+    full: float | None = float(driver.max_efforts().get("lift", math.nan))
+    if full is None or not (math.isfinite(full) and full > 0):
+        full = None
+    if comp is None or full is None:
+        missing = "a compliance calibration" if comp is None else "the lift's full-scale effort"
+        if sense == "mechanics":
+            raise InvalidInputError(f"the mechanics sense needs {missing}, and "
+                                    f"{type(driver).__name__} gives none")
+        warnings.warn(f"{type(driver).__name__} gives no {missing.split(' ', 1)[1]}: "
+                      "the skills use the vision-only force sense", stacklevel=3)
+        return None
+    return ForceFusion(comp, sense, lift_full_effort=full, config=config,
+                       surface=driver.surface_lift())
+
+
 class SkillContext:
-    """What skills share: driver, camera, estimator, detector and the pressure filter.
+    """What skills share: driver, camera, estimator, detector, the pressure filter and the
+    force sense.
 
     ``step()`` is the one control step: read a frame (advances the lock-step sim), estimate
     pressure (an estimator failure is a dropped frame: the filter predicts only), update the
-    filter, read the robot and, where the driver offers it, ground truth. Telemetry rows go to
-    ``trace``; observers (e.g. a video writer) see each row after the skill has filled it.
+    filter, read the robot, fuse the force (``sense``, :func:`make_fusion`) and, where the
+    driver offers it, read ground truth. Telemetry rows go to ``trace``; observers (e.g. a
+    video writer) see each row after the skill has filled it.
+
+    Args:
+        sense: ``fused`` (default: the camera says whether and where, lift travel and effort
+            how hard), ``mechanics`` (no visual force) or ``vision`` (the pressure filter
+            alone); see :mod:`vpec_skills.fusion`.
+        compliance: the gripper unit's spring, for the fused and mechanics senses; default the
+            driver's own.
     """
 
     def __init__(
@@ -103,12 +149,16 @@ class SkillContext:
         detector: ObjectDetector | None = None,
         filter: PressureFilter | None = None,
         ground_truth: bool = True,
+        sense: str = "fused",
+        compliance: Compliance | None = None,
     ) -> None:
         self.driver = driver
         self.camera = camera
         self.estimator = estimator
         self.detector = detector
         self.filter = filter or PressureFilter()
+        self.fusion = make_fusion(driver, sense, compliance)
+        self.sense = "vision" if self.fusion is None else sense
         self.truth_source: GroundTruthSource | None = (
             driver if ground_truth and isinstance(driver, GroundTruthSource) else None
         )
@@ -155,9 +205,10 @@ class SkillContext:
             self.last_estimator_error = why
         if self._frozen:
             pimg = None
-        state = self.filter.update(pimg, t)
+        visual = self.filter.update(pimg, t)
         self._step_wall = time.perf_counter() - wall0
         robot = self.driver.state()
+        state = visual if self.fusion is None else self.fusion.update(visual, robot)
         self._identical = self._identical + 1 if same_image else 0
         if not same_image or self._pose_at_change is None:
             self._pose_at_change = dict(robot.positions)
@@ -174,6 +225,7 @@ class SkillContext:
             truth=truth,
             frozen_frames=self._frozen,
             identical_frames=self._identical if moved else 0,
+            visual=visual,
         )
         self._index += 1
         self.last = obs
@@ -215,6 +267,7 @@ class SkillContext:
             "raw_force": None if math.isnan(s.raw_force) else s.raw_force,
             "force_rate": s.force_rate,
             "contact": s.contact,
+            "force_std": None if math.isnan(s.force_std) else s.force_std,
             "peak_u": s.peak_max[0] if s.peak_max else None,
             "peak_v": s.peak_max[1] if s.peak_max else None,
         }
@@ -226,6 +279,11 @@ class SkillContext:
         for j in ("lift", "arm", "base", "gripper"):
             row[f"{j}_effort"] = r.efforts.get(j)
         row["faults"] = ",".join(sorted(r.faults))
+        if obs.visual is not None and obs.visual is not s:
+            v = obs.visual
+            row["visual_force"] = v.force
+            row["visual_raw_force"] = None if math.isnan(v.raw_force) else v.raw_force
+            row["visual_contact"] = v.contact
         if obs.truth is not None:
             row["gt_force"] = obs.truth.force
             cop = obs.truth.cop

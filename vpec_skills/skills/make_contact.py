@@ -23,6 +23,7 @@ from vpec_skills.control import (
     design_pi,
 )
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.fusion import ForceFusion
 from vpec_skills.skills.base import (
     Metric,
     Observation,
@@ -145,9 +146,14 @@ class ForceRegulator:
         self.lift_ref: float | None = None
         self.controller: ForceController = self._make_controller()
 
+    @property
+    def _fusion(self) -> ForceFusion | None:
+        ctx = self.skill.ctx
+        return ctx.fusion if ctx is not None else None
+
     def _make_controller(self) -> ForceController:
-        k = (self.DEFAULT_STIFFNESS if self.stiffness is None
-             else self.stiffness * self.p.stiffness_margin)
+        margin = self.p.stiffness_margin if self._fusion is None else 1.0
+        k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness * margin
         if self.p.controller == "pi":
             dt = 1.0 / 30.0
             gains, _ = design_pi(ForcePlant(stiffness=k, tau=self.p.lift_tau, delay_frames=1), dt)
@@ -188,6 +194,11 @@ class ForceRegulator:
         211 N/m where the lagged fit reads 3,618 N/m, and steps sized for that limit-cycled.
         """
         if self.p.stiffness is not None or self.stiffness is not None:
+            return
+        fusion = self._fusion
+        if fusion is not None:
+            if fusion.touching:
+                self.set_stiffness(fusion.scale * fusion.compliance.stiffness)
             return
         lift = obs.robot.positions.get("lift")
         if lift is None:
@@ -271,6 +282,10 @@ class MakeContactParams:
             through the band's edge is not reported as reached.
         approach_speed: lift descent speed before contact (m/s); the lift holds still on a
             frame with no usable estimate, so a blind approach does not keep pressing.
+        touch_speed: descent speed (m/s) within ``slow_zone`` of a known surface (the
+            fused sense's surface: a calibration, or an earlier touch nearby), so the first
+            touch is light; far above it the lift comes down at ``approach_speed``.
+        slow_zone: how far above a known surface (m) the descent slows to ``touch_speed``.
         max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
         timeout: frame-time budget (s).
         force: how the lift regulates force.
@@ -286,6 +301,8 @@ class MakeContactParams:
     settle_time: float = 0.6
     settle_band: float | None = None
     approach_speed: float = 0.01
+    touch_speed: float = 0.002
+    slow_zone: float = 0.015
     max_descent: float = 0.15
     timeout: float = 30.0
     force: ForceParams = field(default_factory=ForceParams)
@@ -306,8 +323,10 @@ class MakeContactParams:
         if self.settle_band is not None and not 0 < self.settle_band <= self.tolerance:
             raise InvalidInputError(
                 f"settle_band must lie in (0, tolerance], got {self.settle_band} N")
-        if self.approach_speed <= 0 or self.max_descent <= 0 or self.settle_time < 0:
-            raise InvalidInputError("approach_speed, max_descent must be > 0, settle_time >= 0")
+        if (self.approach_speed <= 0 or self.touch_speed <= 0 or self.max_descent <= 0
+                or self.settle_time < 0 or self.slow_zone < 0):
+            raise InvalidInputError("approach_speed, touch_speed, max_descent must be > 0, "
+                                    "settle_time and slow_zone >= 0")
 
 
 class MakeContact(Skill[MakeContactParams]):
@@ -377,8 +396,9 @@ class MakeContact(Skill[MakeContactParams]):
                 if obs.pressure is None:
                     reg.lift_ref = max(reg.lift_ref, lift)
                 else:
-                    reg.lift_ref = max(reg.lift_ref - p.approach_speed * dt,
-                                       lift - p.force.max_lead)
+                    speed = self._descent_speed(lift)
+                    reg.lift_ref = max(reg.lift_ref - speed * dt,
+                                       lift - max(p.force.max_lead, 2.0 * speed * dt))
                 self.command("lift", reg.lift_ref)
                 if self.ctx is not None:
                     self.ctx.annotate(target_force=p.target_force)
@@ -407,6 +427,15 @@ class MakeContact(Skill[MakeContactParams]):
             f"force {obs.state.force:.2f} N held within {p.tolerance} N of "
             f"{p.target_force} N for {p.settle_time} s"
         )
+
+    def _descent_speed(self, lift: float) -> float:
+        """``approach_speed`` far above a known surface, ``touch_speed`` near it."""
+        p = self.params
+        fusion = self.ctx.fusion if self.ctx is not None else None
+        if fusion is None or fusion.surface is None or not math.isfinite(fusion.surface_std):
+            return p.approach_speed
+        slow_from = fusion.surface + p.slow_zone + 3.0 * fusion.surface_std
+        return p.touch_speed if lift <= slow_from else p.approach_speed
 
     def _settled(self) -> bool:
         """Whether the in-band frames of the settle window average within the settle band:

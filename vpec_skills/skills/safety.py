@@ -40,6 +40,9 @@ class Safety:
             (:meth:`RobotDriver.max_efforts`). The ceiling is otherwise enforced on the estimate
             only, so an estimate that reads low (bias, empty) could drive the gripper into the
             table until the looser limit trips (the paper's failure mode).
+        lift_effort_margin: what the lift's effort carries besides the press (N): a Stretch
+            reports commanded current, so the carriage's friction and the battery's drift add
+            to it; the guarded contact trips at ``max_force`` plus this.
     """
 
     max_force: float = 8.0
@@ -52,6 +55,7 @@ class Safety:
     max_identical_frames: int | None = None
     call_timeout: float | None = 1.0
     lift_from_force: bool = True
+    lift_effort_margin: float = 5.0
 
     def __post_init__(self) -> None:
         if not (self.max_force > 0 and self.timeout > 0 and self.stale_after > 0):
@@ -72,8 +76,10 @@ def lift_full_effort(driver: RobotDriver) -> float | None:
     return full if math.isfinite(full) and full > 0 else None
 
 
-def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.8) -> float:
-    """The lift effort fraction that trips at ``max_force`` N of press, never above ``default``.
+def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.8,
+                      margin: float = 0.0) -> float:
+    """The lift effort fraction that trips at ``max_force`` plus ``margin`` N of effort, never
+    above ``default``.
 
     Uses the driver's full-scale lift effort (:func:`lift_full_effort`); without it,
     ``default``. Pressing down lowers the lift's effort from its idle (holding) value, so a
@@ -86,7 +92,7 @@ def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.
         idle = max(0.0, float(driver.state().efforts.get("lift", 0.0)))
     except Exception:
         idle = 0.0
-    return float(min(default, max(0.02, max_force / full - idle)))
+    return float(min(default, max(0.02, (max_force + margin) / full - idle)))
 
 
 def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -> Any:

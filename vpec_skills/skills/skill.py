@@ -320,7 +320,8 @@ class Skill(abc.ABC, Generic[P]):
         self._saved_limits = dict(drv.effort_limits())
         limits = dict(self.safety.effort_limits)
         if self.safety.lift_from_force and "lift" in limits:
-            limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"])
+            limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"],
+                                               self.safety.lift_effort_margin)
         for joint, frac in limits.items():
             if joint in self._saved_limits:
                 drv.set_effort_limit(joint, min(frac, self._saved_limits[joint]))  # type: ignore[arg-type]
@@ -371,11 +372,22 @@ class Skill(abc.ABC, Generic[P]):
             return f"{type(exc).__name__}: {exc}"
         return None
 
+    def _travel_floor(self) -> float:
+        """The lowest lift position allowed now: past first contact, no further than
+        ``max_force`` on the softest spring the compliance calibration allows. The bound comes
+        from the lift's position at first contact, not from the camera."""
+        fusion = self.ctx.fusion if self.ctx is not None else None
+        if fusion is None or not fusion.touching or fusion.first_contact_lift is None:
+            return -math.inf
+        return fusion.first_contact_lift - fusion.compliance.travel_bound(self.safety.max_force)
+
     def command(self, joint: Joint, value: float) -> None:
         """Move ``joint`` to ``value`` within the driver's limits."""
         assert self.ctx is not None
         drv = self.ctx.driver
         lo, hi = drv.joint_limits().get(joint, (-math.inf, math.inf))
+        if joint == "lift":
+            lo = max(lo, self._travel_floor())
         target = float(min(max(value, lo), hi))
         call_with_timeout(
             f"move_to({joint})", lambda: drv.move_to(joint, target), self.safety.call_timeout

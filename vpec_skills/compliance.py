@@ -1,0 +1,228 @@
+"""The gripper's own force gauge: how hard the fingertips press for how far the lift travels.
+
+Soft fingertips are a spring. Past the height at which they touch a surface, every millimetre
+the lift travels down presses them harder by the fingertips' stiffness, so lift travel is a force
+sensor once the contact height is known. :class:`Compliance` holds one gripper unit's stiffness
+(N/m, against the lift's encoder, so the lift's own sag is folded in), the spread it allows
+between the places and poses the unit presses in, and which unit and recording it came from.
+Units of one design differ (material, wear): a calibration holds for the unit it was fitted on.
+
+Fit it with :func:`fit_compliance` on a recording of slow presses with a pressure sensor under
+the fingertips (``vpec calibrate compliance``); the fused force sense
+(:mod:`vpec_skills.fusion`) refines its scale online.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vpec_skills.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from vpec_skills.interfaces import PressureSensor, RobotDriver
+
+FORMAT = "vpec-compliance/1"
+MIN_SAMPLES = 20
+"""Fewest in-contact samples a fit accepts."""
+CONTACT_N = 0.3
+"""Force (N) above which a sample counts as pressing (light touches are the spring's toe)."""
+
+
+@dataclass(frozen=True)
+class Compliance:
+    """One gripper unit's fingertip spring against lift travel.
+
+    Attributes:
+        stiffness: force per metre of lift travel past the contact (N/m).
+        spread: how far (fraction) the stiffness may differ between presses of this unit
+            (place on the finger, wrist angle, surface); the softest it allows,
+            ``stiffness * (1 - spread)``, bounds the lift's travel past first contact.
+        residual_std: spread (N) of the fit's residuals.
+        gripper: the gripper design ("tendon", "pneumatic").
+        unit: which unit it was fitted on (a serial number, the sim's unit index).
+        source: what recorded it ("sim sensor", "sensel", ...).
+        samples: in-contact samples the fit used.
+    """
+
+    stiffness: float
+    spread: float = 0.15
+    residual_std: float = 0.2
+    gripper: str = "tendon"
+    unit: str = "unknown"
+    source: str = "unknown"
+    samples: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.stiffness) and self.stiffness > 0):
+            raise InvalidInputError(f"stiffness must be positive (N/m), got {self.stiffness}")
+        if not 0 <= self.spread < 1:
+            raise InvalidInputError(f"spread must lie in [0, 1), got {self.spread}")
+        if not (math.isfinite(self.residual_std) and self.residual_std >= 0):
+            raise InvalidInputError(f"residual_std must be >= 0 N, got {self.residual_std}")
+
+    @property
+    def softest(self) -> float:
+        """The softest stiffness (N/m) this calibration allows."""
+        return self.stiffness * (1.0 - self.spread)
+
+    def travel_bound(self, max_force: float) -> float:
+        """The most lift travel (m) past first contact that keeps the press under
+        ``max_force`` N on the softest spring allowed."""
+        return float(max_force) / self.softest
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready document (``format`` names the version)."""
+        return {"format": FORMAT, **asdict(self)}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any], where: str = "compliance") -> Compliance:
+        """Read :meth:`to_dict`'s document; a clear error naming what is wrong."""
+        if doc.get("format") != FORMAT:
+            raise InvalidInputError(f"{where}: not a {FORMAT} document (format "
+                                    f"{doc.get('format')!r})")
+        fields = {k: doc[k] for k in cls.__dataclass_fields__ if k in doc}
+        if "stiffness" not in fields:
+            raise InvalidInputError(f"{where}: no stiffness")
+        try:
+            return cls(**fields)
+        except TypeError as exc:
+            raise InvalidInputError(f"{where}: {exc}") from None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the calibration as JSON; returns the path."""
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        return p
+
+    @classmethod
+    def load(cls, path: str | Path) -> Compliance:
+        """Read a calibration written by :meth:`save`; a clear error for a missing or bad file."""
+        p = Path(path)
+        try:
+            doc = json.loads(p.read_text())
+        except FileNotFoundError:
+            raise InvalidInputError(f"compliance calibration {p} does not exist") from None
+        except json.JSONDecodeError as exc:
+            raise InvalidInputError(f"compliance calibration {p} is not JSON: {exc}") from None
+        if not isinstance(doc, dict):
+            raise InvalidInputError(f"compliance calibration {p}: expected a JSON object")
+        return cls.from_dict(doc, where=str(p))
+
+
+def fit_compliance(
+    presses: Sequence[tuple[Sequence[float], Sequence[float]]],
+    gripper: str = "tendon",
+    unit: str = "unknown",
+    source: str = "unknown",
+    min_spread: float = 0.1,
+) -> Compliance:
+    """Fit a unit's stiffness on presses of (lift positions, true forces) pairs, one per sample.
+
+    Each press gets its own contact height (the line's zero crossing) and all share one
+    stiffness, fitted where the force exceeds :data:`CONTACT_N` on the way down. The spread is
+    the largest relative difference of one press's own slope from the shared one, floored at
+    ``min_spread``.
+    """
+    rows: list[tuple[int, float, float]] = []
+    for i, (lifts, forces) in enumerate(presses):
+        z = np.asarray(lifts, dtype=np.float64)
+        f = np.asarray(forces, dtype=np.float64)
+        if z.shape != f.shape:
+            raise InvalidInputError(f"press {i}: {z.size} lift positions for {f.size} forces")
+        keep = np.isfinite(z) & np.isfinite(f) & (f > CONTACT_N)
+        rows.extend((i, float(a), float(b)) for a, b in zip(z[keep], f[keep], strict=True))
+    if len(rows) < MIN_SAMPLES:
+        raise InvalidInputError(
+            f"{len(rows)} pressing samples (force over {CONTACT_N} N); a fit needs "
+            f"{MIN_SAMPLES}: press further or record longer")
+    ids = sorted({r[0] for r in rows})
+    col = {p: j for j, p in enumerate(ids)}
+    a = np.zeros((len(rows), 1 + len(ids)))
+    y = np.zeros(len(rows))
+    for n, (p, z, f) in enumerate(rows):
+        a[n, 0] = -z
+        a[n, 1 + col[p]] = 1.0
+        y[n] = f
+    sol, *_ = np.linalg.lstsq(a, y, rcond=None)
+    k = float(sol[0])
+    if not k > 0:
+        raise InvalidInputError(f"the force does not grow as the lift comes down (fit {k:.0f} "
+                                "N/m): are lift and force from the same presses?")
+    resid = y - a @ sol
+    slopes = []
+    for p in ids:
+        sel = [n for n, r in enumerate(rows) if r[0] == p]
+        zs = np.array([rows[n][1] for n in sel])
+        if len(sel) >= 5 and np.ptp(zs) > 1e-4:
+            slopes.append(-float(np.polyfit(zs, y[sel], 1)[0]))
+    dev = max((abs(s / k - 1.0) for s in slopes), default=0.0)
+    return Compliance(stiffness=k, spread=float(min(0.5, max(min_spread, dev))),
+                      residual_std=float(np.std(resid)), gripper=gripper, unit=str(unit),
+                      source=source, samples=len(rows))
+
+
+def record_presses(
+    driver: RobotDriver,
+    sensor: PressureSensor,
+    presses: int = 6,
+    max_force: float = 6.0,
+    step: float = 1e-4,
+    spacing: float = 0.01,
+    on_press: Callable[[int], None] | None = None,
+) -> list[tuple[list[float], list[float]]]:
+    """Press the fingertips on a pressure sensor ``presses`` times; (lift, force) per sample.
+
+    Each press comes down in 1 mm steps to the first touch, backs off a millimetre, then
+    presses in ``step`` increments (each finished before the sensor is read) until the sensor
+    reads ``max_force`` N, and lifts 5 mm clear. Between presses the arm moves ``spacing`` m,
+    alternately out and back, so the presses sample more than one place. The robot is stopped
+    on every way out.
+    """
+    out: list[tuple[list[float], list[float]]] = []
+
+    def lift() -> float:
+        z = driver.state().positions.get("lift")
+        if z is None:
+            raise InvalidInputError("the driver reports no lift position")
+        return float(z)
+
+    def move(dz: float) -> None:
+        driver.move_by("lift", dz)
+        driver.wait_until_idle(2.0)
+
+    try:
+        for i in range(presses):
+            start = lift()
+            while sensor.read().force < CONTACT_N / 6:
+                if start - lift() > 0.2:
+                    raise InvalidInputError("no touch within 20 cm of lowering: is the sensor "
+                                            "under the fingertips?")
+                move(-0.001)
+            move(0.001)
+            zs: list[float] = []
+            fs: list[float] = []
+            while True:
+                move(-step)
+                f = float(sensor.read().force)
+                zs.append(lift())
+                fs.append(f)
+                if f >= max_force or len(zs) > 2000:
+                    break
+            move(0.005)
+            out.append((zs, fs))
+            if on_press is not None:
+                on_press(i)
+            if i + 1 < presses:
+                driver.move_by("arm", spacing if i % 2 == 0 else -spacing)
+                driver.wait_until_idle(5.0)
+    finally:
+        driver.stop()
+    return out
