@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,22 @@ def test_a_torn_last_line_and_garbage_after_are_dropped(tmp_path: Path) -> None:
     recs, dropped = read_journal(p)
     assert recs == [{"i": 0}] and dropped == 3
     assert read_journal(tmp_path / "missing.jsonl") == ([], 0)
+
+
+def test_settle_keeps_a_whole_line_and_cuts_a_torn_one(tmp_path: Path) -> None:
+    p = tmp_path / "j.jsonl"
+    with Journal(p, sync_every=60.0) as j:
+        mark = j.size
+        assert j.settle(mark) is False
+        j.append({"i": 0})
+        assert j.settle(mark) is True and j.size > mark
+        mark = j.size
+        with open(p, "ab") as f:
+            f.write(b'{"i": 1, "x"')
+        assert j.settle(mark) is False and j.size == mark
+        j.append({"i": 2})
+    assert read_journal(p) == ([{"i": 0}, {"i": 2}], 0)
+    assert os.path.getsize(p) == len(b'{"i":0}\n{"i":2}\n')
 
 
 def test_json_written_atomically_leaves_no_temporary(tmp_path: Path) -> None:

@@ -2,15 +2,21 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import pickle
 import re
+import shutil
+import sys
 from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
 
 import cv2
 import numpy as np
 import pytest
 
+from vpec_skills.data import journal, sequence
 from vpec_skills.data.sequence import (
     INDEX,
     SENSEL_PITCH,
@@ -301,3 +307,106 @@ def test_writing_over_a_finished_sequence_unfinishes_it_until_closed(tmp_path: P
     assert SequenceReader(tmp_path / "seq").num_frames == 1
     w.close()
     assert SequenceReader(tmp_path / "seq").closed
+
+
+_WRITER_CODE = {sequence.__file__, journal.__file__}
+_PURE = {"_check_frame", "_encode", "_jsonable", "metadata"}
+"""Writer functions that touch no file: a signal inside them is one before the frame's files."""
+
+
+class _SignalAt:
+    """Raise ``KeyboardInterrupt`` before the ``n``-th bytecode the writer runs.
+
+    That is what the first SIGINT or SIGTERM does in a ``vpec`` command (its handler raises at
+    the next bytecode of the main thread), here at a chosen instant. Before raising it notes the
+    whole lines of the journal and copies the folder as it stands (what ``kill -9`` at that
+    instant would leave on disk).
+    """
+
+    def __init__(self, n: int, seq: Path, snapshot: Path) -> None:
+        self.n, self.seq, self.snapshot = n, seq, snapshot
+        self.count = 0
+        self.lines: int | None = None
+
+    def _call(self, frame: FrameType, event: str, arg: Any) -> Any:
+        code = frame.f_code
+        if code.co_filename in _WRITER_CODE and code.co_name not in _PURE:
+            frame.f_trace_opcodes = True
+            return self._opcode
+        return None
+
+    def _opcode(self, frame: FrameType, event: str, arg: Any) -> Any:
+        if event == "opcode":
+            self.count += 1
+            if self.count == self.n:
+                self.lines = (self.seq / INDEX).read_bytes().count(b"\n")
+                shutil.copytree(self.seq, self.snapshot)
+                raise KeyboardInterrupt
+        return self._opcode
+
+    def __enter__(self) -> _SignalAt:
+        sys.settrace(self._call)
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        sys.settrace(None)
+
+
+def _frame(t: int) -> tuple[list[np.ndarray], np.ndarray]:
+    p = np.zeros((105, 185))
+    p[40:50, 80:100] = 5.0 * (t + 1)
+    return [np.full((H, W, 3), 60 * (t + 1), np.uint8)], p
+
+
+def _holds_exactly(seq: Path, n: int) -> None:
+    """``seq`` is a closed sequence of frames 0..n-1, each image and pressure whole, no more."""
+    r = SequenceReader(seq)
+    assert r.closed and r.num_frames == n and r.timesteps == pytest.approx([0.1 * t
+                                                                             for t in range(n)])
+    assert sorted(p.name for p in seq.iterdir()) == ["camera_0", "force", "metadata.json"]
+    for folder, ext in (("camera_0", "jpg"), ("force", "pkl")):
+        assert sorted(p.name for p in (seq / folder).iterdir()) == [f"{t:05d}.{ext}"
+                                                                     for t in range(n)]
+    for t in range(n):
+        imgs, p = _frame(t)
+        assert r.image(t, 0).mean() == pytest.approx(imgs[0].mean(), abs=2)
+        assert np.allclose(r.pressure_kpa(t), p, rtol=1e-5, atol=1e-6)
+        assert r.frame_info[t] == {"t": t}
+
+
+@pytest.mark.slow
+def test_a_signal_at_any_instant_keeps_every_frame_whose_index_line_is_whole(
+    tmp_path: Path,
+) -> None:
+    """Issue 44: a SIGTERM inside the journal's fsync deleted a frame already in the index.
+
+    The signal is raised at every bytecode of ``add`` in turn (the journal synced on every
+    frame, so its fsyncs are among them). Closed after the signal (Ctrl-C, SIGTERM), the
+    sequence holds exactly the frames whose index line was whole at that instant, each with
+    its image and pressure files, and nothing of a frame whose line was not; the folder as a
+    ``kill -9`` at that instant left it holds the same frames once ``repair`` closes it.
+    """
+    n = 1
+    while True:
+        seq, snap = tmp_path / f"s{n}", tmp_path / f"k{n}"
+        w = SequenceWriter(seq, [_calibration()], "tendon", sync_every=0.0)
+        w.add(*_frame(0), 0.0, info={"t": 0})
+        signal_at = _SignalAt(n, seq, snap)
+        with signal_at, contextlib.suppress(KeyboardInterrupt):
+            w.add(*_frame(1), 0.1, info={"t": 1})
+        if signal_at.lines is None:
+            break
+        assert w.num_frames == signal_at.lines, f"signal at bytecode {n}"
+        w.close()
+        _holds_exactly(seq, signal_at.lines)
+        assert repair(snap)["frames"] == signal_at.lines, f"kill -9 at bytecode {n}"
+        _holds_exactly(snap, signal_at.lines)
+        shutil.rmtree(seq)
+        shutil.rmtree(snap)
+        n += 1
+    assert n > 100 and w.num_frames == 2

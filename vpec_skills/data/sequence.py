@@ -345,8 +345,7 @@ class SequenceWriter:
         self.shape = (int(shape[0]), int(shape[1]))
         self.extra = dict(extra or {})
         self.jpeg_quality = int(jpeg_quality)
-        self.timesteps: list[float] = []
-        self.frame_info: list[dict[str, Any]] = []
+        self._frames: list[tuple[float, dict[str, Any]]] = []
         self._closed = False
         self.path.mkdir(parents=True, exist_ok=True)
         (self.path / "force").mkdir(exist_ok=True)
@@ -360,7 +359,17 @@ class SequenceWriter:
     @property
     def num_frames(self) -> int:
         """Frames added so far."""
-        return len(self.timesteps)
+        return len(self._frames)
+
+    @property
+    def timesteps(self) -> list[float]:
+        """Each frame's timestamp (a copy)."""
+        return [ts for ts, _ in self._frames]
+
+    @property
+    def frame_info(self) -> list[dict[str, Any]]:
+        """Each frame's ``info`` (a copy of the list)."""
+        return [info for _, info in self._frames]
 
     def _check_frame(
         self, images: Sequence[UInt8Array], pressure_kpa: npt.ArrayLike, timestamp: float
@@ -414,41 +423,51 @@ class SequenceWriter:
     ) -> int:
         """Add one time step: one RGB uint8 image per camera and the sensor's kPa frame.
 
-        The frame is complete, on disk and in the journal, when this returns; one interrupted
-        part-way leaves no file of it behind.
+        The frame is complete, on disk and in the journal, when this returns. One interrupted
+        part-way (a signal's ``KeyboardInterrupt``, an error) is kept, and counted, if its
+        index line went in whole, and otherwise leaves no file of it behind.
 
         Returns:
             The frame index.
         """
         imgs, p = self._check_frame(images, pressure_kpa, timestamp)
-        t = len(self.timesteps)
+        t = len(self._frames)
         blobs = self._encode(imgs, p, t)
-        written: list[Path] = []
+        record: dict[str, Any] = {
+            "t": t,
+            "timestamp": float(timestamp),
+            "files": {rel: [len(data), zlib.crc32(data)] for rel, data in blobs},
+            "info": dict(info or {}),
+        }
+        mark = self._journal.size
         try:
             for rel, data in blobs:
                 write_atomic(self.path / rel, data)
-                written.append(self.path / rel)
-            record: dict[str, Any] = {
-                "t": t,
-                "timestamp": float(timestamp),
-                "files": {rel: [len(data), zlib.crc32(data)] for rel, data in blobs},
-                "info": dict(info or {}),
-            }
-            self._journal.append(record, written)
+            self._journal.append(record, [self.path / rel for rel, _ in blobs])
+            self._keep(record)
         except BaseException:
-            for f in [*written, *(self.path / (rel + ".tmp") for rel, _ in blobs)]:
-                f.unlink(missing_ok=True)
+            # A signal (KeyboardInterrupt) may land anywhere here, the journal's fsync included:
+            # the journal's file says whether the frame went in, not how far this code got.
+            if self._journal.settle(mark):
+                self._keep(record)
+            else:
+                for rel, _ in blobs:
+                    (self.path / rel).unlink(missing_ok=True)
+                    (self.path / (rel + ".tmp")).unlink(missing_ok=True)
             raise
-        self.timesteps.append(float(timestamp))
-        self.frame_info.append(record["info"])
         return t
+
+    def _keep(self, record: dict[str, Any]) -> None:
+        """Count a frame whose index line is whole (once: a second call does nothing)."""
+        if len(self._frames) == record["t"]:
+            self._frames.append((float(record["timestamp"]), record["info"]))
 
     def metadata(self) -> dict[str, Any]:
         """The metadata document as it will be written."""
         return {
             "num_cameras": len(self.calibrations),
-            "num_frames": len(self.timesteps),
-            "timesteps": list(self.timesteps),
+            "num_frames": len(self._frames),
+            "timesteps": self.timesteps,
             "camera_calibrations": {
                 str(c): cal.to_json(self.pitch, self.shape)
                 for c, cal in enumerate(self.calibrations)
