@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
+from typing import Any
 
 
 def spawn_vpec(*args: str) -> subprocess.Popen[bytes]:
@@ -24,6 +27,26 @@ def lines_in(path: Path) -> int:
         return path.read_bytes().count(b"\n")
     except FileNotFoundError:
         return 0
+
+
+def whole_records(path: Path) -> list[dict[str, Any]]:
+    """The records of a journal's whole lines as it stands now (a torn last line left out)."""
+    data = path.read_bytes()
+    return [json.loads(line) for line in data[: data.rfind(b"\n") + 1].splitlines()]
+
+
+def assert_frames_kept(seq: Path, records: list[dict[str, Any]]) -> None:
+    """Each journalled frame is in the closed sequence ``seq``, with the very files it named."""
+    meta = json.loads((seq / "metadata.json").read_text())
+    assert meta["num_frames"] >= len(records), (meta["num_frames"], len(records))
+    assert meta["timesteps"][: len(records)] == [r["timestamp"] for r in records]
+    for r in records:
+        for rel, (size, crc) in r["files"].items():
+            data = (seq / rel).read_bytes()
+            assert (len(data), zlib.crc32(data)) == (size, crc), f"frame {r['t']}: {rel}"
+    for folder in ("camera_0", "force"):
+        stems = sorted(int(p.name.split(".")[0]) for p in (seq / folder).iterdir())
+        assert stems == list(range(meta["num_frames"])), f"{folder} holds files of no frame"
 
 
 def wait_for_lines(proc: subprocess.Popen[bytes], path: Path, n: int,

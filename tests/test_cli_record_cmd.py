@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from killing import finish, spawn_vpec, wait_for_lines
+from killing import assert_frames_kept, finish, spawn_vpec, wait_for_lines, whole_records
 
 from vpec_skills.cli.main import main
 from vpec_skills.cli.record_cmd import load_rig
@@ -166,15 +166,21 @@ needs_sim = pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reaso
 def test_a_recording_killed_outright_reads_to_its_last_frames(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """kill -9 after N frames: every frame the journal holds reads back; repair closes it."""
+    """kill -9 after N frames: every frame the journal holds reads back; repair closes it.
+
+    Every frame whose index line is whole when the process dies is in the repaired sequence,
+    with the very image and pressure files the line names, and nothing else is.
+    """
     out = tmp_path / "rec"
     proc = spawn_vpec("record", str(out), *_SIM, "--frames", "100000")
     seen = wait_for_lines(proc, out / INDEX, 15)
     proc.send_signal(signal.SIGKILL)
-    proc.wait(30)
+    proc.wait(120)
     assert not (out / "metadata.json").exists()
+    records = whole_records(out / INDEX)
+    assert len(records) >= seen
     seq = SequenceReader(out)
-    assert not seq.closed and seq.num_frames >= seen and seq.dropped_frames <= 1
+    assert not seq.closed and seq.num_frames == len(records) and seq.dropped_frames <= 1
     assert np.all(np.diff(seq.timesteps) > 0)
     for t in range(seq.num_frames):
         assert seq.image(t, 0).shape == (128, 160, 3)
@@ -183,23 +189,40 @@ def test_a_recording_killed_outright_reads_to_its_last_frames(
     assert json.loads(capsys.readouterr().out)["closed"] is False
     assert main(["data", "repair", str(out), "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["closed"] is True and doc["frames"] == seq.num_frames
-    meta = json.loads((out / "metadata.json").read_text())
-    assert meta["num_frames"] == seq.num_frames
-    assert len(list((out / "force").glob("*.pkl"))) == seq.num_frames
+    assert doc["closed"] is True and doc["frames"] == len(records)
+    assert_frames_kept(out, records)
+    assert json.loads((out / "metadata.json").read_text())["num_frames"] == len(records)
+    assert sorted(p.name for p in out.iterdir()) == ["camera_0", "force", "metadata.json"]
+
+
+def _signal_closes_the_recording(tmp_path: Path, sig: signal.Signals, code: int) -> None:
+    """The first ``sig`` after 10 frames: exit ``code``, every frame already indexed kept.
+
+    The records read just before the signal is sent are whole lines when it arrives, so each
+    is in the closed sequence with its image and force files (issue 44: one was deleted).
+    """
+    out = tmp_path / "rec"
+    proc = spawn_vpec("record", str(out), *_SIM, "--frames", "100000", "--json")
+    wait_for_lines(proc, out / INDEX, 10)
+    records = whole_records(out / INDEX)
+    proc.send_signal(sig)
+    rc, stdout, stderr = finish(proc)
+    assert rc == code, stderr[-2000:]
+    doc = json.loads(stdout)
+    assert doc["status"] == "interrupted" and doc["signal"] == sig.name
+    seq = SequenceReader(out)
+    assert seq.closed and doc["frames"] == seq.num_frames >= len(records) >= 10
+    assert_frames_kept(out, records)
+    assert sorted(p.name for p in out.iterdir()) == ["camera_0", "force", "metadata.json"]
 
 
 @pytest.mark.slow
 @needs_sim
 def test_sigterm_closes_the_recording_and_exits_143(tmp_path: Path) -> None:
-    out = tmp_path / "rec"
-    proc = spawn_vpec("record", str(out), *_SIM, "--frames", "100000", "--json")
-    seen = wait_for_lines(proc, out / INDEX, 10)
-    proc.send_signal(signal.SIGTERM)
-    rc, stdout, _ = finish(proc)
-    assert rc == 143
-    doc = json.loads(stdout)
-    assert doc["status"] == "interrupted" and doc["signal"] == "SIGTERM"
-    seq = SequenceReader(out)
-    assert seq.closed and seq.num_frames >= seen and doc["frames"] == seq.num_frames
-    assert sorted(p.name for p in out.iterdir()) == ["camera_0", "force", "metadata.json"]
+    _signal_closes_the_recording(tmp_path, signal.SIGTERM, 143)
+
+
+@pytest.mark.slow
+@needs_sim
+def test_sigint_closes_the_recording_and_exits_130(tmp_path: Path) -> None:
+    _signal_closes_the_recording(tmp_path, signal.SIGINT, 130)
