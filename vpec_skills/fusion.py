@@ -87,6 +87,9 @@ class FusionConfig:
             shows pressure in the air.
         memory_std: the least standard deviation (m) of a surface height remembered from a
             touch (the next touch is nearby, not at the same spot).
+        memory_after: a contact must last this long (s) for its height to be remembered;
+            after a release the camera must first see the contact end before its contact
+            counts as a touch again (a pinched object shows pressure in the air).
     """
 
     vision_std: float = 1.0
@@ -107,11 +110,12 @@ class FusionConfig:
     scale_std: float = 0.08
     scale_walk: float = 0.01
     height_per_travel: float = 0.02
-    aperture_coupling: float = 0.05
+    aperture_coupling: float = 0.2
     surface_std: float = 0.004
     release: float = 0.0003
     release_travel: float = 0.002
     memory_std: float = 0.0015
+    memory_after: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("vision_std", "vision_bias_std", "effort_std_moving", "effort_std_still",
@@ -159,6 +163,11 @@ class ForceFusion:
         ekf.P = np.diag([1.0, cfg.scale_std**2, cfg.vision_bias_std**2,
                          cfg.effort_std_still**2])
         self._calm_height = 0.0
+        self._reshaped = False
+        self._touched_at = 0.0
+        self._vision_armed = True
+        self._fric_dir, self._fric_travel = -1.0, math.inf
+        self._anchor: float | None = None
         self._ekf = ekf
         self.touching = False
         self.contact_height: float | None = None
@@ -221,11 +230,10 @@ class ForceFusion:
         self._t = t
         self._lifts.append((t, float(z)))
         moved, dap = self._motion(robot)
-        step = float(z) - self._lifts[-2][1] if len(self._lifts) > 1 else 0.0
         if not self.touching:
             self._free(visual, robot, t, float(z))
         elif self.first_contact_lift is not None:
-            self._predict(dt, moved, dap, step)
+            self._predict(dt, moved, dap, float(z))
             self._correct(visual, robot, t, float(z), dap)
         return self._output(visual, float(z), dt)
 
@@ -257,7 +265,9 @@ class ForceFusion:
             self._baseline, self._rise = None, 0
             self._efforts.clear()
         fe = self._effort_force(robot)
-        seen = self.sense == "fused" and visual.contact
+        seen = self.sense == "fused" and visual.contact and self._vision_armed
+        if self.sense == "fused" and not visual.contact:
+            self._vision_armed = True
         felt = False
         if fe is not None:
             self._rise = self._rise + 1 if fe > cfg.effort_on else 0
@@ -294,11 +304,35 @@ class ForceFusion:
         self.touching = True
         self.contact_height = height
         self._calm_height = height
+        self._reshaped = False
+        self._touched_at = self._lifts[-1][0]
         self.first_contact_lift = self._lifts[-1][1]
+        self._anchor, self._fric_dir, self._fric_travel = None, -1.0, math.inf
 
-    def _predict(self, dt: float, moved: float, dap: float, lift_step: float) -> None:
+    def _friction_shift(self, lift: float) -> float:
+        """How much (fraction) of the carriage's friction the lift's move to ``lift`` (m) may
+        shift. A move within ``friction_travel`` of where the lift last turned shifts none (a
+        dithering lift leaves it where it is); past that, a reversal shifts it over
+        ``friction_travel``, after which it stays saturated in the new direction."""
+        band = self.config.friction_travel
+        if self._anchor is None:
+            self._anchor = lift
+            return 0.0
+        d = lift - self._anchor
+        if abs(d) <= band:
+            return 0.0
+        direction = 1.0 if d > 0 else -1.0
+        excess = abs(d) - band
+        self._anchor = lift - direction * band
+        if direction != self._fric_dir:
+            self._fric_dir, self._fric_travel = direction, 0.0
+        fresh = max(0.0, min(excess, band - self._fric_travel))
+        self._fric_travel += excess
+        return fresh / band
+
+    def _predict(self, dt: float, moved: float, dap: float, lift: float) -> None:
         cfg = self.config
-        locked = min(1.0, abs(lift_step) / cfg.friction_travel)
+        locked = self._friction_shift(lift)
         q = np.diag([
             (cfg.height_per_travel * moved) ** 2 + (cfg.aperture_coupling * dap) ** 2,
             cfg.scale_walk**2 * dt,
@@ -339,8 +373,9 @@ class ForceFusion:
             self._measure(visual.raw_force, z, cfg.vision_std, 2, cfg.vision_gate)
         height = float(self._ekf.x[0, 0])
         self.contact_height = height
-        rising = len(self._lifts) > 1 and z > self._lifts[-2][1] + 1e-5
-        if dap < 1e-4 and not rising:
+        if dap >= 1e-4:
+            self._reshaped = True
+        if not self._reshaped:
             self._calm_height = height
         seen = self.sense == "fused" and visual.contact
         above = self.first_contact_lift is not None and z > max(
@@ -350,8 +385,10 @@ class ForceFusion:
             self._rise = 0
             self._baseline = None
             self._efforts.clear()
-            self.surface = self._calm_height
-            self.surface_std = max(cfg.memory_std, math.sqrt(float(self._ekf.P[0, 0])))
+            self._vision_armed = not seen
+            if self._lifts[-1][0] - self._touched_at >= cfg.memory_after:
+                self.surface = self._calm_height
+                self.surface_std = max(cfg.memory_std, math.sqrt(float(self._ekf.P[0, 0])))
 
     def _output(self, visual: PressureState, z: float, dt: float) -> PressureState:
         x, p = self._ekf.x, self._ekf.P

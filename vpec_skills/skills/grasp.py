@@ -365,7 +365,8 @@ class GraspSmallObject(Skill[GraspParams]):
 
     def _close(self, obs: Observation) -> Outcome | None:
         p = self.params
-        self.regulator.step(obs, p.force)
+        fused = self.ctx is not None and self.ctx.fusion is not None
+        self.regulator.step(obs, p.force, rise_only=fused)
         ap = obs.robot.positions.get("gripper")
         if ap is None:
             return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")

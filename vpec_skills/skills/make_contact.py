@@ -244,8 +244,13 @@ class ForceRegulator:
         k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness
         return obs.state.force - k * inflight
 
-    def step(self, obs: Observation, target: float) -> float:
-        """Command the lift for this frame; returns the displacement asked for (m, + = up)."""
+    def step(self, obs: Observation, target: float, rise_only: bool = False) -> float:
+        """Command the lift for this frame; returns the displacement asked for (m, + = up).
+
+        ``rise_only`` never lowers the lift: while the gripper closes on the fused sense the
+        lift then moves one way only, so the carriage's friction stays where it is and the
+        lift's effort keeps telling the press's changes (:mod:`vpec_skills.fusion`).
+        """
         lift = obs.robot.positions.get("lift")
         if lift is None:
             raise InvalidInputError("the driver reports no lift position")
@@ -257,6 +262,8 @@ class ForceRegulator:
             return 0.0
         dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
         delta = self.controller.update(target, self.predicted_force(obs, lift), dt)
+        if rise_only:
+            delta = max(0.0, delta)
         ref = self.lift_ref + delta
         lead = self.p.max_lead
         before = self.lift_ref
