@@ -147,10 +147,10 @@ def fit_compliance(
     col = {p: j for j, p in enumerate(ids)}
     a = np.zeros((len(rows), 1 + len(ids)))
     y = np.zeros(len(rows))
-    for n, (p, z, f) in enumerate(rows):
-        a[n, 0] = -z
+    for n, (p, lift, force) in enumerate(rows):
+        a[n, 0] = -lift
         a[n, 1 + col[p]] = 1.0
-        y[n] = f
+        y[n] = force
     sol, *_ = np.linalg.lstsq(a, y, rcond=None)
     k = float(sol[0])
     if not k > 0:

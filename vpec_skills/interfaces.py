@@ -174,8 +174,9 @@ class RobotDriver(_Resource, abc.ABC):
         return {}
 
     def compliance(self) -> Compliance | None:
-        """The mounted gripper unit's fingertip spring (:class:`~vpec_skills.compliance.Compliance`),
-        where the driver was given one; the fused force sense needs it (default: none)."""
+        """The mounted gripper unit's fingertip spring (a
+        :class:`~vpec_skills.compliance.Compliance`), where the driver was given one; the fused
+        force sense needs it (default: none)."""
         return None
 
     def surface_lift(self) -> float | None:

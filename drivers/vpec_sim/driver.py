@@ -118,6 +118,11 @@ class SimDriver(RobotDriver):
         return self.world.time
 
     @property
+    def gripper_unit(self) -> int:
+        """Which unit of the gripper's design is mounted."""
+        return self.world.gripper_unit
+
+    @property
     def gripper(self) -> str:
         """The mounted gripper: "tendon" or "pneumatic"."""
         return self.world.info.gripper

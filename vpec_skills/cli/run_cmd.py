@@ -39,6 +39,7 @@ import yaml
 
 from vpec_skills.cli import signals
 from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
+from vpec_skills.compliance import Compliance
 from vpec_skills.data.journal import Journal, read_journal, write_json_atomic
 from vpec_skills.errors import (
     CheckpointNotFoundError,
@@ -46,6 +47,7 @@ from vpec_skills.errors import (
     PluginNotFoundError,
     VpecError,
 )
+from vpec_skills.fusion import SENSES
 from vpec_skills.registry import require
 from vpec_skills.utils import jsonable as _jsonable
 
@@ -141,6 +143,21 @@ def default_scene(skill: str, obj: str | None) -> dict[str, Any]:
     }
 
 
+def sense_line(sense: dict[str, Any]) -> str:
+    """One line naming the force sense, the gripper unit and the calibration it used."""
+    line = str(sense["sense"])
+    comp = sense.get("compliance")
+    if comp:
+        line += (f" (gripper unit {sense.get('gripper_unit', '?')}, compliance of unit "
+                 f"{comp['unit']}: {comp['stiffness']:.0f} N/m, {comp['source']})")
+    return line
+
+
+GRASP_FORCE = 5.0
+"""The grasp's press (N) in ``vpec run``: at 3 N the bundled tendon model shows no fingertip
+on the demo's table, so the servo would have no *where*; the fused force holds 5 N true."""
+
+
 class RunCommand(Command):
     """Run a skill (make-contact, trace-path, grasp) and record telemetry, video and plots."""
 
@@ -162,7 +179,10 @@ class RunCommand(Command):
         parser.add_argument("--seed", type=int, default=0, help="sim seed (default 0)")
         parser.add_argument("--view", type=int, default=None, help="sim camera view (default 0)")
         parser.add_argument("--object", help="grasp: object kind (sim scene and colour preset)")
-        parser.add_argument("--force", type=float, help="target force (N)")
+        parser.add_argument("--force", type=float,
+                            help=f"target force (N; default 3, trace-path 2, grasp "
+                            f"{GRASP_FORCE:g}: the bundled tendon model sees a press on the "
+                            "table reliably from about 5 N)")
         parser.add_argument("--tolerance", type=float, default=0.3, help="make-contact band (N)")
         parser.add_argument("--max-force", type=float, default=8.0, help="force ceiling (N)")
         parser.add_argument("--controller", choices=("bangbang", "pi"), default="bangbang")
@@ -175,10 +195,17 @@ class RunCommand(Command):
         parser.add_argument("--open-loop-mode", choices=("stream", "segments"), default="stream",
                             help="open loop: stream the joint path, or one move per side")
         parser.add_argument(
-            "--jacobian", choices=("probe", "kinematic"), default="probe",
+            "--jacobian", choices=("probe", "kinematic"), default=None,
             help="image Jacobian: probe it, or take the rigid-robot one from the homography "
-            "(base = +x, arm = +y on the surface)",
+            "(base = +x, arm = +y on the surface); default probe for trace-path, kinematic for "
+            "grasp (a probe's base move slides the fingertips where the bundled model may lose "
+            "them)",
         )
+        parser.add_argument("--sense", choices=SENSES, default="fused",
+                            help="force sense: fused (default: the camera says where, the "
+                            "lift's travel and effort how hard), mechanics or vision")
+        parser.add_argument("--compliance", help="the gripper unit's compliance calibration "
+                            "(vpec calibrate compliance; default the driver's own)")
         parser.add_argument("--radius", type=float, default=4.0, help="grasp radius (px)")
         parser.add_argument("--lift-height", type=float, default=0.05, help="grasp lift (m)")
         parser.add_argument("--hold-time", type=float, default=5.0, help="grasp hold (s)")
@@ -215,6 +242,7 @@ class RunCommand(Command):
             doc["run_dir"] = str(out)
             doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
             doc["estimator_backend"] = getattr(ctx.estimator, "backend", None)
+            doc["force_sense"] = ctx.describe_sense()
             if notes:
                 doc["notes"] = notes
             if truth:
@@ -235,6 +263,7 @@ class RunCommand(Command):
             print(f"  command latency: {1000 * latency:.0f} ms (frame to command)")
             if doc["estimator_backend"]:
                 print(f"  estimator: {doc['plugins']['estimator']} on {doc['estimator_backend']}")
+            print(f"  force sense: {sense_line(doc['force_sense'])}")
             print(f"run folder: {out}")
         if interrupted:
             return interrupts.exit_code
@@ -310,7 +339,9 @@ class RunCommand(Command):
                 load_detector(dspec.name, **_with("vpec_skills.detectors", dspec, driver=driver))
             )
         truth = isinstance(driver, GroundTruthSource)
-        return SkillContext(driver, camera, estimator, detector), truth
+        comp = Compliance.load(args.compliance) if args.compliance else None
+        return SkillContext(driver, camera, estimator, detector, sense=args.sense,
+                            compliance=comp), truth
 
     @staticmethod
     def _default_estimator(driver: Any, camera: Any, notes: list[str]) -> Any:
@@ -370,10 +401,10 @@ class RunCommand(Command):
                 max_force=args.max_force, speed=args.speed, open_loop=args.open_loop,
                 open_loop_mode=args.open_loop_mode, point="fingertips", force_params=fp, **extra,
             )
-        if args.jacobian == "kinematic":
+        if args.jacobian in (None, "kinematic"):
             extra["jacobian"] = "kinematic"
         return GraspSmallObject(
-            ctx.detector, force=args.force or 3.0, radius=args.radius,
+            ctx.detector, force=args.force or GRASP_FORCE, radius=args.radius,
             lift_height=args.lift_height, hold_time=args.hold_time, max_force=args.max_force,
             force_params=fp, **extra,
         )

@@ -233,6 +233,16 @@ class SkillContext:
         self.trace.append(self._pending)
         return obs
 
+    def describe_sense(self) -> dict[str, Any]:
+        """Which force sense runs, on which gripper unit, with which compliance calibration
+        (for reports: a calibration holds for the unit it was fitted on)."""
+        out: dict[str, Any] = {"sense": self.sense,
+                               "gripper_unit": getattr(self.driver, "gripper_unit", None)}
+        if self.fusion is not None:
+            out["compliance"] = self.fusion.compliance.to_dict()
+            out["scale"] = self.fusion.scale
+        return out
+
     @property
     def latency(self) -> float:
         """Seconds from a frame's capture to the moment a command sent on it acts: the
