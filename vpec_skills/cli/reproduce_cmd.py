@@ -13,6 +13,7 @@ from pathlib import Path
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.fusion import SENSES
 
 
 class ReproduceCommand(Command):
@@ -47,6 +48,8 @@ class ReproduceCommand(Command):
         parser.add_argument("--latency", type=float, default=None, metavar="S",
                             help="the sim's frame-to-command latency in s (default: the bundled "
                             "estimator's measured one; 0 = lock-step)")
+        parser.add_argument("--sense", choices=SENSES, default="fused",
+                            help="the skills' force sense: fused (default), mechanics or vision")
         parser.add_argument("--workers", type=int, default=1,
                             help="parallel worker processes for the trials")
         parser.add_argument("--trials", type=int, default=None,
@@ -73,6 +76,7 @@ class ReproduceCommand(Command):
         over = {"seed": args.seed, "scene": args.scene, "estimator": args.estimator,
                 "variant": args.variant, "with_oracle": args.oracle,
                 "experiments": only, "rate": args.rate, "latency": args.latency,
+                "sense": args.sense,
                 "workers": args.workers}
         if args.trials is not None:
             if args.trials < 1:

@@ -70,6 +70,8 @@ class ReproduceConfig:
         latency: the sim's frame-to-command latency (s) in the robot experiments, or None
             for the honest clock's default, the bundled estimator's on 2 CPU cores
             (:mod:`vpec_sim.clock`); 0 runs the world lock-step.
+        sense: the force sense the skills run on ("fused", "mechanics" or "vision";
+            :mod:`vpec_skills.fusion`).
         width, height: camera image size (px).
         view: which rig camera the robot experiments use.
         workers: parallel worker processes for the trials (1 = in this process).
@@ -97,6 +99,7 @@ class ReproduceConfig:
     with_oracle: bool = True
     rate: float | None = None
     latency: float | None = None
+    sense: str = "fused"
     width: int = 480
     height: int = 384
     view: int = 0

@@ -53,6 +53,7 @@ class ForceTrial:
     timeout: float = 30.0
     models: tuple[tuple[str, str], ...] = ()
     latency: float | None = None
+    sense: str = "fused"
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
@@ -63,7 +64,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[ForceTrial]:
         for ti, target in enumerate(cfg.force_targets):
             out.append(ForceTrial(estimator, float(target), k, trial_seed(cfg.seed, 5, ti, k),
                                   cfg.scene, rate, cfg.view, cfg.width, cfg.height, cfg.variant,
-                                  cfg.force_timeout, cfg.models, cfg.latency))
+                                  cfg.force_timeout, cfg.models, cfg.latency, cfg.sense))
     return out
 
 
@@ -78,7 +79,7 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
     with sim_world(scene, t.seed, t.rate, t.view, t.width, t.height, robot=robot,
                    latency=t.latency) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
-        ctx = SkillContext(drv, cam, est)
+        ctx = SkillContext(drv, cam, est, sense=t.sense)
         rec: dict[str, Any] = {"estimator": t.estimator, "target": t.target, "index": t.index,
                                "seed": t.seed, "start_height": height}
         if t.target <= 0.0:

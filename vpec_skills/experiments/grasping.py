@@ -106,6 +106,7 @@ class GraspTrial:
     models: tuple[tuple[str, str], ...] = ()
     max_force: float = 8.0
     latency: float | None = None
+    sense: str = "fused"
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
@@ -117,8 +118,15 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
         n = min(n, cfg.oracle_grasp_trials)
     return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
                        cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant,
-                       models=cfg.models, latency=cfg.latency)
+                       models=cfg.models, latency=cfg.latency,
+                       sense=cfg.sense)
             for k in range(n) for oi, kind in enumerate(cfg.grasp_objects)]
+
+
+LEARNED_FORCE = 5.0
+"""The press (N) of a grasp on the learned model, with the kinematic Jacobian: at 3 N the
+bundled tendon model shows no fingertip on the table, and a probe's base move slides the tips
+where it loses them (as ``vpec run grasp``)."""
 
 
 def run_trial(t: GraspTrial) -> dict[str, Any]:
@@ -138,9 +146,11 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
         det, det_name = detector_for(t.kind, drv)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
-        ctx = SkillContext(drv, cam, est, detector=det)
+        ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
+        learned = {"force": LEARNED_FORCE, "jacobian": "kinematic"} \
+            if t.estimator == "vpecnet" else {}
         skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
-                                 open_aperture=ap, max_force=t.max_force)
+                                 open_aperture=ap, max_force=t.max_force, **learned)
         r = skill.run(ctx)
         truth = ctx.last.truth if ctx.last is not None else None
         held = bool(truth.held.get(t.kind)) if truth is not None else None

@@ -53,6 +53,7 @@ class TraceTrial:
     variant: str = "light"
     models: tuple[tuple[str, str], ...] = ()
     latency: float | None = None
+    sense: str = "fused"
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
@@ -60,7 +61,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[TraceTrial]:
     rate = cfg.rate_for("trajectory")
     return [TraceTrial(estimator, mode, k, trial_seed(cfg.seed, 6, k), cfg.traj_side,
                        cfg.traj_speed, cfg.scene, rate, cfg.view, cfg.width, cfg.height,
-                       cfg.variant, cfg.models, cfg.latency)
+                       cfg.variant, cfg.models, cfg.latency, cfg.sense)
             for k in range(cfg.traj_trials) for mode in MODES]
 
 
@@ -79,7 +80,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    robot=robot, latency=t.latency) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
-        ctx = SkillContext(drv, cam, est)
+        ctx = SkillContext(drv, cam, est, sense=t.sense)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
                           open_loop=t.mode == "open_loop", point="fingertips",
                           timeout=20.0 + 8 * t.side / t.speed)
