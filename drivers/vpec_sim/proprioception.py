@@ -112,7 +112,7 @@ class StepperEffort:
         dx = velocity * dt
         if dx != 0.0:
             c = self.d.coulomb
-            self.friction += self._sigma * dx * (1.0 - math.copysign(self.friction, dx) / c)
+            self.friction += self._sigma * dx * (1.0 - math.copysign(1.0, dx) * self.friction / c)
             self.friction = min(max(self.friction, -c), c)
         commanded = force + self.friction + self.d.viscous * velocity
         current = self.drift(t) * (commanded / self.full + self.gravity) - self.gravity

@@ -163,12 +163,17 @@ class World:
 
     # ----------------------------------------------------------------- set-up
     def _scale_fingers(self, scale: float) -> None:
-        """Scale the stiffness of every finger joint (this unit's spring against its design's)."""
+        """Scale this unit's fingertip spring against its design's: the finger joints'
+        stiffness, and the rubber's contact stiffness with every surface (a contact's
+        stiffness goes as one over its time constant squared)."""
         m = self.model
         for j in range(m.njnt):
             name = m.joint(j).name
             if name[:2] in ("r_", "l_") and not name.endswith("_close"):
                 m.jnt_stiffness[j] *= scale
+        for pair in self.info.tip_pairs:
+            p = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_PAIR, pair)
+            m.pair_solref[p, 0] /= math.sqrt(scale)
 
     def reset(self, seed: int | None = None) -> None:
         """Back to the scene's initial state (time 0), reseeding the imperfections."""

@@ -1,0 +1,140 @@
+"""The fused force sense: lift travel and effort say how hard, the camera whether and where."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+from vpec_fake import FakeDriver
+
+from vpec_skills.compliance import Compliance
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.fusion import ForceFusion, FusionConfig, check_sense
+from vpec_skills.skills.context import make_fusion
+from vpec_skills.types import PressureState, RobotState
+
+K = 2000.0
+FULL = 45.0
+TABLE = 0.94
+
+
+class Rig:
+    """A lift coming down on a spring at ``speed``, with a Stretch-like effort (commanded
+    current with Coulomb friction that holds while the lift stands, through a 2 Hz filter) and
+    a camera that under-reads by ``vision_scale`` and sees nothing under ``vision_from`` N."""
+
+    def __init__(self, speed: float = 0.002, friction: float = 3.0,
+                 vision_scale: float = 0.3, vision_from: float = 1.5) -> None:
+        self.z = TABLE + 0.01
+        self.speed, self.friction = speed, friction
+        self.vision_scale, self.vision_from = vision_scale, vision_from
+        self.t = 0.0
+        self.effort = 0.0
+        self.held = 0.0
+
+    def force(self) -> float:
+        return max(0.0, K * (TABLE - self.z))
+
+    def step(self, dz: float, dt: float = 1 / 30) -> tuple[PressureState, RobotState]:
+        self.t += dt
+        self.z += dz
+        if dz:
+            self.held = -self.friction if dz < 0 else self.friction
+        target = (-self.force() + self.held) / FULL
+        self.effort += (target - self.effort) * min(1.0, dt / 0.08)
+        f = self.force()
+        seen = f > self.vision_from
+        visual = PressureState(timestamp=self.t, force=self.vision_scale * f if seen else 0.0,
+                               force_rate=0.0, raw_force=self.vision_scale * f if seen else 0.0,
+                               contact=seen)
+        robot = RobotState(timestamp=self.t, positions={"lift": self.z, "gripper": 0.04},
+                           efforts={"lift": self.effort})
+        return visual, robot
+
+
+def _fusion(sense: str = "fused") -> ForceFusion:
+    return ForceFusion(Compliance(stiffness=K), sense, lift_full_effort=FULL)
+
+
+def test_the_fused_force_follows_the_press_where_the_camera_under_reads() -> None:
+    rig, fus = Rig(), _fusion()
+    worst_fused, worst_vision = 0.0, 0.0
+    for _ in range(220):
+        dz = -rig.speed / 30 if rig.force() < 5.0 else 0.0
+        visual, robot = rig.step(dz)
+        st = fus.update(visual, robot)
+        if st.contact:
+            worst_fused = max(worst_fused, abs(st.force - rig.force()))
+            worst_vision = max(worst_vision, abs(visual.force - rig.force()))
+    assert fus.touching
+    assert worst_vision > 2.0
+    assert worst_fused < 0.5
+    assert st.sense == "fused" and math.isfinite(st.force_std)
+
+
+def test_first_contact_is_felt_before_the_camera_sees_it() -> None:
+    rig, fus = Rig(vision_from=3.0), _fusion()
+    touched_at = None
+    for _ in range(400):
+        visual, robot = rig.step(-rig.speed / 30)
+        st = fus.update(visual, robot)
+        if st.contact:
+            touched_at = rig.force()
+            break
+    assert touched_at is not None and touched_at < 1.5
+
+
+def test_starting_to_move_is_no_touch() -> None:
+    rig, fus = Rig(), _fusion()
+    for _ in range(20):
+        fus.update(*rig.step(0.0))
+    for _ in range(60):
+        st = fus.update(*rig.step(-rig.speed / 30))
+        assert rig.force() > 0.0 or not st.contact
+
+
+def test_the_vision_sense_passes_the_visual_state_through() -> None:
+    rig, fus = Rig(), _fusion("vision")
+    visual, robot = rig.step(0.0)
+    assert fus.update(visual, robot) is visual
+
+
+def test_the_mechanics_sense_ignores_the_camera() -> None:
+    rig, fus = Rig(vision_scale=5.0, vision_from=0.0), _fusion("mechanics")
+    for _ in range(300):
+        dz = -rig.speed / 30 if rig.force() < 4.0 else 0.0
+        st = fus.update(*rig.step(dz))
+    assert abs(st.force - rig.force()) < 0.6
+
+
+def test_leaving_the_surface_ends_the_contact_and_remembers_its_height() -> None:
+    rig, fus = Rig(), _fusion()
+    for _ in range(200):
+        fus.update(*rig.step(-rig.speed / 30 if rig.force() < 3.0 else 0.0))
+    for _ in range(30):
+        st = fus.update(*rig.step(0.0005))
+    assert not st.contact and st.force == 0.0
+    assert fus.surface == pytest.approx(TABLE, abs=0.0005)
+
+
+def test_a_driver_without_a_compliance_gets_the_vision_sense_with_a_warning() -> None:
+    drv = FakeDriver()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert make_fusion(drv, "fused") is None
+    assert any("vision-only" in str(w.message) for w in caught)
+    with pytest.raises(InvalidInputError, match="mechanics sense needs"):
+        make_fusion(drv, "mechanics")
+
+
+def test_bad_senses_and_settings_are_clear_errors() -> None:
+    with pytest.raises(InvalidInputError, match="unknown sense"):
+        check_sense("touch")
+    with pytest.raises(InvalidInputError, match="must be positive"):
+        FusionConfig(vision_std=0.0)
+    fus = _fusion()
+    visual = PressureState(timestamp=0.0, force=0.0, force_rate=0.0, raw_force=0.0,
+                           contact=False)
+    with pytest.raises(InvalidInputError, match="lift's position"):
+        fus.update(visual, RobotState(timestamp=0.0, positions={}, efforts={}))
