@@ -172,6 +172,7 @@ class PressureFilter:
         self._peak_max: tuple[float, float] | None = None
         self._homography: FloatArray | None = None
         self._raw_force = math.nan
+        self._meas_std = math.nan
         self._initialised = False
         self._outliers = 0
         self.stats = FilterStats()
@@ -221,6 +222,7 @@ class PressureFilter:
         innovation gate takes it for an outlier."""
         cfg = self.config
         sd = cfg.force_std if std is None else max(cfg.force_std, std)
+        self._meas_std = sd
         kf = self._force_kf
         if not self._initialised:
             kf.x = np.array([[f], [0.0]])
@@ -410,4 +412,5 @@ class PressureFilter:
             right=self._slots.right.as_track() if self._slots.right else None,
             frame_age=0.0 if self._t_meas is None else max(0.0, t - self._t_meas),
             homography=self._homography,
+            force_std=self._meas_std,
         )

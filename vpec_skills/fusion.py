@@ -51,8 +51,12 @@ class FusionConfig:
     """Noise models and thresholds of :class:`ForceFusion` (SI units).
 
     Attributes:
-        vision_std: floor of the visual force's noise (N).
-        vision_bias_std: how far the visual force may stray at a pose (N), the bias's prior.
+        vision_std: the visual force's noise (N) where the estimator states none; where it
+            does (``PressureState.force_std``), that is used.
+        vision_bias_std: how far the visual force may stray at a pose (N), the bias's prior;
+            at most ``vision_bias_factor`` times the estimator's own spread.
+        vision_bias_factor: the bias's prior as a multiple of the estimator's stated spread (an
+            exact estimator, the sim's oracle, is then trusted as such).
         vision_bias_walk: how fast that bias wanders (N per s of frame time).
         vision_gate: visual forces further than this many standard deviations from the
             prediction are skipped (the estimate reads nothing while the fingertips slide).
@@ -60,9 +64,10 @@ class FusionConfig:
             descent (N): the baseline then holds the friction.
         effort_std_still: how far it may be off at a touch seen otherwise (N).
         effort_std: noise of one effort reading (N): its tick and the controller's ripple.
-        effort_friction: how much the carriage's friction may shift the effort's force when
-            the lift moves (N); it is locked while the lift stands, so then the effort's
-            changes are the press's changes.
+        friction_mean: the carriage's Coulomb friction the effort carries (N): a reversal of the
+            lift shifts the effort's force by twice it, against the new motion; it is locked
+            while the lift stands, so then the effort's changes are the press's changes.
+        friction_std: the uncertainty of that friction (N).
         friction_travel: lift travel (m) over which that friction shifts fully.
         effort_drift: how fast the effort's offset drifts (N per s of frame time: battery).
         effort_lag: delay of the effort behind the force (s): the firmware's 2 Hz filter.
@@ -94,12 +99,14 @@ class FusionConfig:
 
     vision_std: float = 1.0
     vision_bias_std: float = 2.5
+    vision_bias_factor: float = 2.5
     vision_bias_walk: float = 0.3
     vision_gate: float = 4.0
     effort_std_moving: float = 0.6
     effort_std_still: float = 4.0
     effort_std: float = 0.3
-    effort_friction: float = 5.0
+    friction_mean: float = 3.5
+    friction_std: float = 1.0
     friction_travel: float = 0.0003
     effort_drift: float = 0.05
     effort_lag: float = 0.08
@@ -163,6 +170,7 @@ class ForceFusion:
         ekf.P = np.diag([1.0, cfg.scale_std**2, cfg.vision_bias_std**2,
                          cfg.effort_std_still**2])
         self._calm_height = 0.0
+        self._last_vision_sd = cfg.vision_std
         self._reshaped = False
         self._touched_at = 0.0
         self._vision_armed = True
@@ -226,6 +234,7 @@ class ForceFusion:
             raise InvalidInputError("the fused force sense needs the lift's position; "
                                     "the driver reports none (use sense='vision')")
         t = visual.timestamp
+        self._last_vision_sd = self._vision_sd(visual)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         self._lifts.append((t, float(z)))
@@ -300,7 +309,7 @@ class ForceFusion:
         scale_var = float(ekf.P[1, 1]) if self.contact_height is not None else cfg.scale_std**2
         effort_sd = cfg.effort_std_moving if effort_known else cfg.effort_std_still
         ekf.x = np.array([[height], [float(ekf.x[1, 0])], [0.0], [0.0]])
-        ekf.P = np.diag([std**2, scale_var, cfg.vision_bias_std**2, effort_sd**2])
+        ekf.P = np.diag([std**2, scale_var, self._bias_std**2, effort_sd**2])
         self.touching = True
         self.contact_height = height
         self._calm_height = height
@@ -308,6 +317,16 @@ class ForceFusion:
         self._touched_at = self._lifts[-1][0]
         self.first_contact_lift = self._lifts[-1][1]
         self._anchor, self._fric_dir, self._fric_travel = None, -1.0, math.inf
+
+    def _vision_sd(self, visual: PressureState) -> float:
+        """The visual force's noise (N): the estimator's own where stated."""
+        sd = visual.force_std
+        return float(sd) if math.isfinite(sd) and sd > 0 else self.config.vision_std
+
+    @property
+    def _bias_std(self) -> float:
+        cfg = self.config
+        return min(cfg.vision_bias_std, cfg.vision_bias_factor * self._last_vision_sd)
 
     def _friction_shift(self, lift: float) -> float:
         """How much (fraction) of the carriage's friction the lift's move to ``lift`` (m) may
@@ -332,12 +351,14 @@ class ForceFusion:
 
     def _predict(self, dt: float, moved: float, dap: float, lift: float) -> None:
         cfg = self.config
-        locked = self._friction_shift(lift)
+        shift = self._friction_shift(lift)
+        # friction opposes the motion: turning up, the motor commands less for the same press
+        self._ekf.x[3, 0] -= self._fric_dir * 2.0 * cfg.friction_mean * shift
         q = np.diag([
             (cfg.height_per_travel * moved) ** 2 + (cfg.aperture_coupling * dap) ** 2,
             cfg.scale_walk**2 * dt,
             cfg.vision_bias_walk**2 * dt,
-            cfg.effort_drift**2 * dt + (cfg.effort_friction * locked) ** 2,
+            cfg.effort_drift**2 * dt + (2.0 * cfg.friction_std * shift) ** 2,
         ])
         self._ekf.P = self._ekf.P + q
 
@@ -370,7 +391,7 @@ class ForceFusion:
         if fe is not None:
             self._measure(fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std, 3, math.inf)
         if self.sense == "fused" and math.isfinite(visual.raw_force):
-            self._measure(visual.raw_force, z, cfg.vision_std, 2, cfg.vision_gate)
+            self._measure(visual.raw_force, z, self._vision_sd(visual), 2, cfg.vision_gate)
         height = float(self._ekf.x[0, 0])
         self.contact_height = height
         if dap >= 1e-4:

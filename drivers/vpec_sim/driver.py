@@ -117,6 +117,10 @@ class SimDriver(RobotDriver):
         """Simulated time (s)."""
         return self.world.time
 
+    effort_margin = 5.0
+    """What the lift's effort may carry besides the press (N): the largest carriage friction
+    a world draws; skills trip the guarded contact that much past their force ceiling."""
+
     @property
     def gripper_unit(self) -> int:
         """Which unit of the gripper's design is mounted."""

@@ -33,9 +33,9 @@ UNIT_SPREAD = 0.15
 """Half-width of the fingertip stiffness spread between units of one design (fraction)."""
 
 FRICTION_RANGES: dict[str, tuple[tuple[float, float], tuple[float, float]]] = {
-    "lift": ((2.0, 5.0), (40.0, 120.0)),
-    "arm": ((1.5, 4.0), (20.0, 80.0)),
-    "base": ((3.0, 8.0), (30.0, 90.0)),
+    "lift": ((2.0, 5.0), (10.0, 40.0)),
+    "arm": ((1.5, 4.0), (10.0, 30.0)),
+    "base": ((3.0, 8.0), (20.0, 60.0)),
 }
 """Per joint: Coulomb friction (N) and viscous friction (N s/m) ranges a world draws from."""
 GRAVITY_FEED_FORWARD = {"lift": 0.27}

@@ -277,7 +277,6 @@ class SkillContext:
             "raw_force": None if math.isnan(s.raw_force) else s.raw_force,
             "force_rate": s.force_rate,
             "contact": s.contact,
-            "force_std": None if math.isnan(s.force_std) else s.force_std,
             "peak_u": s.peak_max[0] if s.peak_max else None,
             "peak_v": s.peak_max[1] if s.peak_max else None,
         }
@@ -290,6 +289,7 @@ class SkillContext:
             row[f"{j}_effort"] = r.efforts.get(j)
         row["faults"] = ",".join(sorted(r.faults))
         if obs.visual is not None and obs.visual is not s:
+            row["force_std"] = s.force_std
             v = obs.visual
             row["visual_force"] = v.force
             row["visual_raw_force"] = None if math.isnan(v.raw_force) else v.raw_force

@@ -42,7 +42,8 @@ class Safety:
             table until the looser limit trips (the paper's failure mode).
         lift_effort_margin: what the lift's effort carries besides the press (N): a Stretch
             reports commanded current, so the carriage's friction and the battery's drift add
-            to it; the guarded contact trips at ``max_force`` plus this.
+            to it; the guarded contact trips at ``max_force`` plus this. None takes the
+            driver's own figure (its ``effort_margin`` attribute, else 0).
     """
 
     max_force: float = 8.0
@@ -55,7 +56,7 @@ class Safety:
     max_identical_frames: int | None = None
     call_timeout: float | None = 1.0
     lift_from_force: bool = True
-    lift_effort_margin: float = 5.0
+    lift_effort_margin: float | None = None
 
     def __post_init__(self) -> None:
         if not (self.max_force > 0 and self.timeout > 0 and self.stale_after > 0):

@@ -320,8 +320,11 @@ class Skill(abc.ABC, Generic[P]):
         self._saved_limits = dict(drv.effort_limits())
         limits = dict(self.safety.effort_limits)
         if self.safety.lift_from_force and "lift" in limits:
+            margin = self.safety.lift_effort_margin
+            if margin is None:
+                margin = float(getattr(drv, "effort_margin", 0.0))
             limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"],
-                                               self.safety.lift_effort_margin)
+                                               margin)
         for joint, frac in limits.items():
             if joint in self._saved_limits:
                 drv.set_effort_limit(joint, min(frac, self._saved_limits[joint]))  # type: ignore[arg-type]
