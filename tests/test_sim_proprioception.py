@@ -7,8 +7,10 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from vpec_sim.driver import SimDriver  # noqa: E402
-from vpec_sim.proprioception import (  # noqa: E402
+import itertools
+
+from vpec_sim.driver import SimDriver
+from vpec_sim.proprioception import (
     EFFORT_TICK,
     UNIT_SPREAD,
     StepperDraw,
@@ -123,7 +125,7 @@ def test_the_gripper_load_refreshes_on_every_third_poll() -> None:
     for _ in range(9):
         drv.step()
         seen.append(drv.state().efforts["gripper"])
-    changes = sum(1 for a, b in zip(seen, seen[1:], strict=False) if a != b)
+    changes = sum(1 for a, b in itertools.pairwise(seen) if a != b)
     assert 1 <= changes <= 3
 
 

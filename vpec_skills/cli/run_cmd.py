@@ -153,6 +153,9 @@ def sense_line(sense: dict[str, Any]) -> str:
     return line
 
 
+GRASP_CLOSE_FORCE = 3.0
+"""The grasp's press while closing (N) in ``vpec run``: the servo is done, and a lighter
+press lets the closing fingertips slide instead of loading their flexures."""
 GRASP_FORCE = 5.0
 """The grasp's press (N) in ``vpec run``: at 3 N the bundled tendon model shows no fingertip
 on the demo's table, so the servo would have no *where*; the fused force holds 5 N true."""
@@ -206,6 +209,9 @@ class RunCommand(Command):
                             "lift's travel and effort how hard), mechanics or vision")
         parser.add_argument("--compliance", help="the gripper unit's compliance calibration "
                             "(vpec calibrate compliance; default the driver's own)")
+        parser.add_argument("--close-force", type=float, default=GRASP_CLOSE_FORCE,
+                            help=f"grasp: the press while closing (N, default "
+                            f"{GRASP_CLOSE_FORCE:g})")
         parser.add_argument("--radius", type=float, default=4.0, help="grasp radius (px)")
         parser.add_argument("--lift-height", type=float, default=0.05, help="grasp lift (m)")
         parser.add_argument("--hold-time", type=float, default=5.0, help="grasp hold (s)")
@@ -404,7 +410,8 @@ class RunCommand(Command):
         if args.jacobian in (None, "kinematic"):
             extra["jacobian"] = "kinematic"
         return GraspSmallObject(
-            ctx.detector, force=args.force or GRASP_FORCE, radius=args.radius,
+            ctx.detector, force=args.force or GRASP_FORCE, close_force=args.close_force,
+            radius=args.radius,
             lift_height=args.lift_height, hold_time=args.hold_time, max_force=args.max_force,
             force_params=fp, **extra,
         )

@@ -127,6 +127,8 @@ LEARNED_FORCE = 5.0
 """The press (N) of a grasp on the learned model, with the kinematic Jacobian: at 3 N the
 bundled tendon model shows no fingertip on the table, and a probe's base move slides the tips
 where it loses them (as ``vpec run grasp``)."""
+LEARNED_CLOSE_FORCE = 3.0
+"""The press (N) while closing, as ``vpec run grasp``."""
 
 
 def run_trial(t: GraspTrial) -> dict[str, Any]:
@@ -147,8 +149,8 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
         det, det_name = detector_for(t.kind, drv)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
-        learned = {"force": LEARNED_FORCE, "jacobian": "kinematic"} \
-            if t.estimator == "vpecnet" else {}
+        learned: dict[str, Any] = {"force": LEARNED_FORCE, "close_force": LEARNED_CLOSE_FORCE,
+                   "jacobian": "kinematic"} if t.estimator == "vpecnet" else {}
         skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
                                  open_aperture=ap, max_force=t.max_force, **learned)
         r = skill.run(ctx)

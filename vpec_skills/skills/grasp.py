@@ -42,6 +42,9 @@ class GraspParams:
 
     Attributes:
         force: force held on the table while servoing and closing (N).
+        close_force: force held while closing, where it differs (N; None = ``force``): a
+            press the camera needs to see the fingertips while servoing loads the closing
+            fingertips' flexures on the table, so they stick and hop.
         radius: close once the fingertip mean is this close to the centroid (px).
         lift_height: how far to lift after closing (m).
         hold_time: the object must stay held this long after lifting (s).
@@ -95,6 +98,7 @@ class GraspParams:
     """
 
     force: float = 3.0
+    close_force: float | None = None
     radius: float = 4.0
     lift_height: float = 0.05
     hold_time: float = 5.0
@@ -366,14 +370,15 @@ class GraspSmallObject(Skill[GraspParams]):
     def _close(self, obs: Observation) -> Outcome | None:
         p = self.params
         fused = self.ctx is not None and self.ctx.fusion is not None
-        self.regulator.step(obs, p.force, rise_only=fused)
+        press = p.force if p.close_force is None else p.close_force
+        self.regulator.step(obs, press, rise_only=fused)
         ap = obs.robot.positions.get("gripper")
         if ap is None:
             return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
         done = True
         if self._ap_cmd is not None and p.close_speed is not None:
             if self._ap_cmd > self._ap_goal:
-                if obs.state.force < p.force + 2 * p.force_tolerance:
+                if obs.state.force < press + 2 * p.force_tolerance:
                     dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
                     self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
                     self.command("gripper", self._ap_cmd)
