@@ -93,7 +93,7 @@ def _sim_grasp(kind: str, hold_time: float = 5.0, rate: float = 30.0,  # type: i
     drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0, control_rate=rate)
     with load_camera("sim", driver=drv, view=0) as cam:
         est = load_estimator("oracle", driver=drv, camera=cam)
-        ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind))
+        ctx = SkillContext(drv, cam, est, load_detector("color", preset=kind), sense="vision")
         if observer is not None:
             ctx.observers.append(lambda obs, row: observer(drv, row))
         r = GraspSmallObject(force=3.0, radius=4.0, lift_height=0.05, hold_time=hold_time).run(ctx)

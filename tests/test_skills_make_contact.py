@@ -114,7 +114,8 @@ def _sim_context(scene: str | dict = NEAR_TABLE):  # type: ignore[no-untyped-def
 
     drv = load_driver("sim", scene=scene, seed=0)
     with load_camera("sim", driver=drv, view=0) as cam:
-        yield drv, SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam))
+        yield drv, SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam),
+                                sense="vision")
 
 
 @pytest.mark.slow

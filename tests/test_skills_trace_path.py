@@ -108,7 +108,8 @@ def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
     for open_loop in (True, False):
         drv = load_driver("sim", scene=default_scene("trace-path", None), seed=0)
         with load_camera("sim", driver=drv, view=0) as cam:
-            ctx = SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam))
+            ctx = SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam),
+                               sense="vision")
             r = TracePath(waypoints=square(0.08), units="m", force=2.0, speed=0.01,
                           point="fingertips", open_loop=open_loop, open_loop_mode="segments",
                           jacobian="kinematic").run(ctx)
