@@ -131,7 +131,10 @@ def dynamixel_load(value: float) -> float:
 
 
 def unit_stiffness_scale(unit: int) -> float:
-    """The fingertip stiffness of gripper unit ``unit`` relative to its design, drawn uniformly
-    within ±:data:`UNIT_SPREAD` from a seed of the unit's own (unit 0 included)."""
+    """The fingertip stiffness of gripper unit ``unit`` relative to its design: unit 0 is the
+    reference unit the design was measured on (exactly 1); every other is drawn uniformly within
+    ±:data:`UNIT_SPREAD` from a seed of the unit's own."""
+    if unit == 0:
+        return 1.0
     rng = np.random.default_rng([0x5E7, int(unit)])
     return float(1.0 + rng.uniform(-UNIT_SPREAD, UNIT_SPREAD))

@@ -299,9 +299,10 @@ class MakeContactParams:
         effort_check: before success, the lift's own effort must account for at least this
             fraction of the estimated force (where the driver tells the lift's full-scale
             effort), so pressure seen on a distractor with the gripper in the air is not
-            taken for contact (UNCONFIRMED); 0 turns the check off. A press no larger than the
-            driver's ``effort_margin`` (what its effort carries besides the press: a Stretch's
-            carriage friction) is not checked, since its effort cannot tell it.
+            taken for contact (UNCONFIRMED); 0 turns the check off. A press no larger than twice
+            the driver's ``effort_margin`` (what its effort carries besides the press: a
+            Stretch's carriage friction, which a reversal shifts both ways) is not checked,
+            since its effort cannot tell it.
     """
 
     target_force: float = 3.0
@@ -427,7 +428,7 @@ class MakeContact(Skill[MakeContactParams]):
             return None
         self._felt = self._felt_force(obs)
         margin = float(getattr(self.ctx.driver, "effort_margin", 0.0)) if self.ctx else 0.0
-        if (self._felt is not None and obs.state.force > margin
+        if (self._felt is not None and obs.state.force > 2.0 * margin
                 and self._felt < p.effort_check * obs.state.force):
             return fail(
                 Reason.UNCONFIRMED,
