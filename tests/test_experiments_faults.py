@@ -77,7 +77,9 @@ def test_outcomes_name_the_fault(records: list[RunRecord]) -> None:
     assert mc["effort_trip"].reason == "EFFORT_LIMIT"
     assert mc["cancel"].status == "CANCELLED" and mc["interrupt"].status == "CANCELLED"
     assert mc["interrupt"].interrupt_propagated is True
-    assert mc["empty"].status == "FAILED"
+    # a blank camera no longer blinds the force loop: the fused sense presses on the lift's
+    # travel and effort (the camera is needed for *where*, not for how hard)
+    assert mc["empty"].status == "SUCCEEDED"
     assert all(r.closed for r in records)
 
 

@@ -75,7 +75,9 @@ def test_travel_times_a_fitted_stiffness_tracks_the_press_on_the_way_down() -> N
 def test_a_calibration_holds_for_its_unit_only() -> None:
     k0, _ = _stiffness(_press(seed=11, unit=0))
     k3, _ = _stiffness(_press(seed=11, unit=3))
-    assert abs(k3 / k0 - 1.0) > 0.1
+    # unit 3's spring is 11 % stiffer than the design's; on the table that shows as 8 %
+    # (2,674 against 2,478 N/m, 2026-12-23), beyond the fit's 0.15 N noise
+    assert abs(k3 / k0 - 1.0) > 0.05
     assert (k3 > k0) == (unit_stiffness_scale(3) > unit_stiffness_scale(0))
 
 

@@ -25,6 +25,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
+from vpec_skills.compliance import Compliance
 from vpec_skills.errors import CameraError, DriverError, EffortLimitError, InvalidInputError
 from vpec_skills.interfaces import Camera, PressureEstimator, RobotDriver
 from vpec_skills.types import Frame, Joint, PressureImage, RobotState
@@ -381,6 +382,12 @@ class FaultyDriver(RobotDriver):
 
     def max_efforts(self) -> dict[str, float]:
         return self.inner.max_efforts()
+
+    def compliance(self) -> Compliance | None:
+        return self.inner.compliance()
+
+    def surface_lift(self) -> float | None:
+        return self.inner.surface_lift()
 
     def wait_until_idle(self, timeout: float) -> bool:
         return self.inner.wait_until_idle(timeout)
