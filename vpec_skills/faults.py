@@ -383,6 +383,10 @@ class FaultyDriver(RobotDriver):
     def max_efforts(self) -> dict[str, float]:
         return self.inner.max_efforts()
 
+    @property
+    def effort_margin(self) -> float:  # type: ignore[override]
+        return self.inner.effort_margin
+
     def compliance(self) -> Compliance | None:
         return self.inner.compliance()
 

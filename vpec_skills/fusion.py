@@ -81,8 +81,8 @@ class FusionConfig:
         scale_std: prior spread of the spring's scale against its calibration (fraction).
         scale_walk: how fast the scale wanders (fraction per s of frame time).
         height_per_travel: contact height uncertainty gained per metre of arm or base travel.
-        aperture_coupling: contact height (m) and scale uncertainty gained per metre of
-            aperture change, closing or opening while pressing.
+        aperture_coupling: contact height uncertainty (m) gained per metre of aperture
+            change, closing or opening while pressing.
         surface_std: standard deviation (m) of a surface height given from outside (a camera
             calibration), used to catch a touch the other cues missed.
         release: lift this far (m) above the contact height ends the contact, unless the
@@ -271,8 +271,7 @@ class ForceFusion:
         settle = 3.0 * cfg.effort_lag + cfg.effort_baseline_tau
         steady = e is not None and self.full is not None and self._steady_down(t, settle)
         if not steady:
-            self._baseline, self._rise = None, 0
-            self._efforts.clear()
+            self._drop_baseline()
         fe = self._effort_force(robot)
         seen = self.sense == "fused" and visual.contact and self._vision_armed
         if self.sense == "fused" and not visual.contact:
@@ -301,6 +300,12 @@ class ForceFusion:
             old = [f for ts, f in self._efforts if ts <= t - cfg.baseline_delay]
             if old:
                 self._baseline = float(np.median(old[-12:]))
+
+    def _drop_baseline(self) -> None:
+        """Forget the effort's free-motion baseline (the lift is no longer coming down
+        steadily, or the contact ended)."""
+        self._baseline, self._rise = None, 0
+        self._efforts.clear()
 
     def _touch(self, height: float, std: float, effort_known: bool) -> None:
         """Start a contact at ``height`` (m, standard deviation ``std``)."""
@@ -403,9 +408,7 @@ class ForceFusion:
             self.first_contact_lift, self._calm_height) + cfg.release_travel
         if above or (z > height + cfg.release and not seen):
             self.touching = False
-            self._rise = 0
-            self._baseline = None
-            self._efforts.clear()
+            self._drop_baseline()
             self._vision_armed = not seen
             if self._lifts[-1][0] - self._touched_at >= cfg.memory_after:
                 self.surface = self._calm_height

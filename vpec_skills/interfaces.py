@@ -173,6 +173,12 @@ class RobotDriver(_Resource, abc.ABC):
         """
         return {}
 
+    effort_margin: float = 0.0
+    """What the lift's effort carries besides the press (N): a Stretch reports commanded
+    current, so the carriage's friction adds to it. Skills trip the guarded contact this far
+    past their force ceiling and do not ask the effort to confirm a smaller press (default 0:
+    an effort that is the press)."""
+
     def compliance(self) -> Compliance | None:
         """The mounted gripper unit's fingertip spring (a
         :class:`~vpec_skills.compliance.Compliance`), where the driver was given one; the fused

@@ -24,7 +24,8 @@ from vpec_sim.model import (
 from vpec_sim.scene import Imperfections
 
 EFFORT_TAU = 0.03
-"""Time constant (s) of the effort filter that guarded contacts watch."""
+"""Time constant (s) of the Dynamixels' (wrist yaw, gripper) load filter; the steppers' effort
+is filtered as their firmware does (:mod:`vpec_sim.proprioception`)."""
 
 
 @dataclass

@@ -118,8 +118,7 @@ class SimDriver(RobotDriver):
         return self.world.time
 
     effort_margin = 5.0
-    """What the lift's effort may carry besides the press (N): the largest carriage friction
-    a world draws; skills trip the guarded contact that much past their force ceiling."""
+    """The largest carriage friction a world draws (N; :attr:`RobotDriver.effort_margin`)."""
 
     @property
     def gripper_unit(self) -> int:

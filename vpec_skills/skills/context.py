@@ -108,9 +108,8 @@ def make_fusion(
     if sense == "vision":
         return None
     comp = compliance if compliance is not None else driver.compliance()
-    full: float | None = float(driver.max_efforts().get("lift", math.nan))
-    if full is None or not (math.isfinite(full) and full > 0):
-        full = None
+    lift = float(driver.max_efforts().get("lift", math.nan))
+    full = lift if math.isfinite(lift) and lift > 0 else None
     if comp is None or full is None:
         missing = "a compliance calibration" if comp is None else "the lift's full-scale effort"
         if sense == "mechanics":

@@ -427,7 +427,7 @@ class MakeContact(Skill[MakeContactParams]):
         if self.elapsed - self._t_in_band < p.settle_time or not self._settled():
             return None
         self._felt = self._felt_force(obs)
-        margin = float(getattr(self.ctx.driver, "effort_margin", 0.0)) if self.ctx else 0.0
+        margin = self.ctx.driver.effort_margin if self.ctx else 0.0
         if (self._felt is not None and obs.state.force > 2.0 * margin
                 and self._felt < p.effort_check * obs.state.force):
             return fail(

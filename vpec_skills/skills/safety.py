@@ -43,7 +43,7 @@ class Safety:
         lift_effort_margin: what the lift's effort carries besides the press (N): a Stretch
             reports commanded current, so the carriage's friction and the battery's drift add
             to it; the guarded contact trips at ``max_force`` plus this. None takes the
-            driver's own figure (its ``effort_margin`` attribute, else 0).
+            driver's own figure (:attr:`RobotDriver.effort_margin`).
     """
 
     max_force: float = 8.0

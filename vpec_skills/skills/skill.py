@@ -322,7 +322,7 @@ class Skill(abc.ABC, Generic[P]):
         if self.safety.lift_from_force and "lift" in limits:
             margin = self.safety.lift_effort_margin
             if margin is None:
-                margin = float(getattr(drv, "effort_margin", 0.0))
+                margin = drv.effort_margin
             limits["lift"] = lift_effort_limit(drv, self.safety.max_force, limits["lift"],
                                                margin)
         for joint, frac in limits.items():
