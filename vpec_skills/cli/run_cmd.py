@@ -161,26 +161,37 @@ GRASP_FORCE = 5.0
 on the demo's table, so the servo would have no *where*; the fused force holds 5 N true."""
 
 
+def add_rig_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options that load a rig (driver, camera, estimator, detector, sim scene, force
+    sense), shared by ``vpec run`` and ``vpec ros2 node``."""
+    parser.add_argument("--rig", help="YAML naming driver, camera, estimator, detector")
+    parser.add_argument("--driver", help="driver plugin (default sim)")
+    parser.add_argument("--driver-opt", action="append", metavar="KEY=VALUE")
+    parser.add_argument("--camera", help="camera plugin (default: sim with the sim driver)")
+    parser.add_argument("--camera-opt", action="append", metavar="KEY=VALUE")
+    parser.add_argument(
+        "--estimator", help="estimator plugin (default vpecnet if a bundled model exists, "
+        "else oracle)"
+    )
+    parser.add_argument("--estimator-opt", action="append", metavar="KEY=VALUE")
+    parser.add_argument("--detector", help="detector plugin for grasp (default color)")
+    parser.add_argument("--detector-opt", action="append", metavar="KEY=VALUE")
+    parser.add_argument("--scene", help="sim scene: preset name or YAML file")
+    parser.add_argument("--seed", type=int, default=0, help="sim seed (default 0)")
+    parser.add_argument("--view", type=int, default=None, help="sim camera view (default 0)")
+    parser.add_argument("--sense", choices=SENSES, default="fused",
+                        help="force sense: fused (default: the camera says where, the "
+                        "lift's travel and effort how hard), mechanics or vision")
+    parser.add_argument("--compliance", help="the gripper unit's compliance calibration "
+                        "(vpec calibrate compliance; default the driver's own)")
+
+
 class RunCommand(Command):
     """Run a skill (make-contact, trace-path, grasp) and record telemetry, video and plots."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument("skill", choices=SKILLS, help="which skill to run")
-        parser.add_argument("--rig", help="YAML naming driver, camera, estimator, detector")
-        parser.add_argument("--driver", help="driver plugin (default sim)")
-        parser.add_argument("--driver-opt", action="append", metavar="KEY=VALUE")
-        parser.add_argument("--camera", help="camera plugin (default: sim with the sim driver)")
-        parser.add_argument("--camera-opt", action="append", metavar="KEY=VALUE")
-        parser.add_argument(
-            "--estimator", help="estimator plugin (default vpecnet if a bundled model exists, "
-            "else oracle)"
-        )
-        parser.add_argument("--estimator-opt", action="append", metavar="KEY=VALUE")
-        parser.add_argument("--detector", help="detector plugin for grasp (default color)")
-        parser.add_argument("--detector-opt", action="append", metavar="KEY=VALUE")
-        parser.add_argument("--scene", help="sim scene: preset name or YAML file")
-        parser.add_argument("--seed", type=int, default=0, help="sim seed (default 0)")
-        parser.add_argument("--view", type=int, default=None, help="sim camera view (default 0)")
+        add_rig_arguments(parser)
         parser.add_argument("--object", help="grasp: object kind (sim scene and colour preset)")
         parser.add_argument("--force", type=float,
                             help=f"target force (N; default 3, trace-path 2, grasp "
@@ -204,11 +215,6 @@ class RunCommand(Command):
             "grasp (a probe's base move slides the fingertips where the bundled model may lose "
             "them)",
         )
-        parser.add_argument("--sense", choices=SENSES, default="fused",
-                            help="force sense: fused (default: the camera says where, the "
-                            "lift's travel and effort how hard), mechanics or vision")
-        parser.add_argument("--compliance", help="the gripper unit's compliance calibration "
-                            "(vpec calibrate compliance; default the driver's own)")
         parser.add_argument("--close-force", type=float, default=GRASP_CLOSE_FORCE,
                             help=f"grasp: the press while closing (N, default "
                             f"{GRASP_CLOSE_FORCE:g})")
