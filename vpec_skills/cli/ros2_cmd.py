@@ -124,12 +124,8 @@ class Ros2Command(Command):
         return self._node(args)
 
     def _node(self, args: argparse.Namespace) -> int:
-        from vpec_skills.ros2.node import SkillNode  # first: names the extra if rclpy is missing
-
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
         from vpec_skills.registry import load_detector
+        from vpec_skills.ros2.node import SkillNode, init_ros, shutdown_ros
 
         ns = argparse.Namespace(**vars(args), skill=args.scene_for)
         run = RunCommand()
@@ -157,8 +153,8 @@ class Ros2Command(Command):
 
             named = bool(args.detector) or bool(args.rig and load_rig(args.rig)["detector"])
             services = builtin_services(None if named else detector)
-            rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-            stack.callback(rclpy.try_shutdown)
+            init_ros()
+            stack.callback(shutdown_ros)
             node = SkillNode(ctx, services, name=args.name, namespace=args.namespace,
                              overrides=overrides, rate=args.rate, frame_id=args.frame_id)
             for n in notes:
@@ -176,12 +172,10 @@ class Ros2Command(Command):
         return 0
 
     def _call(self, args: argparse.Namespace) -> int:
-        from vpec_skills.ros2.client import SkillClient, run_of  # first: names the extra
+        from vpec_skills.ros2.client import SkillClient, run_of
+        from vpec_skills.ros2.node import init_ros, shutdown_ros
 
-        import rclpy
-        from rclpy.signals import SignalHandlerOptions
-
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        init_ros()
         client = None
         try:
             client = SkillClient(args.node, name=f"vpec_call_{os.getpid()}")
@@ -195,4 +189,4 @@ class Ros2Command(Command):
         finally:
             if client is not None:
                 client.close()
-            rclpy.try_shutdown()
+            shutdown_ros()

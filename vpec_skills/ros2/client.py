@@ -104,6 +104,8 @@ class SkillClient:
         if not done.wait(timeout):
             raise VpecError(f"{self.target}/{service} did not answer within {timeout:g} s")
         res = future.result()
+        if res is None:
+            raise VpecError(f"{self.target}/{service} failed: {future.exception()}")
         return bool(res.success), str(res.message)
 
     def wait_for(self, pred: Callable[[dict[str, Any]], bool], timeout: float) -> dict[str, Any]:

@@ -45,6 +45,7 @@ try:
     import rclpy.node
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import Image
     from std_msgs.msg import Bool, Float32, String
     from std_srvs.srv import Trigger
@@ -69,6 +70,18 @@ STOP_TIMEOUT_S = 1.0
 """Wall-clock seconds the node's own ``stop()`` at shutdown may take."""
 
 _NAME = re.compile(r"[a-z][a-z0-9_]*")
+
+
+def init_ros(context: Any = None, domain_id: int | None = None) -> None:
+    """``rclpy.init`` without rclpy's own signal handlers: Ctrl-C and SIGTERM stay with the
+    caller (``vpec`` raises KeyboardInterrupt in the control loop, which stops the robot)."""
+    rclpy.init(context=context, domain_id=domain_id,
+               signal_handler_options=SignalHandlerOptions.NO)
+
+
+def shutdown_ros(context: Any = None) -> None:
+    """Leave ROS (the context of :func:`init_ros`); harmless when it is already shut down."""
+    rclpy.try_shutdown(context=context)
 
 
 @dataclass(frozen=True)
