@@ -12,10 +12,10 @@ fi
 STAMP="$VENV/.vpec-installed"
 WANT="$(cat pyproject.toml scripts/_env.sh | sha256sum | cut -d' ' -f1)"
 if [ ! -f "$STAMP" ] || [ "$(cat "$STAMP")" != "$WANT" ]; then
-  echo "[setup] installing torch==2.13.0 and vpec-skills[dev,sim,trees] (editable)" >&2
+  echo "[setup] installing torch==2.13.0 and vpec-skills[dev,sim,trees,ros2] (editable)" >&2
   "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
   "$VENV/bin/python" -m pip install -q "torch==2.13.0"
-  "$VENV/bin/python" -m pip install -q -e ".[dev,sim,trees]"
+  "$VENV/bin/python" -m pip install -q -e ".[dev,sim,trees,ros2]"
   echo "$WANT" > "$STAMP"
 fi
 export MUJOCO_GL="${MUJOCO_GL:-egl}"
