@@ -258,3 +258,26 @@ def test_sigint_to_vpec_ros2_node_cancels_the_skill_and_stops(ros: Any) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+@needs_rclpy
+def test_the_grasp_service_takes_the_detector_for_its_object_parameter() -> None:
+    from vpec_fake.rig import make_context
+
+    from vpec_skills.cli.ros2_cmd import builtin_services
+
+    _, _, ctx = make_context(detector=False)
+    det = object()
+    asked: list[str] = []
+
+    def detectors(obj: str) -> object:
+        asked.append(obj)
+        return det
+
+    grasp = next(s for s in builtin_services(detectors) if s.name == "grasp")
+    skill = grasp.build({**grasp.parameters, "object": "washer"}, ctx)
+    assert skill.name == "grasp" and asked == ["washer"] and ctx.detector is det
+    ctx.detector = None
+    plain = next(s for s in builtin_services() if s.name == "grasp")
+    with pytest.raises(InvalidInputError, match="grasp needs an object detector"):
+        plain.build(dict(plain.parameters), ctx)
