@@ -24,7 +24,7 @@ HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
 needs_rclpy = pytest.mark.skipif(
     not HAVE_RCLPY, reason="rclpy is not installed: pip install 'vpec-skills[ros2]'"
 )
-DOMAIN_ID = 1 + os.getpid() % 200
+DOMAIN_ID = 1 + os.getpid() % 100
 """This run's ROS domain: parallel runs on one machine do not see each other's nodes."""
 
 BLOCK_ROS = """
@@ -90,9 +90,9 @@ def ros(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> Iterator[Any]:
     shutdown_ros(context)
 
 
-RATE = 50.0
-"""Control steps per second of the test node: a 3 N press on the fake rig takes about 100
-frames, so a skill is still running when the next service call arrives."""
+RATE = 20.0
+"""Control steps per second of the test node: a 3 N press on the fake rig takes about 110
+frames (over 5 s), so a skill is still running when the next service calls arrive."""
 
 
 @pytest.fixture
