@@ -6,12 +6,14 @@ core needs no rclpy."""
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
 import signal
 import subprocess
 import sys
 import threading
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +21,7 @@ import pytest
 from killing import spawn_vpec
 
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills import Observation, Outcome, Skill, Status, succeed
 
 HAVE_RCLPY = importlib.util.find_spec("rclpy") is not None
 needs_rclpy = pytest.mark.skipif(
@@ -281,3 +284,75 @@ def test_the_grasp_service_takes_the_detector_for_its_object_parameter() -> None
     plain = next(s for s in builtin_services() if s.name == "grasp")
     with pytest.raises(InvalidInputError, match="grasp needs an object detector"):
         plain.build(dict(plain.parameters), ctx)
+
+
+@dataclass(frozen=True)
+class TouchParams:
+    """The parameters of :class:`Touch`."""
+
+    value: float = 1.0
+
+
+class Touch(Skill[TouchParams]):
+    """A skill that succeeds on its first frame, with a metric that is not a number."""
+
+    name = "touch"
+    Params = TouchParams
+
+    def _begin(self) -> None:
+        self.phase = "touch"
+
+    def _step(self, obs: Observation) -> Outcome | None:
+        self.metrics = {"ratio": math.nan, "value": self.params.value}
+        return succeed("touched")
+
+
+@needs_rclpy
+def test_a_skill_of_ones_own_is_a_service_too_and_nan_is_null(ros: Any) -> None:
+    from vpec_fake.rig import make_context
+
+    from vpec_skills.ros2.client import SkillClient, run_of
+    from vpec_skills.ros2.node import SkillNode, SkillService
+
+    _, _, ctx = make_context()
+    touch = SkillService("touch", {"value": 2.0}, lambda v, c: Touch(value=v["value"]))
+    node = SkillNode(ctx, [touch], name="own", context=ros, rate=RATE)
+    stop = threading.Event()
+    loop = threading.Thread(target=node.spin, args=(stop,), daemon=True)
+    loop.start()
+    client = SkillClient("/own", context=ros)
+    try:
+        ok, message = client.call("touch")
+        assert ok and message == "touch started (run 1)", message
+        doc = client.wait_done(run_of(message))
+        assert doc["status"] == "SUCCEEDED" and doc["metrics"] == {"ratio": None, "value": 2.0}
+    finally:
+        client.close()
+        stop.set()
+        loop.join(timeout=30)
+
+
+@needs_rclpy
+def test_ros_shutdown_mid_run_cancels_the_skill_and_stops_the_robot(ros: Any) -> None:
+    from vpec_fake.rig import make_context
+
+    from vpec_skills.cli.ros2_cmd import builtin_services
+    from vpec_skills.ros2.client import SkillClient
+    from vpec_skills.ros2.node import SkillNode, shutdown_ros
+
+    world, driver, ctx = make_context()
+    node = SkillNode(ctx, builtin_services(), context=ros, rate=RATE)
+    loop = threading.Thread(target=node.spin, daemon=True)
+    loop.start()
+    client = SkillClient("/vpec", context=ros)
+    ok, message = client.call("make_contact")
+    assert ok, message
+    client.wait_for(lambda d: d["phase"] == "approach", timeout=30)
+    client.close()
+    stops = world.stops
+    shutdown_ros(ros)
+    loop.join(timeout=30)
+    assert not loop.is_alive()
+    assert node.skill is not None and node.skill.result is not None
+    assert node.skill.result.status is Status.CANCELLED
+    assert world.stops > stops and driver.commands[-1][0] == "stop"

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import queue
 import re
 import threading
@@ -140,6 +141,13 @@ def _coerce(name: str, default: ParamValue, value: Any) -> ParamValue:
     return value  # type: ignore[no-any-return]
 
 
+def _finite(value: Any) -> Any:
+    """NaN and infinities as None: strict JSON readers (nlohmann's, JavaScript's) refuse them."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 class SkillNode:
     """The skills and the pressure on ROS 2 (see the module doc).
 
@@ -213,7 +221,7 @@ class SkillNode:
     def status_doc(self) -> dict[str, Any]:
         """What ``~/skill/status`` carries: ``run`` (counts the skills started), ``skill``,
         ``phase``, ``status``, and once it has ended ``reason``, ``message`` and ``metrics``
-        (while it runs, the metrics measured so far)."""
+        (while it runs, the metrics measured so far; a NaN or infinite one as null)."""
         s = self.skill
         if s is None:
             return {"run": self.run, "skill": None, "phase": "idle", "status": str(Status.IDLE),
@@ -226,7 +234,8 @@ class SkillNode:
             "status": str(s.status),
             "reason": str(r.reason) if r is not None else None,
             "message": r.message if r is not None else None,
-            "metrics": dict(r.metrics if r is not None else s.metrics),
+            "metrics": {k: _finite(v) for k, v in (r.metrics if r is not None
+                                                   else s.metrics).items()},
         }
 
     @property
