@@ -9,8 +9,13 @@ from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.types import Detection, Frame
 
 
+OBJECT_RGB = (200, 40, 40)
+"""The colour the fake camera draws the object in."""
+
+
 class FakeDetector(ObjectDetector):
-    """Reports the object ("penny") at its true pixel position, confidence 1.
+    """Reports the object ("penny") at its true pixel position, confidence 1, in a frame that
+    shows it there (the fake camera's red disc); a frame of the empty table gives nothing.
 
     Args:
         world: the world to look at; or ``driver``, the fake driver's.
@@ -23,4 +28,9 @@ class FakeDetector(ObjectDetector):
         w = self.world
         if w.object_xy is None or w.object_z > 0.005:
             return []
-        return [Detection("penny", to_px(w.object_xy), 1.0)]
+        u, v = to_px(w.object_xy)
+        wid, hgt = frame.size
+        iu, iv = round(u), round(v)
+        if not (0 <= iu < wid and 0 <= iv < hgt) or tuple(frame.image[iv, iu]) != OBJECT_RGB:
+            return []
+        return [Detection("penny", (u, v), 1.0)]

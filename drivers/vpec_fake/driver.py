@@ -7,15 +7,16 @@ skill sent, and offers the sim driver's fault hooks: a ``faults`` list for
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from vpec_fake.world import FakeWorld
-from vpec_skills.errors import EffortLimitError, RunStopError
+from vpec_skills.errors import EffortLimitError, InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
-from vpec_skills.types import GroundTruth, Joint, RobotState
+from vpec_skills.types import GroundTruth, Joint, RobotState, check_effort_fraction, check_joint
 
 JOINT_LIMITS: dict[str, tuple[float, float]] = {
     "lift": (0.0, 1.1), "arm": (0.0, 0.52), "base": (-10.0, 10.0), "gripper": (0.0, 0.1),
@@ -80,15 +81,26 @@ class FakeDriver(RobotDriver):
             moving=moving,
         )
 
+    @staticmethod
+    def _clip(joint: Joint, value: float, what: str = "target") -> float:
+        if not math.isfinite(value):
+            raise InvalidInputError(f"{joint}: {what} must be a finite number, got {value!r}")
+        lo, hi = JOINT_LIMITS[joint]
+        return min(max(value, lo), hi)
+
     def move_to(self, joint: Joint, value: float) -> None:
+        """Aim ``joint`` at ``value``, clipped to its limits."""
+        target = self._clip(check_joint(joint), float(value))
         self._check_ready()
         self.commands.append(("move_to", joint, value))
-        self.world.targets[joint] = value
+        self.world.targets[joint] = target
 
     def move_by(self, joint: Joint, delta: float) -> None:
+        """Move ``joint``'s aim by ``delta``, clipped to its limits."""
+        self._clip(check_joint(joint), float(delta), "delta")
         self._check_ready()
         self.commands.append(("move_by", joint, delta))
-        self.world.targets[joint] += delta
+        self.world.targets[joint] = self._clip(joint, self.world.targets[joint] + float(delta))
 
     def stop(self) -> None:
         w = self.world
@@ -113,7 +125,7 @@ class FakeDriver(RobotDriver):
         return dict(JOINT_LIMITS)
 
     def set_effort_limit(self, joint: Joint, fraction: float) -> None:
-        self.world.limits[joint] = fraction
+        self.world.limits[check_joint(joint)] = check_effort_fraction(joint, fraction)
 
     def effort_limits(self) -> dict[str, float]:
         return dict(self.world.limits)
@@ -122,7 +134,15 @@ class FakeDriver(RobotDriver):
         return {"lift": self.world.lift_max_force}
 
     def wait_until_idle(self, timeout: float) -> bool:
-        return True
+        """Step the world (frame by frame, as camera reads do) until the lift, base and arm
+        reach their targets; False if ``timeout`` seconds of world time passed first."""
+        w = self.world
+        frames = math.floor(max(0.0, float(timeout)) * w.rate + 1e-9)
+        for _ in range(frames):
+            if not self.state().moving:
+                break
+            w.step()
+        return not self.state().moving
 
     def ground_truth(self) -> GroundTruth:
         """The world's true force, fingertip contacts, centre of pressure and object."""

@@ -45,10 +45,10 @@ class FakeEstimator(PressureEstimator):
         self.calls += 1
         if self.calls in self.drop:
             raise RuntimeError("estimator hiccup")
-        if self.world is not None:
-            return self.world.pressure(frame.timestamp)
         if frame.homography is None:
             raise InvalidInputError("the fake estimator needs frames with a homography")
+        if self.world is not None:
+            return self.world.pressure(frame.timestamp)
         w, h = frame.size
         key = (frame.homography.tobytes(), w, h)
         if key not in self._areas:
