@@ -354,10 +354,9 @@ class DriverContract(Contract):
             with contextlib.suppress(Exception):
                 drv.close()
 
-    def test_close_stops(self, make_driver: Callable[[], RobotDriver]) -> None:
+    def test_close_stops(self, driver: RobotDriver) -> None:
         """close() stops the robot (it calls stop()) and may be called twice."""
-        drv = make_driver()
-        drv.connect()
+        drv = driver
         calls: list[int] = []
         real_stop = drv.stop
 
