@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib.util
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -266,9 +266,9 @@ class TestReplaySensor(SensorContract):
 
 
 class _OnTheFakeRig(SkillContract):
-    skill: type[Skill[Any]]
-    params: dict[str, Any] = {}
-    world: dict[str, Any] = {}
+    skill: ClassVar[type[Skill[Any]]]
+    params: ClassVar[dict[str, Any]] = {}
+    world: ClassVar[dict[str, Any]] = {}
 
     @pytest.fixture
     def make_skill(self) -> Callable[..., Skill[Any]]:
@@ -281,16 +281,17 @@ class _OnTheFakeRig(SkillContract):
 
 class TestMakeContact(_OnTheFakeRig):
     skill = MakeContact
-    params = {"target_force": 2.0}
+    params: ClassVar[dict[str, Any]] = {"target_force": 2.0}
 
 
 class TestTracePath(_OnTheFakeRig):
     skill = TracePath
-    params = {"waypoints": square(0.02), "units": "m", "force": 2.0,
+    params: ClassVar[dict[str, Any]] = {"waypoints": square(0.02), "units": "m", "force": 2.0,
               "jacobian": ((1000.0, 0.0), (0.0, 1000.0))}
-    world = {"object_xy": None}
+    world: ClassVar[dict[str, Any]] = {"object_xy": None}
 
 
 class TestGraspSmallObject(_OnTheFakeRig):
     skill = GraspSmallObject
-    params = {"force": 2.0, "radius": 3.0, "lift_height": 0.03, "hold_time": 0.5}
+    params: ClassVar[dict[str, Any]] = {"force": 2.0, "radius": 3.0, "lift_height": 0.03,
+                                        "hold_time": 0.5}

@@ -8,7 +8,6 @@ from vpec_fake.world import FakeWorld, to_px
 from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.types import Detection, Frame
 
-
 OBJECT_RGB = (200, 40, 40)
 """The colour the fake camera draws the object in."""
 

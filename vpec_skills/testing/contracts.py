@@ -29,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import inspect
+import itertools
 import math
 import os
 import threading
@@ -71,7 +72,7 @@ __all__ = [
     "rule_of",
 ]
 
-motion = getattr(pytest.mark, MOTION_MARKER)
+motion: pytest.MarkDecorator = getattr(pytest.mark, MOTION_MARKER)
 
 UNIT_FACTOR = 10.0
 """How far (a factor either way) a force may be from a known press in the unit checks: a unit
@@ -518,7 +519,7 @@ class CameraContract(Contract):
         """Timestamps only go forward: each frame's is later than the one before (read()
         blocks until the next frame)."""
         ts = [f.timestamp for f in self._frames(camera)]
-        back = [(a, b) for a, b in zip(ts, ts[1:], strict=False) if not b > a]
+        back = [(a, b) for a, b in itertools.pairwise(ts) if not b > a]
         self.expect(not back, f"timestamps {ts} do not increase at {back}")
 
     def test_intrinsics_fit_the_frame(self, camera: Camera) -> None:
@@ -667,7 +668,7 @@ class DetectorContract(Contract):
         if len(dets) < 2:
             pytest.skip(f"the object_frame gives {len(dets)} detection(s); the order needs two")
         scores = [d.score for d in dets]
-        self.expect(all(a >= b for a, b in zip(scores, scores[1:], strict=False)),
+        self.expect(all(a >= b for a, b in itertools.pairwise(scores)),
                     f"scores {scores} are not best first")
 
     def test_empty_table_gives_an_empty_list(
@@ -727,7 +728,7 @@ class SensorContract(Contract):
     def test_timestamps_never_go_back(self, sensor: PressureSensor) -> None:
         """Timestamps never go back from one read to the next."""
         ts = [f.timestamp for f in self._frames(sensor)]
-        back = [(a, b) for a, b in zip(ts, ts[1:], strict=False) if b < a]
+        back = [(a, b) for a, b in itertools.pairwise(ts) if b < a]
         self.expect(not back, f"timestamps {ts} go back at {back}")
 
     def test_force_in_newtons(self, sensor: PressureSensor, reference_force: float | None) -> None:

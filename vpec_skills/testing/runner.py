@@ -169,8 +169,8 @@ def run_contract(
     module = f"test_vpec_check_{uuid.uuid4().hex[:12]}"
     with tempfile.TemporaryDirectory(prefix="vpec-check-") as tmp:
         path = Path(tmp) / f"{module}.py"
-        path.write_text(f"from vpec_skills.testing.runner import _take\n\n{cls.__name__} = _take()\n",
-                        encoding="utf-8")
+        source = f"from vpec_skills.testing.runner import _take\n\n{cls.__name__} = _take()\n"
+        path.write_text(source, encoding="utf-8")
         ini = Path(tmp) / "pytest.ini"
         ini.write_text("[pytest]\n", encoding="utf-8")
         _PENDING[:] = [cls]
@@ -212,11 +212,13 @@ class Rig:
 
     def driver(self) -> RobotDriver | None:
         """The companion driver (connected), or None without one."""
-        return self._get("driver", "vpec_skills.drivers")
+        drv: RobotDriver | None = self._get("driver", "vpec_skills.drivers")
+        return drv
 
     def camera(self) -> Camera | None:
         """The companion camera (open), or None without one."""
-        return self._get("camera", "vpec_skills.cameras")
+        cam: Camera | None = self._get("camera", "vpec_skills.cameras")
+        return cam
 
     def _get(self, what: str, namespace: str) -> Any:
         spec = self.specs[what]
@@ -329,8 +331,8 @@ def _skill_fixtures(
 __all__ = [
     "CONTRACTS",
     "Companion",
-    "RuleResult",
     "Rig",
+    "RuleResult",
     "empty_table",
     "namespace_of",
     "plugin_fixtures",
