@@ -10,7 +10,9 @@ once; the unit checks compare with its true force.
 
 from __future__ import annotations
 
+import importlib
 import importlib.util
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, ClassVar
@@ -81,23 +83,48 @@ class TestSimDriver(DriverContract):
         return lambda: load_driver("sim", seed=0)
 
 
-class TestStretchDriverWithoutARobot(DriverContract):
-    """What runs without a Stretch: the checks before connect; the others skip."""
+DOUBLES = Path(__file__).parent / "plugins"
+
+
+def _on_double(library: str, monkeypatch: pytest.MonkeyPatch, fleet: Path) -> None:
+    """Put the test double of ``library`` (tests/plugins/fake_<library>) first on sys.path,
+    with the fleet files stretch_body looks for."""
+    for name in [m for m in sys.modules if m == library or m.startswith(f"{library}.")]:
+        del sys.modules[name]
+    robot = fleet / "stretch-test-0001"
+    robot.mkdir(parents=True, exist_ok=True)
+    (robot / "stretch_configuration_params.yaml").write_text("robot:\n  model_name: SE3\n")
+    (robot / "stretch_user_params.yaml").write_text("{}\n")
+    monkeypatch.setenv("HELLO_FLEET_PATH", str(fleet))
+    monkeypatch.setenv("HELLO_FLEET_ID", "stretch-test-0001")
+    monkeypatch.syspath_prepend(str(DOUBLES / f"fake_{library}"))
+    importlib.import_module(f"{library}._fake").reset()
+
+
+class TestStretchDriverOnItsDouble(DriverContract):
+    """The stretch driver on tests/plugins/fake_stretch_body, a double that records calls and
+    does not move: the checks that need motion skip (on a Stretch, run ``vpec check-plugin
+    drivers stretch --allow-motion``)."""
 
     real_robot = True
-    driver_name = "stretch"
+    driver_name: ClassVar[str] = "stretch"
+    library: ClassVar[str] = "stretch_body"
 
     @pytest.fixture
-    def make_driver(self) -> Callable[[], RobotDriver]:
-        return lambda: load_driver(self.driver_name)
+    def make_driver(
+        self, monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+    ) -> Iterator[Callable[[], RobotDriver]]:
+        _on_double(self.library, monkeypatch, tmp_path)
+        yield lambda: load_driver(self.driver_name)
+        for name in [m for m in sys.modules if m.startswith(self.library)]:
+            del sys.modules[name]
 
-    @pytest.fixture
-    def driver(self) -> RobotDriver:
-        pytest.skip("needs a Stretch (run on the robot: vpec check-plugin drivers stretch)")
 
+class TestStretch4DriverOnItsDouble(TestStretchDriverOnItsDouble):
+    """The stretch4 driver on tests/plugins/fake_stretch4_body."""
 
-class TestStretch4DriverWithoutARobot(TestStretchDriverWithoutARobot):
     driver_name = "stretch4"
+    library = "stretch4_body"
 
 
 # ---------------------------------------------------------------------------------- cameras

@@ -55,6 +55,7 @@ class CheckPluginCommand(Command):
             CONTRACTS,
             Companion,
             Rig,
+            build_once,
             namespace_of,
             plugin_fixtures,
             run_contract,
@@ -72,6 +73,7 @@ class CheckPluginCommand(Command):
         rig = Rig(driver, camera)
         try:
             fixtures = plugin_fixtures(ns, args.name, options, rig, skill_rig)
+            build_once(ns, fixtures)
             results = run_contract(CONTRACTS[ns], fixtures, allow_motion=args.allow_motion)
         finally:
             rig.close()

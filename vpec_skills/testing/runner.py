@@ -293,6 +293,17 @@ def plugin_fixtures(
     return out
 
 
+def build_once(namespace: str, fixtures: Mapping[str, Fixture]) -> None:
+    """Build the checked plugin once from ``fixtures`` (and close it), so that options it
+    refuses are one clear error instead of a failure of every rule."""
+    ns = namespace_of(namespace)
+    key = {"vpec_skills.drivers": "make_driver", SKILLS_NAMESPACE: "make_skill"}.get(
+        ns, _PLUGIN_FIXTURE.get(ns, ""))
+    with fixtures[key]() as made:
+        if key in ("make_driver", "make_skill"):
+            made()
+
+
 _PLUGIN_FIXTURE = {
     "vpec_skills.cameras": "camera",
     "vpec_skills.estimators": "estimator",
@@ -333,6 +344,7 @@ __all__ = [
     "Companion",
     "Rig",
     "RuleResult",
+    "build_once",
     "empty_table",
     "namespace_of",
     "plugin_fixtures",
