@@ -173,12 +173,12 @@ def test_plugin_fixtures_give_the_estimator_frames_of_its_companion_camera() -> 
 
 
 def test_a_registered_skill_runs_on_the_fake_rig(monkeypatch: pytest.MonkeyPatch) -> None:
-    import vpec_skills.testing.runner as runner
+    from vpec_skills.registry import load_plugin_class
     from vpec_skills.skills import MakeContact
+    from vpec_skills.testing.runner import SKILLS_NAMESPACE
 
-    real = runner.load_plugin_class
-    monkeypatch.setattr(runner, "load_plugin_class", lambda ns, name: MakeContact
-                        if ns == runner.SKILLS_NAMESPACE else real(ns, name))
+    monkeypatch.setattr("vpec_skills.testing.runner.load_plugin_class", lambda ns, name: MakeContact
+                        if ns == SKILLS_NAMESPACE else load_plugin_class(ns, name))
     fx = plugin_fixtures("skills", "make-contact", {"target_force": 2.0}, Rig())
     results = run_contract(SkillContract, fx)
     assert len(results) == 8 and _failed(results) == {}
