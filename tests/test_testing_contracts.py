@@ -1,11 +1,12 @@
 """Every built-in plugin passes its contract (vpec_skills.testing.contracts).
 
-Covered here: the fake and sim drivers, and the stretch and stretch4 drivers where no robot is
-needed (before connect; their connected checks skip); the fake, sim and opencv cameras (the
-realsense one needs a device); the fake, oracle and vpecnet estimators (the remote one needs a
-server); the colour and fake detectors; the sim and replay sensors (the sensel one needs a
-device); the three built-in skills on the fake rig. The sim pieces share one world, pressed
-once; the unit checks compare with its true force.
+Covered here: the fake and sim drivers; the stretch and stretch4 drivers on their libraries'
+doubles (tests/plugins/fake_stretch_body, fake_stretch4_body), which do not move, so the
+moving checks skip as on a real robot without --allow-motion; the fake, sim and opencv cameras
+(the realsense one needs a device); the fake, oracle and vpecnet estimators (the remote one
+needs a server); the colour and fake detectors; the sim and replay sensors (the sensel one
+needs a device); the three built-in skills on the fake rig. The sim pieces share one world,
+pressed once; the unit checks compare with its true force.
 """
 
 from __future__ import annotations

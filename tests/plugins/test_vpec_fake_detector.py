@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from vpec_fake.camera import FakeCamera
 from vpec_fake.detector import FakeDetector
 from vpec_fake.world import FakeWorld
 
 from vpec_skills.registry import load_detector, load_driver
+from vpec_skills.types import Frame
 
 
 def test_finds_the_object_at_its_pixel() -> None:
@@ -28,3 +30,10 @@ def test_nothing_when_absent_or_lifted() -> None:
 def test_loaded_with_the_driver() -> None:
     drv = load_driver("fake")
     assert load_detector("fake", driver=drv).world is drv.world  # type: ignore[attr-defined]
+
+
+def test_nothing_in_a_frame_that_does_not_show_it() -> None:
+    w = FakeWorld()
+    frame = FakeCamera(w).read()
+    grey = Frame(np.full_like(frame.image, 90), frame.timestamp, "fake")
+    assert FakeDetector(w).detect(grey) == []

@@ -6,7 +6,7 @@ import pytest
 from vpec_fake.driver import FakeDriver
 from vpec_fake.world import FakeWorld
 
-from vpec_skills.errors import EffortLimitError, RunStopError
+from vpec_skills.errors import EffortLimitError, InvalidInputError, RunStopError
 from vpec_skills.faults import driver_faults
 from vpec_skills.registry import load_driver
 
@@ -87,3 +87,26 @@ def test_its_faults_run_through_wrap_faults_and_the_skill_stops() -> None:
     r = MakeContact(target_force=2.0).run(SkillContext(drv, cam, est))
     assert r.reason is Reason.EFFORT_LIMIT
     assert d.world.stops >= 1
+
+
+def test_bad_commands_are_refused_and_targets_clipped() -> None:
+    d = FakeDriver()
+    with pytest.raises(InvalidInputError, match="elbow"):
+        d.move_to("elbow", 0.1)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="finite"):
+        d.move_by("lift", float("nan"))
+    with pytest.raises(InvalidInputError, match=r"\(0, 1\]"):
+        d.set_effort_limit("lift", 1.5)
+    d.move_to("lift", 5.0)
+    assert d.world.targets["lift"] == 1.1
+    d.move_by("arm", -1.0)
+    assert d.world.targets["arm"] == 0.0
+
+
+def test_wait_until_idle_steps_the_world_until_the_move_ends() -> None:
+    d = FakeDriver()
+    d.move_to("lift", 0.36)
+    assert d.wait_until_idle(0.5) is False
+    assert d.world.t == pytest.approx(0.5)
+    assert d.wait_until_idle(5.0) is True
+    assert d.world.lift == pytest.approx(0.36) and d.world.t < 1.5

@@ -46,3 +46,10 @@ def test_decoding_needs_a_homography() -> None:
     frame = FakeCamera(FakeWorld()).read()
     with pytest.raises(InvalidInputError):
         decode_pressure(Frame(frame.image, 0.0, "x"))
+
+
+def test_a_frame_without_homography_is_refused_with_a_world_too() -> None:
+    w = FakeWorld()
+    frame = FakeCamera(w).read()
+    with pytest.raises(InvalidInputError, match="homography"):
+        FakeEstimator(w).estimate(Frame(frame.image, frame.timestamp, "x"))
