@@ -12,11 +12,20 @@ measurements; it now names them (``measure_at_rest``, ``measure_moved``). The re
 names back to "probe" (:func:`_old_label`), so everything else is still compared as it was, and
 :func:`test_probe_phases_name_its_measurements` checks the new names.
 
-Regenerate (only when a behaviour change is intended): ``python tests/test_skills_pinned.py``.
+Beside the fake world, a few short scenarios on the MuJoCo sim with its oracle estimator are
+pinned in ``tests/data/skills_pinned_sim.json`` (floats there at 6 significant digits, with one
+digest per telemetry row so a diff names the first tick that changed).
+
+A missing golden file, or a scenario missing from it, fails. A changed record fails with a diff
+of every changed field (and the first tick where the per-tick fields part). Regenerate only when
+a behaviour change is intended, and say why in the commit:
+``python tests/test_skills_pinned.py --regen [--sim] [NAME ...]`` prints that diff for every
+scenario it rewrites.
 """
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
 import math
@@ -28,7 +37,9 @@ from typing import Any
 import pytest
 from vpec_fake import FakeDriver, FakeWorld, make_context
 
-from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.cli.run_cmd import default_scene
+from vpec_skills.faults import FaultyDriver
+from vpec_skills.interfaces import ObjectDetector, RobotDriver
 from vpec_skills.skills import (
     GraspSmallObject,
     MakeContact,
@@ -40,9 +51,11 @@ from vpec_skills.skills import (
     TracePath,
     square,
 )
-from vpec_skills.types import Detection, Frame
+from vpec_skills.types import Detection, Frame, Joint
 
 GOLDEN = Path(__file__).parent / "data" / "skills_pinned.json"
+GOLDEN_SIM = Path(__file__).parent / "data" / "skills_pinned_sim.json"
+REGEN = "python tests/test_skills_pinned.py --regen"
 KIN = ((1000.0, 0.0), (0.0, 1000.0))
 MAX_TICKS = 20000
 
@@ -56,23 +69,25 @@ def _old_label(phase: str | None) -> str | None:
     return "probe" if phase in PROBE_PHASES else phase
 
 
-def _norm(x: Any) -> Any:
-    """Floats at 10 significant digits (NaN and infinities as strings), containers recursively."""
+def _norm(x: Any, digits: int = 10) -> Any:
+    """Floats at ``digits`` significant digits (NaN and infinities as strings), containers
+    recursively."""
     if isinstance(x, bool) or x is None or isinstance(x, int | str):
         return x
     if isinstance(x, float):
-        return repr(x) if not math.isfinite(x) else float(f"{x:.10g}")
+        return repr(x) if not math.isfinite(x) else float(f"{x:.{digits}g}")
     if isinstance(x, dict):
-        return {str(k): _norm(v) for k, v in x.items()}
+        return {str(k): _norm(v, digits) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_norm(v) for v in x]
+        return [_norm(v, digits) for v in x]
     if hasattr(x, "item"):
-        return _norm(x.item())
+        return _norm(x.item(), digits)
     return str(x)
 
 
-def _digest(x: Any) -> str:
-    return hashlib.sha256(json.dumps(_norm(x), sort_keys=True).encode()).hexdigest()[:16]
+def _digest(x: Any, digits: int = 10, n: int = 16) -> str:
+    text = json.dumps(_norm(x, digits), sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:n]
 
 
 def _runs(seq: list[Any]) -> list[list[Any]]:
@@ -323,11 +338,177 @@ EXPECT = {
 """The reason each scenario must end with (checked before the golden record)."""
 
 
-def _golden() -> dict[str, Any]:
-    if not GOLDEN.exists():
-        pytest.skip(f"{GOLDEN} missing; regenerate with python {__file__}")
-    data: dict[str, Any] = json.loads(GOLDEN.read_text())
+# --- the sim with its oracle estimator -------------------------------------------------------
+
+SIM_DIGITS = 6
+"""Significant digits of the sim records' floats: MuJoCo's last bits may differ between builds."""
+NEAR_TABLE: dict[str, Any] = {"gripper": "tendon", "sensor": False,
+                              "robot": {"height": 0.012, "gripper": 0.04}}
+"""The tendon gripper 1.2 cm above a plain table (a short approach keeps the runs short)."""
+
+
+class _Logged(FaultyDriver):
+    """A driver with every command it is sent logged, and its stops counted (no faults)."""
+
+    def __init__(self, inner: RobotDriver) -> None:
+        super().__init__(inner, [])
+        self.commands: list[tuple[str, str, float]] = []
+
+    def move_to(self, joint: Joint, value: float) -> None:
+        self.commands.append(("move_to", joint, value))
+        super().move_to(joint, value)
+
+    def move_by(self, joint: Joint, delta: float) -> None:
+        self.commands.append(("move_by", joint, delta))
+        super().move_by(joint, delta)
+
+    def set_velocity(self, joint: Joint, velocity: float) -> None:
+        self.commands.append(("set_velocity", joint, velocity))
+        super().set_velocity(joint, velocity)
+
+    def stop(self) -> None:
+        self.commands.append(("stop", "all", 0.0))
+        super().stop()
+
+
+def _sim_drive(make: Callable[[], Skill[Any]], scene: dict[str, Any],
+               detector: str | None = None) -> dict[str, Any]:
+    """Run a skill on the sim (seed 0, oracle estimator, fused sense) by ticking, and record
+    what a caller can see, with the world's true force at the end."""
+    pytest.importorskip("mujoco")
+    from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
+
+    inner = load_driver("sim", scene=scene, seed=0)
+    drv = _Logged(inner)
+    with inner, load_camera("sim", driver=inner, view=0) as cam:
+        est = load_estimator("oracle", driver=inner, camera=cam)
+        det = load_detector("color", preset=detector) if detector else None
+        ctx = SkillContext(drv, cam, est, det)
+        sk = make()
+        sk.start(ctx)
+        phases = [sk.phase]
+        n = 0
+        while sk.status is Status.RUNNING and n < MAX_TICKS:
+            sk.tick()
+            n += 1
+            phases.append(sk.phase)
+        r = sk.result
+        assert r is not None, "the skill did not finish"
+        rows, cmds = ctx.trace, drv.commands
+        per_joint: dict[str, int] = {}
+        for kind, joint, _v in cmds:
+            per_joint[f"{kind}:{joint}"] = per_joint.get(f"{kind}:{joint}", 0) + 1
+        rec: dict[str, Any] = _norm({
+            "status": str(r.status),
+            "reason": str(r.reason),
+            "message": r.message.splitlines()[0] if r.message else r.message,
+            "metrics": r.metrics,
+            "duration": r.duration,
+            "children": [c.to_dict() for c in r.children],
+            "ticks": n,
+            "phases": _runs(phases),
+            "trace_phases": _runs([f"{row.get('skill')}:{row.get('phase')}" for row in rows]),
+            "trace_rows": len(rows),
+            "trace_digest": _digest(rows, SIM_DIGITS),
+            "row_digests": [_digest(row, SIM_DIGITS, 8) for row in rows],
+            "result_trace_rows": len(r.trace),
+            "commands": len(cmds),
+            "commands_per_joint": dict(sorted(per_joint.items())),
+            "commands_digest": _digest(cmds, SIM_DIGITS),
+            "last_commands": [list(c) for c in cmds[-4:]],
+            "stops": drv.stop_calls,
+            "limits_after": inner.effort_limits(),
+            "gt_force_after": inner.ground_truth().force,  # type: ignore[attr-defined]
+        }, SIM_DIGITS)
+    return rec
+
+
+SIM_SCENARIOS: dict[str, Callable[[], dict[str, Any]]] = {
+    "sim_make_contact_3n": lambda: _sim_drive(
+        lambda: MakeContact(target_force=3.0, tolerance=0.3), NEAR_TABLE),
+    "sim_trace_line": lambda: _sim_drive(
+        lambda: TracePath(waypoints=((0.0, 0.0), (0.01, 0.0)), units="m", force=2.0,
+                          speed=0.01, point="fingertips", jacobian="kinematic"),
+        default_scene("trace-path", None)),
+}
+SIM_EXPECT = {"sim_make_contact_3n": "OK", "sim_trace_line": "OK"}
+"""The reason each sim scenario must end with."""
+
+
+# --- the gate ----------------------------------------------------------------------------------
+
+PER_TICK = {"phases": "tick", "trace_phases": "row", "row_digests": "row"}
+"""Per-tick fields (run-length encoded, except the row digests): a diff names the first tick
+where they part."""
+
+
+def _short(x: Any, n: int = 100) -> str:
+    text = json.dumps(x, sort_keys=True)
+    return text if len(text) <= n else text[: n - 3] + "..."
+
+
+def _per_tick(key: str, v: list[Any]) -> list[Any]:
+    return list(v) if key == "row_digests" else [x for x, k in v for _ in range(k)]
+
+
+def diff_records(want: dict[str, Any], got: dict[str, Any]) -> list[str]:
+    """One line per changed field of a scenario's record (per key for the dicts; the first
+    differing tick for the per-tick fields), empty when nothing changed."""
+    out: list[str] = []
+    for key in sorted(set(want) | set(got)):
+        if key not in got:
+            out.append(f"{key}: no longer recorded")
+            continue
+        if key not in want:
+            out.append(f"{key}: new field, {_short(got[key])}")
+            continue
+        a, b = want[key], got[key]
+        if a == b:
+            continue
+        if key in PER_TICK:
+            ea, eb = _per_tick(key, a), _per_tick(key, b)
+            pairs = enumerate(zip(ea, eb, strict=False))
+            i = next((i for i, (x, y) in pairs if x != y), min(len(ea), len(eb)))
+            unit = PER_TICK[key]
+            was = _short(ea[i]) if i < len(ea) else "(ended)"
+            now = _short(eb[i]) if i < len(eb) else "(ended)"
+            out.append(f"{key}: first differs at {unit} {i}: {was} -> {now} "
+                       f"({len(ea)} -> {len(eb)} {unit}s)")
+        elif isinstance(a, dict) and isinstance(b, dict):
+            for sub in sorted(set(a) | set(b)):
+                if sub not in b or sub not in a or a[sub] != b[sub]:
+                    was = _short(a[sub]) if sub in a else "(absent)"
+                    now = _short(b[sub]) if sub in b else "(absent)"
+                    out.append(f"{key}.{sub}: {was} -> {now}")
+        else:
+            out.append(f"{key}: {_short(a)} -> {_short(b)}")
+    return out
+
+
+def _golden(sim: bool) -> dict[str, Any]:
+    """The golden records (the fake world's, or the sim's); a missing file fails the test."""
+    path = GOLDEN_SIM if sim else GOLDEN
+    if not path.exists():
+        pytest.fail(f"{path} is missing, so the pinned behaviour cannot be checked: restore it "
+                    f"from git, or record it with {REGEN}{' --sim' if sim else ''}",
+                    pytrace=False)
+    data: dict[str, Any] = json.loads(path.read_text())
     return data
+
+
+def _check(name: str, got: dict[str, Any], reason: str, sim: bool) -> None:
+    """Fail unless ``got`` ends with ``reason``, stopped the robot, and equals its golden
+    record; the failure lists every changed field."""
+    assert got["reason"] == reason, got["message"]
+    assert got["stops"] >= 1, "the robot was not stopped on the way out"
+    golden = _golden(sim)
+    flag = f"{REGEN}{' --sim' if sim else ''} {name}"
+    if name not in golden:
+        pytest.fail(f"{name} has no golden record; record it with {flag}", pytrace=False)
+    changes = diff_records(golden[name], got)
+    if changes:
+        pytest.fail(f"{name} changed from its golden record:\n  " + "\n  ".join(changes)
+                    + f"\nif the change is intended, regenerate with {flag}", pytrace=False)
 
 
 def test_probe_phases_name_its_measurements() -> None:
@@ -349,23 +530,118 @@ def test_every_scenario_has_an_expected_reason() -> None:
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_behaviour_is_pinned(name: str) -> None:
-    got = SCENARIOS[name]()
-    assert got["reason"] == EXPECT[name], got["message"]
-    assert got["stops"] >= 1, "the robot was not stopped on the way out"
-    want = _golden()[name]
-    for key in want:
-        assert got[key] == want[key], f"{name}: {key} changed"
-    assert set(got) == set(want)
+    _check(name, SCENARIOS[name](), EXPECT[name], sim=False)
+
+
+def test_every_sim_scenario_has_an_expected_reason() -> None:
+    assert set(SIM_EXPECT) == set(SIM_SCENARIOS)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(SIM_SCENARIOS))
+def test_sim_behaviour_is_pinned(name: str) -> None:
+    _check(name, SIM_SCENARIOS[name](), SIM_EXPECT[name], sim=True)
+
+
+def _altered(rec: dict[str, Any], tick: int) -> dict[str, Any]:
+    """``rec`` with one metric and the phase at ``tick`` changed."""
+    out: dict[str, Any] = json.loads(json.dumps(rec))
+    key = sorted(out["metrics"])[0]
+    out["metrics"][key] = "changed"
+    phases = _per_tick("phases", out["phases"])
+    phases[tick] = "elsewhere"
+    out["phases"] = _runs(phases)
+    return out
+
+
+def test_a_changed_record_fails_with_a_diff_of_what_changed(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    got = json.loads(GOLDEN.read_text())["grasp_no_object"]
+    path = tmp_path / "golden.json"
+    path.write_text(json.dumps({"grasp_no_object": _altered(got, 0)}))
+    monkeypatch.setattr(sys.modules[__name__], "GOLDEN", path)
+    with pytest.raises(pytest.fail.Exception) as failed:
+        _check("grasp_no_object", got, "NO_OBJECT", sim=False)
+    text = str(failed.value)
+    metric = sorted(got["metrics"])[0]
+    assert f'metrics.{metric}: "changed" -> ' in text
+    assert 'phases: first differs at tick 0: "elsewhere" -> ' in text
+    assert len(text.splitlines()) == 4, "a heading, the two changes and how to regenerate"
+    assert f"{REGEN} grasp_no_object" in text
+    path.write_text(json.dumps({"grasp_no_object": got}))
+    _check("grasp_no_object", got, "NO_OBJECT", sim=False)
+
+
+def test_a_missing_golden_file_or_record_fails(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    got = json.loads(GOLDEN.read_text())["grasp_no_object"]
+    module = sys.modules[__name__]
+    monkeypatch.setattr(module, "GOLDEN", tmp_path / "absent.json")
+    with pytest.raises(pytest.fail.Exception, match=r"absent\.json is missing"):
+        _check("grasp_no_object", got, "NO_OBJECT", sim=False)
+    monkeypatch.setattr(module, "GOLDEN_SIM", tmp_path / "absent_sim.json")
+    with pytest.raises(pytest.fail.Exception, match=r"absent_sim\.json is missing"):
+        _golden(sim=True)
+    (tmp_path / "absent.json").write_text("{}")
+    with pytest.raises(pytest.fail.Exception, match="grasp_no_object has no golden record"):
+        _check("grasp_no_object", got, "NO_OBJECT", sim=False)
+
+
+def test_regenerating_takes_the_flag_and_prints_the_diff(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "golden.json"
+    monkeypatch.setattr(sys.modules[__name__], "GOLDEN", path)
+    assert main(["grasp_no_object"]) == 2 and not path.exists()
+    assert "--regen" in capsys.readouterr().err
+    got = SCENARIOS["grasp_no_object"]()
+    path.write_text(json.dumps({"grasp_no_object": _altered(got, 1)}))
+    assert main(["--regen", "grasp_no_object"]) == 0
+    out = capsys.readouterr().out
+    assert "grasp_no_object: CHANGED" in out and "first differs at tick 1" in out
+    assert json.loads(path.read_text()) == {"grasp_no_object": got}
+    assert main(["--regen", "nosuch"]) == 2
+
+
+def main(argv: list[str]) -> int:
+    """``--regen [--sim] [NAME ...]``: rewrite golden records, printing what changed."""
+    ap = argparse.ArgumentParser(
+        prog="python tests/test_skills_pinned.py",
+        description="Rewrite the pinned skill records from the code (only for an intended "
+                    "behaviour change), printing the diff of every changed scenario.")
+    ap.add_argument("--regen", action="store_true", help="required: rewrite the records")
+    ap.add_argument("--sim", action="store_true",
+                    help=f"the sim scenarios ({GOLDEN_SIM.name}) instead of the fake world's")
+    ap.add_argument("names", nargs="*", help="scenarios to rewrite (default: all)")
+    args = ap.parse_args(argv)
+    if not args.regen:
+        ap.print_usage(sys.stderr)
+        print("nothing written: pass --regen to rewrite the golden records", file=sys.stderr)
+        return 2
+    scenarios, path = (SIM_SCENARIOS, GOLDEN_SIM) if args.sim else (SCENARIOS, GOLDEN)
+    unknown = sorted(set(args.names) - set(scenarios))
+    if unknown:
+        print(f"unknown scenario(s): {', '.join(unknown)}", file=sys.stderr)
+        return 2
+    old: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+    new = dict(old)
+    for name in args.names or list(scenarios):
+        got = scenarios[name]()
+        if name not in old:
+            print(f"{name}: new ({got['reason']}, {got['ticks']} ticks)")
+        else:
+            changes = diff_records(old[name], got)
+            print(f"{name}: {'CHANGED' if changes else 'unchanged'}")
+            for line in changes:
+                print(f"  {line}")
+        new[name] = got
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(new, indent=1, sort_keys=True) + "\n")
+    return 0
 
 
 if __name__ == "__main__":
     sys.path.insert(0, str(Path(__file__).parent))
-    only = set(sys.argv[1:])
-    out = json.loads(GOLDEN.read_text()) if GOLDEN.exists() else {}
-    for n, fn in SCENARIOS.items():
-        if only and n not in only:
-            continue
-        out[n] = fn()
-        print(n, out[n]["status"], out[n]["reason"], out[n]["ticks"], out[n]["phases"][:12])
-    GOLDEN.parent.mkdir(exist_ok=True)
-    GOLDEN.write_text(json.dumps(out, indent=1, sort_keys=True) + "\n")
+    sys.exit(main(sys.argv[1:]))
