@@ -1,4 +1,5 @@
-"""Shared pytest set-up: headless rendering, and the ``hardware`` marker's skip."""
+"""Shared pytest set-up: headless rendering, an untimed backend choice, and the ``hardware``
+marker's skip."""
 
 from __future__ import annotations
 
@@ -7,6 +8,10 @@ import os
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("VPEC_UNTIMED_BACKEND", "1")
+"""``backend="auto"`` would time ONNX Runtime against OpenVINO where both are installed and keep
+the faster, which on a loaded machine changes from run to run; the suite takes the fixed order
+(the timing itself is tested with a fake clock). Subprocesses inherit it."""
 
 
 @pytest.fixture(autouse=True, scope="session")

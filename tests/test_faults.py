@@ -193,7 +193,7 @@ def test_spurious_at_a_surface_point_goes_through_the_homography() -> None:
 def test_blocking_hang_is_released_by_close_and_logged() -> None:
     import threading
 
-    drv = FaultyDriver(Still(), [FaultSpec("driver_hang", 0.0, params={"hang_s": 30.0})])
+    drv = FaultyDriver(Still(), [FaultSpec("driver_hang", 0.0, params={"hang_s": 300.0})])
     errors: list[BaseException] = []
 
     def call() -> None:
@@ -204,12 +204,32 @@ def test_blocking_hang_is_released_by_close_and_logged() -> None:
 
     th = threading.Thread(target=call)
     th.start()
-    th.join(0.05)
-    assert th.is_alive()
+    assert drv.hanging.wait(60.0), "the call never entered the hang"
+    assert th.is_alive() and not errors
+    assert drv.wait_call(th, threading.Event(), 0.0) is False, "a blocked call counts as hung"
     drv.close()
-    th.join(5.0)
+    th.join(60.0)
     assert not th.is_alive() and isinstance(errors[0], DriverError)
     assert drv.fault_at == 0.0 and drv.closes == 1
+
+
+def test_wait_call_never_takes_a_slow_call_for_a_hung_one() -> None:
+    """The wrapper's watchdog wait decides on the hang, not on time: a call that returns long
+    after its limit returns; the wall-clock wait, for contrast, gives up on it."""
+    import threading
+
+    from vpec_skills.skills.safety import call_with_timeout, wall_wait
+
+    drv = FaultyDriver(Still(), [])
+    go = threading.Event()
+    slow = threading.Thread(target=go.wait, daemon=True)
+    slow.start()
+    assert wall_wait(slow, go, 0.0) is False
+    threading.Timer(0.05, go.set).start()
+    assert drv.wait_call(slow, go, 0.0) is True
+    assert call_with_timeout("move_to(lift)", lambda: drv.move_to("lift", 0.2), 1e-9,
+                             drv.wait_call) is None
+    assert drv.inner.cmds == [("lift", 0.2)]  # type: ignore[attr-defined]
 
 
 def test_stop_times_and_flag_times_are_logged() -> None:
@@ -253,6 +273,8 @@ class Ticking(Camera):
 
 
 def _fake_rig(faults: list[FaultSpec], **safety: object) -> tuple[object, FaultyDriver, object]:
+    """MakeContact on the fake rig wrapped in ``faults``; its watchdog is told of a hang by the
+    wrapper (:meth:`FaultyDriver.wait_call`), so no call is timed."""
     from vpec_fake import make_context
 
     from vpec_skills.skills.base import Safety, SkillContext
@@ -261,9 +283,8 @@ def _fake_rig(faults: list[FaultSpec], **safety: object) -> tuple[object, Faulty
     _w, d, ctx = make_context()
     drv, cam, est = wrap_faults(d, Ticking(ctx.camera), ctx.estimator, faults)
     ctx2 = SkillContext(drv, cam, est)
-    sk = MakeContact(
-        target_force=3.0, settle_time=5.0, safety=Safety(timeout=20.0, **safety)  # type: ignore[arg-type]
-    )
+    guard = Safety(timeout=20.0, call_wait=drv.wait_call, **safety)  # type: ignore[arg-type]
+    sk = MakeContact(target_force=3.0, settle_time=5.0, safety=guard)
     return sk, drv, ctx2
 
 
@@ -286,12 +307,12 @@ def test_guard_treats_nan_estimates_as_dropped() -> None:
 
 
 def test_guard_does_not_hang_on_a_hung_driver_call() -> None:
-    sk, drv, ctx = _fake_rig([FaultSpec("driver_hang", 0.3)], call_timeout=0.05)
+    sk, drv, ctx = _fake_rig([FaultSpec("driver_hang", 0.3)])
     try:
         r = sk.run(ctx)  # type: ignore[attr-defined]
     finally:
         drv.close()
-    assert r.reason == "DRIVER_ERROR" and "did not return within 0.05 s" in r.message
+    assert r.reason == "DRIVER_ERROR" and "did not return within 1 s" in r.message
     assert drv.stop_times and drv.stop_times[0] == pytest.approx(drv.fault_at)
 
 

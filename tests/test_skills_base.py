@@ -224,24 +224,38 @@ def test_cancel_can_say_it_was_an_interrupt() -> None:
 
 def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
-    after the stop that follows would move the robot again)."""
+    after the stop that follows would move the robot again). The command lands only once the
+    interrupt has been delivered, which comes while the caller waits for it: the order is set
+    by events, not by timers."""
     import signal
     import threading
 
     from vpec_skills.skills.base import call_with_timeout
+    from vpec_skills.skills.safety import wall_wait
 
     main_thread = threading.main_thread().ident
     assert main_thread is not None
-
-    go = threading.Event()
+    waiting, interrupted = threading.Event(), threading.Event()
     done: list[str] = []
 
+    def on_sigint(signum: int, frame: object) -> None:
+        interrupted.set()
+        raise KeyboardInterrupt
+
+    def wait(thread: threading.Thread, returned: threading.Event, timeout: float) -> bool:
+        waiting.set()
+        return wall_wait(thread, returned, timeout)
+
     def command() -> None:
-        go.wait(5.0)
+        assert waiting.wait(60.0)
+        signal.pthread_kill(main_thread, signal.SIGINT)
+        assert interrupted.wait(60.0)
         done.append("landed")
 
-    threading.Timer(0.05, signal.pthread_kill, (main_thread, signal.SIGINT)).start()
-    threading.Timer(0.3, go.set).start()
-    with pytest.raises(KeyboardInterrupt):
-        call_with_timeout("move_to(lift)", command, 3.0)
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            call_with_timeout("move_to(lift)", command, 60.0, wait)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     assert done == ["landed"]

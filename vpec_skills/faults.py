@@ -46,6 +46,9 @@ FaultKind = Literal[
     "base_slip",
 ]
 FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
+WAIT_POLL_S = 0.005
+"""How often :meth:`FaultyDriver.wait_call` looks whether its call entered a hang (s): only how
+soon a hang is noticed, never whether."""
 CAMERA_FAULTS = ("drop", "freeze", "delay", "interrupt")
 ESTIMATOR_FAULTS = ("nan", "empty", "bias", "spurious")
 DRIVER_FAULTS = ("driver_raise", "driver_hang", "effort_trip", "base_slip")
@@ -258,6 +261,8 @@ class FaultyDriver(RobotDriver):
     ``hang_s`` (or until :meth:`close`) while the lock-step world stands still, then raises; in
     "sim" it runs the inner driver's ``wait_until_idle`` for ``hang_s`` of world time (the
     robot carries on with its last command) before raising. Neither carries out the command.
+    :meth:`wait_call` is a watchdog wait (:data:`~vpec_skills.skills.safety.CallWait`) that
+    counts a call as hung when, and only when, it is blocked in such a hang.
     A base slip adds ``scale`` times each commanded base displacement to the real motion and
     hides it from odometry, as wheels slipping on carpet do.
     """
@@ -280,6 +285,9 @@ class FaultyDriver(RobotDriver):
         self.flag_seen_at: float | None = None
         """Frame time of the first state() that reported any fault flag."""
         self.slip = 0.0
+        self.hanging = threading.Event()
+        """Set once a call is blocked in an injected ("block") hang."""
+        self._hung: set[threading.Thread] = set()
         self._release = threading.Event()
 
     def _note(self, t: float) -> None:
@@ -298,6 +306,8 @@ class FaultyDriver(RobotDriver):
                 if f.params.get("mode", "block") == "sim":
                     self.inner.wait_until_idle(hang)
                 else:
+                    self._hung.add(threading.current_thread())
+                    self.hanging.set()
                     self._release.wait(hang)
                 raise DriverError(f"driver call {what} hung (injected)")
             if f.kind == "effort_trip":
@@ -305,6 +315,17 @@ class FaultyDriver(RobotDriver):
                 joint = str(f.params.get("joint", "lift"))
                 flags = frozenset({f"{joint}:effort_limit"})
                 raise EffortLimitError(f"{joint} passed its effort limit (injected)", flags)
+
+    def wait_call(self, thread: threading.Thread, returned: threading.Event,
+                  timeout: float) -> bool:
+        """Wait for a watched call on ``thread``: True once it has returned (``returned`` is
+        set), False as soon as it is blocked in an injected hang. ``timeout`` plays no part: on
+        a lock-step world nothing else hangs, and a call slow on a loaded machine must not count
+        as hung."""
+        while not returned.wait(WAIT_POLL_S):
+            if thread in self._hung:
+                return returned.is_set()
+        return True
 
     def _slip_scale(self) -> float:
         on = [f for f in self.schedule.active(self._clock()) if f.kind == "base_slip"]

@@ -36,6 +36,11 @@ class FakeDriver(RobotDriver):
         world_options: :class:`FakeWorld` fields (``stiffness=300.0``, ``object_xy=None``...).
     """
 
+    latency = 0.0
+    """Frame-time seconds from a command to its effect: the world acts on it at once. Stated,
+    so that a skill's dead time (``SkillContext.latency``) does not fall back to the wall time
+    a step took, which would make a run on a loaded machine differ."""
+
     def __init__(
         self,
         world: FakeWorld | None = None,

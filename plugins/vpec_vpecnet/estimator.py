@@ -41,6 +41,7 @@ from vpec_vpecnet.runtime import (
     fastest,
     installed_backends,
     onnx_network,
+    timed_choice,
 )
 
 UNTRAINED = "untrained"
@@ -233,7 +234,8 @@ class VpecNetEstimator(PressureEstimator):
             w, h = checkpoint["input_size"]
             self.variant, self.input_size = str(checkpoint["variant"]), (int(w), int(h))
         self.precision = precision(checkpoint)
-        self.network = self._network(net, onnx, threads, timed=backend == AUTO_BACKEND)
+        timed = backend == AUTO_BACKEND and timed_choice()
+        self.network = self._network(net, onnx, threads, timed=timed)
         self._values = class_values(self.gripper).astype(np.float32)
         self._area_cache: dict[tuple[bytes, int, int], FloatArray] = {}
         self.force_calibration = resolve_calibration(force_calibration, checkpoint, path)
@@ -242,7 +244,8 @@ class VpecNetEstimator(PressureEstimator):
         self, net: FPN | None, onnx: bytes | None, threads: int | None, timed: bool
     ) -> Network:
         """The forward pass on :attr:`backend`; a checkpoint is exported to ONNX if need be.
-        ``timed`` (``auto``): with both ONNX runtimes installed, keep the faster on this model."""
+        ``timed`` (``auto``, unless :data:`~vpec_vpecnet.runtime.UNTIMED_ENV` is set): with both
+        ONNX runtimes installed, keep the faster on this model."""
         if self.backend == TORCH:
             assert self.net is not None
             return TorchNetwork(self.net, self.device)

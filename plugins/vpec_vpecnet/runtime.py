@@ -12,6 +12,7 @@ test-time flip is done here, the same way :class:`~vpec_vpecnet.model.FPN` does 
 from __future__ import annotations
 
 import importlib.util
+import os
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
@@ -31,6 +32,10 @@ FASTEST_FIRST = (ONNXRUNTIME, OPENVINO, TORCH)
 """The order ``auto`` tries on a CPU. Either ONNX runtime ran the networks 1.3-2.5 x faster
 than torch on the 2-core development machine; which of the two was faster changed with the
 model and the run (docs/performance.md), so where both are installed they are timed."""
+UNTIMED_ENV = "VPEC_UNTIMED_BACKEND"
+"""Set to 1, ``auto`` does not time the two ONNX runtimes: it takes them in
+:data:`FASTEST_FIRST` order, so that which one runs does not depend on the machine's load (the
+test suite sets it)."""
 ONNX_BACKENDS = (ONNXRUNTIME, OPENVINO)
 EXTRA = {ONNXRUNTIME: "onnx", OPENVINO: "openvino"}
 """The vpec-skills extra that installs each optional backend."""
@@ -57,6 +62,11 @@ def fastest(
             net(x)
             times[name].append(clock() - start)
     return min(times, key=lambda name: (float(np.median(times[name])), name))
+
+
+def timed_choice() -> bool:
+    """Whether ``auto`` times the ONNX runtimes (unless :data:`UNTIMED_ENV` is set to 1)."""
+    return os.environ.get(UNTIMED_ENV, "") != "1"
 
 
 def installed_backends() -> tuple[str, ...]:

@@ -9,6 +9,7 @@ there the bound is 1e-4 absolute.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from vpec_vpecnet.runtime import (
     ONNXRUNTIME,
     OPENVINO,
     TORCH,
+    UNTIMED_ENV,
     ExportedModel,
     choose_backend,
     fastest,
@@ -172,9 +174,7 @@ def test_an_exported_model_needs_an_onnx_runtime(
 
 def test_estimator_reports_its_backend(untrained: Path) -> None:
     est: Any = VpecNetEstimator(str(untrained))
-    both = {ONNXRUNTIME, OPENVINO} <= set(installed_backends())
-    assert est.backend == choose_backend(AUTO, torch.device("cpu")) or (
-        both and est.backend in (ONNXRUNTIME, OPENVINO))
+    assert est.backend == choose_backend(AUTO, torch.device("cpu")), "the suite does not time"
     assert est.network.backend == est.backend
 
 
@@ -224,6 +224,10 @@ def test_auto_times_both_onnx_runtimes_where_both_are_installed(
     monkeypatch.setattr("vpec_vpecnet.estimator.installed_backends", both)
     monkeypatch.setattr("vpec_vpecnet.estimator.onnx_network", make)
     monkeypatch.setattr("vpec_vpecnet.estimator.fastest", pick)
+    assert os.environ.get(UNTIMED_ENV) == "1", "the suite's conftest fixes the choice"
+    fixed: Any = VpecNetEstimator(str(untrained))
+    assert timed == [] and fixed.backend == ONNXRUNTIME, "untimed: the FASTEST_FIRST order"
+    monkeypatch.setenv(UNTIMED_ENV, "0")
     est: Any = VpecNetEstimator(str(untrained))
     assert timed == [{ONNXRUNTIME, OPENVINO}] and est.backend == OPENVINO
     assert est.network.backend == OPENVINO

@@ -207,14 +207,20 @@ class _Built:
     inner_driver: RobotDriver
 
 
-def skill_safety(cfg: CampaignConfig, skill: str, driver: RobotDriver) -> Safety:
-    """The safety guard every campaign skill runs under."""
+def skill_safety(cfg: CampaignConfig, skill: str, driver: FaultyDriver) -> Safety:
+    """The safety guard every campaign skill runs under.
+
+    Its watchdog learns from the fault wrapper when a call hung (:meth:`FaultyDriver.wait_call`)
+    instead of timing it: on the lock-step world only the injected hang hangs, and a call that is
+    slow on a loaded machine would otherwise end an unrelated run ``DRIVER_ERROR``.
+    """
     timeout = {"make_contact": 8.0, "trace_path": 14.0, "grasp": 16.0}[skill]
     return Safety(
         max_force=cfg.force_ceiling,
         timeout=timeout,
         max_identical_frames=cfg.max_identical_frames,
         call_timeout=cfg.call_timeout,
+        call_wait=driver.wait_call,
     )
 
 
@@ -405,7 +411,7 @@ def run_one(
     b = _build(rig, skill, seed, specs)
     if kind == "spurious":
         b.estimator.schedule.faults = [_spurious_target(specs[0], b, skill)]
-    safety = skill_safety(cfg, skill, b.inner_driver)
+    safety = skill_safety(cfg, skill, b.driver)
     rec.timeout = safety.timeout
     result: SkillResult | None = None
     cancel_at: float | None = None

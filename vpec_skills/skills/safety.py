@@ -1,7 +1,10 @@
 """The guard every skill runs under: :class:`Safety`, lift limits and the driver-call watchdog.
 
 :func:`call_with_timeout` runs a driver command on a daemon thread so a hung driver becomes a
-``DriverError`` (and a stopped robot) instead of a skill that never returns.
+``DriverError`` (and a stopped robot) instead of a skill that never returns. How long it waits
+is a :data:`CallWait`: the wall clock by default, or one that knows when a call hung (the fault
+wrapper's :meth:`~vpec_skills.faults.FaultyDriver.wait_call`), so that on a lock-step world a
+call slow on a loaded machine is never taken for a hung one.
 """
 
 from __future__ import annotations
@@ -14,6 +17,18 @@ from typing import Any
 
 from vpec_skills.errors import DriverError, InvalidInputError
 from vpec_skills.interfaces import RobotDriver
+
+CallWait = Callable[[threading.Thread, threading.Event, float], bool]
+"""Waits for a watched driver call running on a thread, whose event is set once it has
+returned; True once it has, False when it counts as hung. The float is the limit
+(:attr:`Safety.call_timeout`). It waits on the event, not by joining the thread: a join that a
+Ctrl-C interrupts takes a live thread for a finished one."""
+
+
+def wall_wait(thread: threading.Thread, returned: threading.Event, timeout: float) -> bool:
+    """The default :data:`CallWait`: the call is hung if it has not returned within
+    ``timeout`` wall-clock seconds."""
+    return returned.wait(timeout)
 
 
 @dataclass(frozen=True)
@@ -35,6 +50,9 @@ class Safety:
             looser than a limit the driver already has).
         call_timeout: wall-clock seconds a driver command or stop may take before it counts as
             hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
+        call_wait: how the watchdog waits for a call (:data:`CallWait`); None is
+            :func:`wall_wait`. A lock-step world, where only an injected fault hangs, passes one
+            that knows when a call hung (:meth:`vpec_skills.faults.FaultyDriver.wait_call`).
         lift_from_force: tighten the lift's effort limit so that its guarded contact trips at
             ``max_force`` N of press, where the driver tells the lift's full-scale effort
             (:meth:`RobotDriver.max_efforts`). The ceiling is otherwise enforced on the estimate
@@ -55,6 +73,7 @@ class Safety:
     )
     max_identical_frames: int | None = None
     call_timeout: float | None = 1.0
+    call_wait: CallWait | None = field(default=None, compare=False)
     lift_from_force: bool = True
     lift_effort_margin: float | None = None
 
@@ -96,16 +115,20 @@ def lift_effort_limit(driver: RobotDriver, max_force: float, default: float = 0.
     return float(min(default, max(0.02, (max_force + margin) / full - idle)))
 
 
-def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -> Any:
-    """Run a driver call; raise DriverError if it has not returned within ``timeout`` wall s.
+def call_with_timeout(
+    what: str, fn: Callable[[], Any], timeout: float | None, wait: CallWait | None = None
+) -> Any:
+    """Run a driver call; raise DriverError if it has not returned within ``timeout`` s.
 
     A hung call is left on its daemon thread (it cannot be killed); the caller goes on to stop
-    the robot. Wall-clock, not frame time: while a call hangs no frame arrives.
+    the robot. ``wait`` decides when the call counts as hung (default :func:`wall_wait`:
+    wall-clock, not frame time, since while a call hangs no frame arrives).
     """
     if timeout is None:
         return fn()
     box: dict[str, Any] = {}
     returned = threading.Event()
+    wait = wait or wall_wait
 
     def target() -> None:
         try:
@@ -118,9 +141,9 @@ def call_with_timeout(what: str, fn: Callable[[], Any], timeout: float | None) -
     worker = threading.Thread(target=target, name=f"vpec-call:{what}", daemon=True)
     worker.start()
     try:
-        returned.wait(timeout)
+        wait(worker, returned, timeout)
     except KeyboardInterrupt:
-        returned.wait(timeout)  # the command lands before the stop that Ctrl-C leads to
+        wait(worker, returned, timeout)  # the command lands before the stop that Ctrl-C leads to
         raise
     if not returned.is_set():
         raise DriverError(f"driver call {what} did not return within {timeout:g} s (hung)")

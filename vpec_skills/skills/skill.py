@@ -370,7 +370,8 @@ class Skill(abc.ABC, Generic[P]):
         if self.ctx is None:
             return None
         try:
-            call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout)
+            call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout,
+                              self.safety.call_wait)
         except Exception as exc:
             return f"{type(exc).__name__}: {exc}"
         return None
@@ -392,6 +393,5 @@ class Skill(abc.ABC, Generic[P]):
         if joint == "lift":
             lo = max(lo, self._travel_floor())
         target = float(min(max(value, lo), hi))
-        call_with_timeout(
-            f"move_to({joint})", lambda: drv.move_to(joint, target), self.safety.call_timeout
-        )
+        call_with_timeout(f"move_to({joint})", lambda: drv.move_to(joint, target),
+                          self.safety.call_timeout, self.safety.call_wait)
