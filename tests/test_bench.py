@@ -51,8 +51,13 @@ def test_estimator_bench_times_backends_side_by_side_with_stages(
 
 
 def test_loop_benchmark_runs_the_real_skill_loop() -> None:
-    r = bench.bench_loop(20)
-    assert r["n"] == 20 and r["fps"] > 0 and r["target_ms"] == 5.0
+    """Every timed tick is a whole control step of a running MakeContact (one telemetry row
+    each, warm-up included), not a finished skill returning at once."""
+    r = bench.bench_loop(20, width=160, height=120)
+    assert r["n"] == 20 and r["steps"] == 20 + 10
+    assert r["phase"] in ("approach", "regulate"), r["phase"]
+    assert (r["width"], r["height"], r["target_ms"]) == (160, 120, 5.0)
+    assert r["meets_target"] is (r["mean_ms"] <= 5.0)
 
 
 def test_bench_cli_json(capsys: pytest.CaptureFixture[str]) -> None:

@@ -299,6 +299,8 @@ def bench_loop(n: int = 500, width: int = 480, height: int = 384) -> dict[str, A
     )
     skill.start(ctx)
     out: dict[str, Any] = dict(timings(skill.tick, n, warmup=10))
+    out["steps"] = len(ctx.trace)
+    out["phase"] = skill.phase
     skill.cancel()
     out.update({"width": width, "height": height, "target_ms": 5.0})
     out["meets_target"] = out["mean_ms"] <= 5.0

@@ -5,9 +5,11 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from vpec_fake.world import FakeWorld
 
+from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import MakeContact, SkillContext
 
 pytest_plugins = ["pytester"]
@@ -40,8 +42,14 @@ def test_too_strong(vpec_fake_context):
 
 def test_context_is_on_the_fake_rig(vpec_fake_context: SkillContext,
                                     vpec_fake_world: FakeWorld) -> None:
-    assert vpec_fake_context.driver.world is vpec_fake_world  # type: ignore[attr-defined]
-    assert vpec_fake_context.detector is not None
+    ctx, world = vpec_fake_context, vpec_fake_world
+    assert ctx.driver.world is world  # type: ignore[attr-defined]
+    assert ctx.detector is not None and world.object_xy is not None
+    frame = ctx.camera.read()
+    (found,) = ctx.detector.detect(frame)
+    assert frame.homography is not None
+    where = apply_homography(frame.homography, np.array([world.object_xy]))[0]
+    assert found.label == "penny" and found.centroid == pytest.approx(tuple(where), abs=1.0)
     assert MakeContact(target_force=2.0).run(vpec_fake_context).succeeded
     assert vpec_fake_world.force() == pytest.approx(2.0, abs=0.5)
 
@@ -67,4 +75,13 @@ def test_b():
 
 
 def test_sim_context_runs_or_skips(vpec_sim_context: SkillContext) -> None:
-    assert vpec_sim_context.camera.read().homography is not None
+    """The sim fixture: the tendon gripper above the table, seen at 160 x 128 px, the oracle
+    reading no force before a touch, and one step moving the world by one frame."""
+    ctx = vpec_sim_context
+    first, second = ctx.step(), ctx.step()
+    assert first.frame.image.shape == (128, 160, 3) and first.frame.homography is not None
+    assert type(ctx.estimator).__name__ == "OracleEstimator"
+    assert ctx.driver.world.info.gripper == "tendon"  # type: ignore[attr-defined]
+    assert second.t > first.t
+    assert second.truth is not None and second.truth.force == 0.0
+    assert second.pressure is not None and float(second.pressure.pressure.max()) == 0.0

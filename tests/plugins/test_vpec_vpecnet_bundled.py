@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from vpec_vpecnet.checkpoint import bundled_path, load_model
+from vpec_vpecnet.checkpoint import bundled_models, bundled_path, load_model, read_checkpoint
 from vpec_vpecnet.dataset import split_sequences
 from vpec_vpecnet.decode import resolve, resolve_gate, resolve_magnitude
 from vpec_vpecnet.evaluate import PAPER_TABLE_I, eval_dataset, evaluate_model
@@ -30,8 +30,7 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
     if gripper in _cache:
         return _cache[gripper]
     path = bundled_path(gripper, "light")
-    if not path.is_file():
-        pytest.skip(f"no bundled light model for the {gripper} gripper yet ({path})")
+    assert path.is_file(), f"the bundled light model for {gripper} is missing ({path})"
     torch.set_num_threads(2)
     model, ck = load_model(path)
     assert ck["gripper"] == gripper
@@ -44,6 +43,16 @@ def _heldout_metrics(gripper: str, tmp: Path) -> dict[str, float]:
                                      magnitude=resolve_magnitude("auto", ck),
                                      frame_gate=resolve_gate("auto", ck))
     return _cache[gripper]
+
+
+@pytest.mark.parametrize("gripper", GRIPPERS)
+def test_every_gripper_ships_its_bundled_model(gripper: str) -> None:
+    """A missing or foreign model file fails (it never skips): the package is mis-packaged."""
+    path = bundled_path(gripper, "light")
+    assert path.is_file(), f"the bundled light model for {gripper} is missing ({path})"
+    assert path in bundled_models()
+    ck = read_checkpoint(path)
+    assert ck["gripper"] == gripper and ck["variant"] == "light"
 
 
 @pytest.mark.slow
