@@ -97,29 +97,23 @@ def test_open_loop_by_segments_sends_one_move_per_waypoint() -> None:
 
 @pytest.mark.slow
 def test_sim_square_closed_loop_rms_below_a_third_of_open_loop() -> None:
-    """The paper's Fig. 6 in the sim; the 3x criterion xfails while the world's open-loop
-    drift is too small (SIM_FEEDBACK.md, 15:00)."""
+    """The paper's Fig. 6 criterion on the sim, traced as ``vpec reproduce --quick`` traces it
+    (the oracle estimate, a 3 cm square at 2 cm/s, 12 Hz, the probed Jacobian, the open loop
+    streaming its joint path): the open loop drifts (32 mm RMS in the run recorded in
+    docs/notebook/test-gates-2026-12-23.md) and IBVS must stay under a third of it (5.5 mm
+    there). The true path is the ground-truth centre of pressure."""
     pytest.importorskip("mujoco")
-    from vpec_skills.cli.run_cmd import default_scene
-    from vpec_skills.registry import load_camera, load_driver, load_estimator
-    from vpec_skills.skills import SkillContext
+    from vpec_skills.experiments import trajectory
+    from vpec_skills.experiments.common import ReproduceConfig
 
-    rms: dict[bool, float] = {}
-    for open_loop in (True, False):
-        drv = load_driver("sim", scene=default_scene("trace-path", None), seed=0)
-        with load_camera("sim", driver=drv, view=0) as cam:
-            ctx = SkillContext(drv, cam, load_estimator("oracle", driver=drv, camera=cam),
-                               sense="vision")
-            r = TracePath(waypoints=square(0.08), units="m", force=2.0, speed=0.01,
-                          point="fingertips", open_loop=open_loop, open_loop_mode="segments",
-                          jacobian="kinematic").run(ctx)
-        assert r.succeeded, r.message
-        rms[open_loop] = _num(r, "gt_rms_error_m")
-    assert rms[False] < 0.004, rms
-    assert rms[False] < rms[True], rms
-    if not rms[False] < rms[True] / 3:
-        pytest.xfail(f"closed loop {rms[False] * 1000:.1f} mm vs open loop {rms[True] * 1000:.1f}"
-                     " mm: the sim's open-loop drift is too small for the 3x criterion")
+    cfg = ReproduceConfig.preset(True, estimator="oracle")
+    runs = {t.mode: trajectory.run_trial(t) for t in trajectory.trials(cfg, "oracle")}
+    assert set(runs) == {"open_loop", "ibvs"}
+    for mode, rec in runs.items():
+        assert rec["status"] == "SUCCEEDED", (mode, rec["reason"], rec["message"])
+    assert runs["ibvs"]["completed"] >= 0.99, runs["ibvs"]["completed"]
+    open_rms, closed_rms = runs["open_loop"]["rms_m"], runs["ibvs"]["rms_m"]
+    assert closed_rms < open_rms / 3, (closed_rms, open_rms)
 
 
 def test_kinematic_jacobian_from_the_homography_at_the_contact() -> None:
