@@ -97,6 +97,11 @@ def test_table_ii_matches_the_paper() -> None:
     assert grasping.aperture_for("tape_roll") > 0.036 and grasping.aperture_for("washer") >= 0.045
 
 
+FULL_GRASP_TIMEOUT = ReproduceConfig.preset(False).grasp_timeout
+"""The oracle's penny grasp on this seed takes 36.8 s of frame time: the quick preset's 22 s (and
+the 15 s this test used to give it) time out before the hold (the recorded runs)."""
+
+
 def _finite_numbers(doc: Any) -> list[float]:
     if isinstance(doc, bool) or doc is None or isinstance(doc, str):
         return []
@@ -123,7 +128,7 @@ def test_quick_reproduce_writes_a_real_report(tmp_path: Path) -> None:
     cfg = ReproduceConfig.preset(
         True, estimator=est, with_oracle=False, force_targets=(2.0,), est_sequences=1,
         est_frames=4, traj_side=0.02, traj_speed=0.02, grasp_objects=("penny",),
-        grasp_timeout=15.0, rate=12.0,
+        grasp_timeout=FULL_GRASP_TIMEOUT, rate=12.0,
     )
     doc = reproduce.run(cfg, tmp_path, show_progress=False)
 
@@ -138,19 +143,20 @@ def test_quick_reproduce_writes_a_real_report(tmp_path: Path) -> None:
         assert (tmp_path / png).stat().st_size > 1000
         assert png in md
 
+    # what the oracle is known to reach on this run (docs/notebook/test-gates-2026-12-23.md:
+    # 2.07 N true at the 2 N target, the penny held): the target reported, the true force from
+    # the world within 0.3 N of it, the grasp held
     f = doc["force"][est]["trials"][0]
     assert "error" not in f, f
-    # the true force comes from the world: positive and near the 2 N target when reported
-    assert f["gt_force"] is not None and f["gt_force"] > 0.2
-    if f["reported"]:
-        assert abs(f["gt_force"] - 2.0) < 1.5
+    assert f["status"] == "SUCCEEDED" and f["reported"] is True, f
+    assert abs(f["gt_force"] - 2.0) < 0.3, f
     tr = doc["trajectory"][est]["trials"]
     assert {r["mode"] for r in tr} == {"open_loop", "ibvs"}
     assert all("error" not in r for r in tr), tr
     g = doc["grasping"][est]["trials"][0]
     assert "error" not in g, g
-    assert isinstance(g["success"], bool) and g["object"] == "penny"
-    assert g["gt_object_z"] is not None and g["gt_object_z"] > 0
+    assert g["object"] == "penny" and g["success"] is True, g
+    assert g["gt_held"] is True and g["gt_object_z"] > 0, g
     assert doc["headline"] and reproduce.headline_text(doc)
     if learned:
         m = doc["estimation"]["grippers"]["tendon"]["metrics"]
