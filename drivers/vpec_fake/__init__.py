@@ -25,7 +25,9 @@ if TYPE_CHECKING:  # the same names for type checkers; at run time __getattr__ i
     from vpec_fake.detector import FakeDetector as FakeDetector
     from vpec_fake.driver import FakeDriver as FakeDriver
     from vpec_fake.estimator import FakeEstimator as FakeEstimator
+    from vpec_fake.imperfect import ImperfectEstimator as ImperfectEstimator
     from vpec_fake.rig import make_context as make_context
+    from vpec_fake.rig import make_imperfect_context as make_imperfect_context
     from vpec_fake.world import AREA as AREA
     from vpec_fake.world import HOMOGRAPHY as HOMOGRAPHY
     from vpec_fake.world import PX_PER_M as PX_PER_M
@@ -36,7 +38,8 @@ if TYPE_CHECKING:  # the same names for type checkers; at run time __getattr__ i
 _WHERE = {
     "AREA": "world", "HOMOGRAPHY": "world", "PX_PER_M": "world", "FakeWorld": "world",
     "blob_image": "world", "to_px": "world", "FakeCamera": "camera", "FakeDetector": "detector",
-    "FakeDriver": "driver", "FakeEstimator": "estimator", "make_context": "rig",
+    "FakeDriver": "driver", "FakeEstimator": "estimator", "ImperfectEstimator": "imperfect",
+    "make_context": "rig", "make_imperfect_context": "rig",
 }
 
 __all__ = sorted(_WHERE)
