@@ -49,7 +49,7 @@ FEATURES = 16
 
 @dataclasses.dataclass(frozen=True)
 class Distortion:
-    """What the imperfect estimator did to one frame (the last one: :attr:`ImperfectEstimator.last`).
+    """What the imperfect estimator did to its last frame (:attr:`ImperfectEstimator.last`).
 
     Attributes:
         true_force: the exact estimator's force (N).
@@ -147,7 +147,8 @@ class ImperfectEstimator(PressureEstimator):
         self.drop_probability = _check("drop_probability", drop_probability, 0.0, 1.0)
         self.drop_time = _check("drop_time", drop_time, 0.0)
         if isinstance(delay_frames, bool) or not isinstance(delay_frames, int) or delay_frames < 0:
-            raise InvalidInputError(f"delay_frames must be a whole number >= 0, got {delay_frames!r}")
+            raise InvalidInputError(
+                f"delay_frames must be a whole number >= 0, got {delay_frames!r}")
         self.delay_frames = delay_frames
         self.blind_below = _check("blind_below", blind_below, 0.0)
         if force_std is not None:
