@@ -94,9 +94,8 @@ def test_sliding_and_closing_under_read() -> None:
 def test_a_dropped_touch_reads_nothing_for_its_time() -> None:
     w = FakeWorld(lift=0.301, object_xy=None)
     cam = FakeCamera(w)
-    est = ImperfectEstimator(world_driver := FakeDriver(w), scale_error=0.0, offset_error=0.0,
+    est = ImperfectEstimator(FakeDriver(w), scale_error=0.0, offset_error=0.0,
                              drop_probability=1.0, drop_time=0.3, delay_frames=0)
-    assert world_driver.world is w
     w.targets["lift"] = 0.29
     reads = []
     for _ in range(30):
@@ -165,4 +164,4 @@ def test_wraps_the_sims_oracle() -> None:
             got, exact = est.estimate(frame), oracle.estimate(frame)
             assert np.allclose(got.pressure, exact.pressure)
             forces.append(got.force)
-        assert est.gripper == oracle.gripper
+        assert est.gripper == oracle.gripper and max(forces) > 0.5
