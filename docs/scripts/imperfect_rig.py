@@ -68,12 +68,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=8)
     ap.add_argument("--skills", nargs="*", default=list(RUNS))
+    ap.add_argument("--senses", nargs="*", default=["fused", "vision"])
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
     warnings.simplefilter("ignore")
     rows = []
     for skill in args.skills:
-        for sense in ("fused", "vision"):
+        for sense in args.senses:
             for seed in range(args.seeds):
                 for row in RUNS[skill](sense, seed):
                     rows.append(row)
