@@ -2,8 +2,9 @@
 
 Each run either ends ``OK`` within what the recorded run supports, or with a typed reason the
 skill's docs promise, and the robot is stopped either way. The bounds come from the run in
-docs/notebook/imperfect-rig-2026-12-23.md (8 seeds; the tests run the first few), each with a
-margin that a 25 % force-scale error at 5 N (1.25 N) would cross.
+docs/notebook/imperfect-rig-2026-12-23.md (8 seeds; the tests run the first few), the
+MakeContact ones with a margin that a 25 % force-scale error at 3 or 5 N (0.75, 1.25 N) would
+cross.
 """
 
 from __future__ import annotations
@@ -36,20 +37,21 @@ one frame of the lift's travel on the fake table (recorded worst: 0.10 N)."""
 EXACT: dict[str, Any] = dict(scale_error=0.0, offset_error=0.0, drop_probability=0.0,
                              delay_frames=0, slide_gain=1.0)
 
-FUSED_ERROR_N = 1.0
+FUSED_ERROR_N = 0.6
 """Worst true |force - target| of a MakeContact that reports OK on the fused sense (recorded:
-0.71 N over 24 runs)."""
-FUSED_MAE_N = 0.5
-"""Mean true |force - target| of those runs (recorded: 0.33 N over 24, 0.31 N over the 12
+0.35 N over 24 runs, 0.23 N over the 12 tested)."""
+FUSED_MAE_N = 0.3
+"""Mean true |force - target| of those runs (recorded: 0.17 N over 24, 0.12 N over the 12
 tested)."""
-TRACE_FORCE_BAND_N = 1.0
+TRACE_FORCE_BAND_N = 0.6
 """How far from its 2 N the true force may stray while a fused TracePath traces (recorded:
-1.33-1.95 N); the vision sense's under-read while sliding pushed it to 6-8 N."""
+1.81-2.27 N); the vision sense's under-read while sliding pushed it to 6-8 N."""
 TRACE_RMS_M = 0.005
-"""True path RMS error (m) of a TracePath that reports OK (recorded worst: 0.0025 m fused,
-0.0065 m vision)."""
+"""True path RMS error (m) of a TracePath that reports OK (recorded: 2.3 and 2.4 mm on the
+tested seeds, 5.0 mm the worst of 8 fused; 3.8 and 6.5 mm the vision sense's)."""
 GRASP_PRESS_N = 3.0
-"""Most true force (N) of a fused grasp at its 2 N press (recorded worst: 2.27 N)."""
+"""Most true force (N) of a fused grasp at its 2 N press (recorded: 1.81 N on seed 0, 2.27 N
+the worst of 8)."""
 
 
 def _ctx(sense: str, seed: int, options: dict[str, Any] | None = None,
