@@ -149,6 +149,11 @@ def test_bad_options_are_clear_errors(options: dict[str, Any], match: str) -> No
         ImperfectEstimator(driver=FakeDriver(), **options)
 
 
+def test_a_base_that_does_not_fit_the_rig_says_which_to_name() -> None:
+    with pytest.raises(InvalidInputError, match="name the rig's exact estimator with base="):
+        ImperfectEstimator(driver=object())
+
+
 def test_wraps_the_sims_oracle() -> None:
     pytest.importorskip("mujoco")
     from vpec_skills.registry import load_camera, load_driver

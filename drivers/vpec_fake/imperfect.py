@@ -256,5 +256,11 @@ def _load_base(base: str | PressureEstimator, driver: Any, camera: Any) -> Press
         raise InvalidInputError("the imperfect estimator needs an exact base (fake, oracle)")
     from vpec_skills.registry import load_estimator, with_shared
 
-    return load_estimator(base, **with_shared("vpec_skills.estimators", base, driver=driver,
-                                              camera=camera))
+    try:
+        return load_estimator(base, **with_shared("vpec_skills.estimators", base,
+                                                  driver=driver, camera=camera))
+    except InvalidInputError as exc:
+        raise InvalidInputError(
+            f"the imperfect estimator's base {base!r} does not load on this rig ({exc}); "
+            "name the rig's exact estimator with base= (fake on the fake rig, oracle on the "
+            "sim)") from exc

@@ -15,7 +15,6 @@ from vpec_skills.compliance import Compliance
 from vpec_skills.fusion import FusionConfig
 from vpec_skills.skills.context import SkillContext, make_fusion
 
-
 FAKE_EFFORT = FusionConfig(effort_lag=0.0, friction_mean=0.0, friction_std=0.0)
 """The fused sense's model of the fake driver's lift effort: the press itself, with no filter
 lag and no carriage friction (the defaults model a Stretch's: 80 ms behind, 3.5 N of friction;
