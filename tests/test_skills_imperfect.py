@@ -37,12 +37,13 @@ one frame of the lift's travel on the fake table (recorded worst: 0.10 N)."""
 EXACT: dict[str, Any] = dict(scale_error=0.0, offset_error=0.0, drop_probability=0.0,
                              delay_frames=0, slide_gain=1.0)
 
-FUSED_ERROR_N = 0.6
-"""Worst true |force - target| of a MakeContact that reports OK on the fused sense (recorded:
-0.35 N over 24 runs, 0.23 N over the 12 tested)."""
-FUSED_MAE_N = 0.3
-"""Mean true |force - target| of those runs (recorded: 0.17 N over 24, 0.12 N over the 12
-tested)."""
+FUSED_ERROR_N = 0.3
+"""Worst true |force - target| of a MakeContact that reports OK on the fused sense: its own
+tolerance (recorded: 0.23 N over the 12 tested; seeds 4 and 5, not tested, reported OK 0.31 and
+0.35 N off, the false successes the notebook describes)."""
+FUSED_MAE_N = 0.2
+"""Mean true |force - target| of those runs (recorded: 0.12 N over the 12 tested, 0.17 N over
+24)."""
 TRACE_FORCE_BAND_N = 0.6
 """How far from its 2 N the true force may stray while a fused TracePath traces (recorded:
 1.81-2.27 N); the vision sense's under-read while sliding pushed it to 6-8 N."""
@@ -152,7 +153,7 @@ def test_grasp_holds_or_says_why(sense: str) -> None:
         assert max(row["gt_force"] for row in r.trace) <= GRASP_PRESS_N
 
 
-SIM_FUSED_ERROR_N = 1.0
+SIM_FUSED_ERROR_N = 0.5
 """True |force - target| of a sim MakeContact on the fused sense, seed 0 (recorded: 0.29 N;
 seed 2 reported OK 1.43 N off, the false success the notebook describes)."""
 
@@ -188,4 +189,4 @@ def test_sim_make_contact_on_the_vision_sense_stops_within_the_guarded_ceiling()
     true = [row["gt_force"] for row in r.trace if row.get("gt_force") is not None]
     assert max(true) <= MAX_FORCE + margin
     if r.succeeded:
-        assert abs(true[-1] - 3.0) <= 2 * SIM_FUSED_ERROR_N
+        assert abs(true[-1] - 3.0) <= 0.3, "an OK outside MakeContact's tolerance"

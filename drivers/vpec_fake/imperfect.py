@@ -55,7 +55,7 @@ class Distortion:
         true_force: the exact estimator's force (N).
         force: the force returned before the delay (N).
         pose_gain: the pose error's scale factor.
-        pose_offset: the pose error's offset (N).
+        pose_offset: the pose error's offset applied (N), after its ramp.
         sliding: whether the sliding under-read applied.
         dropped: whether a dropped touch blanked it.
     """
