@@ -18,7 +18,7 @@ from types import TracebackType
 from typing import Any, Protocol, Self, runtime_checkable
 
 from vpec_skills.compliance import Compliance
-from vpec_skills.errors import UnsupportedCommandError
+from vpec_skills.errors import InvalidInputError, UnsupportedCommandError
 from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.types import (
     Detection,
@@ -224,6 +224,15 @@ class DatasetSource(abc.ABC):
     def options(self, args: argparse.Namespace) -> dict[str, Any]:
         """:meth:`record` keywords from :meth:`add_arguments`' flags, defaults filled in."""
         return {}
+
+    def view_options(self, views: str, args: argparse.Namespace) -> dict[str, Any]:
+        """:meth:`record` keywords for ``views``: ``rig`` (the source's own cameras and look,
+        :meth:`options`) or ``unseen`` (camera poses and surfaces no training draw of the
+        source uses, with real imaging); a source that cannot draw unseen views refuses."""
+        if views == "rig":
+            return self.options(args)
+        raise InvalidInputError(f"the {type(self).__name__} data set source draws no {views!r} "
+                                "views")
 
     @abc.abstractmethod
     def record(

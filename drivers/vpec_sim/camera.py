@@ -3,7 +3,9 @@
 Each read advances the lock-step world to this camera's next frame time (tick k of the control
 rate) and renders it. Intrinsics and extrinsics are exact, so the surface -> image homography
 is exact too: surface point (x, y, 0) maps to pixel (u, v) with u the column, pixel centres at
-integer coordinates.
+integer coordinates. With ``imaging`` (off by default) each render goes through a real camera's
+imaging (:mod:`vpec_sim.imaging`) and the frames carry the homography a ChArUco calibration of
+it would give instead of the exact one.
 """
 
 from __future__ import annotations
@@ -17,7 +19,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import mujoco
 import numpy as np
 
-from vpec_sim.scene import LIGHTINGS
+from vpec_sim.imaging import Imaging, ImagingPipeline, draw_imaging
+from vpec_sim.scene import LIGHTINGS, SENSOR_H, SENSOR_W
 from vpec_skills.errors import CameraError, InvalidInputError
 from vpec_skills.interfaces import Camera
 from vpec_skills.types import CameraIntrinsics, FloatArray, Frame
@@ -58,6 +61,11 @@ class SimCamera(Camera):
         motion_blur: exposure time in seconds (averaging sub-step renders), or None.
         blur_samples: renders averaged per frame when blurring.
         shadows: cast shadows from one lamp (about 2-3x the render time on a CPU renderer).
+        imaging: a real camera's imaging: an :class:`~vpec_sim.imaging.Imaging`, or a profile
+            name (``usb``, ``realsense``, ``mixed``) drawn with ``imaging_seed`` and the camera;
+            None or "off": the exact render. Its exposure time sets ``motion_blur`` unless
+            that is given.
+        imaging_seed: seeds a profile's draw.
     """
 
     def __init__(
@@ -70,6 +78,8 @@ class SimCamera(Camera):
         motion_blur: float | None = None,
         blur_samples: int = 3,
         shadows: bool = True,
+        imaging: Imaging | str | None = None,
+        imaging_seed: int = 0,
     ) -> None:
         world = getattr(driver, "world", None)
         if world is None:
@@ -103,6 +113,18 @@ class SimCamera(Camera):
         self.K, self.R, self.t = K, R, t
         self.intrinsics = CameraIntrinsics(K, np.zeros(5), self.width, self.height)
         self.homography = surface_homography(K, R, t)
+        self.imaging: ImagingPipeline | None = None
+        if isinstance(imaging, str) and imaging != "off":
+            imaging = draw_imaging(imaging, [int(imaging_seed), self.cam_id])
+        if isinstance(imaging, Imaging):
+            self.imaging = ImagingPipeline(imaging, K, R, t, self.width, self.height,
+                                           (SENSOR_W / 2, SENSOR_H / 2))
+            self.intrinsics = CameraIntrinsics(K, self.imaging.calibrated_dist, self.width,
+                                               self.height)
+            self.homography = self.imaging.homography
+            if self.motion_blur is None:
+                self.motion_blur = min(imaging.exposure_s, 0.1)
+        self._frames = 0
         self._renderer: Any = None
         self._last_tick: int | None = None
         self.closed = False
@@ -161,6 +183,9 @@ class SimCamera(Camera):
             w.advance_to_tick(k)
             img = self._render().copy()
         self._last_tick = w.tick
+        if self.imaging is not None:
+            img = self.imaging.apply(img, w.time, self._frames)
+        self._frames += 1
         w.remember()
         return Frame(
             image=img,
@@ -171,7 +196,10 @@ class SimCamera(Camera):
         )
 
     def project(self, points_world: Any) -> FloatArray:
-        """Project world points (N, 3) into this camera's image (N, 2) in pixels."""
+        """Project world points (N, 3) into this camera's image (N, 2) in pixels (through the
+        lens and the undistortion, with imaging)."""
+        if self.imaging is not None:
+            return self.imaging.project(points_world)
         P = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
         c = P @ self.R.T + self.t
         uv = c @ self.K.T

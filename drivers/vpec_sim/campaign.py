@@ -25,7 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from vpec_sim.scene import SENSOR_LOOKS, Scene
+from vpec_sim.imaging import IMAGING_CHOICES
+from vpec_sim.scene import Scene
+from vpec_sim.views import POSES, SURFACES, draw_cameras, draw_look
 from vpec_skills.data.journal import write_json_atomic
 from vpec_skills.data.sequence import (
     CameraCalibration,
@@ -81,12 +83,14 @@ class SequenceSpec:
     approach_m: tuple[float, float] = APPROACH_M
     hover_m: tuple[float, float] = HOVER_M
     surface: str = "pad"
+    poses: str = "rig"
+    imaging: str = "off"
 
     @property
     def name(self) -> str:
-        """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left`` (``..._table`` when the
-        sensor is drawn as the table)."""
-        tail = "_table" if self.surface == "table" else ""
+        """Folder name, VPEC-like: ``tendon/007_slide_hard_fast_left`` (``..._table``,
+        ``..._varied`` or ``..._unseen`` when the sensor is drawn as a table)."""
+        tail = "" if self.surface == "pad" else f"_{self.surface}"
         return (
             f"{self.gripper}/{self.index:03d}_{self.action}_{self.force}_{self.speed}_"
             f"{self.lighting}{tail}"
@@ -113,9 +117,16 @@ class CampaignConfig:
             and returns to between episodes; the skills start 3-5 cm up, so a campaign meant
             for closed-loop use should reach that high.
         hover_m: range (m) of the no-contact action's hover heights above first contact.
-        surface: how the sensor looks: ``pad`` (the Sensel Morph) or ``table`` (drawn as the
-            table, colour and texture varied per sequence), so a model also learns the table
-            of the robot experiments.
+        surface: how the sensor looks: ``pad`` (the Sensel Morph), ``table`` (drawn as the
+            table, colour and texture varied per sequence around the robot experiments'
+            table), ``varied`` (textures, colours dark to light and saturated, gloss: the
+            training looks of :mod:`vpec_sim.views`) or ``unseen`` (the looks kept for
+            evaluation).
+        poses: where the cameras stand: ``rig`` (the four fixed cameras), ``varied`` (each
+            sequence draws its cameras from :data:`vpec_sim.views.ENVELOPE`, outside the
+            reserved sectors) or ``unseen`` (inside them only).
+        imaging: ``off`` (exact renders) or a :mod:`vpec_sim.imaging` profile (``usb``,
+            ``realsense``, ``mixed``): each camera of each sequence draws its imaging.
         force_levels: the force levels the sequences cycle through (any of
             :data:`FORCE_LEVELS`, in order); e.g. ``("light",)`` for a campaign of light
             presses only, the ones a model reads worst.
@@ -137,6 +148,8 @@ class CampaignConfig:
     approach_m: tuple[float, float] = APPROACH_M
     hover_m: tuple[float, float] = HOVER_M
     surface: str = "pad"
+    poses: str = "rig"
+    imaging: str = "off"
     force_levels: tuple[str, ...] = FORCE_LEVELS
     resume: bool = False
     show_progress: bool = True
@@ -181,6 +194,8 @@ def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
                     approach_m=cfg.approach_m,
                     hover_m=cfg.hover_m,
                     surface=cfg.surface,
+                    poses=cfg.poses,
+                    imaging=cfg.imaging,
                 )
             )
     return specs
@@ -287,6 +302,8 @@ def _surface_overrides(spec: SequenceSpec) -> dict[str, Any]:
     the robot experiments' table (its own generator, so pad sequences stay as they were)."""
     if spec.surface == "pad":
         return {}
+    if spec.surface in ("varied", "unseen"):
+        return draw_look(spec.seed, spec.surface)
     rng = np.random.default_rng([spec.seed, 11])
     base = np.array(Scene().table_color)
     color = np.clip(base + rng.uniform(-0.12, 0.06) + rng.uniform(-0.03, 0.03, 3), 0.3, 1.0)
@@ -322,22 +339,29 @@ def record_sequence(
         "wrist_yaw": float(rng.uniform(-0.7, 0.7)),
         "gripper": 0.05,
     }
+    views: dict[str, Any] = {}
+    if spec.poses != "rig":
+        drawn = draw_cameras(spec.seed, cameras, spec.poses, width, height)
+        views["cameras"] = [{"name": c.name, "pos": list(c.pos), "target": list(c.target),
+                             "fovy": c.fovy} for c in drawn]
     driver = SimDriver(
         f"{spec.gripper}_sensor",
         seed=spec.seed,
         lighting=spec.lighting,
         robot=robot,
         **_surface_overrides(spec),
+        **views,
     )
     driver.connect()
     cams = [
-        SimCamera(driver, view=c, width=width, height=height, lighting=spec.lighting)
+        SimCamera(driver, view=c, width=width, height=height, lighting=spec.lighting,
+                  imaging=spec.imaging, imaging_seed=spec.seed)
         for c in range(cameras)
     ]
     sensor = SimSensor(driver)
     start = driver.state().positions
     contact_lift = start["lift"] - start_h
-    cals = [CameraCalibration.from_pose(c.K, c.R, c.t, width, height) for c in cams]
+    cals = [_calibration(c, width, height) for c in cams]
     extra = {
         "action": spec.action,
         "force_level": spec.force,
@@ -345,8 +369,13 @@ def record_sequence(
         "lighting": spec.lighting,
         "seed": spec.seed,
         "surface": spec.surface,
+        "poses": spec.poses,
+        "imaging": spec.imaging,
         "simulated": True,
         "cameras": [c.name for c in cams],
+        "camera_specs": views.get("cameras"),
+        "camera_imaging": [None if c.imaging is None else asdict(c.imaging.imaging)
+                           for c in cams],
         "stride_ticks": stride,
     }
     tmp = Path(path)
@@ -403,6 +432,16 @@ def record_sequence(
     }
 
 
+def _calibration(cam: Any, width: int, height: int) -> CameraCalibration:
+    """What the sequence records of a camera: its exact pose, or with imaging the pose and
+    the homography and distortion its ChArUco calibration gives."""
+    if cam.imaging is None:
+        return CameraCalibration.from_pose(cam.K, cam.R, cam.t, width, height)
+    exact = CameraCalibration.from_pose(cam.K, cam.R, cam.t, width, height)
+    return CameraCalibration(K=cam.K, homography=cam.homography, width=width, height=height,
+                             dist=cam.intrinsics.dist, rvec=exact.rvec, tvec=exact.tvec)
+
+
 def _run_one(args: tuple[SequenceSpec, str, int, int, int, int, int]) -> dict[str, Any]:
     spec, root, frames, stride, cameras, width, height = args
     return record_sequence(spec, Path(root) / spec.name, frames, stride, cameras, width, height)
@@ -418,10 +457,13 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         raise InvalidInputError(
             f"--width/--height must be within 16-1920 x 16-1200 px, got {cfg.width} x {cfg.height}"
         )
-    if cfg.surface not in SENSOR_LOOKS:
-        raise InvalidInputError(
-            f"--surface must be one of {', '.join(SENSOR_LOOKS)}, got {cfg.surface!r}"
-        )
+    for flag, value, options in (("--surface", cfg.surface, SURFACES),
+                                 ("--poses", cfg.poses, POSES),
+                                 ("--imaging", cfg.imaging, IMAGING_CHOICES)):
+        if value not in options:
+            raise InvalidInputError(
+                f"{flag} must be one of {', '.join(options)}, got {value!r}"
+            )
     for label, (lo, hi) in (("approach", cfg.approach_m), ("hover", cfg.hover_m)):
         if not (0.0 < lo <= hi <= MAX_CLEARANCE_M):
             raise InvalidInputError(
@@ -443,7 +485,7 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
         defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad",
-                    "force_levels": list(FORCE_LEVELS)}
+                    "force_levels": list(FORCE_LEVELS), "poses": "rig", "imaging": "off"}
         if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
@@ -546,12 +588,27 @@ def add_look_flags(parser: argparse.ArgumentParser) -> None:
         )
     parser.add_argument(
         "--surface",
-        choices=SENSOR_LOOKS,
-        help="draw the sensor as its pad (default) or as the table (colour and texture varied)",
+        choices=SURFACES,
+        help="draw the sensor as its pad (default), as the table (colour and texture varied), "
+        "or as a table drawn from the training looks (varied) or the evaluation looks (unseen)",
+    )
+    parser.add_argument(
+        "--poses",
+        choices=POSES,
+        help="the rig's four cameras (default), or cameras drawn per sequence from the view "
+        "envelope outside (varied) or inside (unseen) the sectors kept for evaluation",
+    )
+    parser.add_argument(
+        "--imaging",
+        choices=IMAGING_CHOICES,
+        help="exact renders (off, default) or a real camera's imaging: lens and "
+        "undistortion, exposure and white-balance drift, noise, JPEG, motion blur, and the "
+        "homography of a ChArUco calibration (usb, realsense, or mixed per camera)",
     )
 
 
-LOOK_FLAGS = {"approach_m": "--approach-m", "hover_m": "--hover-m", "surface": "--surface"}
+LOOK_FLAGS = {"approach_m": "--approach-m", "hover_m": "--hover-m", "surface": "--surface",
+              "poses": "--poses", "imaging": "--imaging"}
 """The attribute of each of :func:`add_look_flags`' flags, and the flag."""
 
 
@@ -568,4 +625,24 @@ def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "approach_m": (float(approach[0]), float(approach[1])),
         "hover_m": (float(hover[0]), float(hover[1])),
         "surface": args.surface if args.surface is not None else "pad",
+        "poses": getattr(args, "poses", None) or "rig",
+        "imaging": getattr(args, "imaging", None) or "off",
     }
+
+
+UNSEEN = {"poses": "unseen", "surface": "unseen", "imaging": "mixed"}
+"""The look of ``vpec evaluate --views unseen``: reserved poses and looks, imaging on."""
+
+
+def view_kwargs(views: str, args: argparse.Namespace) -> dict[str, Any]:
+    """The look keywords of ``views`` (rig or unseen) beside the given look flags; refuses
+    a flag that ``unseen`` sets itself."""
+    look = look_kwargs(args)
+    if views == "rig":
+        return look
+    if views != "unseen":
+        raise InvalidInputError(f"views must be rig or unseen, got {views!r}")
+    clash = [LOOK_FLAGS[k] for k in UNSEEN if getattr(args, k, None) is not None]
+    if clash:
+        raise InvalidInputError(f"--views unseen sets {', '.join(clash)} itself; drop them")
+    return {**look, **UNSEEN}

@@ -17,7 +17,8 @@ class SimDataset(DatasetSource):
     """Fresh held-out sequences recorded by the simulated capture campaign."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        """The campaign's look flags: ``--approach-m``, ``--hover-m``, ``--surface``."""
+        """The campaign's look flags: ``--approach-m``, ``--hover-m``, ``--surface``,
+        ``--poses``, ``--imaging``."""
         from vpec_sim.campaign import add_look_flags
 
         add_look_flags(parser)
@@ -33,6 +34,13 @@ class SimDataset(DatasetSource):
         from vpec_sim.campaign import look_kwargs
 
         return look_kwargs(args)
+
+    def view_options(self, views: str, args: argparse.Namespace) -> dict[str, Any]:
+        """``unseen``: the reserved camera poses and table looks of :mod:`vpec_sim.views`, with
+        mixed USB and RealSense imaging (:data:`vpec_sim.campaign.UNSEEN`)."""
+        from vpec_sim.campaign import view_kwargs
+
+        return view_kwargs(views, args)
 
     def record(
         self,
@@ -51,7 +59,7 @@ class SimDataset(DatasetSource):
         """Run a campaign of ``sequences`` sequences, all in the test split, into ``root``.
 
         ``options`` are :class:`~vpec_sim.campaign.CampaignConfig`'s look settings
-        (``approach_m``, ``hover_m``, ``surface``).
+        (``approach_m``, ``hover_m``, ``surface``, ``poses``, ``imaging``).
         """
         from vpec_sim.campaign import CampaignConfig, run_campaign
 

@@ -153,6 +153,12 @@ def _texture_xml(scene: Scene) -> str:
             f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" '
             f'rgb2="{_f(*dark)}" width="256" height="256"/>'
         )
+    if tex == "patterned":
+        r2, g2, b2 = (g * 0.7, b * 0.7, r * 0.7)
+        return (
+            f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" '
+            f'rgb2="{_f(r2, g2, b2)}" mark="cross" markrgb="{_f(*dark)}" width="64" height="64"/>'
+        )
     if tex == "wood":
         return (
             f'<texture name="table_tex" type="2d" builtin="gradient" rgb1="{_f(r, g, b)}" '
@@ -424,12 +430,26 @@ def _start_pose(scene: Scene, info: ModelInfo, floor_z: float) -> tuple[float, f
     return lift0, arm0
 
 
+PATTERN_REPEAT = "20 14"
+"""Texture repeats of the patterned top: tiles about 2.5 cm across, like a tablecloth's."""
+
+
+def _table_material_xml(scene: Scene) -> str:
+    """The table top's material: its texture's repeat and its gloss (0: the matte default)."""
+    g = scene.table_gloss
+    repeat = PATTERN_REPEAT if scene.table_texture == "patterned" else "3 2"
+    return (
+        f'<material name="table_mat" texture="table_tex" texrepeat="{repeat}" '
+        f'texuniform="false" specular="{_f(0.1 + 0.5 * g)}" shininess="{_f(0.1 + 0.8 * g)}" '
+        f'reflectance="{_f(0.12 * g)}"/>'
+    )
+
+
 def _assets_xml(scene: Scene) -> list[str]:
     """Textures and materials: the table's, the floor's, the tendon cup's mesh, the sky."""
     return [
         _texture_xml(scene),
-        '<material name="table_mat" texture="table_tex" texrepeat="3 2" texuniform="false" '
-        'specular="0.1" shininess="0.1" reflectance="0"/>',
+        _table_material_xml(scene),
         '<texture name="floor_tex" type="2d" builtin="checker" rgb1="0.55 0.5 0.45" '
         'rgb2="0.5 0.45 0.4" width="128" height="128"/>',
         '<material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>',

@@ -28,7 +28,7 @@ SENSOR_PITCH = 0.00125
 SENSOR_W = SENSOR_COLS * SENSOR_PITCH
 SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
 LIGHTINGS = ("both", "left", "right")
-TEXTURES = ("plain", "wood", "checker", "noise")
+TEXTURES = ("plain", "wood", "checker", "noise", "patterned")
 SENSOR_LOOKS = ("pad", "table")
 
 
@@ -111,6 +111,9 @@ class Scene:
     timestep: float = 0.002
     table_color: tuple[float, float, float] = (0.86, 0.86, 0.84)
     table_texture: str = "noise"
+    table_gloss: float = 0.0
+    """How glossy the table's top is, 0 (matte, the default look) to 1 (a varnished top: a
+    tight highlight and a faint reflection)."""
     table_friction: float = 0.5
     lighting: str = "both"
     cameras: tuple[CameraSpec, ...] = ()
@@ -161,7 +164,7 @@ _TOP_KEYS = {
     "description",
     "faults",
 }
-_TABLE_KEYS = {"color", "texture", "friction"}
+_TABLE_KEYS = {"color", "texture", "friction", "gloss"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
 _OBJ_KEYS = {"kind", "name", "x", "y", "yaw", "spec"}
 _CAM_KEYS = {"name", "pos", "target", "fovy"}
@@ -246,6 +249,8 @@ def _table(v: Any, where: str) -> dict[str, Any]:
         kw["table_color"] = _vec(t["color"], 3, f"{where}.color")
     if "texture" in t:
         kw["table_texture"] = _choice(t["texture"], TEXTURES, f"{where}.texture")
+    if "gloss" in t:
+        kw["table_gloss"] = _num(t["gloss"], f"{where}.gloss", 0.0, 1.0)
     if "friction" in t:
         kw["table_friction"] = _num(t["friction"], f"{where}.friction", 0.01, 3.0)
     return kw
@@ -395,6 +400,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "table": {
             "color": list(scene.table_color),
             "texture": scene.table_texture,
+            "gloss": scene.table_gloss,
             "friction": scene.table_friction,
         },
         "lighting": scene.lighting,

@@ -26,6 +26,9 @@ from vpec_vpecnet.heldout import (
     fresh_layout,
 )
 
+VIEWS = ("rig", "unseen", "loo")
+"""What ``vpec evaluate --views`` evaluates on."""
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -81,6 +84,9 @@ class TrainCommand(Command):
         parser.add_argument("--init", help="start from this checkpoint's weights (fresh "
                             "optimiser and schedule), e.g. a bundled model or an earlier run")
         parser.add_argument("--time-limit", type=float, help="stop after this many seconds")
+        parser.add_argument("--cameras", type=int, nargs="+", metavar="K",
+                            help="train on these cameras of each sequence only (e.g. 0 1 2: "
+                            "`vpec evaluate --views loo` then tests on camera 3)")
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
@@ -99,6 +105,7 @@ class TrainCommand(Command):
             val_magnitude=args.val_magnitude,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,
+            cameras=args.cameras,
         )
         summary = train(cfg)
         if args.json:
@@ -139,6 +146,11 @@ class EvaluateCommand(Command):
         parser.add_argument("--seed", type=int, help=f"seed of fresh frames (default {FRESH_SEED})")
         with contextlib.suppress(InvalidInputError):  # no data set source: only --data works
             dataset_source().add_arguments(parser)
+        parser.add_argument("--views", choices=VIEWS, default="rig", help="rig: the rig's four "
+                            "cameras and the source's look (default); unseen: camera poses, "
+                            "table looks and imaging that no training draw uses; loo: each "
+                            "rig camera on its own, the ones a model was not trained on "
+                            "(`vpec train --cameras`) marked left out")
         parser.add_argument("--figures", help="also write overlay pictures (truth | estimate) "
                             "of a few pressed frames into this folder")
         parser.add_argument("--decode", default="auto", help="auto (the checkpoint's tuned "
@@ -245,10 +257,15 @@ def _fresh_look(args: argparse.Namespace) -> dict[str, Any]:
     look: dict[str, Any] = {}
     fresh_flags = [f for f, v in (("--sequences", args.sequences), ("--seed", args.seed))
                    if v is not None]
-    with contextlib.suppress(InvalidInputError):
-        src = dataset_source()
-        look = src.options(args)
-        fresh_flags += src.given_flags(args)
+    if getattr(args, "views", "rig") == "unseen":
+        fresh_flags.append("--views unseen")
+        look = dataset_source().view_options("unseen", args)
+        fresh_flags += dataset_source().given_flags(args)
+    else:
+        with contextlib.suppress(InvalidInputError):
+            src = dataset_source()
+            look = src.options(args)
+            fresh_flags += src.given_flags(args)
     if (args.data or args.tune_decode) and fresh_flags:
         raise InvalidInputError(
             f"{', '.join(fresh_flags)} shape freshly generated frames and would be ignored "
@@ -309,6 +326,9 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
                               magnitude=mag, frame_gate=gate)
     key = gripper if gripper not in rows else f"{gripper} ({path.name})"
     out = {key: _result_row(model, gripper, path, seqs, kw, args.by_force)}
+    out[key]["views"] = args.views
+    if args.views == "loo":
+        out.update(_loo_rows(model, gripper, path, seqs, kw, args.by_force, ck, key))
     if args.figures:
         save_figures(model, eval_dataset(seqs, model, gripper), gripper,
                      args.figures, decode=rule, magnitude=mag, frame_gate=gate)
@@ -321,6 +341,23 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
         mean["frames"] = float(sum(r["frames"] for r in parts.values()))
         out[f"{key} (mean of {len(parts)})"] = _result_row(
             model, gripper, path, seqs, kw, False, mean)
+    return out
+
+
+def _loo_rows(model: Any, gripper: str, path: Path, seqs: list[Any], kw: dict[str, Any],
+              by_force: bool, ck: dict[str, Any], key: str) -> dict[str, dict[str, Any]]:
+    """One row per camera of the sequences; each says whether the model trained on that
+    camera (a checkpoint without ``train_cameras`` trained on all of them)."""
+    from vpec_skills.data.sequence import SequenceReader
+
+    trained = ck.get("train_cameras")
+    n = SequenceReader(seqs[0]).num_cameras
+    out = {}
+    for c in range(n):
+        row = _result_row(model, gripper, path, seqs, kw, by_force, cameras=[c])
+        row.update(views="loo", camera=c, left_out=trained is not None and c not in trained)
+        tag = "left out" if row["left_out"] else "seen in training"
+        out[f"{key} [cam{c}, {tag}]"] = row
     return out
 
 
@@ -358,9 +395,10 @@ def _result_row(
     kw: dict[str, Any],
     by_force: bool,
     metrics: dict[str, Any] | None = None,
+    cameras: list[int] | None = None,
 ) -> dict[str, Any]:
-    """One row of ``vpec evaluate``: the metrics of ``sequences`` (or the given ``metrics``, a
-    mean of rows) beside the paper's Table I."""
+    """One row of ``vpec evaluate``: the metrics of ``sequences`` (those of ``cameras``, default
+    all; or the given ``metrics``, a mean of rows) beside the paper's Table I."""
     from vpec_vpecnet.decode import describe
     from vpec_vpecnet.evaluate import (
         PAPER_TABLE_I,
@@ -372,7 +410,7 @@ def _result_row(
 
     bands: list[dict[str, Any]] | None = None
     if metrics is None:
-        ds = eval_dataset(sequences, model, gripper)
+        ds = eval_dataset(sequences, model, gripper, cameras=cameras)
         if by_force:
             metrics, bands = evaluate_by_force(model, ds, gripper, **kw)
         else:

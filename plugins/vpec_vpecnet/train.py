@@ -87,6 +87,10 @@ class TrainConfig:
         hard_weight: how much likelier a batch draws a hard item
             (:meth:`PressureCrops.hard_items`: contacts under 1 N, hovers within 4 mm) than
             any other (1: uniform, as the paper).
+        cameras: train (and validate) on these cameras of each sequence only (default all);
+            the deployable models record them as ``train_cameras``, so ``vpec evaluate
+            --views loo`` tests on the others: the paper's "train on three, test on the
+            fourth".
     """
 
     data: list[str]
@@ -116,6 +120,7 @@ class TrainConfig:
     val_magnitude: str = CLASS
     model_out: str | None = None
     init: str | None = None
+    cameras: list[int] | None = None
     time_limit_s: float | None = None
     hard_weight: float = 1.0
     show_progress: bool = True
@@ -329,12 +334,13 @@ def _datasets(cfg: TrainConfig, model: FPN) -> tuple[PressureCrops, str, Pressur
     if not train_seqs:
         raise InvalidInputError(f"no training sequences under {', '.join(cfg.data)}")
     aug = Augment() if cfg.augment else None
+    cams = list(cfg.cameras) if cfg.cameras is not None else None
     train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed,
                              patch=tuple(cfg.patch) if cfg.patch else None,  # type: ignore[arg-type]
-                             patch_contact=cfg.patch_contact)
+                             patch_contact=cfg.patch_contact, cameras=cams)
     gripper = cfg.gripper or _infer_gripper(train_ds)
     test_seqs = _gather_sequences(cfg.data, "test", gripper)
-    val_ds = eval_dataset(test_seqs, model, gripper) if test_seqs else None
+    val_ds = eval_dataset(test_seqs, model, gripper, cameras=cams) if test_seqs else None
     return train_ds, gripper, val_ds
 
 
@@ -453,7 +459,7 @@ class _Run:
         if val_score(res) > self.best_score:
             self.best_score = val_score(res)
             save_model(self.out / "best.pt", self.model, self.gripper, half=True, step=step,
-                       val=res)
+                       val=res, train_cameras=self.cfg.cameras)
         with open(self.out / "log.jsonl", "a") as f:
             f.write(json.dumps(entry) + "\n")
         return res
@@ -532,11 +538,13 @@ def _finish(run: _Run, train_frames: int, done: _Progress, t0: float) -> dict[st
         "best": _best_entry(run.history, run.out / "best.pt"),
     }
     if run.main:
-        deploy = save_model(run.out / "model.pt", model, gripper, half=True, train=summary)
+        deploy = save_model(run.out / "model.pt", model, gripper, half=True, train=summary,
+                            train_cameras=run.cfg.cameras)
         summary["model"] = str(deploy)
         if run.cfg.model_out:
             summary["model_out"] = str(
-                save_model(run.cfg.model_out, model, gripper, half=True, train=summary)
+                save_model(run.cfg.model_out, model, gripper, half=True, train=summary,
+                           train_cameras=run.cfg.cameras)
             )
         (run.out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
