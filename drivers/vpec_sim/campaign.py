@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from vpec_sim.imaging import IMAGING_CHOICES
-from vpec_sim.scene import Scene
+from vpec_sim.scene import CUES, Scene
 from vpec_sim.views import POSES, SURFACES, draw_cameras, draw_look
 from vpec_skills.data.journal import write_json_atomic
 from vpec_skills.data.sequence import (
@@ -85,6 +85,7 @@ class SequenceSpec:
     surface: str = "pad"
     poses: str = "rig"
     imaging: str = "off"
+    cues: str = "contact"
 
     @property
     def name(self) -> str:
@@ -125,6 +126,8 @@ class CampaignConfig:
         poses: where the cameras stand: ``rig`` (the four fixed cameras), ``varied`` (each
             sequence draws its cameras from :data:`vpec_sim.views.ENVELOPE`, outside the
             reserved sectors) or ``unseen`` (inside them only).
+        cues: what drives the fingers' visual cues (:attr:`vpec_sim.scene.Scene.cues`):
+            ``contact`` (the default the bundled models were trained on) or ``mechanical``.
         imaging: ``off`` (exact renders) or a :mod:`vpec_sim.imaging` profile (``usb``,
             ``realsense``, ``mixed``): each camera of each sequence draws its imaging.
         force_levels: the force levels the sequences cycle through (any of
@@ -150,6 +153,7 @@ class CampaignConfig:
     surface: str = "pad"
     poses: str = "rig"
     imaging: str = "off"
+    cues: str = "contact"
     force_levels: tuple[str, ...] = FORCE_LEVELS
     resume: bool = False
     show_progress: bool = True
@@ -196,6 +200,7 @@ def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
                     surface=cfg.surface,
                     poses=cfg.poses,
                     imaging=cfg.imaging,
+                    cues=cfg.cues,
                 )
             )
     return specs
@@ -349,6 +354,7 @@ def record_sequence(
         seed=spec.seed,
         lighting=spec.lighting,
         robot=robot,
+        cues=spec.cues,
         **_surface_overrides(spec),
         **views,
     )
@@ -371,6 +377,7 @@ def record_sequence(
         "surface": spec.surface,
         "poses": spec.poses,
         "imaging": spec.imaging,
+        "cues": spec.cues,
         "simulated": True,
         "cameras": [c.name for c in cams],
         "camera_specs": views.get("cameras"),
@@ -459,7 +466,8 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         )
     for flag, value, options in (("--surface", cfg.surface, SURFACES),
                                  ("--poses", cfg.poses, POSES),
-                                 ("--imaging", cfg.imaging, IMAGING_CHOICES)):
+                                 ("--imaging", cfg.imaging, IMAGING_CHOICES),
+                                 ("--cues", cfg.cues, CUES)):
         if value not in options:
             raise InvalidInputError(
                 f"{flag} must be one of {', '.join(options)}, got {value!r}"
@@ -485,7 +493,8 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
         defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad",
-                    "force_levels": list(FORCE_LEVELS), "poses": "rig", "imaging": "off"}
+                    "force_levels": list(FORCE_LEVELS), "poses": "rig", "imaging": "off",
+                    "cues": "contact"}
         if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
@@ -605,10 +614,16 @@ def add_look_flags(parser: argparse.ArgumentParser) -> None:
         "undistortion, exposure and white-balance drift, noise, JPEG, motion blur, and the "
         "homography of a ChArUco calibration (usb, realsense, or mixed per camera)",
     )
+    parser.add_argument(
+        "--cues",
+        choices=CUES,
+        help="what drives the fingers' visual cues: the contact (default, what the bundled "
+        "models were trained on) or only the finger's mechanical state (mechanical)",
+    )
 
 
 LOOK_FLAGS = {"approach_m": "--approach-m", "hover_m": "--hover-m", "surface": "--surface",
-              "poses": "--poses", "imaging": "--imaging"}
+              "poses": "--poses", "imaging": "--imaging", "cues": "--cues"}
 """The attribute of each of :func:`add_look_flags`' flags, and the flag."""
 
 
@@ -627,6 +642,7 @@ def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "surface": args.surface if args.surface is not None else "pad",
         "poses": getattr(args, "poses", None) or "rig",
         "imaging": getattr(args, "imaging", None) or "off",
+        "cues": getattr(args, "cues", None) or "contact",
     }
 
 

@@ -98,6 +98,18 @@ FOOT_RGBA = "0.6 0.64 0.68 1"
 lighter than the pad, so the footprint's outline stands out on either surface."""
 FOOT_HIDDEN_Z = -5.0
 """Where (m) an idle footprint waits, out of every camera's sight."""
+FLEXURE_LEVER_M = 0.038
+"""Mechanical cues: the tendon finger's distal flexure spring torque per newton of its cup's
+force in the sim's straight presses (0.071 N m at 3.8 N over two cups, 0.167 at 8.9 N:
+docs/notebook/views-2026-12-23.md); the lip reads the torque as a force at this lever."""
+SQUASH_REF_M = 0.004
+"""Mechanical cues: the pneumatic finger's axial spring compression (m) past its hanging length
+at which its tip's squash is full (about 1 N per finger at 250 N/m)."""
+SQUASH_MIN = 0.05
+"""Mechanical cues: squash (fraction of full) under which the tip shows none."""
+SQUASH_SPREAD = 0.3
+"""Mechanical cues: how far the squashed tip spreads, in the finger's radius, when full."""
+PNEU_RGBA = "0.93 0.93 0.9 1"
 
 
 @dataclass
@@ -319,7 +331,7 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
     name = "r" if side > 0 else "l"
     bits = (BIT_RIGHT, BIT_LEFT) if side > 0 else (BIT_LEFT, BIT_RIGHT)
     ax = "0 1 0" if side > 0 else "0 -1 0"
-    rgba = "0.93 0.93 0.9 1"
+    rgba = PNEU_RGBA
     xml = [
         f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">',
         f'<joint name="{name}_squash" type="slide" axis="0 0 1" stiffness="{PNEU_AXIAL_K}" '
@@ -493,12 +505,13 @@ def _table_xml(scene: Scene, info: ModelInfo, z_table: float, floor_z: float) ->
                 f'size="{_f(0.02, 0.02, (z_table - floor_z) / 2 - 0.03)}" rgba="0.4 0.34 0.26 1" '
                 'contype="0" conaffinity="0"/>'
             )
+    foot_rgba = PNEU_RGBA if scene.cues == "mechanical" else FOOT_RGBA
     for seg in info.contact_geoms if scene.gripper == "pneumatic" else []:
         foot = seg.replace("_seg", "_foot")
         info.foot_geoms[seg] = foot
         world.append(
             f'<geom name="{foot}" type="ellipsoid" size="1e-5 1e-5 1e-5" '
-            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{FOOT_RGBA}" contype="0" conaffinity="0" '
+            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{foot_rgba}" contype="0" conaffinity="0" '
             'group="2"/>'
         )
     info.surface_geoms.append("table")

@@ -39,6 +39,7 @@ from vpec_sim.base_motion import BaseMove, start_move
 from vpec_sim.friction import TipFriction, set_pair_friction, update_stick_slip
 from vpec_sim.model import (
     PNEU_K,
+    PNEU_LINK_LEN,
     PNEU_LINKS,
     PNEU_MAX_TORQUE,
     PNEU_RADIUS,
@@ -59,7 +60,15 @@ from vpec_sim.proprioception import (
     unit_stiffness_scale,
 )
 from vpec_sim.scene import Scene, load_scene
-from vpec_sim.visuals import Lip, flare_lips, place_feet, swell_ribs
+from vpec_sim.visuals import (
+    Lip,
+    Tip,
+    flare_lips,
+    flare_lips_mechanical,
+    place_feet,
+    squash_tips,
+    swell_ribs,
+)
 from vpec_skills.errors import InvalidInputError
 
 __all__ = ["EFFORT_TAU", "JOINT_SPECS", "Axis", "BaseMove", "JointSpec", "TipFriction", "World"]
@@ -157,6 +166,20 @@ class World:
             (int(m.geom(seg).id), int(m.geom(foot).id))
             for seg, foot in self.info.foot_geoms.items()
         ]
+        self._mechanical = self.scene.cues == "mechanical"
+        self._flexures = [int(m.joint(m.geom(cup).name.split("_")[0] + "_flex2").id)
+                          for cup, *_ in self._lips]
+        self._squashed: list[Tip] = []
+        if self.info.gripper == "pneumatic":
+            for s in ("r", "l"):
+                seg = m.geom(f"{s}_seg{PNEU_LINKS - 1}")
+                jnt = m.joint(f"{s}_squash")
+                qadr = int(jnt.qposadr[0])
+                sag = 9.81 * float(m.body_subtreemass[jnt.bodyid[0]]) / float(jnt.stiffness[0])
+                rest = float(m.qpos_spring[qadr]) - sag
+                self._squashed.append((int(m.geom(self.info.foot_geoms[seg.name]).id), qadr,
+                                       int(seg.bodyid[0]), rest, float(seg.size[0]),
+                                       PNEU_LINK_LEN))
         self._stick_slip = bool(self.scene.imperfections.stick_slip)
         if self.info.gripper == "tendon":
             self._close_q = [int(m.joint(f"{s}_close").qposadr[0]) for s in ("r", "l")]
@@ -259,12 +282,20 @@ class World:
             self._visuals_stale = False
 
     def _update_visuals(self) -> None:
-        """The cues of this gripper: cup lips (tendon), or bellows and footprints (pneumatic)."""
+        """The cues of this gripper: cup lips (tendon), or bellows and footprints (pneumatic);
+        with mechanical cues, the lips from the flexures and the tips' squash."""
+        m, d = self.model, self.data
         if self.info.gripper == "tendon":
-            flare_lips(self.model, self.data, self._lips, self.pressure_model.contacts())
+            if self._mechanical:
+                flare_lips_mechanical(m, d, self._lips, self._flexures)
+            else:
+                flare_lips(m, d, self._lips, self.pressure_model.contacts())
+            return
+        swell_ribs(m, self._ribs, max(0.0, float(d.ctrl[self._grip_act[0]])))
+        if self._mechanical:
+            squash_tips(m, d, self._squashed)
         else:
-            swell_ribs(self.model, self._ribs, max(0.0, float(self.data.ctrl[self._grip_act[0]])))
-            place_feet(self.model, self.data, self._feet, self.pressure_model)
+            place_feet(m, d, self._feet, self.pressure_model)
 
     def remember(self) -> None:
         """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask

@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from vpec_sim.campaign import ACTIONS, CampaignConfig, campaign_info, plan, run_campaign, split
 
-from vpec_skills.data.sequence import SequenceReader, SequenceWriter
+from vpec_skills.data.sequence import CameraCalibration, SequenceReader, SequenceWriter
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import FloatArray
 
@@ -186,3 +187,41 @@ def test_bad_camera_sizes_are_refused_by_name(tmp_path: Path, w: int, h: int) ->
         run_campaign(CampaignConfig(out=str(tmp_path / "c"), width=w, height=h,
                                     show_progress=False))
     assert not (tmp_path / "c").exists()
+
+
+@pytest.mark.slow
+def test_unseen_views_record_drawn_cameras_looks_and_calibrated_homographies(
+    tmp_path: Path,
+) -> None:
+    """A sequence with drawn poses, an evaluation look and imaging records where its cameras
+    stood, their imaging, and the homography their ChArUco calibration gave (off the exact one
+    by the drawn error: a pixel or so, not tens)."""
+    from vpec_sim.views import reserved_azimuth, reserved_look
+
+    from vpec_skills.pressure import apply_homography
+
+    cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=2,
+                         cameras=2, width=160, height=128, show_progress=False,
+                         test_fraction=1.0, poses="unseen", surface="unseen", imaging="mixed",
+                         cues="mechanical")
+    run_campaign(cfg)
+    r = SequenceReader(next(tmp_path.glob("tendon/000_*_unseen")))
+    extra = r.extra
+    assert (extra["poses"], extra["imaging"], extra["cues"]) == ("unseen", "mixed", "mechanical")
+    for spec, imaging, c in zip(extra["camera_specs"], extra["camera_imaging"], range(2),
+                                strict=True):
+        az = np.degrees(np.arctan2(spec["pos"][1] - spec["target"][1],
+                                   spec["pos"][0] - spec["target"][0]))
+        assert reserved_azimuth(float(az))
+        assert imaging["profile"] in ("usb", "realsense")
+        cal = r.calibration(c)
+        assert cal.rvec is not None and cal.tvec is not None
+        exact = CameraCalibration.from_pose(cal.K, cv2.Rodrigues(cal.rvec)[0], cal.tvec, 160, 128)
+        pts = np.array([[0.03, 0.03], [0.2, 0.03], [0.1, 0.1]])
+        err = np.linalg.norm(apply_homography(cal.homography, pts)
+                             - apply_homography(exact.homography, pts), axis=1)
+        assert 0.01 < err.max() < 5.0
+    doc = json.loads((tmp_path / "campaign.json").read_text())
+    assert doc["config"]["poses"] == "unseen"
+    assert r.frame(1, 0).image.shape == (128, 160, 3)
+    assert reserved_look("patterned", (0.5, 0.5, 0.5))

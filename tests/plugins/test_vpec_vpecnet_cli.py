@@ -105,7 +105,8 @@ def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
     EvaluateCommand().add_arguments(parser)
     args = parser.parse_args(["--surface", "table", "--approach-m", "0.03", "0.05"])
     look = look_kwargs(args)
-    assert look == {"approach_m": (0.03, 0.05), "hover_m": (0.002, 0.012), "surface": "table"}
+    assert look == {"approach_m": (0.03, 0.05), "hover_m": (0.002, 0.012), "surface": "table",
+                    "poses": "rig", "imaging": "off", "cues": "contact"}
     root = fresh_heldout("tendon", tmp_path / "fresh", 1, 3, 90_001, **look)
     (seq,) = root.glob("tendon/*")
     assert seq.name.endswith("_table")
@@ -117,7 +118,8 @@ def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("flags", "named"),
     [(["--surface", "table"], "--surface"), (["--seed", "5"], "--seed"),
-     (["--approach-m", "0.03", "0.05", "--sequences", "2"], "--sequences, --approach-m")],
+     (["--approach-m", "0.03", "0.05", "--sequences", "2"], "--sequences, --approach-m"),
+     (["--views", "unseen"], "--views unseen"), (["--imaging", "usb"], "--imaging")],
 )
 def test_evaluate_refuses_fresh_frame_flags_with_data(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], named: str
@@ -277,3 +279,43 @@ def test_export_int8_then_evaluate_it_beside_the_float_model(
     rows = json.loads(capsys.readouterr().out)
     assert rows["tendon"]["frames"] == rows["tendon (int8.onnx)"]["frames"] > 0
     assert rows["tendon (int8.onnx)"]["decode"] == rows["tendon"]["decode"]
+
+
+def test_views_unseen_draws_the_reserved_views_and_looks_with_imaging() -> None:
+    """`--views unseen` sets the source's poses, surface and imaging itself, and refuses one of
+    those flags beside it rather than quietly mixing the two."""
+    import argparse
+
+    from vpec_vpecnet.cli import EvaluateCommand
+    from vpec_vpecnet.heldout import dataset_source
+
+    parser = argparse.ArgumentParser()
+    EvaluateCommand().add_arguments(parser)
+    src = dataset_source()
+    look = src.view_options("unseen", parser.parse_args(["--views", "unseen"]))
+    assert (look["poses"], look["surface"], look["imaging"]) == ("unseen", "unseen", "mixed")
+    assert src.view_options("rig", parser.parse_args([])) == src.options(parser.parse_args([]))
+    from vpec_skills.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="--surface"):
+        src.view_options("unseen", parser.parse_args(["--views", "unseen", "--surface", "pad"]))
+
+
+def test_loo_marks_the_cameras_a_model_was_not_trained_on(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`--views loo` gives a row per camera beside the pooled one, each saying whether the
+    checkpoint's ``train_cameras`` held it; one camera on its own is the pooled figure."""
+    from vpec_vpecnet.checkpoint import save_model
+    from vpec_vpecnet.model import build_light
+
+    data = make_sequences(tmp_path / "data", n=2, frames=3)
+    for trained, tag in ((None, "seen in training"), ([1, 2, 3], "left out")):
+        ck = save_model(tmp_path / "m.pt", build_light(input_size=(64, 48)), "tendon",
+                        train_cameras=trained)
+        assert main(["evaluate", "--model", str(ck), "--data", str(data), "--views", "loo",
+                     "--json"]) == 0
+        rows = json.loads(capsys.readouterr().out)
+        row = rows[f"tendon [cam0, {tag}]"]
+        assert row["left_out"] == (trained is not None) and row["camera"] == 0
+        assert row["contact_iou"] == rows["tendon"]["contact_iou"]
