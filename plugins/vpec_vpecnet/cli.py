@@ -166,6 +166,10 @@ class EvaluateCommand(Command):
         parser.add_argument("--by-force", action="store_true", help="also count, per band of "
                             "the sensor's true force, the contact frames read empty, and the "
                             "empty frames read pressed")
+        parser.add_argument("--force-mae", action="store_true", help="also run the estimator "
+                            "as on a robot (crop, decoding, force calibration) on the frames "
+                            "whose true force is 1-6 N, and give its total force's mean "
+                            "absolute error and bias against the sensor's")
         parser.add_argument("--per-data", action="store_true", help="with several --data, "
                             "also evaluate each campaign on its own (--frames caps each) and give "
                             "their mean: figures move by points from one held-out draw to the "
@@ -327,6 +331,8 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
     key = gripper if gripper not in rows else f"{gripper} ({path.name})"
     out = {key: _result_row(model, gripper, path, seqs, kw, args.by_force)}
     out[key]["views"] = args.views
+    if args.force_mae:
+        out[key].update(_force_mae(args, path, gripper, seqs, device))
     if args.views == "loo":
         out.update(_loo_rows(model, gripper, path, seqs, kw, args.by_force, ck, key))
     if args.figures:
@@ -342,6 +348,18 @@ def _evaluate_model(args: argparse.Namespace, spec: str, device: Any, draw: _Fre
         out[f"{key} (mean of {len(parts)})"] = _result_row(
             model, gripper, path, seqs, kw, False, mean)
     return out
+
+
+def _force_mae(args: argparse.Namespace, path: Path, gripper: str, seqs: list[Any],
+               device: Any) -> dict[str, float]:
+    """:func:`vpec_vpecnet.evaluate.force_error` of the model as ``vpec estimate`` runs it."""
+    from vpec_vpecnet.estimator import VpecNetEstimator
+    from vpec_vpecnet.evaluate import force_error
+
+    est = VpecNetEstimator(str(path), variant=args.variant, gripper=gripper, device=device,
+                           decode=args.decode, magnitude=args.magnitude,
+                           frame_gate=args.frame_gate, tta=args.tta)
+    return force_error(est.estimate, seqs, max_frames=args.frames)
 
 
 def _loo_rows(model: Any, gripper: str, path: Path, seqs: list[Any], kw: dict[str, Any],
@@ -382,6 +400,9 @@ def _print_rows(args: argparse.Namespace, rows: dict[str, dict[str, Any]]) -> No
         return
     print(format_table(rows))
     for key, row in rows.items():
+        if "force_mae_n" in row:
+            print(f"{key}: force MAE {row['force_mae_n']:.2f} N, bias {row['force_bias_n']:+.2f} "
+                  f"N on {int(row['force_frames'])} frames with 1-6 N true")
         if "by_force" in row:
             print(f"\n{key}: temporal accuracy's errors by the sensor's true force")
             print(format_by_force(row["by_force"]))

@@ -8,7 +8,8 @@ dataset-level sums (:class:`vpec_skills.metrics.PressureMetrics`, contact at 1 k
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import math
+from collections.abc import Callable, Iterator
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -19,6 +20,7 @@ import torch
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.metrics import PressureMetrics, frame_terms
 from vpec_skills.pressure import class_values, pressure_to_class
+from vpec_skills.types import Frame, PressureImage
 from vpec_skills.utils import progress
 from vpec_vpecnet.dataset import PressureCrops, resize_logits
 from vpec_vpecnet.decode import CLASS, Decode, decode_pressure, tune_contact_probability
@@ -157,6 +159,51 @@ def evaluate_by_force(
     empty = [pred for true, pred, _ in seen if not true]
     rows.append({"contact": False, "frames": len(empty), "phantoms": sum(empty)})
     return metrics, rows
+
+
+FORCE_BAND_N = (1.0, 6.0)
+"""The true forces (N) :func:`force_error` judges the estimate's force on: the contact the
+skills regulate."""
+
+
+def force_error(
+    estimate: Callable[[Frame], PressureImage],
+    sequences: list[Path],
+    cameras: list[int] | None = None,
+    band_n: tuple[float, float] = FORCE_BAND_N,
+    max_frames: int | None = None,
+) -> dict[str, float]:
+    """The estimate's total force against the sensor's on the frames whose true force lies in
+    ``band_n``: what a force loop sees, through the estimator as it runs on a robot (its crop,
+    decoding and force calibration), not the per-pixel figures.
+
+    Args:
+        estimate: an estimator's ``estimate`` (frame -> pressure image).
+        sequences: VPEC sequences (each frame's homography is its calibration's).
+        cameras: which cameras (default all).
+        band_n: the true forces judged (N).
+        max_frames: at most this many frames, evenly spread.
+
+    Returns:
+        force_mae_n and force_bias_n (estimate - truth, N), force_frames; NaN with no frame.
+    """
+    from vpec_skills.data.sequence import SequenceReader
+
+    items = []
+    for seq in sequences:
+        r = SequenceReader(seq)
+        for t in range(r.num_frames):
+            f = float(r.sensor_frame(t).force)
+            if band_n[0] <= f <= band_n[1]:
+                items += [(r, t, c, f) for c in (cameras or range(r.num_cameras))
+                          if c < r.num_cameras]
+    if not items:
+        return {"force_mae_n": math.nan, "force_bias_n": math.nan, "force_frames": 0.0}
+    idx = frame_indices(len(items), max_frames)
+    err = np.array([estimate(items[i][0].frame(items[i][1], items[i][2])).force - items[i][3]
+                    for i in idx])
+    return {"force_mae_n": float(np.abs(err).mean()), "force_bias_n": float(err.mean()),
+            "force_frames": float(len(err))}
 
 
 def format_by_force(rows: list[dict[str, Any]]) -> str:

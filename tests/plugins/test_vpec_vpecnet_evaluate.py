@@ -119,3 +119,38 @@ def test_resolution_bound_falls_with_the_logit_grid(tmp_path: Path) -> None:
     ious = [resolution_bound(ds, "tendon", g)["contact_iou"]
             for g in ((120, 96), (60, 48), (15, 12))]
     assert 1.0 >= ious[0] >= ious[1] > ious[2]
+
+
+def test_force_error_judges_the_estimates_total_force_in_the_band(tmp_path: Path) -> None:
+    """An estimator that reads 0.5 N high has a force MAE and bias of 0.5 N; frames whose true
+    force lies outside the band are left out."""
+    from vpec_vpecnet.evaluate import force_error
+
+    from vpec_skills.data.sequence import SequenceReader
+    from vpec_skills.types import Frame, PressureImage
+
+    root = make_sequences(tmp_path / "d", n=2, frames=5)
+    seqs = sorted(root.glob("seq*"))
+    truth = {(str(s), t): float(SequenceReader(s).sensor_frame(t).force)
+             for s in seqs for t in range(5)}
+    by_time = {(str(s), SequenceReader(s).timesteps[t]): f for (s, t), f in truth.items()}
+    current: list[str] = []
+
+    def estimate(frame: Frame) -> PressureImage:
+        f = by_time[(current[0], frame.timestamp)] + 0.5
+        return PressureImage(np.array([[f]]), np.eye(3), np.ones((1, 1)), frame.timestamp)
+
+    forces = sorted(truth.values())
+    band = (0.5 * (forces[2] + forces[3]), max(forces) + 1.0)
+    judged = 0
+    for s in seqs:
+        current[:] = [str(s)]
+        res = force_error(estimate, [s], band_n=band)
+        n = sum(band[0] <= f <= band[1] for (q, _), f in truth.items() if q == str(s))
+        assert res["force_frames"] == n
+        judged += n
+        if n:
+            assert res["force_mae_n"] == pytest.approx(0.5)
+            assert res["force_bias_n"] == pytest.approx(0.5)
+    assert 0 < judged < len(truth)
+    assert np.isnan(force_error(estimate, seqs[:1], band_n=(1e6, 2e6))["force_mae_n"])
