@@ -253,7 +253,7 @@ class ImagingPipeline:
         rng = np.random.default_rng([im.seed, int(index)])
         sigma = np.sqrt(im.read_noise_dn**2 + im.shot_noise_dn * dn)
         dn += sigma * rng.standard_normal(dn.shape, dtype=np.float32)
-        out = np.clip(dn + 0.5, 0, 255).astype(np.uint8)
+        out: np.ndarray = np.clip(dn + 0.5, 0, 255).astype(np.uint8)
         if im.jpeg_quality is not None:
             ok, buf = cv2.imencode(".jpg", out[..., ::-1],
                                    [cv2.IMWRITE_JPEG_QUALITY, im.jpeg_quality])
