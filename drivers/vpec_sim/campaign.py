@@ -442,9 +442,9 @@ def record_sequence(
 def _calibration(cam: Any, width: int, height: int) -> CameraCalibration:
     """What the sequence records of a camera: its exact pose, or with imaging the pose and
     the homography and distortion its ChArUco calibration gives."""
-    if cam.imaging is None:
-        return CameraCalibration.from_pose(cam.K, cam.R, cam.t, width, height)
     exact = CameraCalibration.from_pose(cam.K, cam.R, cam.t, width, height)
+    if cam.imaging is None:
+        return exact
     return CameraCalibration(K=cam.K, homography=cam.homography, width=width, height=height,
                              dist=cam.intrinsics.dist, rvec=exact.rvec, tvec=exact.tvec)
 

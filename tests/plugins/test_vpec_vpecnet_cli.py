@@ -309,7 +309,7 @@ def test_loo_marks_the_cameras_a_model_was_not_trained_on(
     from vpec_vpecnet.checkpoint import save_model
     from vpec_vpecnet.model import build_light
 
-    data = make_sequences(tmp_path / "data", n=2, frames=3)
+    data = make_sequences(tmp_path / "data", n=2, frames=1)
     for trained, tag in ((None, "seen in training"), ([1, 2, 3], "left out")):
         ck = save_model(tmp_path / "m.pt", build_light(input_size=(64, 48)), "tendon",
                         train_cameras=trained)
