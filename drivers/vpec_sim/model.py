@@ -98,6 +98,18 @@ FOOT_RGBA = "0.6 0.64 0.68 1"
 lighter than the pad, so the footprint's outline stands out on either surface."""
 FOOT_HIDDEN_Z = -5.0
 """Where (m) an idle footprint waits, out of every camera's sight."""
+FLEXURE_LEVER_M = 0.038
+"""Mechanical cues: the tendon finger's distal flexure spring torque per newton of its cup's
+force in the sim's straight presses (0.071 N m at 3.8 N over two cups, 0.167 at 8.9 N:
+docs/notebook/views-2026-12-23.md); the lip reads the torque as a force at this lever."""
+SQUASH_REF_M = 0.004
+"""Mechanical cues: the pneumatic finger's axial spring compression (m) past its hanging length
+at which its tip's squash is full (about 1 N per finger at 250 N/m)."""
+SQUASH_MIN = 0.05
+"""Mechanical cues: squash (fraction of full) under which the tip shows none."""
+SQUASH_SPREAD = 0.3
+"""Mechanical cues: how far the squashed tip spreads, in the finger's radius, when full."""
+PNEU_RGBA = "0.93 0.93 0.9 1"
 
 
 @dataclass
@@ -152,6 +164,12 @@ def _texture_xml(scene: Scene) -> str:
         return (
             f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" '
             f'rgb2="{_f(*dark)}" width="256" height="256"/>'
+        )
+    if tex == "patterned":
+        r2, g2, b2 = (g * 0.7, b * 0.7, r * 0.7)
+        return (
+            f'<texture name="table_tex" type="2d" builtin="checker" rgb1="{_f(r, g, b)}" '
+            f'rgb2="{_f(r2, g2, b2)}" mark="cross" markrgb="{_f(*dark)}" width="64" height="64"/>'
         )
     if tex == "wood":
         return (
@@ -313,7 +331,7 @@ def _pneumatic_finger(side: int, info: ModelInfo) -> str:
     name = "r" if side > 0 else "l"
     bits = (BIT_RIGHT, BIT_LEFT) if side > 0 else (BIT_LEFT, BIT_RIGHT)
     ax = "0 1 0" if side > 0 else "0 -1 0"
-    rgba = "0.93 0.93 0.9 1"
+    rgba = PNEU_RGBA
     xml = [
         f'<body name="{name}_root" pos="{_f(side * PNEU_ROOT_X, 0, -0.02)}">',
         f'<joint name="{name}_squash" type="slide" axis="0 0 1" stiffness="{PNEU_AXIAL_K}" '
@@ -424,12 +442,26 @@ def _start_pose(scene: Scene, info: ModelInfo, floor_z: float) -> tuple[float, f
     return lift0, arm0
 
 
+PATTERN_REPEAT = "20 14"
+"""Texture repeats of the patterned top: tiles about 2.5 cm across, like a tablecloth's."""
+
+
+def _table_material_xml(scene: Scene) -> str:
+    """The table top's material: its texture's repeat and its gloss (0: the matte default)."""
+    g = scene.table_gloss
+    repeat = PATTERN_REPEAT if scene.table_texture == "patterned" else "3 2"
+    return (
+        f'<material name="table_mat" texture="table_tex" texrepeat="{repeat}" '
+        f'texuniform="false" specular="{_f(0.1 + 0.5 * g)}" shininess="{_f(0.1 + 0.8 * g)}" '
+        f'reflectance="{_f(0.12 * g)}"/>'
+    )
+
+
 def _assets_xml(scene: Scene) -> list[str]:
     """Textures and materials: the table's, the floor's, the tendon cup's mesh, the sky."""
     return [
         _texture_xml(scene),
-        '<material name="table_mat" texture="table_tex" texrepeat="3 2" texuniform="false" '
-        'specular="0.1" shininess="0.1" reflectance="0"/>',
+        _table_material_xml(scene),
         '<texture name="floor_tex" type="2d" builtin="checker" rgb1="0.55 0.5 0.45" '
         'rgb2="0.5 0.45 0.4" width="128" height="128"/>',
         '<material name="floor_mat" texture="floor_tex" texrepeat="8 8"/>',
@@ -473,12 +505,13 @@ def _table_xml(scene: Scene, info: ModelInfo, z_table: float, floor_z: float) ->
                 f'size="{_f(0.02, 0.02, (z_table - floor_z) / 2 - 0.03)}" rgba="0.4 0.34 0.26 1" '
                 'contype="0" conaffinity="0"/>'
             )
+    foot_rgba = PNEU_RGBA if scene.cues == "mechanical" else FOOT_RGBA
     for seg in info.contact_geoms if scene.gripper == "pneumatic" else []:
         foot = seg.replace("_seg", "_foot")
         info.foot_geoms[seg] = foot
         world.append(
             f'<geom name="{foot}" type="ellipsoid" size="1e-5 1e-5 1e-5" '
-            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{FOOT_RGBA}" contype="0" conaffinity="0" '
+            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{foot_rgba}" contype="0" conaffinity="0" '
             'group="2"/>'
         )
     info.surface_geoms.append("table")

@@ -28,8 +28,10 @@ SENSOR_PITCH = 0.00125
 SENSOR_W = SENSOR_COLS * SENSOR_PITCH
 SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
 LIGHTINGS = ("both", "left", "right")
-TEXTURES = ("plain", "wood", "checker", "noise")
+TEXTURES = ("plain", "wood", "checker", "noise", "patterned")
 SENSOR_LOOKS = ("pad", "table")
+CUES = ("contact", "mechanical")
+"""What drives the fingers' visual deformation cues (:mod:`vpec_sim.visuals`)."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +113,9 @@ class Scene:
     timestep: float = 0.002
     table_color: tuple[float, float, float] = (0.86, 0.86, 0.84)
     table_texture: str = "noise"
+    table_gloss: float = 0.0
+    """How glossy the table's top is, 0 (matte, the default look) to 1 (a varnished top: a
+    tight highlight and a faint reflection)."""
     table_friction: float = 0.5
     lighting: str = "both"
     cameras: tuple[CameraSpec, ...] = ()
@@ -118,6 +123,12 @@ class Scene:
     markers: tuple[tuple[float, float], ...] = ()
     robot: RobotStart = field(default_factory=RobotStart)
     imperfections: Imperfections = field(default_factory=Imperfections)
+    cues: str = "contact"
+    """What drives the visual deformation cues: ``contact`` (the default the bundled models
+    were trained on: the tendon lips from each cup's contact force, the pneumatic footprints
+    over the ground-truth contact patch) or ``mechanical`` (only the finger's own mechanical
+    state: the tendon lips from the distal flexure's spring torque, the pneumatic tips squashed
+    by the finger's axial spring; no footprint)."""
     faults: tuple[dict[str, Any], ...] = ()
     """Injected faults (``vpec_skills.faults.FaultSpec`` entries), applied by whoever runs a
     skill in this scene through :func:`vpec_skills.faults.wrap_faults`."""
@@ -160,8 +171,9 @@ _TOP_KEYS = {
     "imperfections",
     "description",
     "faults",
+    "cues",
 }
-_TABLE_KEYS = {"color", "texture", "friction"}
+_TABLE_KEYS = {"color", "texture", "friction", "gloss"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
 _OBJ_KEYS = {"kind", "name", "x", "y", "yaw", "spec"}
 _CAM_KEYS = {"name", "pos", "target", "fovy"}
@@ -246,6 +258,8 @@ def _table(v: Any, where: str) -> dict[str, Any]:
         kw["table_color"] = _vec(t["color"], 3, f"{where}.color")
     if "texture" in t:
         kw["table_texture"] = _choice(t["texture"], TEXTURES, f"{where}.texture")
+    if "gloss" in t:
+        kw["table_gloss"] = _num(t["gloss"], f"{where}.gloss", 0.0, 1.0)
     if "friction" in t:
         kw["table_friction"] = _num(t["friction"], f"{where}.friction", 0.01, 3.0)
     return kw
@@ -358,6 +372,7 @@ _SECTIONS: tuple[tuple[str, Callable[[Any, str], dict[str, Any]]], ...] = (
     ("markers", _markers),
     ("imperfections", _imperfections),
     ("faults", _faults),
+    ("cues", lambda v, w: {"cues": _choice(v, CUES, w)}),
 )
 """Each top-level key of a scene document, in the order checked, and what reads it: the
 value and its place in the document in, :class:`Scene` keywords out."""
@@ -395,6 +410,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "table": {
             "color": list(scene.table_color),
             "texture": scene.table_texture,
+            "gloss": scene.table_gloss,
             "friction": scene.table_friction,
         },
         "lighting": scene.lighting,
@@ -421,6 +437,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             for group, keys in _IMP_KEYS.items()
         },
         "faults": [dict(f) for f in scene.faults],
+        "cues": scene.cues,
     }
 
 
