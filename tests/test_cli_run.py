@@ -217,3 +217,14 @@ def test_grasp_on_the_fake_rig_gives_the_detector_the_driver(tmp_path: Path) -> 
     assert code == 0
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "SUCCEEDED", result["message"]
+
+
+def test_a_grasp_whose_detector_fails_to_load_is_an_error_naming_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sys
+
+    monkeypatch.setitem(sys.modules, "vpec_color.detector", None)
+    rc = main(["run", "grasp", "--driver", "sim", "--estimator", "oracle", "--object", "penny",
+               "--out", str(tmp_path / "run"), "--no-video"])
+    assert rc == 1 and "'color'" in capsys.readouterr().err

@@ -15,7 +15,6 @@ from vpec_skills.experiments.faults import (
     FORCE_MARGIN,
     CampaignConfig,
     RunRecord,
-    TruthDetector,
     format_summary,
     run_campaign,
     summary,
@@ -83,19 +82,24 @@ def test_outcomes_name_the_fault(records: list[RunRecord]) -> None:
     assert all(r.closed for r in records)
 
 
-def test_truth_detector_projects_object_poses() -> None:
-    import numpy as np
+def test_the_grasp_finds_its_penny_with_the_color_detector_and_a_failing_one_is_an_error(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import sys
 
-    from vpec_skills.types import Frame, GroundTruth
+    from vpec_skills.errors import PluginLoadError
+    from vpec_skills.experiments.faults import _build, sim_rig
 
-    class Src:
-        def ground_truth(self) -> GroundTruth:
-            return GroundTruth(0.0, 0.0, objects={"penny": (0.01, 0.02, 0.0, 0.0)})
+    assert sim_rig().detector == "color"
+    monkeypatch.setitem(sys.modules, "vpec_color.detector", None)
+    with pytest.raises(PluginLoadError, match="'color'"):
+        _build(sim_rig(), "grasp", 0, [])
 
-    H = np.array([[1000.0, 0, 5], [0, 1000.0, 7], [0, 0, 1]])
-    det = TruthDetector(Src(), ["penny", "washer"])  # type: ignore[arg-type]
-    (d,) = det.detect(Frame(np.zeros((40, 40, 3), np.uint8), 0.0, homography=H))
-    assert d.label == "penny" and d.centroid == pytest.approx((15.0, 27.0))
+
+def test_a_summary_of_a_campaign_on_ground_truth_detection_says_so() -> None:
+    rec = RunRecord("none", "grasp", 0, "SUCCEEDED", "OK", checks={"stop": True})
+    assert "ground-truth detection" in format_summary(summary([rec], detector="truth"))
+    assert "ground-truth" not in format_summary(summary([rec], detector="color"))
 
 
 def test_cli_prints_the_table_and_exits_1_when_an_invariant_fails(

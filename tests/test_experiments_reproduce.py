@@ -236,3 +236,38 @@ def test_learned_backend_names_where_the_bundled_model_runs() -> None:
         assert backend in ("torch", "onnxruntime", "openvino")
     else:
         assert backend is None
+
+
+def test_a_grasp_detector_that_fails_to_load_is_an_error_never_ground_truth(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sys
+
+    from vpec_skills.cli.main import main
+    from vpec_skills.errors import PluginLoadError, PluginNotFoundError
+
+    monkeypatch.setitem(sys.modules, "vpec_color.detector", None)
+    cfg = ReproduceConfig.preset(True, estimator="oracle", with_oracle=False,
+                                 experiments=("grasping",), grasp_objects=("penny",))
+    with pytest.raises(PluginLoadError, match="'color'"):
+        reproduce.run(cfg, tmp_path / "r", show_progress=False)
+    assert not (tmp_path / "r" / "trials_grasping_oracle.jsonl").exists()
+    (t,) = grasping.trials(cfg, "oracle")
+    with pytest.raises(PluginLoadError, match="'color'"):
+        grasping.run_trial(t)
+    rc = main(["reproduce", "--quick", "--estimator", "oracle", "--no-oracle", "--only",
+               "grasping", "--out", str(tmp_path / "cli")])
+    assert rc == 1 and "'color'" in capsys.readouterr().err
+    with pytest.raises(PluginNotFoundError, match="'nosuch'"):
+        grasping.check_detector(ReproduceConfig(detector="nosuch"))
+
+
+def test_a_grasping_headline_on_ground_truth_detection_says_so() -> None:
+    recs = [{"object": "penny", "success": True, "reason": "OK", "detector": "truth"}]
+    s = grasping.summarise(recs, ("penny",), 1)
+    (row,) = reproduce.headline({"grasping": {"oracle": {"trials": recs, "summary": s}}})
+    assert row["value"].startswith("ground-truth detection") and row["meets"] is None
+    recs[0]["detector"] = "color"
+    s = grasping.summarise(recs, ("penny",), 1)
+    (row,) = reproduce.headline({"grasping": {"oracle": {"trials": recs, "summary": s}}})
+    assert "ground-truth" not in row["value"]

@@ -94,7 +94,9 @@ class FaultsCommand(Command):
             "--estimator", default="oracle", help="estimator plugin (default oracle)"
         )
         parser.add_argument(
-            "--detector", default=None, help="detector plugin for grasp (default: ground truth)"
+            "--detector", default="color",
+            help="detector plugin for grasp (default color, preset penny; 'truth' = the sim's "
+                 "ground-truth poses, said so in the summary)",
         )
 
     def run(self, args: argparse.Namespace) -> int:
@@ -129,6 +131,7 @@ class FaultsCommand(Command):
             "camera": args.camera,
             "estimator": args.estimator,
             "detector": args.detector,
+            "detector_options": rig.detector_options if args.detector == "color" else {},
         })
         runs = campaign_runs(cfg)
         t0 = time.monotonic()
@@ -145,7 +148,7 @@ class FaultsCommand(Command):
         finally:
             bar.close()
         rows = [r.to_dict() for r in records]
-        summ = summary(records)
+        summ = summary(records, detector=rig.detector)
         summ["wall_s"] = round(time.monotonic() - t0, 1)
         summ["machine"] = machine()
         summ["python"] = platform.python_version()

@@ -58,6 +58,10 @@ class ReproduceCommand(Command):
                             help="override trials per grasped object")
         parser.add_argument("--oracle-grasp-trials", type=int, default=None,
                             help="fewer grasp trials per object for the oracle upper bound")
+        parser.add_argument("--detector", default="color",
+                            help="the grasp's detector plugin (default color; 'truth' = the "
+                            "sim's ground-truth poses, not a grasping score: the headline says "
+                            "so)")
         parser.add_argument("--merge", nargs="+", default=None, metavar="REPORT_JSON",
                             help="instead of running, merge these runs' reports (folders or "
                             "report.json; runs stopped part-way are completed from their trial "
@@ -76,7 +80,7 @@ class ReproduceCommand(Command):
         over = {"seed": args.seed, "scene": args.scene, "estimator": args.estimator,
                 "variant": args.variant, "with_oracle": args.oracle,
                 "experiments": only, "rate": args.rate, "latency": args.latency,
-                "sense": args.sense,
+                "sense": args.sense, "detector": args.detector,
                 "workers": args.workers}
         if args.trials is not None:
             if args.trials < 1:

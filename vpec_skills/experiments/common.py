@@ -88,6 +88,8 @@ class ReproduceConfig:
         grasp_trials: trials per object.
         oracle_grasp_trials: trials per object for the oracle upper bound (None = as many).
         grasp_timeout: frame-time budget of one grasp (s).
+        detector: the grasp's detector plugin (``color``; ``truth`` = the sim's ground-truth
+            poses, only by name, and the headline says so).
     """
 
     quick: bool = False
@@ -117,6 +119,7 @@ class ReproduceConfig:
     grasp_trials: int = 10
     oracle_grasp_trials: int | None = None
     grasp_timeout: float = 75.0
+    detector: str = "color"
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:

@@ -45,7 +45,6 @@ from vpec_skills.skills.base import (
     Status,
     travel,
 )
-from vpec_skills.types import Detection, Frame
 
 FORCE_MARGIN = 1.0
 """N the ground-truth force may pass the ceiling by: one control period (1/30 s) of the fastest
@@ -80,18 +79,20 @@ class Rig:
     """What the campaign loads through the registry, with options per plugin.
 
     ``skill_options`` holds per-skill driver options (e.g. the sim scene), merged over
-    ``driver_options``. ``detector`` None uses :class:`TruthDetector` (the world's object poses),
-    so the campaign tests fault handling rather than the detector.
+    ``driver_options``. The grasp finds its penny with the ``color`` detector, as a user's rig
+    would; a detector that fails to load is an error naming it (never a silent stand-in).
+    ``detector="truth"`` (the sim's ground-truth poses) is there only when asked for by name,
+    and the summary then says so.
     """
 
     driver: str = "sim"
     camera: str = "sim"
     estimator: str = "oracle"
-    detector: str | None = None
+    detector: str = "color"
     driver_options: dict[str, Any] = field(default_factory=dict)
     camera_options: dict[str, Any] = field(default_factory=lambda: {"width": 240, "height": 192})
     estimator_options: dict[str, Any] = field(default_factory=dict)
-    detector_options: dict[str, Any] = field(default_factory=dict)
+    detector_options: dict[str, Any] = field(default_factory=lambda: {"preset": "penny"})
     skill_options: dict[str, dict[str, Any]] = field(default_factory=dict)
     control_rate: float = 30.0
 
@@ -117,35 +118,6 @@ def sim_rig() -> Rig:
             },
         }
     )
-
-
-class TruthDetector(ObjectDetector):
-    """Detections from the world's ground-truth object poses, projected through the frame.
-
-    Args:
-        source: a driver that offers ``ground_truth()``.
-        labels: objects to report, best first (None = all, sorted by name).
-    """
-
-    def __init__(self, source: GroundTruthSource, labels: Sequence[str] | None = None) -> None:
-        self.source = source
-        self.labels = list(labels) if labels is not None else None
-
-    def detect(self, frame: Frame) -> list[Detection]:
-        if frame.homography is None:
-            return []
-        objs = self.source.ground_truth().objects
-        names = self.labels if self.labels is not None else sorted(objs)
-        out = []
-        for name in names:
-            if name not in objs:
-                continue
-            x, y, z, _ = objs[name]
-            if z > 0.005:
-                continue
-            q = frame.homography @ np.array([x, y, 1.0])
-            out.append(Detection(name, (float(q[0] / q[2]), float(q[1] / q[2]))))
-        return out
 
 
 @dataclass
@@ -284,10 +256,10 @@ def _build(rig: Rig, skill: str, seed: int, faults: Sequence[FaultSpec]) -> _Bui
         det: ObjectDetector | None
         if skill != "grasp":
             det = None
-        elif rig.detector is None:
-            det = TruthDetector(drv, ["penny"]) if isinstance(drv, GroundTruthSource) else None
         else:
-            det = load_detector(rig.detector, **rig.detector_options)
+            det_opts = with_shared("vpec_skills.detectors", rig.detector,
+                                   rig.detector_options, driver=drv)
+            det = load_detector(rig.detector, **det_opts)
     except BaseException:
         drv.close()
         raise
@@ -587,8 +559,9 @@ def run_campaign(
     return out
 
 
-def summary(records: Sequence[RunRecord], period: float = 1.0 / 30.0) -> dict[str, Any]:
-    """Counts and worst cases over a campaign."""
+def summary(records: Sequence[RunRecord], period: float = 1.0 / 30.0,
+            detector: str | None = None) -> dict[str, Any]:
+    """Counts and worst cases over a campaign; ``detector`` names the grasp's detector."""
     stops = [r.time_to_stop for r in records if r.time_to_stop is not None]
     over = [
         r.peak_gt_force - r.force_ceiling for r in records if r.peak_gt_force is not None
@@ -603,6 +576,7 @@ def summary(records: Sequence[RunRecord], period: float = 1.0 / 30.0) -> dict[st
         "control_period_s": period,
         "max_gt_force_over_ceiling_n": max(over) if over else None,
         "force_margin_n": FORCE_MARGIN,
+        "detector": detector,
     }
 
 
@@ -610,8 +584,10 @@ def format_summary(summ: dict[str, Any]) -> str:
     """The summary as one sentence."""
     mts = summ["max_time_to_stop_s"]
     over = summ["max_gt_force_over_ceiling_n"]
+    truth = ("the grasp found its object with ground-truth detection (truth detector), not a "
+             "camera; " if summ.get("detector") == "truth" else "")
     return (
-        f"{summ['runs']} runs, {summ['invariant_failures']} with a failed invariant; "
+        f"{truth}{summ['runs']} runs, {summ['invariant_failures']} with a failed invariant; "
         f"max time to stop {'-' if mts is None else f'{1000 * mts:.0f} ms'} "
         f"(control period {1000 * summ['control_period_s']:.0f} ms); max GT force over "
         f"the ceiling {'-' if over is None else f'{over:+.2f} N'} "

@@ -2,8 +2,9 @@
 
 Each trial puts one object at a random position and orientation on the plain table (no sensor),
 in a 4 x 3 cm region 1.5-4.5 cm in front of the gripper (on the camera's side, so the gripper
-does not hide it), finds it with the ``color`` detector, and runs GraspSmallObject. Success =
-the skill holds it up for 5 s *and* the world agrees the gripper holds it; an actuator over its
+does not hide it), finds it with the ``color`` detector (``truth``, the world's poses, only when
+asked for by name, and the headline then says so), and runs GraspSmallObject. Success = the skill
+holds it up for 5 s *and* the world agrees the gripper holds it; an actuator over its
 effort limit is a failure (the skill's guard stops the trial).
 """
 
@@ -15,7 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.errors import PluginLoadError, PluginNotFoundError
 from vpec_skills.experiments.common import (
     TABLE_II,
     ReproduceConfig,
@@ -27,9 +27,9 @@ from vpec_skills.experiments.common import (
 )
 from vpec_skills.interfaces import ObjectDetector, RobotDriver
 from vpec_skills.pressure import apply_homography
-from vpec_skills.registry import load_detector
+from vpec_skills.registry import load_detector, load_plugin_class, with_shared
 from vpec_skills.skills import GraspSmallObject, SkillContext
-from vpec_skills.types import Detection, Frame
+from vpec_skills.types import Frame
 
 SCENE = "tendon_table"
 START = (0.1156, 0.0656)
@@ -42,30 +42,28 @@ GOAL_SUCCESSES = 105
 PAPER_SUCCESSES = sum(v[1] for v in TABLE_II.values())
 
 
-class TruthDetector(ObjectDetector):
-    """Fallback when the ``color`` detector plugin cannot load: the object's true position
-    projected into the frame (an upper bound on detection, reported as such)."""
-
-    def __init__(self, driver: RobotDriver, label: str) -> None:
-        self.driver, self.label = driver, label
-
-    def detect(self, frame: Frame) -> list[Detection]:
-        truth = getattr(self.driver, "ground_truth", None)
-        if truth is None or frame.homography is None:
-            return []
-        pose = truth().objects.get(self.label)
-        if pose is None:
-            return []
-        uv = apply_homography(frame.homography, [[pose[0], pose[1]]])[0]
-        return [Detection(self.label, (float(uv[0]), float(uv[1])), 1.0)]
+def detector_for(kind: str, driver: RobotDriver, name: str = "color") -> ObjectDetector:
+    """The detector ``name``: ``color`` with the object's preset, ``truth`` told the object's
+    label; any other plugin with the driver where it takes one. One that fails to load raises
+    (:class:`~vpec_skills.errors.PluginError` naming it): a grasping score is never reached
+    with a stand-in."""
+    known: dict[str, dict[str, Any]] = {"color": {"preset": kind}, "truth": {"labels": [kind]}}
+    opts = known.get(name, {})
+    return load_detector(name, **with_shared("vpec_skills.detectors", name, opts, driver=driver))
 
 
-def detector_for(kind: str, driver: RobotDriver) -> tuple[ObjectDetector, str]:
-    """The ``color`` detector with the object's preset, else the truth fallback; and its name."""
-    try:
-        return load_detector("color", preset=kind), "color"
-    except (PluginNotFoundError, PluginLoadError) as exc:
-        return TruthDetector(driver, kind), f"truth (color detector unavailable: {exc})"
+def check_detector(cfg: ReproduceConfig) -> None:
+    """Load the grasp's detector for each object before any trial runs, so one that fails to
+    load stops the run at once with the error naming it (not one error per trial).
+
+    Raises:
+        PluginError: the plugin is not installed, fails to import or rejects its options.
+    """
+    if cfg.detector == "color":
+        for kind in cfg.grasp_objects:
+            load_detector("color", preset=kind).close()
+    else:
+        load_plugin_class("vpec_skills.detectors", cfg.detector)
 
 
 def _detection_error(det: ObjectDetector, frame: Frame, label: str, xy: tuple[float, float]
@@ -107,6 +105,7 @@ class GraspTrial:
     max_force: float = 8.0
     latency: float | None = None
     sense: str = "fused"
+    detector: str = "color"
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
@@ -119,7 +118,7 @@ def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
     return [GraspTrial(estimator, kind, k, trial_seed(cfg.seed, 8, oi, k), cfg.scene, rate,
                        cfg.view, cfg.width, cfg.height, cfg.grasp_timeout, cfg.variant,
                        models=cfg.models, latency=cfg.latency,
-                       sense=cfg.sense)
+                       sense=cfg.sense, detector=cfg.detector)
             for k in range(n) for oi, kind in enumerate(cfg.grasp_objects)]
 
 
@@ -146,7 +145,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    latency=t.latency, **overrides) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
-        det, det_name = detector_for(t.kind, drv)
+        det = detector_for(t.kind, drv, t.detector)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
         learned: dict[str, Any] = {"force": LEARNED_FORCE, "close_force": LEARNED_CLOSE_FORCE,
@@ -176,7 +175,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "servo_error_px": finite(r.metrics.get("servo_error_px")),
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),
-            "duration": finite(r.duration), "frames": len(ctx.trace), "detector": det_name,
+            "duration": finite(r.duration), "frames": len(ctx.trace), "detector": t.detector,
             "latency_s": finite(getattr(drv, "latency", None)),
         }
 

@@ -88,6 +88,8 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
             stale.unlink()
     t_start = time.perf_counter()
     estimators, missing = resolve_estimators(cfg)
+    if "grasping" in cfg.experiments:
+        grasping.check_detector(cfg)
     doc: dict[str, Any] = {
         "config": cfg.to_dict(),
         "machine": _machine(),
@@ -332,12 +334,16 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                      "goal": "IBVS RMS <= 3 mm and < 1/3 open loop", "meets": s["meets_goal"]})
     for est, r in doc.get("grasping", {}).items():
         s = r["summary"]
+        truth = "truth" in s.get("detectors", [])
         rows.append({"experiment": "grasping", "estimator": est,
-                     "value": (f"{s['successes']}/{s['trials']} ("
+                     "value": (("ground-truth detection (truth detector), not a camera: "
+                                if truth else "")
+                               + f"{s['successes']}/{s['trials']} ("
                                f"{s.get('first_close_successes', s['successes'])} on the "
                                "first close)"),
-                     "goal": ">= 105/110 (paper 102/110)" if s["goal"] else "(reduced run)",
-                     "meets": s["meets_goal"]})
+                     "goal": ("(not a grasping score: ground-truth detection)" if truth else
+                              ">= 105/110 (paper 102/110)" if s["goal"] else "(reduced run)"),
+                     "meets": None if truth else s["meets_goal"]})
     return rows
 
 
