@@ -21,6 +21,7 @@ from vpec_skills.compliance import Compliance
 from vpec_skills.errors import UnsupportedCommandError
 from vpec_skills.force_calibration import ForceCalibration
 from vpec_skills.types import (
+    BoolArray,
     Detection,
     Frame,
     GroundTruth,
@@ -103,6 +104,13 @@ class ObjectDetector(_Resource, abc.ABC):
     @abc.abstractmethod
     def detect(self, frame: Frame) -> list[Detection]:
         """Return detections, best first; an empty list when nothing is found."""
+
+    def detect_beside(self, frame: Frame, robot: BoolArray) -> list[Detection]:
+        """Detections with the robot's own pixels set aside: ``robot`` (H x W) is the gripper's
+        silhouette from its kinematics (:mod:`vpec_skills.silhouette`); a detector that drops
+        what touches the gripper should cut those pixels out instead, so an object whose image
+        touches the fingertips' is still found. The default ignores ``robot``."""
+        return self.detect(frame)
 
     def describe(self) -> str:
         """What the detector looks for and where, and why its last frame found nothing, in

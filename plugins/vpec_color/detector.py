@@ -226,7 +226,8 @@ class ColorDetector(ObjectDetector):
         return self._area_cache[2]
 
     def gripper_mask(
-        self, image_rgb: npt.ArrayLike, areas: FloatArray | None = None
+        self, image_rgb: npt.ArrayLike, areas: FloatArray | None = None,
+        robot: npt.NDArray[np.bool_] | None = None,
     ) -> npt.NDArray[np.bool_]:
         """Pixels taken to be the gripper: large components of dark or flexure-coloured pixels
         (suction cups joined to their flexures, the wrist), dilated by the margin.
@@ -234,8 +235,13 @@ class ColorDetector(ObjectDetector):
         With per-pixel surface ``areas`` and a known footprint, a large component that lies
         clear of the image border (the robot enters the view from outside it) and whose surface
         area fits the object's footprint is the object, not the gripper (an AA battery).
+        ``robot`` (the fingertips' silhouette from kinematics) is cut out first, so a dark
+        object touching the fingertips is its own component.
         """
-        dark = hsv_mask(image_rgb, self.gripper_ranges).astype(np.uint8)
+        grey = hsv_mask(image_rgb, self.gripper_ranges)
+        if robot is not None:
+            grey &= ~robot
+        dark = grey.astype(np.uint8)
         n, lab, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
         H, W = dark.shape
         want = self.area_m2
@@ -277,7 +283,21 @@ class ColorDetector(ObjectDetector):
 
     def detect(self, frame: Frame) -> list[Detection]:
         """Blobs of the object's colour, best first (an empty list when there are none)."""
+        return self._detect(frame, None)
+
+    def detect_beside(self, frame: Frame, robot: npt.ArrayLike) -> list[Detection]:
+        """:meth:`detect` with the robot's silhouette (from its kinematics) cut out of the
+        object's and the gripper's pixels: a blob that touched only the fingertips is kept."""
+        r = np.asarray(robot, dtype=bool)
+        if r.shape != frame.image.shape[:2]:
+            raise InvalidInputError(f"robot mask shape {r.shape} differs from the frame's "
+                                    f"{frame.image.shape[:2]}")
+        return self._detect(frame, r)
+
+    def _detect(self, frame: Frame, robot: npt.NDArray[np.bool_] | None) -> list[Detection]:
         m = self.mask(frame)
+        if robot is not None:
+            m &= ~robot
         self.last_mask = m
         rejected: dict[str, int] = {}
         self.last_rejected = rejected
@@ -285,7 +305,7 @@ class ColorDetector(ObjectDetector):
         if n <= 1:
             return []
         areas = self._areas(frame)
-        grip = self.gripper_mask(frame.image, areas) if self.exclude_gripper else None
+        grip = self.gripper_mask(frame.image, areas, robot) if self.exclude_gripper else None
         want = self.area_m2
         cands: list[tuple[float, Detection]] = []
 

@@ -99,7 +99,8 @@ class Rig:
 
 def sim_rig() -> Rig:
     """The default rig: the sim world, the gripper starting 6 mm above the surface; for the
-    grasp a penny 2.5 cm off the start and a washer 4 cm beyond it (the distractor)."""
+    grasp a penny 3.2 cm off the start on the camera's side (where the ``color`` detector sees
+    it clear of the fingertips) and a washer 4 cm beyond it (the distractor)."""
     start = {"height": 0.006}
     return Rig(
         skill_options={
@@ -110,8 +111,8 @@ def sim_rig() -> Rig:
                     "gripper": "tendon",
                     "sensor": False,
                     "objects": [
-                        {"kind": "penny", "x": 0.1356, "y": 0.0506},
-                        {"kind": "washer", "x": 0.1356, "y": 0.0906},
+                        {"kind": "penny", "x": 0.1356, "y": 0.0906},
+                        {"kind": "washer", "x": 0.1356, "y": 0.1306},
                     ],
                     "robot": {"x": 0.1156, "y": 0.0656, "height": 0.006, "gripper": 0.05},
                 }

@@ -2,10 +2,12 @@
 
 Each trial puts one object at a random position and orientation on the plain table (no sensor),
 in a 4 x 3 cm region 1.5-4.5 cm in front of the gripper (on the camera's side, so the gripper
-does not hide it), finds it with the ``color`` detector (``truth``, the world's poses, only when
-asked for by name, and the headline then says so), and runs GraspSmallObject. Success = the skill
-holds it up for 5 s *and* the world agrees the gripper holds it; an actuator over its
-effort limit is a failure (the skill's guard stops the trial).
+does not hide it), reads the gripper closed on nothing in the air (the held check's reference,
+:func:`~vpec_skills.skills.held.measure_empty_close`), finds the object with the ``color``
+detector (``truth``, the world's poses, only when asked for by name, and the headline then says
+so), and runs GraspSmallObject. Success = the skill holds it up for 5 s *and* the world agrees
+the gripper holds it; an actuator over its effort limit is a failure (the skill's guard stops
+the trial).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from vpec_skills.interfaces import ObjectDetector, RobotDriver
 from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_detector, load_plugin_class, with_shared
 from vpec_skills.skills import GraspSmallObject, SkillContext
+from vpec_skills.skills.grasp import GraspParams
+from vpec_skills.skills.held import measure_empty_close
 from vpec_skills.types import Frame
 
 SCENE = "tendon_table"
@@ -145,13 +149,15 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
     with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
                    latency=t.latency, **overrides) as (drv, cam):
         est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
+        empty = measure_empty_close(drv, GraspParams().close_aperture or 0.0, cam)
         det = detector_for(t.kind, drv, t.detector)
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
         learned: dict[str, Any] = {"force": LEARNED_FORCE, "close_force": LEARNED_CLOSE_FORCE,
                    "jacobian": "kinematic"} if t.estimator == "vpecnet" else {}
         skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
-                                 open_aperture=ap, max_force=t.max_force, **learned)
+                                 open_aperture=ap, max_force=t.max_force, empty_close=empty,
+                                 **learned)
         r = skill.run(ctx)
         truth = ctx.last.truth if ctx.last is not None else None
         held = bool(truth.held.get(t.kind)) if truth is not None else None
@@ -172,6 +178,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "message": r.message.splitlines()[0] if r.message else "",
             "phase_reached": r.metrics.get("phase_reached"), "gt_held": held, "gt_object_z": z,
             "attempts": r.metrics.get("attempts"),
+            "held_evidence": r.metrics.get("held_evidence"),
             "servo_error_px": finite(r.metrics.get("servo_error_px")),
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),

@@ -21,6 +21,8 @@ from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, joint_positions
+from vpec_skills.skills.fingertips import FingertipKinematics
+from vpec_skills.skills.held import EmptyClose, HeldEvidence, combine
 from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
 from vpec_skills.skills.points import kinematic_at_contact
 from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams
@@ -57,6 +59,11 @@ class GraspParams:
             calibrate it per gripper).
         verify_visually: after lifting, look for the object where it lay: still there = not
             grasped; back there while holding = dropped.
+        empty_close: what the gripper reads closed on nothing at ``close_aperture``
+            (:func:`~vpec_skills.skills.held.measure_empty_close`); with it the lift's check
+            also asks the grip (:mod:`vpec_skills.skills.held`): an aperture at the empty
+            close's with no more effort is a close on nothing, whatever the camera saw. None =
+            the camera alone decides.
         hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
             from where it was when the hold began (None = no such check). A held object keeps
             the squeezed fingertips apart; once it slips out they spring to a new aperture at
@@ -107,6 +114,7 @@ class GraspParams:
     close_aperture: float | None = -0.02
     min_held_aperture: float | None = None
     verify_visually: bool = True
+    empty_close: EmptyClose | None = None
     hold_slip: float | None = 0.001
     drop_zone_px: float | None = None
     max_force: float = 8.0
@@ -212,6 +220,8 @@ class GraspSmallObject(Skill[GraspParams]):
         self._lift_goal: float | None = None
         self._servo_error: float | None = None
         self._closed_aperture: float | None = None
+        self._evidence: HeldEvidence | None = None
+        self._tips = FingertipKinematics()
         self._hold_aperture: float | None = None
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
@@ -259,7 +269,7 @@ class GraspSmallObject(Skill[GraspParams]):
         p = self.params
         assert self._det is not None
         self._detect_tries += 1
-        d = self._pick(self._det.detect(obs.frame))
+        d = self._find(obs)
         if d is not None:
             self._detections.append(d)
         if self._located():
@@ -271,6 +281,16 @@ class GraspSmallObject(Skill[GraspParams]):
                         f"{len(self._detections)} of {self._detect_tries} frames (3 needed); "
                         f"it looked for {self._det.describe()}")
         return None
+
+    def _find(self, obs: Observation) -> Detection | None:
+        """The wanted detection; once the fingertips have closed somewhere, with their
+        silhouette from kinematics set aside (an object against them is still found)."""
+        if self._det is None:
+            return None
+        sil = self._tips.silhouette(obs)
+        dets = self._det.detect(obs.frame) if sil is None else self._det.detect_beside(
+            obs.frame, sil)
+        return self._pick(dets)
 
     def _located(self) -> bool:
         """Take the median of three detections as the target, once there are three."""
@@ -344,6 +364,7 @@ class GraspSmallObject(Skill[GraspParams]):
             self._within += 1
             if self._within >= p.within_frames:
                 self._q_ref = q.copy()
+                self._tips.anchor(obs)
                 self.enter(GraspPhase.CLOSE)
                 lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0] if self.ctx else 0
                 self._ap_goal = p.close_aperture if p.close_aperture is not None else lo
@@ -429,9 +450,12 @@ class GraspSmallObject(Skill[GraspParams]):
             not obs.robot.moving and self.phase_time > 0.5
         ):
             seen = self._on_table(obs) if p.verify_visually else None
-            if self._collapsed(obs) or seen is not None:
+            self._evidence = self._grip_and_eyes(obs, seen is not None)
+            if self._collapsed(obs) or not self._evidence.held:
                 miss = ("after lifting, the object still lies where it was (or the gripper "
                         "closed on nothing)")
+                if p.empty_close is not None:
+                    miss += f": {self._evidence.detail}"
                 if self._attempt < p.attempts:
                     self._retry(seen)
                     return None
@@ -440,6 +464,11 @@ class GraspSmallObject(Skill[GraspParams]):
             self._hold_aperture = obs.robot.positions.get("gripper")
             self.enter(GraspPhase.HOLD)
         return None
+
+    def _grip_and_eyes(self, obs: Observation, seen: bool) -> HeldEvidence:
+        """The lift's evidence: the grip against the empty close, and the camera."""
+        return combine(obs.robot.positions.get("gripper", 0.0),
+                       obs.robot.efforts.get("gripper", 0.0), self.params.empty_close, seen)
 
     def _retry(self, seen: Detection | None) -> None:
         """Prepare another close (:attr:`GraspParams.attempts`): look for the object while the
@@ -459,7 +488,7 @@ class GraspSmallObject(Skill[GraspParams]):
         p = self.params
         if not self._opening:
             if len(self._detections) < 3:
-                d = self._pick(self._det.detect(obs.frame)) if self._det is not None else None
+                d = self._find(obs)
                 if d is not None:
                     self._detections.append(d)
                 self._detect_tries += 1
@@ -508,6 +537,8 @@ class GraspSmallObject(Skill[GraspParams]):
             "phase_reached": self.phase,
             "attempts": self._attempt,
         }
+        if self.params.empty_close is not None and self._evidence is not None:
+            m["held_evidence"] = self._evidence.detail
         if self.centroid is not None:
             m["centroid_u"], m["centroid_v"] = float(self.centroid[0]), float(self.centroid[1])
         if self.jacobian is not None:

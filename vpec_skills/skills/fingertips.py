@@ -1,0 +1,73 @@
+"""Where the fingertips are after they left the table, from where they touched and the joints.
+
+While the fingertips press, the pressure image shows them on the surface. When the gripper
+closes there, :meth:`FingertipKinematics.anchor` keeps those two surface points, the lift and the
+aperture; afterwards :meth:`FingertipKinematics.points` moves them with the joint state: the lift
+raises them, the gripper closes them toward their midpoint (never past it). Their silhouette
+(:func:`vpec_skills.silhouette.fingertip_silhouette`) is what a detector sets aside to find an
+object whose image touches the fingertips'.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vpec_skills.pressure import apply_homography
+from vpec_skills.silhouette import fingertip_silhouette
+from vpec_skills.skills.context import Observation
+from vpec_skills.types import BoolArray, FloatArray
+
+TIP_RADIUS = 0.013
+"""Radius (m) of the cylinder masked around each fingertip: the tendon gripper's 9.5 mm cup and
+a margin, since the pressure's tracks place each tip within about 6 mm and the tips closed on
+nothing bend past each other (sim, AA battery, docs/notebook/grasp-2026-12-23.md)."""
+TIP_HEIGHT = 0.012
+"""Height (m) of that cylinder above the fingertip's lowest point (the cup and its stem)."""
+
+
+@dataclass
+class FingertipKinematics:
+    """The fingertips' surface points at the close, moved with the joints since."""
+
+    tips: FloatArray | None = None
+    lift: float = 0.0
+    aperture: float = 0.0
+
+    def anchor(self, obs: Observation) -> bool:
+        """Keep where the fingertips touch now (both tracks seen, a calibrated frame); False
+        when the pressure shows fewer than two."""
+        s = obs.state
+        H = s.homography if s.homography is not None else obs.frame.homography
+        tracks = [t for t in (s.left, s.right) if t is not None]
+        if H is None or len(tracks) < 2:
+            return False
+        px = np.array([t.position for t in tracks], dtype=np.float64)
+        self.tips = apply_homography(np.linalg.inv(H), px)
+        self.lift = obs.robot.positions.get("lift", 0.0)
+        self.aperture = obs.robot.positions.get("gripper", 0.0)
+        return True
+
+    def points(self, obs: Observation) -> FloatArray | None:
+        """The fingertips' lowest points now (2 x 3, surface frame, m), None before an anchor."""
+        if self.tips is None:
+            return None
+        lift = obs.robot.positions.get("lift", self.lift)
+        ap = obs.robot.positions.get("gripper", self.aperture)
+        mid = self.tips.mean(axis=0)
+        half = self.tips - mid
+        gap0 = float(2 * np.linalg.norm(half[0]))
+        gap = max(gap0 + (ap - self.aperture), 0.0)
+        scale = gap / gap0 if gap0 > 1e-6 else 0.0
+        xy = mid + half * scale
+        z = np.full((len(xy), 1), max(0.0, lift - self.lift))
+        out: FloatArray = np.hstack([xy, z])
+        return out
+
+    def silhouette(self, obs: Observation) -> BoolArray | None:
+        """The fingertips' pixels in this frame, None before an anchor."""
+        pts = self.points(obs)
+        if pts is None:
+            return None
+        return fingertip_silhouette(obs.frame, pts.tolist(), TIP_RADIUS, TIP_HEIGHT)

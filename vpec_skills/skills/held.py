@@ -1,0 +1,145 @@
+"""Is the object held? The evidence a robot has after it closed and lifted, combined.
+
+One picture cannot tell: an object left on the table whose image touches the lifted fingertips'
+is dropped by a detector that ignores the gripper, and looks held. So the grasp asks its hands
+as well as its eyes:
+
+- **grip**: after the lift, the fingertips stopped short of where they close on nothing, or push
+  against a load the empty gripper does not feel. :func:`measure_empty_close` reads that
+  reference once, closing the gripper in the air (any robot can; no ground truth).
+- **vision**: the detector still finds the object where it lay (on the table, not lifted).
+
+:func:`combine` says held only when no evidence says otherwise; grip evidence is required when
+the empty-close reference is known.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.interfaces import Camera, RobotDriver
+
+APERTURE_MARGIN = 0.0003
+"""An aperture at least this far (m) above the empty close's means something is between the
+fingertips. Tendon gripper, sim, closed to -20 mm (docs/notebook/grasp-2026-12-23.md): closed
+on nothing in the air -18.15 to -18.46 mm over units 0-3, and after a missed grasp's lift
+-18.29 mm (three trials) or -19.08 mm; holding an AA battery -16.78 mm, a 4 mm cable
+-17.68 mm (0.61 mm above the empty close)."""
+EFFORT_RATIO = 1.2
+"""A gripper effort at least this many times the empty close's means the fingertips squeeze a
+load (same runs: empty 0.141 in the air, 0.076-0.142 after a missed lift; holding the battery
+0.267 = 1.9 x, the cable 0.192 = 1.36 x)."""
+SETTLE_FRAMES = 10
+"""Frames a joint must stand still before the empty close is read."""
+
+
+@dataclass(frozen=True)
+class EmptyClose:
+    """What the gripper reads closed on nothing (the grip evidence's reference).
+
+    Attributes:
+        aperture: the aperture it settles at (m).
+        effort: the magnitude of its effort there (fraction of the limit).
+        command: the aperture it was commanded to (m).
+    """
+
+    aperture: float
+    effort: float
+    command: float
+
+
+def measure_empty_close(driver: RobotDriver, command: float, camera: Camera | None = None,
+                        clearance: float = 0.03, timeout: float = 5.0) -> EmptyClose:
+    """Close the gripper on nothing in the air and read where it stops and how hard it pulls;
+    then put the lift and the gripper back where they were.
+
+    Args:
+        driver: the robot.
+        command: the aperture the grasp closes to (m; clipped to the joint's limits, as a
+            skill's command is).
+        camera: where time moves with the frames (the sim, the fake rig), the camera to read
+            while waiting; None = block on the driver's ``wait_until_idle``.
+        clearance: how far (m) to raise the lift first, so the closing fingertips touch nothing.
+        timeout: time (s) allowed for each motion.
+
+    Raises:
+        InvalidInputError: the driver reports no gripper or lift.
+    """
+    st = driver.state()
+    if "gripper" not in st.positions or "lift" not in st.positions:
+        raise InvalidInputError("measuring the empty close needs a gripper and a lift")
+    lift, aperture = st.positions["lift"], st.positions["gripper"]
+    lo, hi = driver.joint_limits().get("gripper", (command, command))
+    command = min(max(command, lo), hi)
+    for joint, value in (("lift", lift + clearance), ("gripper", command)):
+        driver.move_to(joint, value)  # type: ignore[arg-type]
+        _settle(driver, camera, joint, timeout)
+    closed = driver.state()
+    out = EmptyClose(float(closed.positions["gripper"]),
+                     abs(float(closed.efforts.get("gripper", 0.0))), float(command))
+    for joint, value in (("gripper", aperture), ("lift", lift)):
+        driver.move_to(joint, value)  # type: ignore[arg-type]
+        _settle(driver, camera, joint, timeout)
+    return out
+
+
+def _settle(driver: RobotDriver, camera: Camera | None, joint: str, timeout: float) -> None:
+    """Wait until ``joint`` has stood still (within 10 um) for :data:`SETTLE_FRAMES` frames
+    and the driver says it stopped: the compliant fingertips come to rest after the motor."""
+    if camera is None:
+        driver.wait_until_idle(timeout)
+        return
+    t0 = camera.read().timestamp
+    last, still = driver.state().positions.get(joint), 0
+    while camera.read().timestamp - t0 < timeout:
+        st = driver.state()
+        now = st.positions.get(joint)
+        moved = now is None or last is None or abs(now - last) > 1e-5
+        still = 0 if moved or st.moving else still + 1
+        last = now
+        if still >= SETTLE_FRAMES:
+            return
+
+
+@dataclass(frozen=True)
+class HeldEvidence:
+    """Each sense's say on whether the object is held (None = it has no say).
+
+    Attributes:
+        grip: the gripper's aperture and effort against the empty close.
+        vision: False when the camera still sees the object where it lay.
+        detail: the readings, in words, for the skill's message.
+    """
+
+    grip: bool | None
+    vision: bool | None
+    detail: str = ""
+
+    @property
+    def held(self) -> bool:
+        """Held when no sense says otherwise."""
+        return self.grip is not False and self.vision is not False
+
+
+def grip_says_held(aperture: float, effort: float, empty: EmptyClose | None) -> bool | None:
+    """Whether the fingertips stopped short of the empty close or squeeze against a load
+    (None without a reference)."""
+    if empty is None:
+        return None
+    short = aperture - empty.aperture >= APERTURE_MARGIN
+    loaded = abs(effort) >= EFFORT_RATIO * max(empty.effort, 1e-3)
+    return short or loaded
+
+
+def combine(aperture: float, effort: float, empty: EmptyClose | None, seen_on_table: bool
+            ) -> HeldEvidence:
+    """The grip's and the camera's evidence together (see the module doc)."""
+    grip = grip_says_held(aperture, effort, empty)
+    words = f"aperture {aperture * 1000:.2f} mm, effort {abs(effort):.2f}"
+    if empty is not None:
+        words += (f" (closed on nothing: {empty.aperture * 1000:.2f} mm, "
+                  f"{empty.effort:.2f})")
+    if seen_on_table:
+        words += "; the camera sees the object where it lay"
+    return HeldEvidence(grip, False if seen_on_table else None, words)
