@@ -271,3 +271,27 @@ def test_a_grasping_headline_on_ground_truth_detection_says_so() -> None:
     s = grasping.summarise(recs, ("penny",), 1)
     (row,) = reproduce.headline({"grasping": {"oracle": {"trials": recs, "summary": s}}})
     assert "ground-truth" not in row["value"]
+
+
+def test_clutter_scenes_hold_three_to_five_objects_some_touching_none_overlapping() -> None:
+    import math as m
+
+    from vpec_skills.experiments import clutter
+
+    cfg = ReproduceConfig(seed=5, experiments=("clutter",))
+    assert ReproduceConfig().experiments == ("estimation", "force", "trajectory", "grasping")
+    scenes = clutter.scenes(cfg, "oracle")
+    assert len(scenes) == clutter.SCENES and scenes == clutter.scenes(cfg, "oracle")
+    touching = 0
+    for sc in scenes:
+        assert 3 <= len(sc.objects) <= 5 and sc.target == sc.objects[0][0]
+        assert len({o[0] for o in sc.objects}) == len(sc.objects)
+        for i, (ka, xa, ya, _) in enumerate(sc.objects):
+            for kb, xb, yb, _ in sc.objects[i + 1:]:
+                d = m.hypot(xa - xb, ya - yb)
+                wa, wb = (clutter._dims(k)[1] for k in (ka, kb))
+                assert d >= (wa + wb) / 2, (sc.index, ka, kb)  # never inside each other
+                touching += d < (clutter._dims(ka)[0] + clutter._dims(kb)[0]) / 2 + 0.002
+    assert touching >= 10
+    with pytest.raises(InvalidInputError, match="clutter"):
+        ReproduceConfig(experiments=("nosuch",))

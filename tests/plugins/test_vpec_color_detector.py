@@ -46,6 +46,21 @@ def test_blob_touching_the_gripper_is_ignored() -> None:
     assert any(abs(c[0] - 250) < 2 for c in cents2)
 
 
+def test_a_blob_touching_only_the_robots_silhouette_is_found_beside_it() -> None:
+    img = _scene()
+    cv2.rectangle(img, (40, 20), (64, 44), (45, 45, 50), -1)  # a dark fingertip (big enough)
+    cv2.rectangle(img, (65, 27), (114, 40), (20, 20, 25), -1)  # a dark AA-sized bar against it
+    f = Frame(img, 0.0, homography=HOM)
+    det = ColorDetector(preset="aa_battery")
+    assert not any(abs(d.centroid[0] - 90) < 3 for d in det.detect(f))
+    robot = np.zeros(img.shape[:2], bool)
+    robot[18:47, 38:66] = True  # the fingertip's silhouette from kinematics
+    found = det.detect_beside(f, robot)
+    assert found and found[0].centroid == pytest.approx((90, 33.5), abs=1.0)
+    with pytest.raises(InvalidInputError, match="robot mask shape"):
+        det.detect_beside(f, robot[:10])
+
+
 def test_dark_card_told_from_the_dark_cup_by_surface_area() -> None:
     det = ColorDetector(preset="microsd_card")
     dets = det.detect(Frame(_scene(), 0.0, homography=HOM))

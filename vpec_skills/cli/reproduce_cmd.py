@@ -20,7 +20,7 @@ class ReproduceCommand(Command):
     """Reproduce the paper's experiments (Table I, Fig. 5, Fig. 6, Table II) in simulation."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        from vpec_skills.experiments.common import ESTIMATORS, EXPERIMENTS
+        from vpec_skills.experiments.common import BEYOND, ESTIMATORS, EXPERIMENTS
 
         parser.add_argument("--quick", action="store_true",
                             help="the reduced version (CI, under 5 minutes on 2 cores)")
@@ -41,7 +41,8 @@ class ReproduceCommand(Command):
         parser.add_argument("--no-oracle", dest="oracle", action="store_false",
                             help="skip the oracle upper bound (default with --quick)")
         parser.add_argument("--only", default=None,
-                            help=f"comma-separated subset of {','.join(EXPERIMENTS)}")
+                            help=f"comma-separated subset of {','.join(EXPERIMENTS)} (default all "
+                            f"of them), or past the paper: {','.join(BEYOND)}")
         parser.add_argument("--rate", type=float, default=None,
                             help="camera/control rate in Hz for all experiments (default: 12 Hz, "
                             "the paper's)")
@@ -85,7 +86,8 @@ class ReproduceCommand(Command):
         if args.trials is not None:
             if args.trials < 1:
                 raise InvalidInputError(f"--trials must be at least 1, got {args.trials}")
-            over.update(force_trials=args.trials, grasp_trials=args.trials)
+            over.update(force_trials=args.trials, grasp_trials=args.trials,
+                        extra={"clutter_scenes": args.trials})
         for name in ("grasp_trials", "oracle_grasp_trials"):
             v = getattr(args, name)
             if v is not None:

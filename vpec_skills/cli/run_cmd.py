@@ -379,6 +379,7 @@ class RunCommand(Command):
     def _skill(self, args: argparse.Namespace, ctx: Any) -> Any:
         from vpec_skills.skills import GraspSmallObject, MakeContact, TracePath, square
         from vpec_skills.skills.grasp import GraspParams
+        from vpec_skills.skills.held import measure_empty_close
         from vpec_skills.skills.make_contact import ForceParams
 
         fp = ForceParams(controller=args.controller)
@@ -409,6 +410,8 @@ class RunCommand(Command):
             )
         if args.jacobian in (None, "kinematic"):
             extra["jacobian"] = "kinematic"
+        extra["empty_close"] = measure_empty_close(
+            ctx.driver, GraspParams().close_aperture or 0.0, ctx.camera)
         return GraspSmallObject(
             ctx.detector, force=args.force or GRASP_FORCE, close_force=args.close_force,
             radius=args.radius,

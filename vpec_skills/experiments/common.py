@@ -29,6 +29,9 @@ from vpec_skills.utils import progress
 
 ESTIMATORS = ("vpecnet", "oracle")
 EXPERIMENTS = ("estimation", "force", "trajectory", "grasping")
+"""The paper's experiments: what ``vpec reproduce`` runs by default."""
+BEYOND = ("clutter",)
+"""Experiments past the paper, run when ``--only`` names them."""
 
 TABLE_II: dict[str, tuple[str, int]] = {
     "washer": ("10 x 10 x 1", 9),
@@ -127,10 +130,11 @@ class ReproduceConfig:
             raise InvalidInputError(
                 f"unknown estimator {self.estimator!r}; choose one of {', '.join(ESTIMATORS)}"
             )
-        bad = sorted(set(self.experiments) - set(EXPERIMENTS))
+        bad = sorted(set(self.experiments) - set(EXPERIMENTS) - set(BEYOND))
         if bad:
             raise InvalidInputError(
-                f"unknown experiment(s) {', '.join(bad)}; experiments: {', '.join(EXPERIMENTS)}"
+                f"unknown experiment(s) {', '.join(bad)}; experiments: "
+                f"{', '.join(EXPERIMENTS + BEYOND)}"
             )
         if self.rate is not None and not (1.0 <= self.rate <= 60.0):
             raise InvalidInputError(f"rate must be within 1-60 Hz, got {self.rate}")

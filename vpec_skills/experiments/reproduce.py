@@ -9,6 +9,7 @@ tables, with the plots as PNGs beside it) under the output folder.
 
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 import time
@@ -17,9 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from vpec_skills.data.journal import read_journal
-from vpec_skills.experiments import estimation, force, grasping, trajectory
+from vpec_skills.experiments import clutter, estimation, force, grasping, trajectory
 from vpec_skills.experiments.common import (
     EXPERIMENTS,
+    TABLE_II,
     ReproduceConfig,
     estimator_available,
     learned_backend,
@@ -90,6 +92,8 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
     estimators, missing = resolve_estimators(cfg)
     if "grasping" in cfg.experiments:
         grasping.check_detector(cfg)
+    if "clutter" in cfg.experiments:
+        grasping.check_detector(dataclasses.replace(cfg, grasp_objects=tuple(TABLE_II)))
     doc: dict[str, Any] = {
         "config": cfg.to_dict(),
         "machine": _machine(),
@@ -109,10 +113,12 @@ def run(cfg: ReproduceConfig, out_dir: str | Path | None = None, show_progress: 
         "force": lambda: force.run(cfg, estimators, show_progress, logs),
         "trajectory": lambda: trajectory.run(cfg, estimators, show_progress, logs),
         "grasping": lambda: grasping.run(cfg, estimators, show_progress, logs),
+        "clutter": lambda: clutter.run(cfg, estimators, show_progress, logs),
     }
     # estimation after the robot experiments (they need only the tendon model, it needs both);
     # grasping last, the longest: a run stopped during it keeps the rest (see recover()).
-    order = [n for n in ("force", "trajectory", "estimation", "grasping") if n in cfg.experiments]
+    order = [n for n in ("force", "trajectory", "estimation", "grasping", "clutter")
+             if n in cfg.experiments]
     for name in order:
         t0 = time.perf_counter()
         if log is not None:
@@ -344,6 +350,18 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                      "goal": ("(not a grasping score: ground-truth detection)" if truth else
                               ">= 105/110 (paper 102/110)" if s["goal"] else "(reduced run)"),
                      "meets": None if truth else s["meets_goal"]})
+    for est, r in doc.get("clutter", {}).items():
+        s = r["summary"]
+        truth = "truth" in s.get("detectors", [])
+        rows.append({"experiment": "clutter", "estimator": est,
+                     "value": (("ground-truth detection (truth detector), not a camera: "
+                                if truth else "")
+                               + f"{s['successes']}/{s['scenes']} named objects held, the "
+                               "others left"),
+                     "goal": ("(not a grasping score: ground-truth detection)" if truth else
+                              f">= {clutter.GOAL_SUCCESSES}/{clutter.SCENES}" if s["goal"]
+                              else "(reduced run)"),
+                     "meets": None if truth else s["meets_goal"]})
     return rows
 
 
@@ -407,7 +425,21 @@ def markdown(doc: dict[str, Any]) -> str:
         L += _md_trajectory(doc["trajectory"], doc.get("plots", {}).get("trajectory"))
     if "grasping" in doc:
         L += _md_grasping(doc["grasping"], doc.get("plots", {}).get("grasping"))
+    if "clutter" in doc:
+        L += _md_clutter(doc["clutter"])
     return "\n".join(L) + "\n"
+
+
+def _md_clutter(c: dict[str, Any]) -> list[str]:
+    L = ["\n## 5. Beyond Table II: a cluttered table\n",
+         "Three to five of the eleven objects together, some touching; the named one is picked "
+         f"and held 5 s, no other moved more than {clutter.MAX_DISTURBANCE * 100:.0f} cm.\n",
+         "| estimator | held, others left | failure reasons |", "|---|---|---|"]
+    for est, r in c.items():
+        s = r["summary"]
+        why = ", ".join(f"{k} x{n}" for k, n in s["failures"].items()) or "-"
+        L.append(f"| {est} | {s['successes']}/{s['scenes']} | {why} |")
+    return L
 
 
 def _md_estimation(e: dict[str, Any]) -> list[str]:
