@@ -34,3 +34,13 @@ def test_the_tips_rise_with_the_lift_and_close_toward_their_midpoint() -> None:
     assert p[:, 0] == pytest.approx([0.085, 0.115])  # 40 mm apart, 10 mm closed
     closed = k.points(_obs(0.55, -0.018))  # squeezed past touching: at the midpoint
     assert closed is not None and closed[:, 0] == pytest.approx([0.1, 0.1])
+
+
+def test_the_base_and_the_arm_carry_the_tips_along_the_surface() -> None:
+    k = FingertipKinematics()
+    assert k.anchor(_obs(0.5, 0.04))
+    o = _obs(0.5, 0.04)
+    o.robot.positions.update(base=0.01, arm=-0.02)
+    p = k.points(o)
+    assert p is not None and p[:, 0] == pytest.approx([0.09, 0.13])
+    assert p[:, 1] == pytest.approx([0.03, 0.03])

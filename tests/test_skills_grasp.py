@@ -38,8 +38,14 @@ def test_grasp_lifts_and_holds() -> None:
 
 def test_no_object() -> None:
     w, _d, ctx = make_context(object_xy=None)
-    r = GraspSmallObject(force=2.0).run(ctx)
+    r = GraspSmallObject(force=2.0, touch_to_look=False).run(ctx)
     assert r.reason is Reason.NO_OBJECT and w.stops == 1
+    # by default it touches the table first (to see where its fingertips are) and looks again
+    w, _d, ctx = make_context(object_xy=None)
+    r = GraspSmallObject(force=2.0).run(ctx)
+    assert r.reason is Reason.NO_OBJECT and w.stops >= 1
+    assert [c.skill for c in r.children] == ["make_contact"]
+    assert r.metrics["phase_reached"] == "detect"
 
 
 def test_not_grasped_when_the_pinch_misses() -> None:

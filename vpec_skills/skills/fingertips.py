@@ -3,7 +3,9 @@
 While the fingertips press, the pressure image shows them on the surface. When the gripper
 closes there, :meth:`FingertipKinematics.anchor` keeps those two surface points, the lift and the
 aperture; afterwards :meth:`FingertipKinematics.points` moves them with the joint state: the lift
-raises them, the gripper closes them toward their midpoint (never past it). Their silhouette
+raises them, the gripper closes them toward their midpoint (never past it), the base and the arm carry them along the
+surface's x and y (the rigid robot's axes, as :func:`~vpec_skills.skills.points.kinematic_jacobian`
+takes them). Their silhouette
 (:func:`vpec_skills.silhouette.fingertip_silhouette`) is what a detector sets aside to find an
 object whose image touches the fingertips'.
 """
@@ -34,6 +36,8 @@ class FingertipKinematics:
     tips: FloatArray | None = None
     lift: float = 0.0
     aperture: float = 0.0
+    base: float = 0.0
+    arm: float = 0.0
 
     def anchor(self, obs: Observation) -> bool:
         """Keep where the fingertips touch now (both tracks seen, a calibrated frame); False
@@ -47,6 +51,8 @@ class FingertipKinematics:
         self.tips = apply_homography(np.linalg.inv(H), px)
         self.lift = obs.robot.positions.get("lift", 0.0)
         self.aperture = obs.robot.positions.get("gripper", 0.0)
+        self.base = obs.robot.positions.get("base", 0.0)
+        self.arm = obs.robot.positions.get("arm", 0.0)
         return True
 
     def points(self, obs: Observation) -> FloatArray | None:
@@ -60,7 +66,9 @@ class FingertipKinematics:
         gap0 = float(2 * np.linalg.norm(half[0]))
         gap = max(gap0 + (ap - self.aperture), 0.0)
         scale = gap / gap0 if gap0 > 1e-6 else 0.0
-        xy = mid + half * scale
+        shift = (obs.robot.positions.get("base", self.base) - self.base,
+                 obs.robot.positions.get("arm", self.arm) - self.arm)
+        xy = mid + half * scale + np.array(shift)
         z = np.full((len(xy), 1), max(0.0, lift - self.lift))
         out: FloatArray = np.hstack([xy, z])
         return out

@@ -89,6 +89,10 @@ class GraspParams:
             once). Fingertips that stand still while the closing waits on the force have not
             closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
+        touch_to_look: when the first ``detect_frames`` find nothing, touch the table first
+            (the pressure then shows where the fingertips are: their silhouette,
+            :mod:`vpec_skills.skills.fingertips`) and look again beside it, before
+            ``NO_OBJECT``: a long object whose image touches the open fingertips' is found.
         attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
             table (the lift shows it still there) finds it again while the gripper is still up
             and closed (where the open fingertips cannot hide it), opens the gripper, presses
@@ -129,6 +133,7 @@ class GraspParams:
     close_timeout: float = 6.0
     close_speed: float | None = 0.03
     redetect: bool = True
+    touch_to_look: bool = True
     attempts: int = 2
     reopen_timeout: float = 3.0
     probe: ProbeParams = field(default_factory=ProbeParams)
@@ -222,6 +227,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._closed_aperture: float | None = None
         self._evidence: HeldEvidence | None = None
         self._tips = FingertipKinematics()
+        self._touched_to_look = False
         self._hold_aperture: float | None = None
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
@@ -276,6 +282,10 @@ class GraspSmallObject(Skill[GraspParams]):
             self._start_contact()
             return None
         if self._detect_tries >= p.detect_frames:
+            if p.touch_to_look and self._tips.tips is None and not self._touched_to_look:
+                self._touched_to_look = True
+                self._start_contact()
+                return None
             what = f"{p.label!r}" if p.label else "an object"
             return fail(Reason.NO_OBJECT, f"the detector found {what} in "
                         f"{len(self._detections)} of {self._detect_tries} frames (3 needed); "
@@ -283,7 +293,7 @@ class GraspSmallObject(Skill[GraspParams]):
         return None
 
     def _find(self, obs: Observation) -> Detection | None:
-        """The wanted detection; once the fingertips have closed somewhere, with their
+        """The wanted detection; once the fingertips have touched somewhere, with their
         silhouette from kinematics set aside (an object against them is still found)."""
         if self._det is None:
             return None
@@ -319,6 +329,12 @@ class GraspSmallObject(Skill[GraspParams]):
             return step.outcome
         touch = self._touch.regulator
         self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
+        if self.centroid is None:
+            self._tips.anchor(obs)
+            self._detections.clear()
+            self._detect_tries = 0
+            self.enter(GraspPhase.DETECT)
+            return None
         if p.jacobian == "kinematic":
             self.jacobian = kinematic_at_contact(obs, "fingertips", p.probe.joints)
         if self.jacobian is None:
