@@ -1,11 +1,11 @@
 """Where the fingertips are after they left the table, from where they touched and the joints.
 
-While the fingertips press, the pressure image shows them on the surface. When the gripper
-closes there, :meth:`FingertipKinematics.anchor` keeps those two surface points, the lift and the
-aperture; afterwards :meth:`FingertipKinematics.points` moves them with the joint state: the lift
-raises them, the gripper closes them toward their midpoint (never past it), the base and the arm carry them along the
-surface's x and y (the rigid robot's axes, as :func:`~vpec_skills.skills.points.kinematic_jacobian`
-takes them). Their silhouette
+While the fingertips press, the pressure image shows them on the surface. When they touch,
+:meth:`FingertipKinematics.anchor` keeps those two surface points and the joints; afterwards
+:meth:`FingertipKinematics.points` moves them with the joint state: the lift raises them, the
+gripper closes them toward their midpoint (never past it), the base and the arm carry them along
+the surface's x and y (the rigid robot's axes, as
+:func:`~vpec_skills.skills.points.kinematic_jacobian` takes them). Their silhouette
 (:func:`vpec_skills.silhouette.fingertip_silhouette`) is what a detector sets aside to find an
 object whose image touches the fingertips'.
 """
