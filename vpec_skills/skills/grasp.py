@@ -89,9 +89,9 @@ class GraspParams:
             once). Fingertips that stand still while the closing waits on the force have not
             closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
-        touch_to_look: when the first ``detect_frames`` find nothing, touch the table first
-            (the pressure then shows where the fingertips are: their silhouette,
-            :mod:`vpec_skills.skills.fingertips`) and look again beside it, before
+        touch_to_look: when ``detect_frames`` frames find nothing (once per close attempt),
+            touch the table first (the pressure then shows where the fingertips are: their
+            silhouette, :mod:`vpec_skills.skills.fingertips`) and look again beside it, before
             ``NO_OBJECT``: a long object whose image touches the open fingertips' is found.
         attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
             table (the lift shows it still there) finds it again while the gripper is still up
@@ -227,7 +227,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._closed_aperture: float | None = None
         self._evidence: HeldEvidence | None = None
         self._tips = FingertipKinematics()
-        self._touched_to_look = False
+        self._touched_to_look = self._looking = False
         self._hold_aperture: float | None = None
         self._ap_goal = 0.0
         self._ap_cmd: float | None = None
@@ -282,8 +282,8 @@ class GraspSmallObject(Skill[GraspParams]):
             self._start_contact()
             return None
         if self._detect_tries >= p.detect_frames:
-            if p.touch_to_look and self._tips.tips is None and not self._touched_to_look:
-                self._touched_to_look = True
+            if p.touch_to_look and not self._touched_to_look:
+                self._touched_to_look = self._looking = True
                 self._start_contact()
                 return None
             what = f"{p.label!r}" if p.label else "an object"
@@ -329,7 +329,8 @@ class GraspSmallObject(Skill[GraspParams]):
             return step.outcome
         touch = self._touch.regulator
         self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
-        if self.centroid is None:
+        if self._looking:
+            self._looking = False
             self._tips.anchor(obs)
             self._detections.clear()
             self._detect_tries = 0
@@ -497,6 +498,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._watch = ContactWatch(self.params.contact_lost_time)
         self._detections = [seen] if seen is not None else []
         self._detect_tries = 1
+        self._touched_to_look = False
         self._opening = False
         self.enter(GraspPhase.REOPEN)
 
