@@ -242,3 +242,62 @@ def test_learned_backend_names_where_the_bundled_model_runs() -> None:
         assert backend in ("torch", "onnxruntime", "openvino")
     else:
         assert backend is None
+
+
+def test_a_grasp_detector_that_fails_to_load_is_an_error_never_ground_truth(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import sys
+
+    from vpec_skills.cli.main import main
+    from vpec_skills.errors import PluginLoadError, PluginNotFoundError
+
+    monkeypatch.setitem(sys.modules, "vpec_color.detector", None)
+    cfg = ReproduceConfig.preset(True, estimator="oracle", with_oracle=False,
+                                 experiments=("grasping",), grasp_objects=("penny",))
+    with pytest.raises(PluginLoadError, match="'color'"):
+        reproduce.run(cfg, tmp_path / "r", show_progress=False)
+    assert not (tmp_path / "r" / "trials_grasping_oracle.jsonl").exists()
+    (t,) = grasping.trials(cfg, "oracle")
+    with pytest.raises(PluginLoadError, match="'color'"):
+        grasping.run_trial(t)
+    rc = main(["reproduce", "--quick", "--estimator", "oracle", "--no-oracle", "--only",
+               "grasping", "--out", str(tmp_path / "cli")])
+    assert rc == 1 and "'color'" in capsys.readouterr().err
+    with pytest.raises(PluginNotFoundError, match="'nosuch'"):
+        grasping.check_detector(ReproduceConfig(detector="nosuch"))
+
+
+def test_a_grasping_headline_on_ground_truth_detection_says_so() -> None:
+    recs = [{"object": "penny", "success": True, "reason": "OK", "detector": "truth"}]
+    s = grasping.summarise(recs, ("penny",), 1)
+    (row,) = reproduce.headline({"grasping": {"oracle": {"trials": recs, "summary": s}}})
+    assert row["value"].startswith("ground-truth detection") and row["meets"] is None
+    recs[0]["detector"] = "color"
+    s = grasping.summarise(recs, ("penny",), 1)
+    (row,) = reproduce.headline({"grasping": {"oracle": {"trials": recs, "summary": s}}})
+    assert "ground-truth" not in row["value"]
+
+
+def test_clutter_scenes_hold_three_to_five_objects_some_touching_none_overlapping() -> None:
+    import math as m
+
+    from vpec_skills.experiments import clutter
+
+    cfg = ReproduceConfig(seed=5, experiments=("clutter",))
+    assert ReproduceConfig().experiments == ("estimation", "force", "trajectory", "grasping")
+    scenes = clutter.scenes(cfg, "oracle")
+    assert len(scenes) == clutter.SCENES and scenes == clutter.scenes(cfg, "oracle")
+    touching = 0
+    for sc in scenes:
+        assert 3 <= len(sc.objects) <= 5 and sc.target == sc.objects[0][0]
+        assert len({o[0] for o in sc.objects}) == len(sc.objects)
+        for i, (ka, xa, ya, _) in enumerate(sc.objects):
+            for kb, xb, yb, _ in sc.objects[i + 1:]:
+                d = m.hypot(xa - xb, ya - yb)
+                wa, wb = (clutter._dims(k)[1] for k in (ka, kb))
+                assert d >= (wa + wb) / 2, (sc.index, ka, kb)  # never inside each other
+                touching += d < (clutter._dims(ka)[0] + clutter._dims(kb)[0]) / 2 + 0.002
+    assert touching >= 10
+    with pytest.raises(InvalidInputError, match="clutter"):
+        ReproduceConfig(experiments=("nosuch",))

@@ -29,6 +29,9 @@ from vpec_skills.utils import progress
 
 ESTIMATORS = ("vpecnet", "oracle")
 EXPERIMENTS = ("estimation", "force", "trajectory", "grasping")
+"""The paper's experiments: what ``vpec reproduce`` runs by default."""
+BEYOND = ("clutter",)
+"""Experiments past the paper, run when ``--only`` names them."""
 
 TABLE_II: dict[str, tuple[str, int]] = {
     "washer": ("10 x 10 x 1", 9),
@@ -88,6 +91,8 @@ class ReproduceConfig:
         grasp_trials: trials per object.
         oracle_grasp_trials: trials per object for the oracle upper bound (None = as many).
         grasp_timeout: frame-time budget of one grasp (s).
+        detector: the grasp's detector plugin (``color``; ``truth`` = the sim's ground-truth
+            poses, only by name, and the headline says so).
     """
 
     quick: bool = False
@@ -117,6 +122,7 @@ class ReproduceConfig:
     grasp_trials: int = 10
     oracle_grasp_trials: int | None = None
     grasp_timeout: float = 75.0
+    detector: str = "color"
     extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -124,10 +130,11 @@ class ReproduceConfig:
             raise InvalidInputError(
                 f"unknown estimator {self.estimator!r}; choose one of {', '.join(ESTIMATORS)}"
             )
-        bad = sorted(set(self.experiments) - set(EXPERIMENTS))
+        bad = sorted(set(self.experiments) - set(EXPERIMENTS) - set(BEYOND))
         if bad:
             raise InvalidInputError(
-                f"unknown experiment(s) {', '.join(bad)}; experiments: {', '.join(EXPERIMENTS)}"
+                f"unknown experiment(s) {', '.join(bad)}; experiments: "
+                f"{', '.join(EXPERIMENTS + BEYOND)}"
             )
         if self.rate is not None and not (1.0 <= self.rate <= 60.0):
             raise InvalidInputError(f"rate must be within 1-60 Hz, got {self.rate}")
