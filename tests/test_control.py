@@ -1,4 +1,5 @@
-"""Tests of vpec_skills.control: bang-bang, the python-control PI design, IBVS and Broyden."""
+"""Tests of vpec_skills.control: bang-bang, the python-control PI design, the force hold, IBVS
+and Broyden."""
 
 from __future__ import annotations
 
@@ -9,14 +10,19 @@ import numpy as np
 import pytest
 
 from vpec_skills.control import (
+    FIT_LAGS,
     BangBangController,
+    ForceParams,
     ForcePlant,
+    ForceRegulator,
     IBVSController,
     ImageJacobian,
     PIController,
     PIGains,
     check_force_loop,
     design_pi,
+    fit_lagged_stiffness,
+    frame_dt,
 )
 from vpec_skills.errors import InvalidInputError
 
@@ -123,3 +129,44 @@ def test_ibvs_deadband_and_speed_limit() -> None:
     assert np.max(np.abs(dq)) == pytest.approx(0.01 * DT)
     with pytest.raises(InvalidInputError):
         ImageJacobian(np.zeros((2, 2)))
+
+
+def test_stiffness_margin_sizes_the_steps_for_a_stiffer_loop() -> None:
+    def steps(margin: float) -> tuple[float, float]:
+        fp = ForceParams(stiffness=1000.0, stiffness_margin=margin)
+        ctl = ForceRegulator(lambda z: None, fp, tolerance=0.6).controller
+        return ctl.fine_step, ctl.coarse_step  # type: ignore[attr-defined]
+
+    fine1, coarse1 = steps(1.0)
+    fine4, coarse4 = steps(4.0)
+    assert fine4 == pytest.approx(fine1 / 4) and coarse4 == pytest.approx(coarse1 / 4)
+
+
+def test_lagged_fit_needs_pairs_that_line_up() -> None:
+    lifts = [0.300 - 0.0003 * i for i in range(12)]
+    line = [((*reversed(lifts[max(0, i - FIT_LAGS):i + 1]),), 1000.0 * (0.300 - lifts[i]))
+            for i in range(12)]
+    assert fit_lagged_stiffness(line) == pytest.approx(1000.0)
+    assert fit_lagged_stiffness(line, max_lag=1) == pytest.approx(1000.0)
+    flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
+    assert fit_lagged_stiffness(flat) is None
+    assert fit_lagged_stiffness(line[:3]) is None
+
+
+@pytest.mark.parametrize("rate", [12.0, 30.0])
+def test_the_force_hold_designs_its_pi_at_the_period_it_is_given(rate: float) -> None:
+    fp = ForceParams(controller="pi", stiffness=1000.0)
+    ctl = ForceRegulator(lambda z: None, fp, tolerance=0.3, period=1 / rate).controller
+    assert isinstance(ctl, PIController) and ctl.gains.dt == pytest.approx(1 / rate)
+    want, _ = design_pi(ForcePlant(stiffness=1000.0, tau=fp.lift_tau, delay_frames=1), 1 / rate)
+    assert ctl.gains == want
+
+
+def test_the_force_hold_refuses_a_period_that_is_not_positive() -> None:
+    with pytest.raises(InvalidInputError, match="period"):
+        ForceRegulator(lambda z: None, ForceParams(), tolerance=0.3, period=0.0)
+
+
+def test_a_first_frame_counts_the_nominal_period() -> None:
+    assert frame_dt(0.0, 1 / 12) == pytest.approx(1 / 12)
+    assert frame_dt(0.05, 1 / 12) == 0.05

@@ -1,5 +1,5 @@
-"""Tests of MakeContact and ForceRegulator on the fake world (the sim tests live in
-tests/test_skills_sim.py)."""
+"""Tests of MakeContact and the force hold it regulates with, on the fake world (the sim tests
+live in tests/test_skills_sim.py)."""
 
 from __future__ import annotations
 
@@ -157,19 +157,6 @@ def test_sim_timeout_returns_timeout() -> None:
         assert not drv.state().moving
 
 
-def test_stiffness_margin_sizes_the_steps_for_a_stiffer_loop() -> None:
-    from vpec_skills.skills.make_contact import ForceParams, ForceRegulator
-
-    def steps(margin: float) -> tuple[float, float]:
-        fp = ForceParams(stiffness=1000.0, stiffness_margin=margin)
-        ctl = ForceRegulator(MakeContact(), fp, tolerance=0.6).controller
-        return ctl.fine_step, ctl.coarse_step  # type: ignore[attr-defined]
-
-    fine1, coarse1 = steps(1.0)
-    fine4, coarse4 = steps(4.0)
-    assert fine4 == pytest.approx(fine1 / 4) and coarse4 == pytest.approx(coarse1 / 4)
-
-
 @pytest.mark.parametrize("controller", ["bangbang", "pi"])
 def test_reaches_target_with_a_stiffness_margin(controller: str) -> None:
     w, _d, ctx = make_context()
@@ -205,19 +192,6 @@ def test_stiffness_fit_ignores_pairs_past_the_lifts_turn(stiffness: float) -> No
     ctx = SkillContext(FakeDriver(w), FakeCamera(w), _LaggingEstimator(w, lag=2))
     r = MakeContact(target_force=1.0, tolerance=0.3, effort_check=0.0, timeout=10.0).run(ctx)
     assert r.metrics["stiffness"] == pytest.approx(stiffness, rel=0.35)
-
-
-def test_lagged_fit_needs_pairs_that_line_up() -> None:
-    from vpec_skills.skills.make_contact import FIT_LAGS, fit_lagged_stiffness
-
-    lifts = [0.300 - 0.0003 * i for i in range(12)]
-    line = [((*reversed(lifts[max(0, i - FIT_LAGS):i + 1]),), 1000.0 * (0.300 - lifts[i]))
-            for i in range(12)]
-    assert fit_lagged_stiffness(line) == pytest.approx(1000.0)
-    assert fit_lagged_stiffness(line, max_lag=1) == pytest.approx(1000.0)
-    flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
-    assert fit_lagged_stiffness(flat) is None
-    assert fit_lagged_stiffness(line[:3]) is None
 
 
 class _LateDriver(FakeDriver):

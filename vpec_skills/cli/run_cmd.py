@@ -377,9 +377,9 @@ class RunCommand(Command):
         return est
 
     def _skill(self, args: argparse.Namespace, ctx: Any) -> Any:
+        from vpec_skills.control import ForceParams
         from vpec_skills.skills import GraspSmallObject, MakeContact, TracePath, square
         from vpec_skills.skills.grasp import GraspParams
-        from vpec_skills.skills.make_contact import ForceParams
 
         fp = ForceParams(controller=args.controller)
         if args.skill == "grasp":

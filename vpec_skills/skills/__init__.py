@@ -4,10 +4,11 @@ Each skill blocks with ``run(ctx)`` or is ticked with ``start(ctx)`` / ``tick()`
 ``cancel()``; :mod:`vpec_skills.skills.trees` wraps any skill as a py_trees behaviour.
 """
 
+from vpec_skills.control import ForceParams
 from vpec_skills.skills.compose import ChildStep, ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.grasp import GraspParams, GraspPhase, GraspSmallObject
-from vpec_skills.skills.make_contact import ForceParams, MakeContact, MakeContactParams
+from vpec_skills.skills.make_contact import MakeContact, MakeContactParams
 from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
 from vpec_skills.skills.result import Outcome, Reason, SkillResult, Status, fail, succeed
 from vpec_skills.skills.safety import Safety

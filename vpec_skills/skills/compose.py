@@ -2,15 +2,15 @@
 
 :class:`ChildStep` is what :meth:`Skill.run_child <vpec_skills.skills.skill.Skill.run_child>`
 returns for one step of a child skill; :data:`PhaseHandler` is the type of one entry in a
-skill's phase dispatch table; :class:`ContactWatch` is the contact-lost timer every skill that
-moves while pressing keeps.
+skill's phase dispatch table, and :func:`handles` marks the method that is one;
+:class:`ContactWatch` is the contact-lost timer every skill that moves while pressing keeps.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from vpec_skills.skills.result import Outcome, SkillResult, Status
 
@@ -19,6 +19,24 @@ if TYPE_CHECKING:
 
 PhaseHandler = Callable[["Observation"], Outcome | None]
 """One phase's control step: None keeps running, an :class:`Outcome` ends the skill."""
+
+F = TypeVar("F", bound=Callable[..., Any])
+HANDLES = "__vpec_phase__"
+"""The attribute :func:`handles` sets on a method: the phase it is the step of."""
+
+
+def handles(phase: str) -> Callable[[F], F]:
+    """Mark a skill's method as the control step of ``phase``, a member of its ``Phase`` enum.
+
+    The skill's class checks the marks when it is defined: a phase its ``Phase`` lacks, or a
+    member without a step, is a ``TypeError`` there, not a failure in the middle of a run.
+    """
+
+    def mark(fn: F) -> F:
+        setattr(fn, HANDLES, str(phase))
+        return fn
+
+    return mark
 
 
 @dataclass(frozen=True)

@@ -138,6 +138,9 @@ class SkillContext:
             alone); see :mod:`vpec_skills.fusion`.
         compliance: the gripper unit's spring, for the fused and mechanics senses; default the
             driver's own.
+        period: the nominal control period (s): a camera frame's, what the force hold is
+            designed for and what a first frame (which has no time step of its own) counts;
+            default the pressure filter's ``nominal_dt`` (1/30 s).
     """
 
     def __init__(
@@ -150,12 +153,16 @@ class SkillContext:
         ground_truth: bool = True,
         sense: str = "fused",
         compliance: Compliance | None = None,
+        period: float | None = None,
     ) -> None:
         self.driver = driver
         self.camera = camera
         self.estimator = estimator
         self.detector = detector
         self.filter = filter or PressureFilter()
+        self.period = float(self.filter.config.nominal_dt if period is None else period)
+        if not self.period > 0:
+            raise InvalidInputError(f"the control period must be positive, got {self.period} s")
         self.fusion = make_fusion(driver, sense, compliance)
         self.sense = "vision" if self.fusion is None else sense
         self.truth_source: GroundTruthSource | None = (

@@ -16,12 +16,12 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import IBVSController, ImageJacobian
+from vpec_skills.control import ForceParams, IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.make_contact import MakeContact
 from vpec_skills.skills.points import kinematic_at_contact
 from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
@@ -202,7 +202,7 @@ class GraspSmallObject(Skill[GraspParams]):
             if p.jacobian is not None and not isinstance(p.jacobian, str)
             else None
         )
-        self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
+        self.regulator = self.force_hold(p.force_params, p.force_tolerance)
         self._q_ref: FloatArray | None = None
         self._prev_q: FloatArray | None = None
         self._prev_m: FloatArray | None = None
@@ -361,7 +361,7 @@ class GraspSmallObject(Skill[GraspParams]):
         else:
             self._prev_q, self._prev_m = q, Ma
         ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, deadband_px=p.radius / 4)
-        dq = ibvs.update(self.centroid, Ma, obs.dt if obs.dt > 0 else 1 / 30)
+        dq = ibvs.update(self.centroid, Ma, self.frame_dt(obs))
         self._q_ref = np.clip(self._q_ref + dq, q - 0.01, q + 0.01)
         for j, v in zip(p.probe.joints, self._q_ref, strict=True):
             self.command(j, float(v))  # type: ignore[arg-type]
@@ -379,7 +379,7 @@ class GraspSmallObject(Skill[GraspParams]):
         if self._ap_cmd is not None and p.close_speed is not None:
             if self._ap_cmd > self._ap_goal:
                 if obs.state.force < press + 2 * p.force_tolerance:
-                    dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+                    dt = self.frame_dt(obs)
                     self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
                     self.command("gripper", self._ap_cmd)
                 else:

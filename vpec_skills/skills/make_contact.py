@@ -1,29 +1,17 @@
 """MakeContact: lower until contact, regulate the force, succeed once it stays within tolerance.
 
-Also :class:`ForceRegulator`, the lift-force loop that TracePath and GraspSmallObject reuse to
-hold a force while they move.
+The force hold it regulates with (:class:`~vpec_skills.control.ForceRegulator`) is the one
+every pressing skill shares.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections import deque
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from vpec_skills.control import (
-    BangBangController,
-    ForceController,
-    ForcePlant,
-    PIController,
-    design_pi,
-)
+from vpec_skills.control import ForceParams, ForceRegulator
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.fusion import ForceFusion
 from vpec_skills.skills.base import (
     Metric,
     Observation,
@@ -35,243 +23,6 @@ from vpec_skills.skills.base import (
     lift_full_effort,
     succeed,
 )
-
-CONTROLLERS = ("bangbang", "pi")
-FIT_LAGS = 3
-"""Most frames of estimation delay the stiffness fit tries."""
-FIT_DELAY = 0.1
-"""Longest estimation delay (s) the fit tries: 3 frames at 30 Hz, 1 at 12 Hz. On the force
-trials at 12 Hz, lags up to 3 frames (0.25 s) reached 46 of 50 targets, up to 1 frame 50."""
-
-
-def fit_lagged_stiffness(
-    samples: Sequence[tuple[Sequence[float], float]], min_correlation: float = 0.5,
-    max_lag: int = FIT_LAGS,
-) -> float | None:
-    """Contact stiffness (N/m) from (recent lifts, newest first; force) samples, or None.
-
-    For each lag up to ``max_lag`` the force is regressed on the lift that many frames
-    earlier; the lag whose pairs correlate most negatively (at ``-min_correlation`` or better)
-    is used, once its pairs span more than 0.6 N and 0.5 mm over at least 4 samples. Only
-    samples with every lag's lift count, so the lags are compared on the same forces.
-    """
-    full = [(z, f) for z, f in samples if len(z) > max_lag]
-    f = np.array([s[1] for s in full])
-    if len(full) < 4 or np.ptp(f) <= 0.6:
-        return None
-    best: tuple[float, float] | None = None
-    for lag in range(max_lag + 1):
-        z = np.array([s[0][lag] for s in full])
-        if np.ptp(z) <= 5e-4:
-            continue
-        r = float(np.corrcoef(z, f)[0, 1])
-        if r <= -min_correlation and (best is None or r < best[0]):
-            best = (r, -float(np.polyfit(z, f, 1)[0]))
-    if best is None or best[1] <= 10:
-        return None
-    return float(np.clip(best[1], 20.0, 1e5))
-
-
-@dataclass(frozen=True)
-class ForceParams:
-    """How the lift regulates force (shared by every skill that presses).
-
-    Attributes:
-        controller: "bangbang" (the paper's) or "pi" (designed with python-control).
-        deadband: bang-bang deadband (N); default a third of the tolerance.
-        fine_step: bang-bang step near the target (m); default from the contact stiffness.
-        coarse_step: largest bang-bang step far from the target (m); once the stiffness is
-            known the step is also capped to change the force by at most half the coarse band.
-        coarse_band: error (N) beyond which the coarse step is used.
-        stiffness: contact stiffness (N/m) for the fine step and the PI design; default
-            estimated from the first frames in contact.
-        lift_tau: time constant of the lift's response (s), for the PI design.
-        max_lead: how far the lift target may run ahead of the measured lift (m).
-        dead_time: seconds from a lift command to the frame that shows it, for the
-            predictor that keeps the loop from stepping again before it sees its last step;
-            default the context's command latency plus one frame plus ``lift_tau``.
-        stiffness_margin: once the stiffness is known, the steps (and PI gains) are sized
-            for this multiple of it. A skill that slides or closes while pressing sees the
-            estimate swing more than the force (the pose changes the picture, not only the
-            press), so the loop's gain exceeds what the first contact measured; 1 sizes the
-            steps for that measurement exactly.
-    """
-
-    controller: str = "bangbang"
-    deadband: float | None = None
-    fine_step: float | None = None
-    coarse_step: float = 0.0004
-    coarse_band: float = 0.8
-    stiffness: float | None = None
-    lift_tau: float = 0.1
-    max_lead: float = 0.0015
-    dead_time: float | None = None
-    stiffness_margin: float = 1.0
-
-    def __post_init__(self) -> None:
-        if self.controller not in CONTROLLERS:
-            raise InvalidInputError(
-                f"unknown force controller {self.controller!r}; choose one of {CONTROLLERS}"
-            )
-        if self.stiffness is not None and self.stiffness <= 0:
-            raise InvalidInputError(f"stiffness must be positive, got {self.stiffness}")
-        if self.dead_time is not None and not 0 <= self.dead_time < 5:
-            raise InvalidInputError(f"dead_time must lie in [0, 5) s, got {self.dead_time}")
-        if not self.stiffness_margin >= 1.0:
-            raise InvalidInputError(
-                f"stiffness_margin must be at least 1, got {self.stiffness_margin}"
-            )
-
-
-class ForceRegulator:
-    """Drives the lift so the filtered force follows a target; estimates stiffness on the way.
-
-    The lift target is kept here (not re-read from the robot each step), bounded to stay within
-    ``max_lead`` of the measured lift, so a lagging or loaded lift neither winds up nor drifts.
-    On a frame with no usable estimate (``raw_force`` is nan) the lift holds its reference: the
-    filter's prediction is not a measurement to press on.
-    """
-
-    DEFAULT_STIFFNESS = 1000.0
-
-    def __init__(self, skill: Skill[Any], params: ForceParams, tolerance: float) -> None:
-        self.skill = skill
-        self.p = params
-        self.tolerance = tolerance
-        self.deadband = params.deadband if params.deadband is not None else tolerance / 3.0
-        self.stiffness = params.stiffness
-        self._samples: list[tuple[tuple[float, ...], float]] = []
-        self._lifts: deque[float] = deque(maxlen=FIT_LAGS + 1)
-        self._sent: deque[tuple[float, float]] = deque()
-        self.lift_ref: float | None = None
-        self.controller: ForceController = self._make_controller()
-
-    @property
-    def _fusion(self) -> ForceFusion | None:
-        ctx = self.skill.ctx
-        return ctx.fusion if ctx is not None else None
-
-    def _make_controller(self) -> ForceController:
-        margin = self.p.stiffness_margin if self._fusion is None else 1.0
-        k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness * margin
-        if self.p.controller == "pi":
-            dt = 1.0 / 30.0
-            gains, _ = design_pi(ForcePlant(stiffness=k, tau=self.p.lift_tau, delay_frames=1), dt)
-            return PIController(gains, max_step=self.p.coarse_step)
-        fine = self.p.fine_step
-        if fine is None:
-            fine = min(self.p.coarse_step, max(5e-5, 1.2 * self.deadband / k))
-        coarse = self.p.coarse_step
-        if self.stiffness is not None:
-            coarse = min(coarse, 0.5 * self.p.coarse_band / k)
-        return BangBangController(
-            deadband=self.deadband,
-            fine_step=fine,
-            coarse_step=max(coarse, fine),
-            coarse_band=self.p.coarse_band,
-        )
-
-    def known_params(self, fp: ForceParams) -> ForceParams:
-        """``fp`` with the stiffness measured so far filled in, unless ``fp`` names one, so a
-        sub-skill starts from what this one has learnt."""
-        k = self.stiffness
-        return fp if k is None or fp.stiffness is not None else dataclasses.replace(fp, stiffness=k)
-
-    def set_stiffness(self, stiffness: float | None) -> None:
-        """Use a known contact stiffness (N/m) and re-derive the controller from it."""
-        if stiffness is None or stiffness <= 0:
-            return
-        self.stiffness = float(stiffness)
-        self.controller = self._make_controller()
-
-    def observe_stiffness(self, obs: Observation) -> None:
-        """Collect (lift, force) pairs in contact and fit the stiffness once they span enough.
-
-        The estimate answers the lift a frame or more late (camera, network, filter), so each
-        force is paired with the lift up to :data:`FIT_DELAY` before it and the lag whose
-        pairs line up best (most negative correlation) gives the fit. Unlagged, the force that
-        still rises after the lift has turned back up flattens it: in a sim grasp it read
-        211 N/m where the lagged fit reads 3,618 N/m, and steps sized for that limit-cycled.
-        """
-        if self.p.stiffness is not None or self.stiffness is not None:
-            return
-        fusion = self._fusion
-        if fusion is not None:
-            if fusion.touching:
-                self.set_stiffness(fusion.scale * fusion.compliance.stiffness)
-            return
-        lift = obs.robot.positions.get("lift")
-        if lift is None:
-            return
-        self._lifts.appendleft(lift)
-        if math.isnan(obs.state.raw_force) or not obs.state.contact:
-            return
-        self._samples.append((tuple(self._lifts), obs.state.raw_force))
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        lags = min(FIT_LAGS, max(1, round(FIT_DELAY / dt)))
-        k = fit_lagged_stiffness(self._samples, max_lag=lags)
-        if k is not None:
-            self.set_stiffness(k)
-
-    def dead_time(self, obs: Observation) -> float:
-        """Seconds from a command to the frame that shows its effect: the context's
-        command latency, one frame, and the lift's response."""
-        if self.p.dead_time is not None:
-            return self.p.dead_time
-        latency = self.skill.ctx.latency if self.skill.ctx is not None else 0.0
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        return latency + dt + self.p.lift_tau
-
-    def predicted_force(self, obs: Observation, lift: float) -> float:
-        """The force (N) once the lift travel still in flight has reached the contact.
-
-        The frame shows the press as it was when it was taken, and a command acts a latency
-        later; stepping on the seen force alone keeps stepping while earlier steps are on
-        their way, and limit-cycles. The travel still in flight is added at the contact's
-        stiffness (a Smith predictor): what the lift's encoder has not yet reached of its
-        reference, but no more than the steps sent within the dead time, so a lift that sags
-        under load (a steady offset from its reference) is not taken for travel to come.
-        """
-        assert self.lift_ref is not None
-        window = self.dead_time(obs)
-        while self._sent and obs.t - self._sent[0][0] >= window - 1e-9:
-            self._sent.popleft()
-        recent = sum(d for _, d in self._sent)
-        pending = self.lift_ref - lift
-        inflight = math.copysign(min(abs(pending), abs(recent)), recent)
-        if pending * recent <= 0:
-            inflight = 0.0
-        k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness
-        return obs.state.force - k * inflight
-
-    def step(self, obs: Observation, target: float, rise_only: bool = False) -> float:
-        """Command the lift for this frame; returns the displacement asked for (m, + = up).
-
-        ``rise_only`` never lowers the lift: while the gripper closes on the fused sense the
-        lift then moves one way only, so the carriage's friction stays where it is and the
-        lift's effort keeps telling the press's changes (:mod:`vpec_skills.fusion`).
-        """
-        lift = obs.robot.positions.get("lift")
-        if lift is None:
-            raise InvalidInputError("the driver reports no lift position")
-        if self.lift_ref is None:
-            self.lift_ref = lift
-        self.observe_stiffness(obs)
-        if math.isnan(obs.state.raw_force):
-            self.skill.command("lift", self.lift_ref)
-            return 0.0
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
-        delta = self.controller.update(target, self.predicted_force(obs, lift), dt)
-        if rise_only:
-            delta = max(0.0, delta)
-        ref = self.lift_ref + delta
-        lead = self.p.max_lead
-        before = self.lift_ref
-        self.lift_ref = float(np.clip(ref, lift - lead, lift + lead))
-        if self.lift_ref != before:
-            self._sent.append((obs.t, self.lift_ref - before))
-        self.skill.command("lift", self.lift_ref)
-        return delta
 
 
 @dataclass(frozen=True)
@@ -364,7 +115,7 @@ class MakeContact(Skill[MakeContactParams]):
         self.regulator: ForceRegulator | None = None
 
     def _begin(self) -> None:
-        self.regulator = ForceRegulator(self, self.params.force, self.params.tolerance)
+        self.regulator = self.force_hold(self.params.force, self.params.tolerance)
         self._lift0: float | None = None
         self._t_contact: float | None = None
         self._lift_contact: float | None = None
@@ -401,7 +152,7 @@ class MakeContact(Skill[MakeContactParams]):
                         f"no contact after lowering {self._lift0 - lift:.3f} m "
                         f"(max_descent {p.max_descent} m)",
                     )
-                dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+                dt = self.frame_dt(obs)
                 assert reg.lift_ref is not None
                 if obs.pressure is None:
                     reg.lift_ref = max(reg.lift_ref, lift)
@@ -455,7 +206,7 @@ class MakeContact(Skill[MakeContactParams]):
         estimate around the target averages in."""
         p = self.params
         band = p.tolerance / 2.0 if p.settle_band is None else p.settle_band
-        dt = self._last_obs.dt if self._last_obs is not None and self._last_obs.dt > 0 else 1 / 30
+        dt = self.frame_dt(self._last_obs) if self._last_obs is not None else self.period
         n = max(1, round(p.settle_time / dt))
         recent = list(self._band_errors)[-n:]
         return abs(sum(recent) / len(recent)) <= band

@@ -14,11 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import ImageJacobian
+from vpec_skills.control import ForceParams, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation
-from vpec_skills.skills.make_contact import ForceParams, ForceRegulator
 from vpec_skills.skills.points import POINTS, servo_point
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
@@ -95,7 +94,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             raise InvalidInputError(f"unknown point {p.point!r}; choose one of {POINTS}")
         if not 0 < p.distance <= p.max_distance:
             raise InvalidInputError("probe distance must be > 0 and <= max_distance")
-        self.regulator = ForceRegulator(self, p.force_params, tolerance=0.3)
+        self.regulator = self.force_hold(p.force_params, tolerance=0.3)
         self._target_force: float | None = p.force
         self._joint_i = 0
         self._dist = p.distance
@@ -151,7 +150,7 @@ class ProbeJacobian(Skill[ProbeParams]):
         """Step the probing move's command toward its goal at ``speed``; measure after it."""
         assert self._goal is not None
         p = self.params
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        dt = self.frame_dt(obs)
         jn, goal = self._goal
         self._cmd += float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
         self.command(jn, self._cmd)  # type: ignore[arg-type]

@@ -20,11 +20,13 @@ from __future__ import annotations
 import abc
 import contextlib
 import dataclasses
+import enum
 import math
 import traceback
 from collections.abc import Mapping
 from typing import Any, ClassVar, Generic, TypeVar
 
+from vpec_skills.control import DEFAULT_PERIOD, ForceParams, ForceRegulator, frame_dt
 from vpec_skills.errors import (
     CameraError,
     DriverFault,
@@ -33,7 +35,7 @@ from vpec_skills.errors import (
     SafetyStop,
     VpecError,
 )
-from vpec_skills.skills.compose import ChildStep, PhaseHandler
+from vpec_skills.skills.compose import HANDLES, ChildStep, PhaseHandler
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.result import Metric, Outcome, Reason, SkillResult, Status
 from vpec_skills.skills.safety import Safety, call_with_timeout, lift_effort_limit
@@ -55,6 +57,39 @@ class Skill(abc.ABC, Generic[P]):
 
     name: ClassVar[str] = "skill"
     Params: ClassVar[type]
+    Phase: ClassVar[type[enum.StrEnum] | None] = None
+    """The skill's phases, in order, where it has any; each member's step is the method
+    marked :func:`~vpec_skills.skills.compose.handles` with it."""
+    _phase_steps: ClassVar[dict[str, str]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Collect the phase steps marked with ``handles`` and check them against ``Phase``."""
+        super().__init_subclass__(**kwargs)
+        steps: dict[str, str] = {}
+        for klass in reversed(cls.__mro__):
+            for attr, fn in vars(klass).items():
+                phase = getattr(fn, HANDLES, None)
+                if phase is None:
+                    continue
+                owner = steps.get(phase)
+                if owner is not None and owner != attr and klass is cls:
+                    raise TypeError(f"{cls.__name__}: phase {phase!r} has two steps, "
+                                    f"{owner} and {attr}")
+                steps[phase] = attr
+        if not steps:
+            return
+        if cls.Phase is None:
+            raise TypeError(f"{cls.__name__} marks phase steps but declares no Phase enum")
+        members = {str(m) for m in cls.Phase}
+        unknown = sorted(set(steps) - members)
+        if unknown:
+            raise TypeError(f"{cls.__name__} has a step for {unknown}, not phases of "
+                            f"{cls.Phase.__name__} ({sorted(members)})")
+        missing = sorted(members - set(steps))
+        if missing:
+            raise TypeError(f"{cls.__name__}: no step for phase(s) {missing} of "
+                            f"{cls.Phase.__name__}")
+        cls._phase_steps = steps
 
     def __init__(self, params: P | None = None, safety: Safety | None = None, **kwargs: Any):
         if params is not None and kwargs:
@@ -69,7 +104,7 @@ class Skill(abc.ABC, Generic[P]):
                 )
             params = self.Params(**kwargs)
         self.params: P = params
-        self.safety = safety or Safety()
+        self.safety = safety or self.default_safety()
         self._status = Status.IDLE
         self._result: SkillResult | None = None
         self.ctx: SkillContext | None = None
@@ -229,15 +264,23 @@ class Skill(abc.ABC, Generic[P]):
             return ChildStep(status, res)
         return ChildStep(status, res, Outcome(status, res.reason, f"{child.name}: {res.message}"))
 
+    def default_safety(self) -> Safety:
+        """The guard used when none is given: override to derive it from the parameters
+        (their ``max_force`` and ``timeout``, typically)."""
+        return Safety()
+
     def phase_handlers(self) -> Mapping[str, PhaseHandler]:
         """The dispatch table of a skill in phases: phase (a StrEnum member) -> its step.
 
-        Read once at each start; a skill without phases keeps the default, an empty table.
+        Read once at each start. The default is the methods marked
+        :func:`~vpec_skills.skills.compose.handles`; a skill without phases has an empty table.
         """
-        return {}
+        return {phase: getattr(self, attr) for phase, attr in self._phase_steps.items()}
 
     def enter(self, phase: str) -> None:
         """Move to ``phase`` and restart the phase clock (:attr:`phase_time`)."""
+        if self.Phase is not None and phase not in self._phase_steps:
+            raise ValueError(f"{self.name} has no phase {phase!r}")
         self.phase = str(phase)
         self._phase_t0 = self.elapsed
 
@@ -254,6 +297,24 @@ class Skill(abc.ABC, Generic[P]):
         return handler(obs)
 
     @property
+    def period(self) -> float:
+        """The context's nominal control period (s); 1/30 s before the skill starts."""
+        return self.ctx.period if self.ctx is not None else DEFAULT_PERIOD
+
+    def frame_dt(self, obs: Observation) -> float:
+        """The time step (s) of ``obs``: its own, or the nominal :attr:`period` on a first
+        frame, which has none."""
+        return frame_dt(obs.dt, self.period)
+
+    def force_hold(self, params: ForceParams, tolerance: float) -> ForceRegulator:
+        """A force hold (:class:`~vpec_skills.control.ForceRegulator`) on this skill's lift,
+        designed at the context's period, on its force sense and command latency."""
+        ctx = self.ctx
+        assert ctx is not None, "a force hold needs a started skill (call it from _begin)"
+        return ForceRegulator(lambda z: self.command("lift", z), params, tolerance,
+                              period=ctx.period, fusion=ctx.fusion, latency=lambda: ctx.latency)
+
+    @property
     def elapsed(self) -> float:
         """Frame time since this skill's first frame (s)."""
         if self._t0 is None or self._t_last is None:
@@ -264,9 +325,9 @@ class Skill(abc.ABC, Generic[P]):
     def _begin(self) -> None:
         """Prepare (validate inputs, remember start positions); no frame has been read yet."""
 
-    @abc.abstractmethod
     def _step(self, obs: Observation) -> Outcome | None:
-        """One control step."""
+        """One control step; the default runs the current phase's step (:meth:`step_phase`)."""
+        return self.step_phase(obs)
 
     def _metrics(self) -> dict[str, Metric]:
         """Final metrics (default: whatever the skill put in ``self.metrics``)."""

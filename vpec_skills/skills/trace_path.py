@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import IBVSController, ImageJacobian
+from vpec_skills.control import ForceParams, IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import apply_homography
 from vpec_skills.skills.compose import ContactWatch, PhaseHandler
 from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.make_contact import MakeContact
 from vpec_skills.skills.points import (
     POINTS,
     kinematic_at_contact,
@@ -201,7 +201,7 @@ class TracePath(Skill[TracePathParams]):
         self._seg_q: list[FloatArray] | None = None
         self._seg_i = 0
         self._seg_sent = False
-        self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
+        self.regulator = self.force_hold(p.force_params, p.force_tolerance)
         if p.jacobian is not None and not isinstance(p.jacobian, str):
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
@@ -338,7 +338,7 @@ class TracePath(Skill[TracePathParams]):
         assert self._t_trace is not None and self._q0 is not None and self._T0 is not None
         s = (obs.t - self._t_trace) * self._speed_px
         T = point_along(self._path_px, s)
-        T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, 1 / 30))
+        T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, self.period))
         M = servo_point(obs.state, p.point)
         if self._watch.lost(obs.t, obs.state.contact and M is not None):
             return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
@@ -369,7 +369,7 @@ class TracePath(Skill[TracePathParams]):
         else:
             self._prev_q, self._prev_m = q, np.asarray(M)
         ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
-        dq = ibvs.update(T, M, obs.dt if obs.dt > 0 else 1 / 30)
+        dq = ibvs.update(T, M, self.frame_dt(obs))
         if p.feedforward:
             dq = dq + self.jacobian.pinv() @ (T_next - T)
         lead = 0.01
