@@ -16,6 +16,7 @@ from vpec_skills.control import (
     ForcePlant,
     ForceRegulator,
     IBVSController,
+    IBVSServo,
     ImageJacobian,
     PIController,
     PIGains,
@@ -170,3 +171,28 @@ def test_the_force_hold_refuses_a_period_that_is_not_positive() -> None:
 def test_a_first_frame_counts_the_nominal_period() -> None:
     assert frame_dt(0.0, 1 / 12) == pytest.approx(1 / 12)
     assert frame_dt(0.05, 1 / 12) == 0.05
+
+
+def test_the_servo_step_moves_toward_the_target_no_further_than_its_lead() -> None:
+    J = ImageJacobian(np.diag([1000.0, 1000.0]))
+    servo = IBVSServo(J, gain=2.0, max_speed=1.0, deadband_px=0.5, max_lead=0.01)
+    q = np.zeros(2)
+    ref = servo.step(q, (0.0, 0.0), (100.0, -5.0), q.copy(), DT)
+    assert ref == pytest.approx([2.0 * 0.1 * DT, -2.0 * 0.005 * DT])
+    far = servo.step(q, (0.0, 0.0), (1e6, 0.0), np.array([0.009, 0.0]), DT)
+    assert far[0] == pytest.approx(0.01)
+    ff = servo.step(q, (0.0, 0.0), (0.0, 0.0), q.copy(), DT, feedforward_px=(1.0, 0.0))
+    assert ff == pytest.approx([0.001, 0.0])
+
+
+def test_the_servo_step_refines_the_jacobian_once_the_joints_have_moved() -> None:
+    J = ImageJacobian(np.diag([1000.0, 1000.0]))
+    servo = IBVSServo(J, gain=2.0, max_speed=1.0, deadband_px=0.5, broyden_alpha=0.5)
+    servo.step(np.zeros(2), (0.0, 0.0), (10.0, 0.0), np.zeros(2), DT)
+    servo.step(np.array([0.001, 0.0]), (0.8, 0.0), (10.0, 0.0), np.zeros(2), DT)
+    assert J.updates == 0  # 1 mm: too little motion to refine on
+    servo.step(np.array([0.004, 0.0]), (3.2, 0.0), (10.0, 0.0), np.zeros(2), DT)
+    assert J.updates == 1 and J.J[0, 0] == pytest.approx(900.0)
+    servo.reset()
+    servo.step(np.array([0.010, 0.0]), (9.0, 0.0), (10.0, 0.0), np.zeros(2), DT)
+    assert J.updates == 1  # after a reset the next step only sets the reference point

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import pytest
 from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
@@ -22,6 +23,7 @@ from vpec_skills.skills import (
     Skill,
     Status,
     fail,
+    handles,
     succeed,
 )
 from vpec_skills.skills.context import Observation
@@ -154,6 +156,81 @@ def test_a_phase_without_a_handler_is_an_internal_error_and_stops_the_robot() ->
     assert w.stops >= 1
 
 
+def test_a_step_for_a_phase_the_enum_lacks_is_an_error_when_the_class_is_defined() -> None:
+    with pytest.raises(TypeError, match=r"step for \['nowhere'\], not phases of _Phase"):
+
+        class _Bad(Skill[_Params]):
+            Params = _Params
+            Phase = _Phase
+
+            @handles(_Phase.TOUCH, _Phase.DONE)
+            def _a(self, obs: Observation) -> Outcome | None:
+                return None
+
+            @handles("nowhere")
+            def _b(self, obs: Observation) -> Outcome | None:
+                return None
+
+            def _begin(self) -> None:
+                pass
+
+
+def test_a_phase_without_a_step_is_an_error_when_the_class_is_defined() -> None:
+    with pytest.raises(TypeError, match=r"no step for phase\(s\) \['done'\]"):
+
+        class _Bad(Skill[_Params]):
+            Params = _Params
+            Phase = _Phase
+
+            @handles(_Phase.TOUCH)
+            def _a(self, obs: Observation) -> Outcome | None:
+                return None
+
+            def _begin(self) -> None:
+                pass
+
+
+class _Marked(Skill[_Params]):
+    """Phases by marks: the default _step runs them; ``jump_to`` enters a phase it lacks."""
+
+    name = "marked"
+    Params = _Params
+    Phase = _Phase
+
+    def _begin(self) -> None:
+        self.enter(_Phase.TOUCH)
+
+    @handles(_Phase.TOUCH)
+    def _touch(self, obs: Observation) -> Outcome | None:
+        self.enter(self.params.jump_to or _Phase.DONE)
+        return None
+
+    @handles(_Phase.DONE)
+    def _done(self, obs: Observation) -> Outcome | None:
+        return succeed("done")
+
+
+def test_marked_steps_make_the_table_and_the_default_step_runs_it() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    sk = _Marked()
+    assert set(sk.phase_handlers()) == {"touch", "done"}
+    r = sk.run(ctx)
+    assert r.succeeded and [row["phase"] for row in r.trace] == ["done", "done"]
+
+
+def test_entering_a_phase_the_enum_lacks_is_an_internal_error_and_stops_the_robot() -> None:
+    w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    r = _Marked(jump_to="nowhere").run(ctx)
+    assert r.reason is Reason.INTERNAL_ERROR and "marked has no phase 'nowhere'" in r.message
+    assert w.stops >= 1
+
+
+def test_make_contact_reports_its_phases() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    r = MakeContact(target_force=2.0).run(ctx)
+    assert list(dict.fromkeys(row["phase"] for row in r.trace)) == ["approach", "regulate"]
+
+
 def test_enter_restarts_the_phase_clock() -> None:
     _w, _d, ctx = make_context(FakeWorld(object_xy=None))
     sk = _Parent()
@@ -165,7 +242,7 @@ def test_enter_restarts_the_phase_clock() -> None:
 
 
 def test_a_skill_without_phases_has_an_empty_table() -> None:
-    assert dict(MakeContact().phase_handlers()) == {}
+    assert dict(_BrokenChild().phase_handlers()) == {}
     assert fail(Reason.JACOBIAN, "x") == Outcome(Status.FAILED, Reason.JACOBIAN, "x")
 
 

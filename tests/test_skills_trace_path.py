@@ -10,7 +10,7 @@ from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import ProbeJacobian, Reason, SkillResult, Status, TracePath, square
-from vpec_skills.skills.trace_path import point_along, polyline_distance
+from vpec_skills.skills.points import point_along, polyline_distance
 
 KIN = ((1000.0, 0.0), (0.0, 1000.0))
 

@@ -370,6 +370,71 @@ def fit_lagged_stiffness(
     return float(np.clip(best[1], 20.0, 1e5))
 
 
+class IBVSServo:
+    """One image-based visual servo step, shared by every skill that servoes an image point.
+
+    Each step first refines the Jacobian from the joint and image motion since the last
+    refinement (a damped Broyden update, once the joints have moved more than ``min_dq``), then
+    moves the joint reference by the IBVS displacement (plus an optional feed-forward), no
+    further than ``max_lead`` (m) from where the joints are, so a stuck joint does not wind up.
+
+    Args:
+        jacobian: the image Jacobian in use; refined in place.
+        gain: IBVS lambda (1/s).
+        max_speed: largest joint speed (m/s).
+        deadband_px: no IBVS motion while the error is within this (px).
+        broyden_alpha: online Jacobian update rate (0 disables it).
+        max_lead: how far the joint reference may run ahead of the joints (m).
+        min_dq: joint motion (m) that must accumulate before a Broyden update.
+    """
+
+    def __init__(
+        self,
+        jacobian: ImageJacobian,
+        gain: float,
+        max_speed: float,
+        deadband_px: float,
+        broyden_alpha: float = 0.1,
+        max_lead: float = 0.01,
+        min_dq: float = 2e-3,
+    ) -> None:
+        self.jacobian = jacobian
+        self.ibvs = IBVSController(jacobian, gain, max_speed, deadband_px)
+        self.broyden_alpha = broyden_alpha
+        self.max_lead = max_lead
+        self.min_dq = min_dq
+        self._prev: tuple[FloatArray, FloatArray] | None = None
+
+    def reset(self) -> None:
+        """Forget the last refinement point (after the joints were moved some other way)."""
+        self._prev = None
+
+    def step(
+        self,
+        q: FloatArray,
+        measured: npt.ArrayLike,
+        target: npt.ArrayLike,
+        q_ref: FloatArray,
+        dt: float,
+        feedforward_px: npt.ArrayLike | None = None,
+    ) -> FloatArray:
+        """The next joint reference (m) from the joints ``q``, the servoed point ``measured``
+        and its ``target`` (px); ``feedforward_px`` is the target's own motion this step."""
+        m = np.asarray(measured, dtype=np.float64)
+        if self._prev is not None and self.broyden_alpha > 0:
+            dq, dm = q - self._prev[0], m - self._prev[1]
+            if np.linalg.norm(dq) > self.min_dq:
+                self.jacobian.broyden(dq, dm, alpha=self.broyden_alpha, min_dq=self.min_dq)
+                self._prev = (q, m)
+        else:
+            self._prev = (q, m)
+        dq = self.ibvs.update(target, m, dt)
+        if feedforward_px is not None:
+            dq = dq + self.jacobian.pinv() @ np.asarray(feedforward_px, dtype=np.float64)
+        lead = self.max_lead
+        return np.asarray(np.clip(q_ref + dq, q - lead, q + lead), dtype=np.float64)
+
+
 @dataclass(frozen=True)
 class ForceParams:
     """How the lift regulates force (shared by every skill that presses).

@@ -26,7 +26,7 @@ from vpec_skills.experiments.common import (
 )
 from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import SkillContext, TracePath, square
-from vpec_skills.skills.trace_path import polyline_distance
+from vpec_skills.skills.points import polyline_distance
 
 SCENE = "tendon_sensor"
 MODES = ("open_loop", "ibvs")

@@ -5,18 +5,24 @@ Each skill blocks with ``run(ctx)`` or is ticked with ``start(ctx)`` / ``tick()`
 """
 
 from vpec_skills.control import ForceParams
-from vpec_skills.skills.compose import ChildStep, ContactWatch, PhaseHandler
+from vpec_skills.skills.acquire import AcquireContact, AcquireParams, AcquirePhase
+from vpec_skills.skills.compose import ChildStep, ContactWatch, PhaseHandler, handles
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.grasp import GraspParams, GraspPhase, GraspSmallObject
-from vpec_skills.skills.make_contact import MakeContact, MakeContactParams
+from vpec_skills.skills.make_contact import ContactPhase, MakeContact, MakeContactParams
 from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
 from vpec_skills.skills.result import Outcome, Reason, SkillResult, Status, fail, succeed
 from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.sequence import Sequence
 from vpec_skills.skills.skill import Skill
 from vpec_skills.skills.trace_path import TracePath, TracePathParams, TracePhase, square
 
 __all__ = [
+    "AcquireContact",
+    "AcquireParams",
+    "AcquirePhase",
     "ChildStep",
+    "ContactPhase",
     "ContactWatch",
     "ForceParams",
     "GraspParams",
@@ -32,6 +38,7 @@ __all__ = [
     "ProbePhase",
     "Reason",
     "Safety",
+    "Sequence",
     "Skill",
     "SkillContext",
     "SkillResult",
@@ -40,6 +47,7 @@ __all__ = [
     "TracePathParams",
     "TracePhase",
     "fail",
+    "handles",
     "square",
     "succeed",
 ]

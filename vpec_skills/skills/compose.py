@@ -25,15 +25,15 @@ HANDLES = "__vpec_phase__"
 """The attribute :func:`handles` sets on a method: the phase it is the step of."""
 
 
-def handles(phase: str) -> Callable[[F], F]:
-    """Mark a skill's method as the control step of ``phase``, a member of its ``Phase`` enum.
+def handles(*phases: str) -> Callable[[F], F]:
+    """Mark a skill's method as the control step of ``phases``, members of its ``Phase`` enum.
 
     The skill's class checks the marks when it is defined: a phase its ``Phase`` lacks, or a
     member without a step, is a ``TypeError`` there, not a failure in the middle of a run.
     """
 
     def mark(fn: F) -> F:
-        setattr(fn, HANDLES, str(phase))
+        setattr(fn, HANDLES, tuple(str(p) for p in phases))
         return fn
 
     return mark

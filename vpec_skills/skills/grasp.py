@@ -8,22 +8,19 @@ object on the table finds it again, reopens the gripper and closes once more (``
 
 from __future__ import annotations
 
-import dataclasses
 import enum
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import ForceParams, IBVSController, ImageJacobian
+from vpec_skills.control import ForceParams, IBVSServo, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
-from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.acquire import AcquireContact, AcquireParams
+from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.make_contact import MakeContact
-from vpec_skills.skills.points import kinematic_at_contact
-from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams
+from vpec_skills.skills.probe_jacobian import ProbeParams
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
@@ -166,6 +163,7 @@ class GraspSmallObject(Skill[GraspParams]):
 
     name = "grasp"
     Params = GraspParams
+    Phase = GraspPhase
 
     def __init__(
         self,
@@ -179,10 +177,12 @@ class GraspSmallObject(Skill[GraspParams]):
         ):
             kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(max_force=self.params.max_force,
-                                 timeout=self.params.timeout + self.params.hold_time)
         self.detector = detector
+
+    def default_safety(self) -> Safety:
+        """The ceiling at ``max_force``; the budget ``timeout`` plus the ``hold_time``."""
+        return Safety(max_force=self.params.max_force,
+                      timeout=self.params.timeout + self.params.hold_time)
 
     def _begin(self) -> None:
         assert self.ctx is not None
@@ -195,8 +195,8 @@ class GraspSmallObject(Skill[GraspParams]):
         self._detect_tries = 0
         self.centroid: FloatArray | None = None
         self.detection: Detection | None = None
-        self._touch: MakeContact | None = None
-        self._probe: ProbeJacobian | None = None
+        self._acquire: AcquireContact | None = None
+        self._servo_step: IBVSServo | None = None
         self.jacobian: ImageJacobian | None = (
             ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
             if p.jacobian is not None and not isinstance(p.jacobian, str)
@@ -204,8 +204,6 @@ class GraspSmallObject(Skill[GraspParams]):
         )
         self.regulator = self.force_hold(p.force_params, p.force_tolerance)
         self._q_ref: FloatArray | None = None
-        self._prev_q: FloatArray | None = None
-        self._prev_m: FloatArray | None = None
         self._within = 0
         self._watch = ContactWatch(p.contact_lost_time)
         self._apertures: list[float] = []
@@ -230,19 +228,6 @@ class GraspSmallObject(Skill[GraspParams]):
                 return d
         return None
 
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`GraspPhase`'s control step."""
-        return {
-            GraspPhase.DETECT: self._detect,
-            GraspPhase.CONTACT: self._contact,
-            GraspPhase.PROBE: self._probed,
-            GraspPhase.SERVO: self._servo,
-            GraspPhase.CLOSE: self._close,
-            GraspPhase.LIFT: self._lift,
-            GraspPhase.REOPEN: self._reopen,
-            GraspPhase.HOLD: self._hold,
-        }
-
     def _step(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._last_obs = obs
@@ -255,6 +240,7 @@ class GraspSmallObject(Skill[GraspParams]):
             )
         return self.step_phase(obs)
 
+    @handles(GraspPhase.DETECT)
     def _detect(self, obs: Observation) -> Outcome | None:
         p = self.params
         assert self._det is not None
@@ -284,44 +270,32 @@ class GraspSmallObject(Skill[GraspParams]):
     def _start_contact(self) -> None:
         p = self.params
         self.enter(GraspPhase.CONTACT)
-        self._touch = self.start_child(
-            MakeContact(
-                target_force=p.force, tolerance=p.force_tolerance, max_force=p.max_force,
-                settle_time=0.3, force=p.force_params, timeout=min(30.0, p.timeout),
-            )
-        )
+        jacobian = "kinematic" if p.jacobian == "kinematic" else self.jacobian
+        self._acquire = self.start_child(AcquireContact(AcquireParams(
+            force=p.force, force_tolerance=p.force_tolerance, max_force=p.max_force,
+            force_params=p.force_params, jacobian=jacobian, point="fingertips", probe=p.probe,
+            contact_timeout=min(30.0, p.timeout)), self.safety))
 
+    @handles(GraspPhase.CONTACT, GraspPhase.PROBE)
     def _contact(self, obs: Observation) -> Outcome | None:
+        """Press, then take the Jacobian (an AcquireContact child)."""
         p = self.params
-        assert self._touch is not None
-        step = self.run_child(self._touch, obs)
+        assert self._acquire is not None
+        step = self._acquire.run_for(self, obs)
         if not step.succeeded:
             return step.outcome
-        touch = self._touch.regulator
-        self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
-        if p.jacobian == "kinematic":
-            self.jacobian = kinematic_at_contact(obs, "fingertips", p.probe.joints)
-        if self.jacobian is None:
-            self.enter(GraspPhase.PROBE)
-            known = self.regulator.known_params(p.force_params)
-            self._probe = self.start_child(ProbeJacobian(dataclasses.replace(
-                p.probe, point="fingertips", force=p.force, force_params=known)))
-        else:
-            self.enter(GraspPhase.SERVO)
-        return None
-
-    def _probed(self, obs: Observation) -> Outcome | None:
-        assert self._probe is not None
-        step = self.run_child(self._probe, obs)
-        if not step.succeeded:
-            return step.outcome
-        self.jacobian = self._probe.jacobian
+        self.regulator.set_stiffness(self._acquire.stiffness)
+        self.jacobian = self._acquire.jacobian
+        assert self.jacobian is not None
+        self._servo_step = IBVSServo(self.jacobian, p.gain, p.max_speed, p.radius / 4,
+                                     p.broyden_alpha)
         self.enter(GraspPhase.SERVO)
         return None
 
+    @handles(GraspPhase.SERVO)
     def _servo(self, obs: Observation) -> Outcome | None:
         p = self.params
-        assert self.centroid is not None and self.jacobian is not None
+        assert self.centroid is not None and self._servo_step is not None
         self.regulator.step(obs, p.force)
         if self._watch.lost(obs.t, obs.state.contact):
             return fail(Reason.CONTACT_LOST, f"contact with the table lost in phase {self.phase}")
@@ -353,20 +327,12 @@ class GraspSmallObject(Skill[GraspParams]):
                 return None
         else:
             self._within = 0
-        if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
-            dq, dm = q - self._prev_q, Ma - self._prev_m
-            if np.linalg.norm(dq) > 2e-3:
-                self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
-                self._prev_q, self._prev_m = q, Ma
-        else:
-            self._prev_q, self._prev_m = q, Ma
-        ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, deadband_px=p.radius / 4)
-        dq = ibvs.update(self.centroid, Ma, self.frame_dt(obs))
-        self._q_ref = np.clip(self._q_ref + dq, q - 0.01, q + 0.01)
+        self._q_ref = self._servo_step.step(q, Ma, self.centroid, self._q_ref, self.frame_dt(obs))
         for j, v in zip(p.probe.joints, self._q_ref, strict=True):
             self.command(j, float(v))  # type: ignore[arg-type]
         return None
 
+    @handles(GraspPhase.CLOSE)
     def _close(self, obs: Observation) -> Outcome | None:
         p = self.params
         fused = self.ctx is not None and self.ctx.fusion is not None
@@ -421,6 +387,7 @@ class GraspSmallObject(Skill[GraspParams]):
                 return d
         return None
 
+    @handles(GraspPhase.LIFT)
     def _lift(self, obs: Observation) -> Outcome | None:
         p = self.params
         assert self._lift_goal is not None
@@ -447,7 +414,9 @@ class GraspSmallObject(Skill[GraspParams]):
         fingertips can hide it), then open; ``seen`` is the lift check's sighting."""
         self._attempt += 1
         self._within = 0
-        self._q_ref = self._prev_q = self._prev_m = None
+        self._q_ref = None
+        if self._servo_step is not None:
+            self._servo_step.reset()
         self._apertures.clear()
         self._watch = ContactWatch(self.params.contact_lost_time)
         self._detections = [seen] if seen is not None else []
@@ -455,6 +424,7 @@ class GraspSmallObject(Skill[GraspParams]):
         self._opening = False
         self.enter(GraspPhase.REOPEN)
 
+    @handles(GraspPhase.REOPEN)
     def _reopen(self, obs: Observation) -> Outcome | None:
         p = self.params
         if not self._opening:
@@ -482,6 +452,7 @@ class GraspSmallObject(Skill[GraspParams]):
                 self.enter(GraspPhase.DETECT)
         return None
 
+    @handles(GraspPhase.HOLD)
     def _hold(self, obs: Observation) -> Outcome | None:
         p = self.params
         ap = obs.robot.positions.get("gripper", 0.0)

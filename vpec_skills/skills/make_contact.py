@@ -6,6 +6,7 @@ every pressing skill shares.
 
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,6 +24,7 @@ from vpec_skills.skills.base import (
     lift_full_effort,
     succeed,
 )
+from vpec_skills.skills.compose import handles
 
 
 @dataclass(frozen=True)
@@ -90,6 +92,15 @@ class MakeContactParams:
                                     "settle_time and slow_zone >= 0")
 
 
+class ContactPhase(enum.StrEnum):
+    """The phases of :class:`MakeContact`, in order."""
+
+    APPROACH = "approach"
+    """Lower toward the surface until the camera sees contact."""
+    REGULATE = "regulate"
+    """Regulate the force until it has settled at the target."""
+
+
 class MakeContact(Skill[MakeContactParams]):
     """Lower the gripper until contact, then regulate force until it settles at the target.
 
@@ -100,6 +111,7 @@ class MakeContact(Skill[MakeContactParams]):
 
     name = "make_contact"
     Params = MakeContactParams
+    Phase = ContactPhase
 
     def __init__(
         self,
@@ -110,9 +122,11 @@ class MakeContact(Skill[MakeContactParams]):
         if params is None and isinstance(kwargs.get("force"), dict):
             kwargs["force"] = ForceParams(**kwargs["force"])
         super().__init__(params, safety, **kwargs)
-        if safety is None:
-            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
         self.regulator: ForceRegulator | None = None
+
+    def default_safety(self) -> Safety:
+        """The ceiling at ``max_force`` and the budget ``timeout``."""
+        return Safety(max_force=self.params.max_force, timeout=self.params.timeout)
 
     def _begin(self) -> None:
         self.regulator = self.force_hold(self.params.force, self.params.tolerance)
@@ -124,10 +138,9 @@ class MakeContact(Skill[MakeContactParams]):
         self._last_obs: Observation | None = None
         self._effort0: float | None = None
         self._felt: float | None = None
-        self.phase = "approach"
+        self.enter(ContactPhase.APPROACH)
 
     def _step(self, obs: Observation) -> _Outcome | None:
-        p = self.params
         reg = self.regulator
         assert reg is not None
         self._last_obs = obs
@@ -138,32 +151,44 @@ class MakeContact(Skill[MakeContactParams]):
             self._lift0 = lift
             reg.lift_ref = lift
             self._effort0 = obs.robot.efforts.get("lift")
-        if self.phase == "approach":
-            if obs.state.contact:
-                self.phase = "regulate"
-                self._t_contact = self.elapsed
-                self._lift_contact = lift
-                reg.lift_ref = lift
-            else:
-                reg.observe_stiffness(obs)
-                if self._lift0 - lift > p.max_descent:
-                    return fail(
-                        Reason.NO_CONTACT,
-                        f"no contact after lowering {self._lift0 - lift:.3f} m "
-                        f"(max_descent {p.max_descent} m)",
-                    )
-                dt = self.frame_dt(obs)
-                assert reg.lift_ref is not None
-                if obs.pressure is None:
-                    reg.lift_ref = max(reg.lift_ref, lift)
-                else:
-                    speed = self._descent_speed(lift)
-                    reg.lift_ref = max(reg.lift_ref - speed * dt,
-                                       lift - max(p.force.max_lead, 2.0 * speed * dt))
-                self.command("lift", reg.lift_ref)
-                if self.ctx is not None:
-                    self.ctx.annotate(target_force=p.target_force)
-                return None
+        return self.step_phase(obs)
+
+    @handles(ContactPhase.APPROACH)
+    def _approach(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        reg = self.regulator
+        lift = obs.robot.positions["lift"]
+        assert reg is not None and reg.lift_ref is not None and self._lift0 is not None
+        if obs.state.contact:
+            self.enter(ContactPhase.REGULATE)
+            self._t_contact = self.elapsed
+            self._lift_contact = lift
+            reg.lift_ref = lift
+            return self._regulate(obs)
+        reg.observe_stiffness(obs)
+        if self._lift0 - lift > p.max_descent:
+            return fail(
+                Reason.NO_CONTACT,
+                f"no contact after lowering {self._lift0 - lift:.3f} m "
+                f"(max_descent {p.max_descent} m)",
+            )
+        dt = self.frame_dt(obs)
+        if obs.pressure is None:
+            reg.lift_ref = max(reg.lift_ref, lift)
+        else:
+            speed = self._descent_speed(lift)
+            reg.lift_ref = max(reg.lift_ref - speed * dt,
+                               lift - max(p.force.max_lead, 2.0 * speed * dt))
+        self.command("lift", reg.lift_ref)
+        if self.ctx is not None:
+            self.ctx.annotate(target_force=p.target_force)
+        return None
+
+    @handles(ContactPhase.REGULATE)
+    def _regulate(self, obs: Observation) -> _Outcome | None:
+        p = self.params
+        reg = self.regulator
+        assert reg is not None
         reg.step(obs, p.target_force)
         if self.ctx is not None:
             self.ctx.annotate(target_force=p.target_force)

@@ -8,7 +8,6 @@ barely moves the point doubles the probe, up to ``max_distance``.
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,7 +15,7 @@ import numpy as np
 
 from vpec_skills.control import ForceParams, ImageJacobian
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation
 from vpec_skills.skills.points import POINTS, servo_point
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
@@ -79,14 +78,17 @@ class ProbeJacobian(Skill[ProbeParams]):
 
     name = "probe_jacobian"
     Params = ProbeParams
+    Phase = ProbePhase
 
     def __init__(
         self, params: ProbeParams | None = None, safety: Safety | None = None, **kw: Any
     ) -> None:
         super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(timeout=self.params.timeout)
         self.jacobian: ImageJacobian | None = None
+
+    def default_safety(self) -> Safety:
+        """The default guard with the probe's ``timeout``."""
+        return Safety(timeout=self.params.timeout)
 
     def _begin(self) -> None:
         p = self.params
@@ -109,10 +111,6 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._watch = ContactWatch(p.contact_lost_time)
         self._dqs: list[float] = []
         self.enter(ProbePhase.AT_REST)
-
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`ProbePhase`'s measurement step."""
-        return {ProbePhase.AT_REST: self._at_rest, ProbePhase.MOVED: self._moved}
 
     def _move(self, joint: str, start: float, goal: float) -> None:
         self._cmd = start
@@ -174,6 +172,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             return False
         return True
 
+    @handles(ProbePhase.AT_REST)
     def _at_rest(self, obs: Observation) -> Outcome | None:
         m = self._measure(obs)
         if m is None:
@@ -187,6 +186,7 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._wait = self.params.settle_frames
         return None
 
+    @handles(ProbePhase.MOVED)
     def _moved(self, obs: Observation) -> Outcome | None:
         p = self.params
         m = self._measure(obs)

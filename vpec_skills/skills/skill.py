@@ -61,6 +61,11 @@ class Skill(abc.ABC, Generic[P]):
     """The skill's phases, in order, where it has any; each member's step is the method
     marked :func:`~vpec_skills.skills.compose.handles` with it."""
     _phase_steps: ClassVar[dict[str, str]] = {}
+    inline: ClassVar[bool] = False
+    """An inline skill is a part of its parent (a :class:`~vpec_skills.skills.sequence.Sequence`
+    is one): it moves the robot only through its own children, which set their effort limits
+    and stop the robot on their way out, so it sets and sends neither itself; its children's
+    results stand in its place in its parent's result, and its failures read as theirs."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Collect the phase steps marked with ``handles`` and check them against ``Phase``."""
@@ -68,14 +73,12 @@ class Skill(abc.ABC, Generic[P]):
         steps: dict[str, str] = {}
         for klass in reversed(cls.__mro__):
             for attr, fn in vars(klass).items():
-                phase = getattr(fn, HANDLES, None)
-                if phase is None:
-                    continue
-                owner = steps.get(phase)
-                if owner is not None and owner != attr and klass is cls:
-                    raise TypeError(f"{cls.__name__}: phase {phase!r} has two steps, "
-                                    f"{owner} and {attr}")
-                steps[phase] = attr
+                for phase in getattr(fn, HANDLES, ()):
+                    owner = steps.get(phase)
+                    if owner is not None and owner != attr and klass is cls:
+                        raise TypeError(f"{cls.__name__}: phase {phase!r} has two steps, "
+                                        f"{owner} and {attr}")
+                    steps[phase] = attr
         if not steps:
             return
         if cls.Phase is None:
@@ -262,7 +265,8 @@ class Skill(abc.ABC, Generic[P]):
         assert res is not None
         if status is Status.SUCCEEDED:
             return ChildStep(status, res)
-        return ChildStep(status, res, Outcome(status, res.reason, f"{child.name}: {res.message}"))
+        message = res.message if child.inline else f"{child.name}: {res.message}"
+        return ChildStep(status, res, Outcome(status, res.reason, message))
 
     def default_safety(self) -> Safety:
         """The guard used when none is given: override to derive it from the parameters
@@ -279,7 +283,7 @@ class Skill(abc.ABC, Generic[P]):
 
     def enter(self, phase: str) -> None:
         """Move to ``phase`` and restart the phase clock (:attr:`phase_time`)."""
-        if self.Phase is not None and phase not in self._phase_steps:
+        if self.Phase is not None and phase not in {str(m) for m in self.Phase}:
             raise ValueError(f"{self.name} has no phase {phase!r}")
         self.phase = str(phase)
         self._phase_t0 = self.elapsed
@@ -377,6 +381,8 @@ class Skill(abc.ABC, Generic[P]):
 
     def _apply_limits(self) -> None:
         assert self.ctx is not None
+        if self.inline:
+            return
         drv = self.ctx.driver
         self._saved_limits = dict(drv.effort_limits())
         limits = dict(self.safety.effort_limits)
@@ -424,11 +430,17 @@ class Skill(abc.ABC, Generic[P]):
             metrics=metrics,
             trace=trace,
             duration=self.elapsed,
-            children=[c.result for c in self.children if c.result is not None],
+            children=[r for c in self.children for r in c._results()],
         )
 
+    def _results(self) -> list[SkillResult]:
+        """What this skill adds to its parent's result: its own, or an inline one's children's."""
+        if self._result is None:
+            return []
+        return list(self._result.children) if self.inline else [self._result]
+
     def _stop_robot(self) -> str | None:
-        if self.ctx is None:
+        if self.ctx is None or self.inline:
             return None
         try:
             call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout)

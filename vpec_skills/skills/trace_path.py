@@ -1,62 +1,39 @@
 """TracePath: keep a force while image-based visual servoing moves the contact along a path.
 
-It makes contact (a MakeContact child), takes or probes the image Jacobian (a ProbeJacobian
-child, :mod:`vpec_skills.skills.probe_jacobian`), then servos the chosen image point
-(:mod:`vpec_skills.skills.points`) along the path. Those modules' names are re-exported here,
-where they lived before, so ``from vpec_skills.skills.trace_path import ...`` keeps working.
+It makes contact and takes or probes the image Jacobian (an
+:class:`~vpec_skills.skills.acquire.AcquireContact` child), then servos the chosen image point
+(:mod:`vpec_skills.skills.points`) along the path.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import ForceParams, IBVSController, ImageJacobian
+from vpec_skills.control import ForceParams, IBVSServo, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import apply_homography
-from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.acquire import AcquireContact, AcquireParams
+from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.make_contact import MakeContact
 from vpec_skills.skills.points import (
     POINTS,
-    kinematic_at_contact,
-    kinematic_jacobian,
     point_along,
     polyline_distance,
     px_per_metre,
     servo_point,
     truth_point,
 )
-from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
+from vpec_skills.skills.probe_jacobian import ProbeParams
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
 from vpec_skills.types import FloatArray
-
-__all__ = [
-    "POINTS",
-    "ProbeJacobian",
-    "ProbeParams",
-    "ProbePhase",
-    "TracePath",
-    "TracePathParams",
-    "TracePhase",
-    "as_waypoints",
-    "kinematic_at_contact",
-    "kinematic_jacobian",
-    "point_along",
-    "polyline_distance",
-    "px_per_metre",
-    "servo_point",
-    "square",
-    "truth_point",
-]
 
 
 @dataclass(frozen=True)
@@ -165,6 +142,7 @@ class TracePath(Skill[TracePathParams]):
 
     name = "trace_path"
     Params = TracePathParams
+    Phase = TracePhase
 
     def __init__(
         self, params: TracePathParams | None = None, safety: Safety | None = None, **kw: Any
@@ -174,15 +152,17 @@ class TracePath(Skill[TracePathParams]):
             if kw.get("jacobian") is not None and not isinstance(kw["jacobian"], str):
                 kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
         self.jacobian: ImageJacobian | None = None
+
+    def default_safety(self) -> Safety:
+        """The ceiling at ``max_force`` and the budget ``timeout``."""
+        return Safety(max_force=self.params.max_force, timeout=self.params.timeout)
 
     def _begin(self) -> None:
         p = self.params
         self.enter(TracePhase.CONTACT)
-        self._touch: MakeContact | None = None
-        self._probe: ProbeJacobian | None = None
+        self._acquire: AcquireContact | None = None
+        self._servo_step: IBVSServo | None = None
         self._path_px: FloatArray | None = None
         self._path_len = 0.0
         self._t_trace: float | None = None
@@ -190,8 +170,6 @@ class TracePath(Skill[TracePathParams]):
         self._q_ref: FloatArray | None = None
         self._q0: FloatArray | None = None
         self._T0: FloatArray | None = None
-        self._prev_q: FloatArray | None = None
-        self._prev_m: FloatArray | None = None
         self._speed_px = 0.0
         self._meas: list[tuple[float, float]] = []
         self._gt: list[tuple[float, float]] = []
@@ -204,15 +182,6 @@ class TracePath(Skill[TracePathParams]):
         self.regulator = self.force_hold(p.force_params, p.force_tolerance)
         if p.jacobian is not None and not isinstance(p.jacobian, str):
             self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
-
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`TracePhase`'s control step."""
-        return {
-            TracePhase.CONTACT: self._contact,
-            TracePhase.PROBE: self._probed,
-            TracePhase.START: self._start_trace,
-            TracePhase.TRACE: self._trace,
-        }
 
     def _off_view(self, px: FloatArray, w: int, h: int) -> Outcome | None:
         """BAD_INPUT when a waypoint (as image points ``px``) lies outside the camera's view."""
@@ -239,55 +208,28 @@ class TracePath(Skill[TracePathParams]):
         px = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
         return self._off_view(px, *obs.frame.size)
 
-    def _step(self, obs: Observation) -> Outcome | None:
-        return self.step_phase(obs)
-
+    @handles(TracePhase.CONTACT, TracePhase.PROBE)
     def _contact(self, obs: Observation) -> Outcome | None:
-        """Make contact at the force (a MakeContact child unless already pressing at it)."""
+        """Press at the force (unless already pressing at it), then take the Jacobian (an
+        AcquireContact child)."""
         p = self.params
-        if self._touch is None:
+        if self._acquire is None:
             bad = self._absolute_off_view(obs)
             if bad is not None:
                 return bad
-            if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
-                return self._in_contact(obs)
-            self._touch = self.start_child(
-                MakeContact(
-                    target_force=p.force,
-                    tolerance=p.force_tolerance,
-                    max_force=p.max_force,
-                    settle_time=0.3,
-                    force=p.force_params,
-                    timeout=min(30.0, p.timeout),
-                )
-            )
-        step = self.run_child(self._touch, obs)
+            jacobian = "kinematic" if p.jacobian == "kinematic" else self.jacobian
+            self._acquire = self.start_child(AcquireContact(AcquireParams(
+                force=p.force, force_tolerance=p.force_tolerance, max_force=p.max_force,
+                force_params=p.force_params, jacobian=jacobian, point=p.point, probe=p.probe,
+                reuse_contact=True, contact_timeout=min(30.0, p.timeout)), self.safety))
+        step = self._acquire.run_for(self, obs)
         if not step.succeeded:
             return step.outcome
-        touch = self._touch.regulator
-        self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
-        return self._in_contact(obs)
-
-    def _in_contact(self, obs: Observation) -> Outcome | None:
-        """Take the Jacobian given, or the kinematic one, or start probing for it."""
-        p = self.params
-        if p.jacobian == "kinematic":
-            self.jacobian = kinematic_at_contact(obs, p.point, p.probe.joints)
-        if self.jacobian is not None:
-            self.enter(TracePhase.START)
-            return None
-        self.enter(TracePhase.PROBE)
-        known = self.regulator.known_params(p.force_params)
-        self._probe = self.start_child(ProbeJacobian(dataclasses.replace(
-            p.probe, point=p.point, force=p.force, force_params=known)))
-        return None
-
-    def _probed(self, obs: Observation) -> Outcome | None:
-        assert self._probe is not None
-        step = self.run_child(self._probe, obs)
-        if not step.succeeded:
-            return step.outcome
-        self.jacobian = self._probe.jacobian
+        self.regulator.set_stiffness(self._acquire.stiffness)
+        self.jacobian = self._acquire.jacobian
+        assert self.jacobian is not None
+        self._servo_step = IBVSServo(self.jacobian, p.gain, p.max_speed, p.deadband_px,
+                                     p.broyden_alpha)
         self.enter(TracePhase.START)
         return None
 
@@ -297,6 +239,7 @@ class TracePath(Skill[TracePathParams]):
         if self.ctx is not None:
             self.ctx.annotate(target_force=self.params.force)
 
+    @handles(TracePhase.START)
     def _start_trace(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._hold_force(obs)
@@ -331,6 +274,7 @@ class TracePath(Skill[TracePathParams]):
         self.enter(TracePhase.TRACE)
         return None
 
+    @handles(TracePhase.TRACE)
     def _trace(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._hold_force(obs)
@@ -348,32 +292,13 @@ class TracePath(Skill[TracePathParams]):
         if p.open_loop:
             self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
         elif M is not None:
-            self._q_ref = self._servo(obs, q, M, T, T_next)
+            assert self._servo_step is not None
+            ff = T_next - T if p.feedforward else None
+            self._q_ref = self._servo_step.step(q, M, T, self._q_ref, self.frame_dt(obs), ff)
         for j, v in zip(p.probe.joints, self._q_ref, strict=True):
             self.command(j, float(v))  # type: ignore[arg-type]
         self._record(obs, M, T)
         return self._at_end(obs, s, M)
-
-    def _servo(
-        self, obs: Observation, q: FloatArray, M: tuple[float, float], T: FloatArray,
-        T_next: FloatArray,
-    ) -> FloatArray:
-        """The closed loop's next joint reference: IBVS toward ``T`` with feed-forward."""
-        p = self.params
-        assert self.jacobian is not None and self._q_ref is not None
-        if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
-            dq, dm = q - self._prev_q, np.asarray(M) - self._prev_m
-            if np.linalg.norm(dq) > 2e-3:
-                self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
-                self._prev_q, self._prev_m = q, np.asarray(M)
-        else:
-            self._prev_q, self._prev_m = q, np.asarray(M)
-        ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
-        dq = ibvs.update(T, M, self.frame_dt(obs))
-        if p.feedforward:
-            dq = dq + self.jacobian.pinv() @ (T_next - T)
-        lead = 0.01
-        return np.asarray(np.clip(self._q_ref + dq, q - lead, q + lead), dtype=np.float64)
 
     def _trace_segments(
         self, obs: Observation, q: FloatArray, M: tuple[float, float] | None

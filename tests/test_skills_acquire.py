@@ -1,0 +1,61 @@
+"""Tests of vpec_skills.skills.acquire: press, then the given, kinematic or probed Jacobian."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from vpec_fake import FakeWorld, make_context
+
+from vpec_skills.control import ImageJacobian
+from vpec_skills.skills import AcquireContact, MakeContact, Reason, Status
+
+KIN = np.array([[1000.0, 0.0], [0.0, 1000.0]])
+
+
+def test_a_given_jacobian_is_kept_after_the_press() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    given = ImageJacobian(KIN)
+    sk = AcquireContact(force=2.0, jacobian=given)
+    r = sk.run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert sk.jacobian is given and [c.skill for c in r.children] == ["make_contact"]
+    assert sk.stiffness is not None and sk.stiffness > 0
+
+
+def test_the_kinematic_jacobian_comes_from_the_homography_at_the_contact() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    sk = AcquireContact(force=2.0, jacobian="kinematic")
+    assert sk.run(ctx).succeeded
+    assert sk.jacobian is not None and np.linalg.matrix_rank(sk.jacobian.J) == 2
+
+
+def test_without_a_jacobian_it_probes_one() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    sk = AcquireContact(force=2.0)
+    r = sk.run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert [c.skill for c in r.children] == ["make_contact", "probe_jacobian"]
+    assert sk.jacobian is not None
+    assert np.allclose(np.diag(sk.jacobian.J), np.diag(KIN) * 0.8, rtol=0.5)
+
+
+def test_reuse_contact_skips_the_press_when_already_pressing() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    assert MakeContact(target_force=2.0).run(ctx).succeeded
+    sk = AcquireContact(force=2.0, jacobian="kinematic", reuse_contact=True)
+    r = sk.run(ctx)
+    assert r.status is Status.SUCCEEDED and r.children == []
+    assert sk.stiffness is None and sk.jacobian is not None
+
+
+def test_a_failed_press_fails_with_the_press_reason() -> None:
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None, tip_length=0.0))
+    r = AcquireContact(force=2.0).run(ctx)
+    assert r.reason is Reason.NO_CONTACT
+
+
+def test_an_unknown_point_is_refused() -> None:
+    from vpec_skills.errors import InvalidInputError
+
+    with pytest.raises(InvalidInputError, match="point"):
+        AcquireContact(point="middle")
