@@ -21,6 +21,17 @@ def test_plugins_json_lists_every_namespace(capsys: pytest.CaptureFixture[str]) 
     assert all(p["distribution"] == "vpec-skills" for p in doc["vpec_skills.drivers"])
 
 
+def test_plugins_lists_the_skills_with_their_distribution(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["plugins", "--json", "--namespace", "vpec_skills.skills"]) == 0
+    doc = json.loads(capsys.readouterr().out)["vpec_skills.skills"]
+    built_in = {p["name"]: p for p in doc if p["distribution"] == "vpec-skills"}
+    assert set(built_in) == {"make-contact", "trace-path", "grasp"}
+    assert built_in["grasp"]["target"] == "vpec_skills.skills.grasp:GraspSmallObject"
+    assert all(p["error"] is None for p in doc)
+
+
 def test_plugins_text(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["plugins", "--namespace", "vpec_skills.commands"]) == 0
     out = capsys.readouterr().out

@@ -165,6 +165,28 @@ def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "--estimator-opt given without --estimator" in capsys.readouterr().err
 
 
+def test_run_takes_any_parameter_of_the_skill(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = main(["run", "make-contact", "--driver", "fake", "--camera", "fake", "--estimator",
+               "fake", "--param", "settle_time=0.2", "--param", "force_params={controller: pi}",
+               "--no-video", "--out", str(tmp_path / "r"), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["status"] == "SUCCEEDED", doc["message"]
+    assert doc["metrics"]["controller"] == "pi"
+
+
+def test_an_unknown_skill_or_parameter_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "sweep", "--out", str(tmp_path / "x")]) == 1
+    err = capsys.readouterr().err
+    assert "no skill plugin named 'sweep'; available: " in err and "grasp, make-contact" in err
+    assert main(["run", "make-contact", "--driver", "fake", "--camera", "fake", "--estimator",
+                 "fake", "--param", "speed=1", "--out", str(tmp_path / "y")]) == 1
+    assert "MakeContactParams has no parameter(s) ['speed']" in capsys.readouterr().err
+
+
 _RUN = ("run", "make-contact", "--estimator", "oracle", "--force", "3", "--max-force", "8")
 
 

@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+import stevedore
 
 from vpec_skills import registry
 from vpec_skills.errors import PluginInterfaceError, PluginLoadError, PluginNotFoundError
@@ -44,6 +45,7 @@ def fake_dist(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]
     dist = tmp_path / "fakeplug-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: fakeplug\nVersion: 0.1\n")
+    (dist / "RECORD").write_text("fakeplug_mod.py,,\nfakeplug-0.1.dist-info/METADATA,,\n")
     (dist / "entry_points.txt").write_text(
         "[vpec_skills.cameras]\n"
         "goodcam = fakeplug_mod:GoodCamera\n"
@@ -53,6 +55,9 @@ def fake_dist(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Iterator[Path]
     )
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.syspath_prepend(str(tmp_path))
+    # stevedore reads each namespace once per process (a plugin installed meanwhile is seen by
+    # the next process); the test installs one into this process, so it starts a fresh read.
+    monkeypatch.setattr(stevedore.ExtensionManager, "ENTRY_POINT_CACHE", {})
     importlib.invalidate_caches()
     yield tmp_path
     sys.modules.pop("fakeplug_mod", None)

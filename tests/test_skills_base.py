@@ -137,7 +137,7 @@ def test_bad_parameters() -> None:
     with pytest.raises(InvalidInputError, match="max_force"):
         MakeContact(target_force=7.9, max_force=8.0)
     with pytest.raises(InvalidInputError, match="controller"):
-        MakeContact(force={"controller": "fuzzy"})
+        MakeContact(force_params={"controller": "fuzzy"})
     with pytest.raises(InvalidInputError):
         Safety(effort_limits={"lift": 1.5})
 
@@ -245,3 +245,21 @@ def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     with pytest.raises(KeyboardInterrupt):
         call_with_timeout("move_to(lift)", command, 3.0)
     assert done == ["landed"]
+
+
+def test_keyword_parameters_are_coerced_once_in_the_base() -> None:
+    from vpec_skills.skills import TracePath
+
+    sk = TracePath(waypoints=[[0, 0], [1, 2]], jacobian=[[1000, 0], [0, 1000]],
+                   force_params={"controller": "pi"}, probe={"joints": ["base", "arm"]})
+    p = sk.params
+    assert p.waypoints == ((0.0, 0.0), (1.0, 2.0)) and isinstance(p.waypoints[1][1], float)
+    assert p.jacobian == ((1000.0, 0.0), (0.0, 1000.0))
+    assert p.force_params.controller == "pi" and p.probe.joints == ("base", "arm")
+    assert TracePath(waypoints=[[0, 0], [1, 0]], jacobian="kinematic").params.jacobian == \
+        "kinematic"
+
+
+def test_an_unknown_nested_parameter_names_its_dataclass() -> None:
+    with pytest.raises(InvalidInputError, match=r"ForceParams has no parameter\(s\) \['fuzz'\]"):
+        MakeContact(force_params={"fuzz": 1})

@@ -18,7 +18,8 @@ from vpec_skills.types import Frame, PressureImage
 @pytest.mark.parametrize("target", [1.0, 3.0, 5.0])
 def test_reaches_target_force(controller: str, target: float) -> None:
     w, _d, ctx = make_context()
-    r = MakeContact(target_force=target, tolerance=0.3, force={"controller": controller}).run(ctx)
+    r = MakeContact(target_force=target, tolerance=0.3,
+                    force_params={"controller": controller}).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert abs(w.force() - target) <= 0.3
     assert r.metrics["gt_force"] == pytest.approx(w.force())
@@ -161,14 +162,14 @@ def test_sim_timeout_returns_timeout() -> None:
 def test_reaches_target_with_a_stiffness_margin(controller: str) -> None:
     w, _d, ctx = make_context()
     r = MakeContact(target_force=3.0, tolerance=0.3,
-                    force={"controller": controller, "stiffness_margin": 4.0}).run(ctx)
+                    force_params={"controller": controller, "stiffness_margin": 4.0}).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert abs(w.force() - 3.0) <= 0.3
 
 
 def test_stiffness_margin_below_one_is_refused() -> None:
     with pytest.raises(InvalidInputError, match="stiffness_margin"):
-        MakeContact(force={"stiffness_margin": 0.5})
+        MakeContact(force_params={"stiffness_margin": 0.5})
 
 
 class _LaggingEstimator(FakeEstimator):
@@ -222,7 +223,7 @@ def test_settles_despite_command_latency_where_stepping_on_the_seen_force_oversh
         w = FakeWorld(stiffness=2000.0, rate=12.0)
         ctx = SkillContext(_LateDriver(w, 0.15), FakeCamera(w), FakeEstimator(w))
         r = MakeContact(target_force=4.0, tolerance=0.3, timeout=20.0,
-                        force={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
+                        force_params={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
         assert r.succeeded, r.message
         peaks[dead_time] = max(row["gt_force"] for row in ctx.trace
                                if row.get("phase") == "regulate")

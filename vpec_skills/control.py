@@ -338,8 +338,8 @@ CONTROLLERS = ("bangbang", "pi")
 FIT_LAGS = 3
 """Most frames of estimation delay the stiffness fit tries."""
 FIT_DELAY = 0.1
-"""Longest estimation delay (s) the fit tries: 3 frames at 30 Hz, 1 at 12 Hz. On the force
-trials at 12 Hz, lags up to 3 frames (0.25 s) reached 46 of 50 targets, up to 1 frame 50."""
+"""Longest estimation delay (s) the fit tries: 3 frames at 30 Hz, 1 at 12 Hz (a longer one
+at 12 Hz fits lags the loop does not have; docs/results.md, "Force control")."""
 
 
 def fit_lagged_stiffness(
@@ -567,8 +567,8 @@ class ForceRegulator:
         The estimate answers the lift a frame or more late (camera, network, filter), so each
         force is paired with the lift up to :data:`FIT_DELAY` before it and the lag whose
         pairs line up best (most negative correlation) gives the fit. Unlagged, the force that
-        still rises after the lift has turned back up flattens it: in a sim grasp it read
-        211 N/m where the lagged fit reads 3,618 N/m, and steps sized for that limit-cycled.
+        still rises after the lift has turned back up flattens it, and steps sized for the
+        flattened fit limit-cycle (docs/skills.md, "MakeContact").
         """
         if self.p.stiffness is not None or self.stiffness is not None:
             return

@@ -1,18 +1,21 @@
 """Find and load plugins by name through entry points.
 
 Namespaces: ``vpec_skills.cameras``, ``vpec_skills.estimators``, ``vpec_skills.drivers``,
-``vpec_skills.detectors``, ``vpec_skills.sensors``, ``vpec_skills.datasets`` (and
-``vpec_skills.commands`` for CLI subcommands). Listing uses :mod:`importlib.metadata`, loading
-stevedore's ``DriverManager``. Unlike stevedore's default, a plugin that fails to import is an
-error carrying the original exception, never a silent "not found".
+``vpec_skills.detectors``, ``vpec_skills.sensors``, ``vpec_skills.datasets``,
+``vpec_skills.skills`` (skills for ``vpec run``) and ``vpec_skills.commands`` (CLI
+subcommands). Everything goes through stevedore's managers: names from a
+``NamedExtensionManager`` that loads none of them, loading from a ``DriverManager``, listing from
+an ``ExtensionManager``. Unlike stevedore's default, a plugin that fails to import is an error
+carrying the original exception, never a silent "not found". stevedore reads a namespace's
+entry points once per process, so a plugin installed while a process runs is seen by the next.
 """
 
 from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
-from importlib.metadata import entry_points
-from typing import Any, TypeVar
+from importlib.metadata import packages_distributions
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import stevedore
 from stevedore.exception import NoMatches
@@ -32,6 +35,9 @@ from vpec_skills.interfaces import (
     RobotDriver,
 )
 
+if TYPE_CHECKING:
+    from vpec_skills.skills.skill import Skill
+
 NAMESPACES: dict[str, type] = {
     "vpec_skills.cameras": Camera,
     "vpec_skills.estimators": PressureEstimator,
@@ -40,6 +46,9 @@ NAMESPACES: dict[str, type] = {
     "vpec_skills.sensors": PressureSensor,
     "vpec_skills.datasets": DatasetSource,
 }
+SKILLS_NAMESPACE = "vpec_skills.skills"
+"""Skills ``vpec run SKILL`` runs: each entry point names a :class:`~vpec_skills.skills.Skill`
+subclass (loaded, not constructed, by :func:`load_skill_class`)."""
 COMMANDS_NAMESPACE = "vpec_skills.commands"
 
 T = TypeVar("T")
@@ -68,44 +77,60 @@ def _short(ns: str) -> str:
     return ns.rsplit(".", 1)[-1]
 
 
+def _not_found(namespace: str, name: str) -> PluginNotFoundError:
+    """The one "not found" error: what was asked for, and what there is."""
+    names = available(namespace)
+    listing = ", ".join(names) if names else "none installed"
+    return PluginNotFoundError(
+        f"no {_short(namespace)[:-1]} plugin named {name!r}; available: {listing}"
+    )
+
+
 def available(namespace: str) -> list[str]:
     """Names registered in ``namespace``, sorted, without importing them."""
-    return sorted({ep.name for ep in entry_points(group=namespace)})
+    mgr: stevedore.NamedExtensionManager[Any] = stevedore.NamedExtensionManager(
+        namespace, names=[], invoke_on_load=False)
+    return sorted(set(mgr.entry_points_names()))
 
 
 def require(namespace: str, name: str) -> None:
     """Raise :class:`PluginNotFoundError`, listing what is there, unless ``name`` is registered."""
-    names = available(namespace)
-    if name not in names:
-        listing = ", ".join(names) if names else "none installed"
-        raise PluginNotFoundError(
-            f"no {_short(namespace)[:-1]} plugin named {name!r}; available: {listing}"
-        )
+    if name not in available(namespace):
+        raise _not_found(namespace, name)
 
 
 def load_plugin_class(namespace: str, name: str) -> Any:
-    """Import and return the object registered as ``name`` in ``namespace``.
-
-    stevedore keeps a per-process entry-point cache that would hide plugins installed after the
-    first lookup; it is dropped for this namespace so every load sees what is installed now.
-    """
-    stevedore.ExtensionManager.ENTRY_POINT_CACHE.pop(namespace, None)
+    """Import and return the object registered as ``name`` in ``namespace``."""
     try:
-        mgr = stevedore.DriverManager(
+        mgr: stevedore.DriverManager[Any] = stevedore.DriverManager(
             namespace,
             name,
             invoke_on_load=False,
             on_load_failure_callback=_raise_load_failure,
         )
     except NoMatches:
-        names = available(namespace)
-        listing = ", ".join(names) if names else "none installed"
-        raise PluginNotFoundError(
-            f"no {_short(namespace)[:-1]} plugin named {name!r}; available: {listing}"
-        ) from None
-    except PluginLoadError:
-        raise
+        raise _not_found(namespace, name) from None
     return mgr.driver
+
+
+def load_skill_class(name: str, /) -> type[Skill[Any]]:
+    """The :class:`~vpec_skills.skills.Skill` subclass registered as ``name`` in
+    ``vpec_skills.skills``, e.g. ``load_skill_class("grasp")``."""
+    from vpec_skills.skills.skill import Skill
+
+    cls = load_plugin_class(SKILLS_NAMESPACE, name)
+    if not (inspect.isclass(cls) and issubclass(cls, Skill)):
+        raise PluginInterfaceError(
+            f"plugin {name!r} in {SKILLS_NAMESPACE} is {cls!r}, not a subclass of "
+            "vpec_skills.skills.Skill. Subclass vpec_skills.skills.Skill."
+        )
+    if inspect.isabstract(cls):
+        missing = ", ".join(sorted(getattr(cls, "__abstractmethods__", ())))
+        raise PluginInterfaceError(
+            f"plugin {name!r} in {SKILLS_NAMESPACE} ({cls.__name__}) leaves abstract methods "
+            f"unimplemented: {missing}"
+        )
+    return cls
 
 
 def with_shared(
@@ -211,19 +236,33 @@ def _describe(obj: Any) -> str:
     return doc.strip().splitlines()[0] if doc.strip() else ""
 
 
+def _distribution(ep: Any) -> str:
+    """The distribution that registered ``ep`` (stevedore's cached entry points carry none, so
+    it is the one that installed the plugin's top-level package)."""
+    dist = getattr(getattr(ep, "dist", None), "name", None)
+    if dist:
+        return str(dist)
+    owners = packages_distributions().get(str(ep.value).split(":")[0].split(".")[0], ["?"])
+    return owners[0]
+
+
 def list_plugins(namespaces: list[str] | None = None) -> list[PluginInfo]:
     """Every registered plugin with its distribution and one-line description.
 
     A plugin that fails to import is listed with its error instead of being skipped.
     """
     out: list[PluginInfo] = []
-    for ns in namespaces or [*NAMESPACES, COMMANDS_NAMESPACE]:
-        for ep in sorted(entry_points(group=ns), key=lambda e: e.name):
-            dist = getattr(ep.dist, "name", None) or "?"
-            try:
-                obj = ep.load()
-                desc, err = _describe(obj), None
-            except Exception as exc:
-                desc, err = "", f"{type(exc).__name__}: {exc}"
-            out.append(PluginInfo(ns, ep.name, ep.value, dist, desc, err))
+    for ns in namespaces or [*NAMESPACES, SKILLS_NAMESPACE, COMMANDS_NAMESPACE]:
+        failed: dict[str, str] = {}
+
+        def note(_mgr: Any, ep: Any, exc: BaseException, failed: dict[str, str] = failed) -> None:
+            failed[ep.name] = f"{type(exc).__name__}: {exc}"
+
+        mgr: stevedore.ExtensionManager[Any] = stevedore.ExtensionManager(
+            ns, invoke_on_load=False, on_load_failure_callback=note)
+        loaded = {ext.name: ext.plugin for ext in mgr.extensions}
+        for ep in sorted(mgr.list_entry_points(), key=lambda e: e.name):
+            desc = _describe(loaded[ep.name]) if ep.name in loaded else ""
+            out.append(PluginInfo(ns, ep.name, ep.value, _distribution(ep), desc,
+                                  failed.get(ep.name)))
     return out

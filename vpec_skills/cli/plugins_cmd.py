@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from vpec_skills.cli.base import Command, add_json_flag, emit_json
-from vpec_skills.registry import COMMANDS_NAMESPACE, NAMESPACES, list_plugins
+from vpec_skills.registry import COMMANDS_NAMESPACE, NAMESPACES, SKILLS_NAMESPACE, list_plugins
 
 
 class PluginsCommand(Command):
@@ -13,13 +13,14 @@ class PluginsCommand(Command):
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         parser.add_argument(
-            "--namespace", action="append", choices=[*NAMESPACES, COMMANDS_NAMESPACE],
+            "--namespace", action="append",
+            choices=[*NAMESPACES, SKILLS_NAMESPACE, COMMANDS_NAMESPACE],
             help="only this namespace (repeatable)",
         )
         add_json_flag(parser)
 
     def run(self, args: argparse.Namespace) -> int:
-        namespaces = args.namespace or [*NAMESPACES, COMMANDS_NAMESPACE]
+        namespaces = args.namespace or [*NAMESPACES, SKILLS_NAMESPACE, COMMANDS_NAMESPACE]
         infos = list_plugins(namespaces)
         if args.json:
             doc: dict[str, list[dict[str, object]]] = {ns: [] for ns in namespaces}

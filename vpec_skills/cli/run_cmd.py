@@ -1,4 +1,9 @@
-"""``vpec run make-contact | trace-path | grasp``: run one skill and keep a record of it.
+"""``vpec run SKILL``: run one skill and keep a record of it.
+
+``SKILL`` is any skill registered under the ``vpec_skills.skills`` entry points (``vpec plugins
+--namespace vpec_skills.skills`` lists them; the built-in ones are ``make-contact``,
+``trace-path`` and ``grasp``); ``--param KEY=VALUE`` sets any of its parameters (values read as
+YAML: numbers, lists, mappings for a nested dataclass), on top of the options below.
 
 Plugins are named on the command line (``--driver sim --driver-opt scene=tendon_table``) or in a
 rig YAML::
@@ -26,6 +31,7 @@ import contextlib
 import csv
 import dataclasses
 import datetime as _dt
+import inspect
 import json
 import math
 import sys
@@ -48,10 +54,11 @@ from vpec_skills.errors import (
     VpecError,
 )
 from vpec_skills.fusion import SENSES
-from vpec_skills.registry import require
+from vpec_skills.registry import SKILLS_NAMESPACE, load_skill_class, require
 from vpec_skills.utils import jsonable as _jsonable
 
-SKILLS = ("make-contact", "trace-path", "grasp")
+BUILT_IN = ("make-contact", "trace-path", "grasp")
+"""The skills the options --force, --tolerance, ... --hold-time are for."""
 
 TRACE_START = (0.0756, 0.0256)
 """Where the sim's trace-path scene puts the fingertips: an 8 cm square from here stays on the
@@ -162,10 +169,14 @@ on the demo's table, so the servo would have no *where*; the fused force holds 5
 
 
 class RunCommand(Command):
-    """Run a skill (make-contact, trace-path, grasp) and record telemetry, video and plots."""
+    """Run a registered skill (make-contact, trace-path, grasp, ...) and record telemetry,
+    video and plots."""
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
-        parser.add_argument("skill", choices=SKILLS, help="which skill to run")
+        parser.add_argument("skill", help="which skill to run: a name in vpec_skills.skills "
+                            "(vpec plugins lists them)")
+        parser.add_argument("--param", action="append", metavar="KEY=VALUE",
+                            help="a parameter of the skill (repeatable; YAML values)")
         parser.add_argument("--rig", help="YAML naming driver, camera, estimator, detector")
         parser.add_argument("--driver", help="driver plugin (default sim)")
         parser.add_argument("--driver-opt", action="append", metavar="KEY=VALUE")
@@ -276,6 +287,7 @@ class RunCommand(Command):
         return 0 if result.succeeded else 1
 
     def _specs(self, args: argparse.Namespace) -> dict[str, PluginSpec | None]:
+        require(SKILLS_NAMESPACE, args.skill)
         specs: dict[str, PluginSpec | None] = (
             load_rig(args.rig) if args.rig
             else {"driver": None, "camera": None, "estimator": None, "detector": None}
@@ -377,8 +389,19 @@ class RunCommand(Command):
         return est
 
     def _skill(self, args: argparse.Namespace, ctx: Any) -> Any:
+        """The skill named on the command line, with the options and ``--param`` values."""
+        cls = load_skill_class(args.skill)
+        kw = self._built_in(args) if args.skill in BUILT_IN else {}
+        kw.update(parse_options(args.param))
+        if "detector" in inspect.signature(cls).parameters:
+            kw["detector"] = ctx.detector
+        return cls(**kw)
+
+    @staticmethod
+    def _built_in(args: argparse.Namespace) -> dict[str, Any]:
+        """A built-in skill's parameters from the command line's options."""
         from vpec_skills.control import ForceParams
-        from vpec_skills.skills import GraspSmallObject, MakeContact, TracePath, square
+        from vpec_skills.skills import square
         from vpec_skills.skills.grasp import GraspParams
 
         fp = ForceParams(controller=args.controller)
@@ -388,10 +411,8 @@ class RunCommand(Command):
         if args.timeout:
             extra["timeout"] = args.timeout
         if args.skill == "make-contact":
-            return MakeContact(
-                target_force=args.force or 3.0, tolerance=args.tolerance,
-                max_force=args.max_force, force=fp, **extra,
-            )
+            return dict(target_force=args.force or 3.0, tolerance=args.tolerance,
+                        max_force=args.max_force, force_params=fp, **extra)
         if args.skill == "trace-path":
             if args.waypoints:
                 try:
@@ -402,19 +423,15 @@ class RunCommand(Command):
                 wps = square(args.side)
             if args.jacobian == "kinematic":
                 extra["jacobian"] = "kinematic"
-            return TracePath(
-                waypoints=wps, units=args.units, force=args.force or 2.0,
-                max_force=args.max_force, speed=args.speed, open_loop=args.open_loop,
-                open_loop_mode=args.open_loop_mode, point="fingertips", force_params=fp, **extra,
-            )
+            return dict(waypoints=wps, units=args.units, force=args.force or 2.0,
+                        max_force=args.max_force, speed=args.speed, open_loop=args.open_loop,
+                        open_loop_mode=args.open_loop_mode, point="fingertips",
+                        force_params=fp, **extra)
         if args.jacobian in (None, "kinematic"):
             extra["jacobian"] = "kinematic"
-        return GraspSmallObject(
-            ctx.detector, force=args.force or GRASP_FORCE, close_force=args.close_force,
-            radius=args.radius,
-            lift_height=args.lift_height, hold_time=args.hold_time, max_force=args.max_force,
-            force_params=fp, **extra,
-        )
+        return dict(force=args.force or GRASP_FORCE, close_force=args.close_force,
+                    radius=args.radius, lift_height=args.lift_height, hold_time=args.hold_time,
+                    max_force=args.max_force, force_params=fp, **extra)
 
     @staticmethod
     def _run_with_progress(skill: Any, ctx: Any, quiet: bool) -> tuple[Any, bool]:

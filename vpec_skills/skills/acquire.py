@@ -95,7 +95,7 @@ class AcquireContact(Sequence[AcquireParams]):
             yield None
         else:
             touch = MakeContact(target_force=p.force, tolerance=p.force_tolerance,
-                                max_force=p.max_force, settle_time=0.3, force=p.force_params,
+                                max_force=p.max_force, settle_time=0.3, force_params=p.force_params,
                                 timeout=p.contact_timeout)
             yield touch
             self.stiffness = touch.regulator.stiffness if touch.regulator is not None else None

@@ -14,31 +14,30 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import ForceParams, IBVSServo, ImageJacobian
+from vpec_skills.control import ForceParams
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
-from vpec_skills.skills.acquire import AcquireContact, AcquireParams
 from vpec_skills.skills.compose import ContactWatch, handles
-from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.probe_jacobian import ProbeParams
+from vpec_skills.skills.context import Observation
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
-from vpec_skills.skills.skill import Skill
+from vpec_skills.skills.servo import ServoParams, ServoSkill
+from vpec_skills.skills.sightings import Sightings
 from vpec_skills.types import Detection, FloatArray
 
 STIFFNESS_MARGIN = 4.0
 """Grasping slides and closes the fingertips while it presses, and the estimate then swings
-several times more than the force (on the simulated tendon gripper about 5 x, reading nothing
-at 1.2 N and 5.5 N at 2.3 N), so the lift's steps are sized for 4 x the first contact's
-stiffness: the demo's grasp held the penny on 7 of 8 seeds with it, 4 of 8 without."""
+several times more than the force, so the lift's steps are sized for 4 x the first contact's
+stiffness (the trials it was chosen on: docs/results.md, "Grasping")."""
 
 
 @dataclass(frozen=True)
-class GraspParams:
-    """Parameters of :class:`GraspSmallObject`.
+class GraspParams(ServoParams):
+    """Parameters of :class:`GraspSmallObject`, beside those of :class:`ServoParams` (its
+    ``force`` is held on the table while servoing and closing; its ``force_params`` size the
+    lift's steps for :data:`STIFFNESS_MARGIN` times the stiffness the first press measured).
 
     Attributes:
-        force: force held on the table while servoing and closing (N).
         close_force: force held while closing, where it differs (N; None = ``force``): a
             press the camera needs to see the fingertips while servoing loads the closing
             fingertips' flexures on the table, so they stick and hop.
@@ -57,21 +56,12 @@ class GraspParams:
         hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
             from where it was when the hold began (None = no such check). A held object keeps
             the squeezed fingertips apart; once it slips out they spring to a new aperture at
-            once (the tendon gripper's 4 mm when a penny falls), while a firm hold drifts by
-            tens of micrometres in two minutes.
+            once, while a firm hold barely drifts (docs/results.md, "Grasping").
         drop_zone_px: how close (px) to the object's first centroid a detection counts as
             "where it lay"; None (default) = anywhere: an object the closing fingertips pushed
             or rolled aside is still on the table, not held.
-        max_force: safety ceiling (N).
-        force_tolerance: tolerance for the initial contact (N).
-        jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
-            the homography at the contact; None = probe it.
-        gain: IBVS lambda (1/s).
-        max_speed: largest joint speed while servoing (m/s).
-        broyden_alpha: online Jacobian update rate (0 disables it).
         within_frames: frames in a row within ``radius`` before closing.
         detect_frames: frames to look for the object before NO_OBJECT.
-        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
         close_timeout: frame time allowed for the gripper to close (s).
         close_speed: rate (m/s) at which the commanded aperture closes; it advances only while
             the force stays below ``force + 2 * force_tolerance``, so the lift can take up the
@@ -82,14 +72,9 @@ class GraspParams:
         attempts: closes tried before ``NOT_GRASPED``. A close that leaves the object on the
             table (the lift shows it still there) finds it again while the gripper is still up
             and closed (where the open fingertips cannot hide it), opens the gripper, presses
-            and servos to it (the Jacobian already known) and closes again. Fingertips
-            sliding on a table stick and jump; on the simulated tendon gripper a jump that
-            lands at a thin object's edge hops over it, and which close jumps where follows
-            millimetres of the servo's end point.
+            and servos to it (the Jacobian already known) and closes again (why a second
+            close: docs/skills.md, "GraspSmallObject").
         reopen_timeout: frame time allowed to reopen the gripper before a retry (s).
-        probe: probing parameters.
-        force_params: lift regulation; by default its steps are sized for
-            :data:`STIFFNESS_MARGIN` times the stiffness measured at first contact.
         timeout: frame-time budget (s) for everything before the hold; the default safety's
             budget adds ``hold_time``, so a planner's long hold does not end ``TIMEOUT``.
     """
@@ -106,12 +91,8 @@ class GraspParams:
     verify_visually: bool = True
     hold_slip: float | None = 0.001
     drop_zone_px: float | None = None
-    max_force: float = 8.0
-    force_tolerance: float = 0.4
-    jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
     gain: float = 1.5
     max_speed: float = 0.02
-    broyden_alpha: float = 0.1
     within_frames: int = 3
     detect_frames: int = 10
     contact_lost_time: float = 0.6
@@ -120,17 +101,15 @@ class GraspParams:
     redetect: bool = True
     attempts: int = 2
     reopen_timeout: float = 3.0
-    probe: ProbeParams = field(default_factory=ProbeParams)
     force_params: ForceParams = field(
         default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
     )
     timeout: float = 90.0
 
     def __post_init__(self) -> None:
-        if self.force <= 0 or self.radius <= 0 or self.lift_height <= 0 or self.hold_time < 0:
-            raise InvalidInputError("force, radius and lift_height must be > 0, hold_time >= 0")
-        if self.force + self.force_tolerance >= self.max_force:
-            raise InvalidInputError("force + force_tolerance must stay below max_force")
+        super().__post_init__()
+        if self.radius <= 0 or self.lift_height <= 0 or self.hold_time < 0:
+            raise InvalidInputError("radius and lift_height must be > 0, hold_time >= 0")
         if self.close_speed is not None and not self.close_speed > 0:
             raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
         if self.attempts < 1:
@@ -152,7 +131,7 @@ class GraspPhase(enum.StrEnum):
     HOLD = "hold"
 
 
-class GraspSmallObject(Skill[GraspParams]):
+class GraspSmallObject(ServoSkill[GraspParams]):
     """Grasp a small flat object the paper's way (see the module doc).
 
     Example::
@@ -172,10 +151,6 @@ class GraspSmallObject(Skill[GraspParams]):
         safety: Safety | None = None,
         **kw: Any,
     ) -> None:
-        if params is None and kw.get("jacobian") is not None and not isinstance(
-            kw["jacobian"], str
-        ):
-            kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
         super().__init__(params, safety, **kw)
         self.detector = detector
 
@@ -191,18 +166,10 @@ class GraspSmallObject(Skill[GraspParams]):
         if self._det is None:
             raise InvalidInputError("GraspSmallObject needs a detector (argument or context)")
         self.enter(GraspPhase.DETECT)
-        self._detections: list[Detection] = []
-        self._detect_tries = 0
+        self._sight = Sightings(self._det, p.label)
         self.centroid: FloatArray | None = None
         self.detection: Detection | None = None
-        self._acquire: AcquireContact | None = None
-        self._servo_step: IBVSServo | None = None
-        self.jacobian: ImageJacobian | None = (
-            ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
-            if p.jacobian is not None and not isinstance(p.jacobian, str)
-            else None
-        )
-        self.regulator = self.force_hold(p.force_params, p.force_tolerance)
+        self.begin_servo()
         self._q_ref: FloatArray | None = None
         self._within = 0
         self._watch = ContactWatch(p.contact_lost_time)
@@ -221,88 +188,56 @@ class GraspSmallObject(Skill[GraspParams]):
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
 
-    def _pick(self, dets: list[Detection]) -> Detection | None:
-        label = self.params.label
-        for d in dets:
-            if label is None or d.label == label:
-                return d
-        return None
-
     def _step(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._last_obs = obs
         if self._open_to is None:
             self._open_to = obs.robot.positions.get("gripper")
         if self.ctx is not None and self.centroid is not None:
-            self.ctx.annotate(
-                target_u=float(self.centroid[0]), target_v=float(self.centroid[1]),
-                target_force=p.force,
-            )
+            self.ctx.annotate(target_u=float(self.centroid[0]),
+                              target_v=float(self.centroid[1]), target_force=p.force)
         return self.step_phase(obs)
 
     @handles(GraspPhase.DETECT)
     def _detect(self, obs: Observation) -> Outcome | None:
-        p = self.params
-        assert self._det is not None
-        self._detect_tries += 1
-        d = self._pick(self._det.detect(obs.frame))
-        if d is not None:
-            self._detections.append(d)
+        self._sight.look(obs.frame)
         if self._located():
             self._start_contact()
             return None
-        if self._detect_tries >= p.detect_frames:
-            what = f"{p.label!r}" if p.label else "an object"
-            return fail(Reason.NO_OBJECT, f"the detector found {what} in "
-                        f"{len(self._detections)} of {self._detect_tries} frames (3 needed); "
-                        f"it looked for {self._det.describe()}")
+        if self._sight.tries >= self.params.detect_frames:
+            return fail(Reason.NO_OBJECT, self._sight.why_not())
         return None
 
     def _located(self) -> bool:
-        """Take the median of three detections as the target, once there are three."""
-        if len(self._detections) < 3:
-            return False
-        c = np.median(np.array([x.centroid for x in self._detections]), axis=0)
-        self.centroid = np.asarray(c, dtype=np.float64)
-        self.detection = self._detections[-1]
-        return True
+        """Take the median of three sightings as the target, once there are three."""
+        c = self._sight.centroid()
+        if c is not None:
+            self.centroid, self.detection = c, self._sight.found[-1]
+        return c is not None
 
     def _start_contact(self) -> None:
-        p = self.params
         self.enter(GraspPhase.CONTACT)
-        jacobian = "kinematic" if p.jacobian == "kinematic" else self.jacobian
-        self._acquire = self.start_child(AcquireContact(AcquireParams(
-            force=p.force, force_tolerance=p.force_tolerance, max_force=p.max_force,
-            force_params=p.force_params, jacobian=jacobian, point="fingertips", probe=p.probe,
-            contact_timeout=min(30.0, p.timeout)), self.safety))
+        self.start_acquire("fingertips")
 
     @handles(GraspPhase.CONTACT, GraspPhase.PROBE)
     def _contact(self, obs: Observation) -> Outcome | None:
         """Press, then take the Jacobian (an AcquireContact child)."""
-        p = self.params
-        assert self._acquire is not None
-        step = self._acquire.run_for(self, obs)
-        if not step.succeeded:
-            return step.outcome
-        self.regulator.set_stiffness(self._acquire.stiffness)
-        self.jacobian = self._acquire.jacobian
-        assert self.jacobian is not None
-        self._servo_step = IBVSServo(self.jacobian, p.gain, p.max_speed, p.radius / 4,
-                                     p.broyden_alpha)
-        self.enter(GraspPhase.SERVO)
-        return None
+        step = self.acquired(obs, self.params.radius / 4)
+        if step.succeeded:
+            self.enter(GraspPhase.SERVO)
+        return step.outcome
 
     @handles(GraspPhase.SERVO)
     def _servo(self, obs: Observation) -> Outcome | None:
         p = self.params
-        assert self.centroid is not None and self._servo_step is not None
+        assert self.centroid is not None and self.servo is not None
         self.regulator.step(obs, p.force)
         if self._watch.lost(obs.t, obs.state.contact):
             return fail(Reason.CONTACT_LOST, f"contact with the table lost in phase {self.phase}")
         if obs.robot.moving and self._q_ref is None:
             return None
         M = obs.state.fingertip_mean
-        q = joint_positions(obs, self.params.probe.joints)
+        q = self.joints(obs)
         if self._q_ref is None:
             self._q_ref = q.copy()
         if M is None:
@@ -310,8 +245,8 @@ class GraspSmallObject(Skill[GraspParams]):
         Ma = np.asarray(M, dtype=np.float64)
         err = float(np.hypot(*(self.centroid - Ma)))
         self._servo_error = err
-        if p.redetect and err > 4 * p.radius and self._det is not None:
-            d = self._pick(self._det.detect(obs.frame))
+        if p.redetect and err > 4 * p.radius:
+            d = self._sight.pick(obs.frame)
             if d is not None and np.hypot(*(np.asarray(d.centroid) - self.centroid)) < 3 * err:
                 self.centroid = 0.8 * self.centroid + 0.2 * np.asarray(d.centroid)
         if err <= p.radius:
@@ -327,9 +262,8 @@ class GraspSmallObject(Skill[GraspParams]):
                 return None
         else:
             self._within = 0
-        self._q_ref = self._servo_step.step(q, Ma, self.centroid, self._q_ref, self.frame_dt(obs))
-        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
-            self.command(j, float(v))  # type: ignore[arg-type]
+        self._q_ref = self.servo.step(q, Ma, self.centroid, self._q_ref, self.frame_dt(obs))
+        self.command_joints(self._q_ref)
         return None
 
     @handles(GraspPhase.CLOSE)
@@ -415,12 +349,11 @@ class GraspSmallObject(Skill[GraspParams]):
         self._attempt += 1
         self._within = 0
         self._q_ref = None
-        if self._servo_step is not None:
-            self._servo_step.reset()
+        if self.servo is not None:
+            self.servo.reset()
         self._apertures.clear()
         self._watch = ContactWatch(self.params.contact_lost_time)
-        self._detections = [seen] if seen is not None else []
-        self._detect_tries = 1
+        self._sight.restart(seen, tries=1)
         self._opening = False
         self.enter(GraspPhase.REOPEN)
 
@@ -428,12 +361,9 @@ class GraspSmallObject(Skill[GraspParams]):
     def _reopen(self, obs: Observation) -> Outcome | None:
         p = self.params
         if not self._opening:
-            if len(self._detections) < 3:
-                d = self._pick(self._det.detect(obs.frame)) if self._det is not None else None
-                if d is not None:
-                    self._detections.append(d)
-                self._detect_tries += 1
-            if not self._located() and self._detect_tries < p.detect_frames:
+            if len(self._sight.found) < 3:
+                self._sight.look(obs.frame)
+            if not self._located() and self._sight.tries < p.detect_frames:
                 return None
             if self._open_to is not None:
                 self.command("gripper", self._open_to)
@@ -444,11 +374,10 @@ class GraspSmallObject(Skill[GraspParams]):
         opened = ap is not None and self._open_to is not None and abs(ap - self._open_to) < 2e-3
         waited = self.phase_time - self._opened_at
         if (opened and not obs.robot.moving) or waited > p.reopen_timeout:
-            if len(self._detections) >= 3:
+            if len(self._sight.found) >= 3:
                 self._start_contact()
             else:
-                self._detections.clear()
-                self._detect_tries = 0
+                self._sight.restart()
                 self.enter(GraspPhase.DETECT)
         return None
 

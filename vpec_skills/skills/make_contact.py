@@ -9,7 +9,6 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 from vpec_skills.control import ForceParams, ForceRegulator
 from vpec_skills.errors import InvalidInputError
@@ -48,7 +47,7 @@ class MakeContactParams:
         slow_zone: how far above a known surface (m) the descent slows to ``touch_speed``.
         max_descent: give up (NO_CONTACT) after lowering this far without contact (m).
         timeout: frame-time budget (s).
-        force: how the lift regulates force.
+        force_params: how the lift regulates force.
         effort_check: before success, the lift's own effort must account for at least this
             fraction of the estimated force (where the driver tells the lift's full-scale
             effort), so pressure seen on a distractor with the gripper in the air is not
@@ -68,7 +67,7 @@ class MakeContactParams:
     slow_zone: float = 0.015
     max_descent: float = 0.15
     timeout: float = 30.0
-    force: ForceParams = field(default_factory=ForceParams)
+    force_params: ForceParams = field(default_factory=ForceParams)
     effort_check: float = 0.3
 
     def __post_init__(self) -> None:
@@ -112,24 +111,14 @@ class MakeContact(Skill[MakeContactParams]):
     name = "make_contact"
     Params = MakeContactParams
     Phase = ContactPhase
-
-    def __init__(
-        self,
-        params: MakeContactParams | None = None,
-        safety: Safety | None = None,
-        **kwargs: Any,
-    ) -> None:
-        if params is None and isinstance(kwargs.get("force"), dict):
-            kwargs["force"] = ForceParams(**kwargs["force"])
-        super().__init__(params, safety, **kwargs)
-        self.regulator: ForceRegulator | None = None
+    regulator: ForceRegulator | None = None
 
     def default_safety(self) -> Safety:
         """The ceiling at ``max_force`` and the budget ``timeout``."""
         return Safety(max_force=self.params.max_force, timeout=self.params.timeout)
 
     def _begin(self) -> None:
-        self.regulator = self.force_hold(self.params.force, self.params.tolerance)
+        self.regulator = self.force_hold(self.params.force_params, self.params.tolerance)
         self._lift0: float | None = None
         self._t_contact: float | None = None
         self._lift_contact: float | None = None
@@ -178,7 +167,7 @@ class MakeContact(Skill[MakeContactParams]):
         else:
             speed = self._descent_speed(lift)
             reg.lift_ref = max(reg.lift_ref - speed * dt,
-                               lift - max(p.force.max_lead, 2.0 * speed * dt))
+                               lift - max(p.force_params.max_lead, 2.0 * speed * dt))
         self.command("lift", reg.lift_ref)
         if self.ctx is not None:
             self.ctx.annotate(target_force=p.target_force)
@@ -262,5 +251,5 @@ class MakeContact(Skill[MakeContactParams]):
         m["time_to_contact"] = self._t_contact
         m["contact_lift"] = self._lift_contact
         m["stiffness"] = reg.stiffness if reg is not None else None
-        m["controller"] = p.force.controller
+        m["controller"] = p.force_params.controller
         return m

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -79,12 +78,7 @@ class ProbeJacobian(Skill[ProbeParams]):
     name = "probe_jacobian"
     Params = ProbeParams
     Phase = ProbePhase
-
-    def __init__(
-        self, params: ProbeParams | None = None, safety: Safety | None = None, **kw: Any
-    ) -> None:
-        super().__init__(params, safety, **kw)
-        self.jacobian: ImageJacobian | None = None
+    jacobian: ImageJacobian | None = None
 
     def default_safety(self) -> Safety:
         """The default guard with the probe's ``timeout``."""

@@ -22,8 +22,11 @@ import contextlib
 import dataclasses
 import enum
 import math
+import numbers
 import traceback
-from collections.abc import Mapping
+import types
+import typing
+from collections.abc import Iterable, Mapping
 from typing import Any, ClassVar, Generic, TypeVar
 
 from vpec_skills.control import DEFAULT_PERIOD, ForceParams, ForceRegulator, frame_dt
@@ -43,6 +46,43 @@ from vpec_skills.types import Joint
 
 P = TypeVar("P")
 S = TypeVar("S", bound="Skill[Any]")
+
+
+def coerce(value: Any, hint: Any) -> Any:
+    """``value`` as a parameter typed ``hint`` holds it: a mapping for a dataclass builds it, a
+    sequence for a tuple becomes a tuple (its items coerced too), a number for a float a float.
+
+    Keyword parameters (from code, YAML or ``vpec run --param``) go through this once, in
+    :class:`Skill`; anything else is left as it is, for the dataclass's own checks.
+    """
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    for h in typing.get_args(hint) if union else (hint,):
+        if dataclasses.is_dataclass(h) and isinstance(h, type) and isinstance(value, Mapping):
+            return build_params(h, dict(value))
+        args = typing.get_args(h)
+        if typing.get_origin(h) is tuple and isinstance(value, Iterable) and not isinstance(
+                value, str | bytes | Mapping):
+            items = list(value)
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(coerce(v, args[0]) for v in items)
+            if len(args) == len(items):
+                return tuple(coerce(v, a) for v, a in zip(items, args, strict=True))
+        if h is float and isinstance(value, numbers.Real) and not isinstance(value, bool):
+            return float(value)
+    return value
+
+
+def build_params(cls: type[Any], kwargs: dict[str, Any]) -> Any:
+    """The dataclass ``cls`` from keyword parameters, each coerced to its field's type; an
+    unknown name is a clear error listing the known ones."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(kwargs) - names
+    if unknown:
+        raise InvalidInputError(
+            f"{cls.__name__} has no parameter(s) {sorted(unknown)}; parameters: {sorted(names)}"
+        )
+    hints = typing.get_type_hints(cls)
+    return cls(**{k: coerce(v, hints.get(k, Any)) for k, v in kwargs.items()})
 
 
 class Skill(abc.ABC, Generic[P]):
@@ -98,14 +138,7 @@ class Skill(abc.ABC, Generic[P]):
         if params is not None and kwargs:
             raise InvalidInputError("pass either a params dataclass or keyword parameters")
         if params is None:
-            names = {f.name for f in dataclasses.fields(self.Params)}
-            unknown = set(kwargs) - names
-            if unknown:
-                raise InvalidInputError(
-                    f"{type(self).__name__} has no parameter(s) {sorted(unknown)}; "
-                    f"parameters: {sorted(names)}"
-                )
-            params = self.Params(**kwargs)
+            params = build_params(self.Params, kwargs)
         self.params: P = params
         self.safety = safety or self.default_safety()
         self._status = Status.IDLE

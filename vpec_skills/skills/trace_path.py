@@ -10,17 +10,14 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 import numpy as np
 
-from vpec_skills.control import ForceParams, IBVSServo, ImageJacobian
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.pressure import apply_homography
-from vpec_skills.skills.acquire import AcquireContact, AcquireParams
 from vpec_skills.skills.compose import ContactWatch, handles
-from vpec_skills.skills.context import Observation, joint_positions
+from vpec_skills.skills.context import Observation
 from vpec_skills.skills.points import (
     POINTS,
     point_along,
@@ -29,23 +26,19 @@ from vpec_skills.skills.points import (
     servo_point,
     truth_point,
 )
-from vpec_skills.skills.probe_jacobian import ProbeParams
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
-from vpec_skills.skills.safety import Safety
-from vpec_skills.skills.skill import Skill
+from vpec_skills.skills.servo import ServoParams, ServoSkill
 from vpec_skills.types import FloatArray
 
 
 @dataclass(frozen=True)
-class TracePathParams:
-    """Parameters of :class:`TracePath`.
+class TracePathParams(ServoParams):
+    """Parameters of :class:`TracePath`, beside those of :class:`ServoParams` (its ``force``
+    is held while tracing).
 
     Attributes:
         waypoints: the path, (u, v) pixels or (x, y) surface metres (see ``units``).
         units: "px" or "m".
-        force: force held while tracing (N).
-        force_tolerance: tolerance for the initial contact (N).
-        max_force: safety ceiling (N).
         speed: reference speed along the path (m/s on the surface).
         point: servoed image point ("peak", "fingertips", "cop"); the paper uses the maximum.
         relative: translate the path so it starts where the contact is.
@@ -53,53 +46,31 @@ class TracePathParams:
         open_loop_mode: "stream" sends the joint path point by point at ``speed`` (the same
             timing as the closed loop); "segments" sends one joint move per waypoint, as a
             planner without feedback would, at the driver's own speed.
-        jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
-            the homography at the contact (see :func:`kinematic_jacobian`); None = probe it.
-        gain: IBVS lambda (1/s).
         feedforward: add J^+ dT/dt for the moving target (closed loop only).
-        max_speed: largest joint speed (m/s).
-        deadband_px: IBVS deadband.
-        broyden_alpha: online Jacobian update rate (0 disables it).
-        final_tolerance_px: end when the point is this close to the last waypoint.
+        deadband_px: IBVS deadband (px).
+        final_tolerance_px: end when the point is this close to the last waypoint (px).
         final_dwell: at most this long (s) at the end to converge.
-        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
-        probe: probing parameters.
-        force_params: lift regulation.
-        timeout: frame-time budget (s).
     """
 
     waypoints: tuple[tuple[float, float], ...] = ()
     units: str = "m"
-    force: float = 2.0
-    force_tolerance: float = 0.4
-    max_force: float = 8.0
     speed: float = 0.01
     point: str = "peak"
     relative: bool = True
     open_loop: bool = False
     open_loop_mode: str = "stream"
-    jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
-    gain: float = 2.0
     feedforward: bool = True
-    max_speed: float = 0.03
     deadband_px: float = 0.5
-    broyden_alpha: float = 0.1
     final_tolerance_px: float = 2.0
     final_dwell: float = 2.0
-    contact_lost_time: float = 0.5
-    probe: ProbeParams = field(default_factory=ProbeParams)
-    force_params: ForceParams = field(default_factory=ForceParams)
-    timeout: float = 120.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         wp = np.asarray(self.waypoints, dtype=np.float64)
         if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
             raise InvalidInputError(f"waypoints must be at least two (a, b) pairs, got {wp.shape}")
         if not np.all(np.isfinite(wp)):
             raise InvalidInputError("waypoints contain NaN or infinity")
-        if isinstance(self.jacobian, str) and self.jacobian != "kinematic":
-            raise InvalidInputError(f"jacobian must be a 2x2 matrix or 'kinematic', got "
-                                    f"{self.jacobian!r}")
         if self.open_loop_mode not in ("stream", "segments"):
             raise InvalidInputError(
                 f"open_loop_mode must be 'stream' or 'segments', got {self.open_loop_mode!r}"
@@ -110,8 +81,6 @@ class TracePathParams:
             raise InvalidInputError(f"unknown point {self.point!r}; choose one of {POINTS}")
         if self.speed <= 0 or self.gain <= 0:
             raise InvalidInputError("speed and gain must be positive")
-        if self.force + self.force_tolerance >= self.max_force:
-            raise InvalidInputError("force + force_tolerance must stay below max_force")
 
 
 def square(
@@ -131,7 +100,7 @@ class TracePhase(enum.StrEnum):
     TRACE = "trace"
 
 
-class TracePath(Skill[TracePathParams]):
+class TracePath(ServoSkill[TracePathParams]):
     """Trace ``waypoints`` with the contact while holding ``force``; report the tracking error.
 
     Example::
@@ -144,25 +113,10 @@ class TracePath(Skill[TracePathParams]):
     Params = TracePathParams
     Phase = TracePhase
 
-    def __init__(
-        self, params: TracePathParams | None = None, safety: Safety | None = None, **kw: Any
-    ) -> None:
-        if params is None and "waypoints" in kw:
-            kw["waypoints"] = tuple(tuple(map(float, w)) for w in kw["waypoints"])
-            if kw.get("jacobian") is not None and not isinstance(kw["jacobian"], str):
-                kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
-        super().__init__(params, safety, **kw)
-        self.jacobian: ImageJacobian | None = None
-
-    def default_safety(self) -> Safety:
-        """The ceiling at ``max_force`` and the budget ``timeout``."""
-        return Safety(max_force=self.params.max_force, timeout=self.params.timeout)
-
     def _begin(self) -> None:
         p = self.params
         self.enter(TracePhase.CONTACT)
-        self._acquire: AcquireContact | None = None
-        self._servo_step: IBVSServo | None = None
+        self.begin_servo()
         self._path_px: FloatArray | None = None
         self._path_len = 0.0
         self._t_trace: float | None = None
@@ -179,9 +133,6 @@ class TracePath(Skill[TracePathParams]):
         self._seg_q: list[FloatArray] | None = None
         self._seg_i = 0
         self._seg_sent = False
-        self.regulator = self.force_hold(p.force_params, p.force_tolerance)
-        if p.jacobian is not None and not isinstance(p.jacobian, str):
-            self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
 
     def _off_view(self, px: FloatArray, w: int, h: int) -> Outcome | None:
         """BAD_INPUT when a waypoint (as image points ``px``) lies outside the camera's view."""
@@ -212,26 +163,15 @@ class TracePath(Skill[TracePathParams]):
     def _contact(self, obs: Observation) -> Outcome | None:
         """Press at the force (unless already pressing at it), then take the Jacobian (an
         AcquireContact child)."""
-        p = self.params
-        if self._acquire is None:
+        if self.acquire is None:
             bad = self._absolute_off_view(obs)
             if bad is not None:
                 return bad
-            jacobian = "kinematic" if p.jacobian == "kinematic" else self.jacobian
-            self._acquire = self.start_child(AcquireContact(AcquireParams(
-                force=p.force, force_tolerance=p.force_tolerance, max_force=p.max_force,
-                force_params=p.force_params, jacobian=jacobian, point=p.point, probe=p.probe,
-                reuse_contact=True, contact_timeout=min(30.0, p.timeout)), self.safety))
-        step = self._acquire.run_for(self, obs)
-        if not step.succeeded:
-            return step.outcome
-        self.regulator.set_stiffness(self._acquire.stiffness)
-        self.jacobian = self._acquire.jacobian
-        assert self.jacobian is not None
-        self._servo_step = IBVSServo(self.jacobian, p.gain, p.max_speed, p.deadband_px,
-                                     p.broyden_alpha)
-        self.enter(TracePhase.START)
-        return None
+            self.start_acquire(self.params.point, reuse_contact=True)
+        step = self.acquired(obs, self.params.deadband_px)
+        if step.succeeded:
+            self.enter(TracePhase.START)
+        return step.outcome
 
     def _hold_force(self, obs: Observation) -> None:
         """Regulate the lift toward the tracing force (every frame of start and trace)."""
@@ -267,7 +207,7 @@ class TracePath(Skill[TracePathParams]):
         self._path_len = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         scale = px_per_metre(H, M) if H is not None else 1000.0
         self._speed_px = p.speed * scale
-        self._q0 = joint_positions(obs, self.params.probe.joints)
+        self._q0 = self.joints(obs)
         self._q_ref = self._q0.copy()
         self._T0 = path[0].copy()
         self._t_trace = obs.t
@@ -286,17 +226,16 @@ class TracePath(Skill[TracePathParams]):
         M = servo_point(obs.state, p.point)
         if self._watch.lost(obs.t, obs.state.contact and M is not None):
             return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
-        q = joint_positions(obs, self.params.probe.joints)
+        q = self.joints(obs)
         if p.open_loop and p.open_loop_mode == "segments":
             return self._trace_segments(obs, q, M)
         if p.open_loop:
             self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
         elif M is not None:
-            assert self._servo_step is not None
+            assert self.servo is not None
             ff = T_next - T if p.feedforward else None
-            self._q_ref = self._servo_step.step(q, M, T, self._q_ref, self.frame_dt(obs), ff)
-        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
-            self.command(j, float(v))  # type: ignore[arg-type]
+            self._q_ref = self.servo.step(q, M, T, self._q_ref, self.frame_dt(obs), ff)
+        self.command_joints(self._q_ref)
         self._record(obs, M, T)
         return self._at_end(obs, s, M)
 
@@ -349,8 +288,7 @@ class TracePath(Skill[TracePathParams]):
             return True, self._path_px[-1]
         goal = self._seg_q[self._seg_i]
         if not self._seg_sent:
-            for j, v in zip(self.params.probe.joints, goal, strict=True):
-                self.command(j, float(v))  # type: ignore[arg-type]
+            self.command_joints(goal)
             self._seg_sent = True
         elif float(np.max(np.abs(q - goal))) < 1e-3:
             self._seg_i += 1
