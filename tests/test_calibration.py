@@ -26,8 +26,7 @@ from vpec_skills.calibration import (
     surface_transform,
 )
 from vpec_skills.errors import CalibrationError, InvalidInputError
-from vpec_skills.pressure import apply_homography
-from vpec_skills.types import FloatArray, Frame
+from vpec_skills.types import FloatArray, Frame, apply_homography
 
 W, H = 640, 480
 K_TRUE = np.array([[600.0, 0, (W - 1) / 2], [0, 600.0, (H - 1) / 2], [0, 0, 1]])

@@ -14,7 +14,7 @@ from vpec_skills.calibration import REFERENCE_BOARD, load_calibration
 from vpec_skills.cli.base import parse_options
 from vpec_skills.cli.main import main
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
+from vpec_skills.types import apply_homography
 
 W, H = 640, 480
 K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])

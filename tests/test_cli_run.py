@@ -46,8 +46,8 @@ def test_default_scenes_put_the_object_near_the_robot() -> None:
 @pytest.mark.slow
 def test_the_detector_finds_every_kind_in_its_default_grasp_scene() -> None:
     from vpec_skills.experiments.common import TABLE_II
-    from vpec_skills.pressure import apply_homography
     from vpec_skills.registry import load_camera, load_detector, load_driver
+    from vpec_skills.types import apply_homography
 
     for kind in TABLE_II:
         drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)

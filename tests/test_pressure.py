@@ -8,6 +8,7 @@ import pytest
 
 from vpec_skills import pressure as P
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.types import apply_homography
 
 
 def _tilted_homography() -> np.ndarray:
@@ -50,7 +51,7 @@ def test_uniform_rectangle_force_through_perspective_homography() -> None:
     area = P.pixel_area_map(H, w, h)
     # A 5 cm x 3 cm rectangle at 2 kPa, rasterised finely in the image via its exact footprint.
     rect = np.array([[0.05, 0.03], [0.10, 0.03], [0.10, 0.06], [0.05, 0.06]])
-    corners = P.apply_homography(H, rect)
+    corners = apply_homography(H, rect)
     scale = 16
     mask = np.zeros((h * scale, w * scale), np.uint8)
     cv2.fillPoly(mask, [np.round((corners + 0.5) * scale - 0.5).astype(np.int32)], 1)
@@ -64,10 +65,10 @@ def test_area_map_sums_to_surface_area_exactly() -> None:
     H = _tilted_homography()
     area = P.pixel_area_map(H, 640, 480)
     surface = np.array([[0, 0], [0.2, 0], [0.2, 0.12], [0, 0.12]])
-    img = P.apply_homography(H, surface)
+    img = apply_homography(H, surface)
     # The per-pixel areas must add up to the area of the whole image mapped onto the surface.
     full = np.array([[-0.5, -0.5], [639.5, -0.5], [639.5, 479.5], [-0.5, 479.5]])
-    back = P.apply_homography(np.linalg.inv(H), full)
+    back = apply_homography(np.linalg.inv(H), full)
     x, y = back[:, 0], back[:, 1]
     shoelace = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
     assert area.sum() == pytest.approx(shoelace, rel=1e-6)

@@ -93,3 +93,12 @@ def test_check_effort_fraction() -> None:
     for bad in (0.0, 1.5, float("nan"), -0.1):
         with pytest.raises(InvalidInputError, match="lift"):
             check_effort_fraction("lift", bad)
+
+
+def test_apply_homography_maps_points_and_refuses_one_at_infinity() -> None:
+    from vpec_skills.types import apply_homography
+
+    H = np.array([[2.0, 0.0, 1.0], [0.0, 3.0, -1.0], [0.0, 0.0, 1.0]])
+    assert np.allclose(apply_homography(H, [[1.0, 1.0], [0.0, 0.0]]), [[3.0, 2.0], [1.0, -1.0]])
+    with pytest.raises(InvalidInputError, match="infinity"):
+        apply_homography(np.array([[1.0, 0, 0], [0, 1.0, 0], [1.0, 0, 0]]), [[0.0, 0.0]])

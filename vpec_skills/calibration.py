@@ -358,7 +358,7 @@ def calibrate(
     if H_board is None:
         raise CalibrationError("could not fit the surface homography to the board's corners")
     H_board = H_board / H_board[2, 2]
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     herr = np.linalg.norm(apply_homography(H_board, board_pts) - det.corners, axis=1)
     S = np.eye(3) if surface_from_board is None else np.asarray(surface_from_board, np.float64)
@@ -463,7 +463,7 @@ def attach(frame: Frame, calibration: CameraCalibration | None) -> Frame:
 
 def draw_detection(image_rgb: UInt8Array, result: CalibrationResult) -> UInt8Array:
     """The image with detected corners (green) and the board outline through the homography."""
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     out = np.ascontiguousarray(image_rgb.copy())
     if out.ndim == 2:

@@ -59,17 +59,6 @@ def class_to_pressure(classes: npt.ArrayLike, gripper: str) -> FloatArray:
     return class_values(gripper)[c.astype(np.int64)]
 
 
-def apply_homography(h: npt.ArrayLike, pts: npt.ArrayLike) -> FloatArray:
-    """Map points (N, 2) through the 3x3 homography ``h``."""
-    H = np.asarray(h, dtype=np.float64)
-    p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
-    ph = np.hstack([p, np.ones((len(p), 1))]) @ H.T
-    w = ph[:, 2:3]
-    if np.any(np.abs(w) < 1e-15):
-        raise InvalidInputError("a point maps to infinity through the homography")
-    return ph[:, :2] / w
-
-
 def pixel_area_map(homography: npt.ArrayLike, width: int, height: int) -> FloatArray:
     """Surface area (m^2) each image pixel covers, for a surface -> image homography.
 

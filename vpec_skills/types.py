@@ -55,6 +55,17 @@ def check_gripper(gripper: str) -> Gripper:
     return gripper  # type: ignore[return-value]
 
 
+def apply_homography(h: npt.ArrayLike, pts: npt.ArrayLike) -> FloatArray:
+    """Map points (N, 2) through the 3x3 homography ``h``."""
+    H = np.asarray(h, dtype=np.float64)
+    p = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    ph = np.hstack([p, np.ones((len(p), 1))]) @ H.T
+    w = ph[:, 2:3]
+    if np.any(np.abs(w) < 1e-15):
+        raise InvalidInputError("a point maps to infinity through the homography")
+    return ph[:, :2] / w
+
+
 def check_homography(h: npt.ArrayLike, what: str = "homography") -> FloatArray:
     """Return ``h`` as a finite, invertible 3x3 float array, or raise naming the problem."""
     arr = np.asarray(h, dtype=np.float64)
@@ -167,14 +178,10 @@ class PressureImage:
 
     def image_to_surface(self, uv: npt.ArrayLike) -> FloatArray:
         """Map image points (N, 2) in pixels to surface points (N, 2) in metres."""
-        from vpec_skills.pressure import apply_homography
-
         return apply_homography(np.linalg.inv(self.homography), uv)
 
     def surface_to_image(self, xy: npt.ArrayLike) -> FloatArray:
         """Map surface points (N, 2) in metres to image points (N, 2) in pixels."""
-        from vpec_skills.pressure import apply_homography
-
         return apply_homography(self.homography, xy)
 
 

@@ -18,9 +18,9 @@ import numpy as np
 
 from vpec_skills import viz
 from vpec_skills.cli.run_cmd import Recorder, default_scene
-from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_camera, load_detector, load_driver, load_estimator
 from vpec_skills.skills import GraspSmallObject, MakeContact, SkillContext, TracePath, square
+from vpec_skills.types import apply_homography
 
 OUT = Path("docs/images")
 TMP = Path("runs/docs")

@@ -13,18 +13,15 @@ Force that falls outside the 185 x 105 grid is lost from the image, never re-sca
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import cv2
 import mujoco
 import numpy as np
 
-from vpec_sim.model import CUP_DEPTH, CUP_HALF_HEIGHT, CUP_RADIUS
+from vpec_sim.model import CUP_DEPTH, CUP_HALF_HEIGHT, CUP_RADIUS, ModelInfo
 from vpec_sim.scene import SENSOR_COLS, SENSOR_PITCH, SENSOR_ROWS
 from vpec_skills.types import GroundTruth, SensorFrame
-
-if TYPE_CHECKING:
-    from vpec_sim.world import World
 
 SPACING = 0.0005
 DELTA0 = 0.0003
@@ -33,6 +30,32 @@ WIDE_ORIGIN = (-0.25, -0.2)
 WIDE_SHAPE = (400, 560)
 """Wide grid (rows, cols) at the taxel pitch: 0.7 x 0.5 m of table around the sensor."""
 LAYER_K = {"tendon": 1500.0, "pneumatic": 300.0, "object": 20000.0}
+
+
+class WorldView(Protocol):
+    """What the ground truth reads of a world (:class:`vpec_sim.world.World` is one): the
+    MuJoCo model and data, the model's names, the clock and the object poses."""
+
+    info: ModelInfo
+
+    @property
+    def model(self) -> Any:
+        """The MuJoCo model."""
+
+    @property
+    def data(self) -> Any:
+        """The MuJoCo data."""
+
+    @property
+    def time(self) -> float:
+        """The world's clock (s)."""
+
+    @property
+    def pressure_model(self) -> Any:
+        """The ground-truth pressure model of this world (a :class:`PressureModel`)."""
+
+    def object_pose(self, name: str) -> tuple[float, float, float, float]:
+        """An object's pose: x, y, z (m) and yaw (rad)."""
 
 
 def _disc(radius: float, spacing: float) -> np.ndarray:
@@ -105,7 +128,7 @@ def primitive_points(gtype: int, size: np.ndarray, spacing: float = SPACING) -> 
 class PressureModel:
     """Spreads contact normal forces into a surface pressure image (Pa) on the taxel grid."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: WorldView) -> None:
         m = world.model
         self.world = world
         self.rows, self.cols, self.pitch = SENSOR_ROWS, SENSOR_COLS, SENSOR_PITCH
@@ -245,7 +268,9 @@ class PressureModel:
         return self.rasterize(patches), centroids
 
 
-def compute_ground_truth(world: World, wide: bool = False) -> tuple[GroundTruth, np.ndarray | None]:
+def compute_ground_truth(
+    world: WorldView, wide: bool = False
+) -> tuple[GroundTruth, np.ndarray | None]:
     """The world's :class:`GroundTruth` now, and (if ``wide``) the pressure on the wide grid
     (:data:`WIDE_ORIGIN`, :data:`WIDE_SHAPE`) that covers the table around the sensor."""
     pm: PressureModel = world.pressure_model
@@ -289,7 +314,7 @@ def compute_ground_truth(world: World, wide: bool = False) -> tuple[GroundTruth,
     return gt, wide_img
 
 
-def held_objects(world: World) -> dict[str, bool]:
+def held_objects(world: WorldView) -> dict[str, bool]:
     """Object -> whether it is off the surface and touching the gripper."""
     m, d = world.model, world.data
     pm: PressureModel = world.pressure_model
@@ -313,7 +338,7 @@ def held_objects(world: World) -> dict[str, bool]:
     return out
 
 
-def sensor_pressure(world: World) -> np.ndarray:
+def sensor_pressure(world: WorldView) -> np.ndarray:
     """What a real sensor would read: every contact on the sensor (gripper and objects), Pa."""
     pm: PressureModel = world.pressure_model
     contacts = pm.contacts(include_objects=True)

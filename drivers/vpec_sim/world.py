@@ -10,7 +10,6 @@ the wall clock, so a run is deterministic for a seed.
 :mod:`~vpec_sim.base_motion` (carpet slip), :mod:`~vpec_sim.friction` (stick-slip fingertips),
 :mod:`~vpec_sim.visuals` (deformation cues drawn for the cameras), :mod:`~vpec_sim.poses`
 (object poses), :mod:`~vpec_sim.pacing` (real-time mode) and :mod:`~vpec_sim.groundtruth`.
-The types that moved are re-exported here, so ``from vpec_sim.world import ...`` keeps working.
 """
 
 from __future__ import annotations
@@ -28,9 +27,7 @@ import numpy as np
 
 from vpec_sim.actuators import (
     EFFORT_TAU,
-    JOINT_SPECS,
     Axis,
-    JointSpec,
     make_axes,
     pneu_pressure,
     tendon_theta,
@@ -62,7 +59,7 @@ from vpec_sim.scene import Scene, load_scene
 from vpec_sim.visuals import Lip, flare_lips, place_feet, swell_ribs
 from vpec_skills.errors import InvalidInputError
 
-__all__ = ["EFFORT_TAU", "JOINT_SPECS", "Axis", "BaseMove", "JointSpec", "TipFriction", "World"]
+__all__ = ["World"]
 
 
 class World:

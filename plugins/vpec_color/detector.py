@@ -27,8 +27,8 @@ import numpy.typing as npt
 
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
-from vpec_skills.pressure import apply_homography, pixel_area_map
-from vpec_skills.types import Detection, FloatArray, Frame
+from vpec_skills.pressure import pixel_area_map
+from vpec_skills.types import Detection, FloatArray, Frame, apply_homography
 
 HSV = tuple[int, int, int]
 

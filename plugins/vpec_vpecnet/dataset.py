@@ -14,7 +14,8 @@ from torch.utils.data import Dataset
 
 from vpec_skills.data.sequence import SequenceReader, find_sequences
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography, pressure_to_class
+from vpec_skills.pressure import pressure_to_class
+from vpec_skills.types import apply_homography
 from vpec_vpecnet.preprocess import (
     VAL_SCALE,
     Crop,

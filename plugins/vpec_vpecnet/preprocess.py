@@ -17,8 +17,15 @@ import numpy.typing as npt
 import torch
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography, pixel_area_map
-from vpec_skills.types import FloatArray, Frame, PressureImage, UInt8Array, check_homography
+from vpec_skills.pressure import pixel_area_map
+from vpec_skills.types import (
+    FloatArray,
+    Frame,
+    PressureImage,
+    UInt8Array,
+    apply_homography,
+    check_homography,
+)
 
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)

@@ -130,8 +130,8 @@ def test_loads_through_the_registry() -> None:
 @pytest.mark.slow
 def test_finds_the_penny_in_the_sim() -> None:
     pytest.importorskip("mujoco")
-    from vpec_skills.pressure import apply_homography
     from vpec_skills.registry import load_camera, load_driver
+    from vpec_skills.types import apply_homography
 
     drv = load_driver("sim", scene="grasp_penny", seed=0)
     with load_camera("sim", driver=drv, view=0) as cam:

@@ -9,7 +9,7 @@ from vpec_sim.camera import SimCamera
 from vpec_sim.driver import SimDriver
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
+from vpec_skills.types import apply_homography
 
 MARKERS = [(0.02, 0.02), (0.2, 0.03), (0.03, 0.11), (0.2, 0.11), (0.06, 0.09)]
 

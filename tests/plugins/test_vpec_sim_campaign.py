@@ -172,7 +172,7 @@ def test_cameras_record_at_the_chosen_size_with_matching_calibration(tmp_path: P
         assert f.image.shape == (h, w, 3)
         assert f.homography is not None
         sizes[w] = f.homography
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     corners = np.array([[0.0, 0.0], [0.2, 0.1], [0.1, 0.05]])
     small = apply_homography(sizes[480], corners)

@@ -148,7 +148,7 @@ def test_windows_of_frames_without_contact_find_the_recorded_fingertips(tmp_path
     from vpecnet_synthetic import H, W, _cal
 
     from vpec_skills.data.sequence import SequenceWriter
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     cal = _cal()
     rng = np.random.default_rng(3)

@@ -26,9 +26,8 @@ from vpec_skills.experiments.common import (
     trial_seed,
 )
 from vpec_skills.metrics import PressureMetrics
-from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_estimator
-from vpec_skills.types import GRIPPERS, FloatArray
+from vpec_skills.types import GRIPPERS, FloatArray, apply_homography
 
 SENSOR_W, SENSOR_H = 185 * 0.00125, 105 * 0.00125
 PAPER_TABLE_I: dict[str, dict[str, float]] = {

@@ -26,10 +26,9 @@ from vpec_skills.experiments.common import (
     trial_seed,
 )
 from vpec_skills.interfaces import ObjectDetector, RobotDriver
-from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_detector
 from vpec_skills.skills import GraspSmallObject, SkillContext
-from vpec_skills.types import Detection, Frame
+from vpec_skills.types import Detection, Frame, apply_homography
 
 SCENE = "tendon_table"
 START = (0.1156, 0.0656)

@@ -24,9 +24,9 @@ from vpec_skills.experiments.common import (
     stats,
     trial_seed,
 )
-from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import SkillContext, TracePath, square
 from vpec_skills.skills.points import polyline_distance
+from vpec_skills.types import apply_homography
 
 SCENE = "tendon_sensor"
 MODES = ("open_loop", "ibvs")

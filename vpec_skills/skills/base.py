@@ -16,7 +16,6 @@ from vpec_skills.skills.context import (
     Observation,
     Observer,
     SkillContext,
-    _unusable,
     joint_positions,
     travel,
 )
@@ -27,10 +26,7 @@ from vpec_skills.skills.safety import (
     lift_effort_limit,
     lift_full_effort,
 )
-from vpec_skills.skills.skill import P, Skill
-
-_Outcome = Outcome
-"""The name :class:`Outcome` had before it was public (skills written against it still import)."""
+from vpec_skills.skills.skill import Skill
 
 __all__ = [
     "MOVED_M",
@@ -40,7 +36,6 @@ __all__ = [
     "Observation",
     "Observer",
     "Outcome",
-    "P",
     "PhaseHandler",
     "Reason",
     "Safety",
@@ -48,8 +43,6 @@ __all__ = [
     "SkillContext",
     "SkillResult",
     "Status",
-    "_Outcome",
-    "_unusable",
     "call_with_timeout",
     "fail",
     "joint_positions",

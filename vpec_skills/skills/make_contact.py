@@ -15,10 +15,10 @@ from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills.base import (
     Metric,
     Observation,
+    Outcome,
     Reason,
     Safety,
     Skill,
-    _Outcome,
     fail,
     lift_full_effort,
     succeed,
@@ -129,7 +129,7 @@ class MakeContact(Skill[MakeContactParams]):
         self._felt: float | None = None
         self.enter(ContactPhase.APPROACH)
 
-    def _step(self, obs: Observation) -> _Outcome | None:
+    def _step(self, obs: Observation) -> Outcome | None:
         reg = self.regulator
         assert reg is not None
         self._last_obs = obs
@@ -143,7 +143,7 @@ class MakeContact(Skill[MakeContactParams]):
         return self.step_phase(obs)
 
     @handles(ContactPhase.APPROACH)
-    def _approach(self, obs: Observation) -> _Outcome | None:
+    def _approach(self, obs: Observation) -> Outcome | None:
         p = self.params
         reg = self.regulator
         lift = obs.robot.positions["lift"]
@@ -174,7 +174,7 @@ class MakeContact(Skill[MakeContactParams]):
         return None
 
     @handles(ContactPhase.REGULATE)
-    def _regulate(self, obs: Observation) -> _Outcome | None:
+    def _regulate(self, obs: Observation) -> Outcome | None:
         p = self.params
         reg = self.regulator
         assert reg is not None

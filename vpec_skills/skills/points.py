@@ -13,9 +13,8 @@ import numpy.typing as npt
 
 from vpec_skills.control import ImageJacobian
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
 from vpec_skills.skills.context import Observation
-from vpec_skills.types import FloatArray, PressureState
+from vpec_skills.types import FloatArray, PressureState, apply_homography
 
 POINTS = ("peak", "fingertips", "cop")
 

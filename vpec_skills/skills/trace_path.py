@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
 from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation
 from vpec_skills.skills.points import (
@@ -28,7 +27,7 @@ from vpec_skills.skills.points import (
 )
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.servo import ServoParams, ServoSkill
-from vpec_skills.types import FloatArray
+from vpec_skills.types import FloatArray, apply_homography
 
 
 @dataclass(frozen=True)
