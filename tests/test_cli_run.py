@@ -88,6 +88,7 @@ def test_run_make_contact_writes_a_run_folder(
     assert abs(doc["ground_truth"]["force"] - 2.0) <= 0.3
     assert doc["plugins"]["estimator"] == "oracle"
     assert doc["estimator_backend"] is None, "the oracle runs no network"
+    assert doc["control_period_s"] == pytest.approx(1 / 30), "the sim's default control rate"
     for name in ("result.json", "telemetry.json", "telemetry.csv", "force.png",
                  "still_first.png"):
         assert (out / name).exists(), name
@@ -239,3 +240,12 @@ def test_grasp_on_the_fake_rig_gives_the_detector_the_driver(tmp_path: Path) -> 
     assert code == 0
     result = json.loads((out / "result.json").read_text())
     assert result["status"] == "SUCCEEDED", result["message"]
+
+
+def test_the_context_runs_at_the_sim_worlds_control_rate() -> None:
+    from types import SimpleNamespace
+
+    from vpec_skills.cli.run_cmd import _control_rate
+
+    assert _control_rate(SimpleNamespace(world=SimpleNamespace(control_rate=12.0))) == 12.0
+    assert _control_rate(SimpleNamespace()) is None

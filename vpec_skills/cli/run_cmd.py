@@ -256,6 +256,7 @@ class RunCommand(Command):
             doc = result.to_dict()
             doc["filter"] = dataclasses.asdict(ctx.filter.stats)
             doc["command_latency_s"] = latency
+            doc["control_period_s"] = ctx.period
             doc["run_dir"] = str(out)
             doc["plugins"] = {k: (v.name if v else None) for k, v in specs.items()}
             doc["estimator_backend"] = getattr(ctx.estimator, "backend", None)
@@ -358,8 +359,9 @@ class RunCommand(Command):
             )
         truth = isinstance(driver, GroundTruthSource)
         comp = Compliance.load(args.compliance) if args.compliance else None
+        rate = _control_rate(driver)
         return SkillContext(driver, camera, estimator, detector, sense=args.sense,
-                            compliance=comp), truth
+                            compliance=comp, period=None if rate is None else 1.0 / rate), truth
 
     @staticmethod
     def _default_estimator(driver: Any, camera: Any, notes: list[str]) -> Any:
@@ -474,10 +476,14 @@ def _interrupted_while_finishing(skill: Any, ctx: Any) -> Any:
                        "interrupted while the skill was ending", trace=list(ctx.trace))
 
 
+def _control_rate(driver: Any) -> float | None:
+    """The control rate (Hz) a simulated driver's world runs at, else None."""
+    r = getattr(getattr(driver, "world", None), "control_rate", None)
+    return float(r) if r else None
+
+
 def _rate(ctx: Any) -> float:
-    rate = getattr(ctx.driver, "world", None)
-    r = getattr(rate, "control_rate", None)
-    return float(r) if r else 12.0
+    return _control_rate(ctx.driver) or 12.0
 
 
 def _truth_summary(result: Any) -> dict[str, Any]:
