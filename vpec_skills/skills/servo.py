@@ -74,7 +74,9 @@ SP = TypeVar("SP", bound=ServoParams)
 class ServoSkill(Skill[SP]):
     """Base of a skill that presses, takes the image Jacobian, then servoes while holding the
     force: call :meth:`begin_servo` from ``_begin``, :meth:`start_acquire` to press, and
-    :meth:`acquired` every frame until it succeeds; then :attr:`servo` steps the joints."""
+    :meth:`acquired` every frame until it succeeds; then :attr:`servo` steps the joints. While
+    the press and the probe run, the skill's phase follows theirs, so its ``Phase`` has members
+    valued "contact" and "probe"."""
 
     jacobian: ImageJacobian | None = None
     """The image Jacobian: the given one from the start, the acquired one after the press."""
