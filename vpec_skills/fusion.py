@@ -5,7 +5,9 @@ proprioception into the force state skills use. Its extended Kalman filter (filt
 lift height at which the fingertips touch (``contact height``), the scale of the unit's spring
 against its calibration (:class:`~vpec_skills.compliance.Compliance`) and the visual estimate's
 bias at the present pose; the force is the spring's output at the lift's encoder position,
-``scale * stiffness * (contact height - lift)``. It reads:
+``scale * stiffness * (contact height - lift)``. The lift position is taken through the
+calibration's play (:attr:`~vpec_skills.compliance.Compliance.play`): a lift that turns up
+eases the press only once it has taken up the play. It reads:
 
 * the visual force, with the estimator's ``force_std``, and its contact evidence;
 * the lift's encoder position;
@@ -17,8 +19,10 @@ bias at the present pose; the force is the spring's output at the lift's encoder
 
 First contact is the first of: the visual contact, the effort rising past its free-motion
 baseline, or the lift passing below a known surface by three of its standard deviations. The
-contact height then starts from that frame's lift and force. The visual pressure image stays
-the source of *where* (peaks, tracks, centre of pressure). ``sense`` selects ``fused``,
+contact height then starts from that frame's lift and force: the effort's over its baseline
+where the lift came down steadily, else the camera's. A frame in which the camera sees no
+contact carries no visual force (a missed touch is no 0 N reading). The visual pressure image
+stays the source of *where* (peaks, tracks, centre of pressure). ``sense`` selects ``fused``,
 ``mechanics`` (no visual force or contact) or ``vision`` (the visual state passed through).
 """
 
@@ -176,6 +180,7 @@ class ForceFusion:
         self._vision_armed = True
         self._fric_dir, self._fric_travel = -1.0, math.inf
         self._anchor: float | None = None
+        self._press_z: float | None = None
         self._ekf = ekf
         self.touching = False
         self.contact_height: float | None = None
@@ -234,6 +239,7 @@ class ForceFusion:
             raise InvalidInputError("the fused force sense needs the lift's position; "
                                     "the driver reports none (use sense='vision')")
         t = visual.timestamp
+        z = self._through_play(float(z))
         self._last_vision_sd = self._vision_sd(visual)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
@@ -245,6 +251,16 @@ class ForceFusion:
             self._predict(dt, moved, dap, float(z))
             self._correct(visual, robot, t, float(z), dap)
         return self._output(visual, float(z), dt)
+
+    def _through_play(self, z: float) -> float:
+        """The lift's encoder position ``z`` (m) as the press follows it: down at once, up only
+        past the calibration's play."""
+        play = self.compliance.play
+        if self._press_z is None or z < self._press_z:
+            self._press_z = z
+        elif z > self._press_z + play:
+            self._press_z = z - play
+        return self._press_z
 
     def _motion(self, robot: RobotState) -> tuple[float, float]:
         """Arm and base travel, and the aperture change, since the last frame (m)."""
@@ -284,13 +300,13 @@ class ForceFusion:
                  and z < self.surface - 3.0 * max(self.surface_std, cfg.memory_std))
         if seen or felt or below:
             k = self.compliance.stiffness * self.scale
-            if felt and fe is not None:
+            known = fe is not None and (felt or steady)
+            if known and fe is not None:
                 f0, z0, std = fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std_moving
             elif seen and math.isfinite(visual.raw_force):
                 f0, z0, std = max(0.0, visual.raw_force), z, cfg.vision_std
             else:
                 f0, z0, std = 0.0, z, cfg.effort_std_still
-            known = felt and fe is not None
             if not known and e is not None and self.full is not None:
                 self._baseline = float(e) * self.full + max(0.0, f0)
             self._touch(z0 + max(0.0, f0) / k, std / k, known)
@@ -395,7 +411,7 @@ class ForceFusion:
         fe = self._effort_force(robot)
         if fe is not None:
             self._measure(fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std, 3, math.inf)
-        if self.sense == "fused" and math.isfinite(visual.raw_force):
+        if self.sense == "fused" and visual.contact and math.isfinite(visual.raw_force):
             self._measure(visual.raw_force, z, self._vision_sd(visual), 2, cfg.vision_gate)
         height = float(self._ekf.x[0, 0])
         self.contact_height = height
