@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pytest
+import stevedore
 
 from vpec_skills.cli.main import main
 
@@ -56,6 +57,8 @@ def test_a_broken_plugin_fails_its_rule_with_exit_1(
     (dist / "entry_points.txt").write_text(
         "[vpec_skills.drivers]\nblocking = broken_plugins:BlockingDriver\n")
     monkeypatch.syspath_prepend(str(tmp_path))
+    # stevedore reads each namespace once per process; this plugin is installed into this one.
+    monkeypatch.setattr(stevedore.ExtensionManager, "ENTRY_POINT_CACHE", {})
     assert main(["check-plugin", "drivers", "blocking"]) == 1
     out = capsys.readouterr().out.splitlines()
     fails = [line for line in out if line.startswith("FAIL")]
