@@ -46,8 +46,8 @@ def test_default_scenes_put_the_object_near_the_robot() -> None:
 @pytest.mark.slow
 def test_the_detector_finds_every_kind_in_its_default_grasp_scene() -> None:
     from vpec_skills.experiments.common import TABLE_II
-    from vpec_skills.pressure import apply_homography
     from vpec_skills.registry import load_camera, load_detector, load_driver
+    from vpec_skills.types import apply_homography
 
     for kind in TABLE_II:
         drv = load_driver("sim", scene=default_scene("grasp", kind), seed=0)
@@ -88,6 +88,7 @@ def test_run_make_contact_writes_a_run_folder(
     assert abs(doc["ground_truth"]["force"] - 2.0) <= 0.3
     assert doc["plugins"]["estimator"] == "oracle"
     assert doc["estimator_backend"] is None, "the oracle runs no network"
+    assert doc["control_period_s"] == pytest.approx(1 / 30), "the sim's default control rate"
     for name in ("result.json", "telemetry.json", "telemetry.csv", "force.png",
                  "still_first.png"):
         assert (out / name).exists(), name
@@ -165,6 +166,28 @@ def test_bad_arguments(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> No
     assert "--estimator-opt given without --estimator" in capsys.readouterr().err
 
 
+def test_run_takes_any_parameter_of_the_skill(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rc = main(["run", "make-contact", "--driver", "fake", "--camera", "fake", "--estimator",
+               "fake", "--param", "settle_time=0.2", "--param", "force_params={controller: pi}",
+               "--no-video", "--out", str(tmp_path / "r"), "--json"])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["status"] == "SUCCEEDED", doc["message"]
+    assert doc["metrics"]["controller"] == "pi"
+
+
+def test_an_unknown_skill_or_parameter_is_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["run", "sweep", "--out", str(tmp_path / "x")]) == 1
+    err = capsys.readouterr().err
+    assert "no skill plugin named 'sweep'; available: " in err and "grasp, make-contact" in err
+    assert main(["run", "make-contact", "--driver", "fake", "--camera", "fake", "--estimator",
+                 "fake", "--param", "speed=1", "--out", str(tmp_path / "y")]) == 1
+    assert "MakeContactParams has no parameter(s) ['speed']" in capsys.readouterr().err
+
+
 _RUN = ("run", "make-contact", "--estimator", "oracle", "--force", "3", "--max-force", "8")
 
 
@@ -228,3 +251,12 @@ def test_a_grasp_whose_detector_fails_to_load_is_an_error_naming_it(
     rc = main(["run", "grasp", "--driver", "sim", "--estimator", "oracle", "--object", "penny",
                "--out", str(tmp_path / "run"), "--no-video"])
     assert rc == 1 and "'color'" in capsys.readouterr().err
+
+
+def test_the_context_runs_at_the_sim_worlds_control_rate() -> None:
+    from types import SimpleNamespace
+
+    from vpec_skills.cli.run_cmd import _control_rate
+
+    assert _control_rate(SimpleNamespace(world=SimpleNamespace(control_rate=12.0))) == 12.0
+    assert _control_rate(SimpleNamespace()) is None

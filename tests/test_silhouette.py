@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
 from vpec_skills.silhouette import camera_pose, fingertip_silhouette, project
-from vpec_skills.types import CameraIntrinsics, Frame
+from vpec_skills.types import CameraIntrinsics, Frame, apply_homography
 
 K = np.array([[400.0, 0, 160], [0, 400.0, 120], [0, 0, 1]])
 

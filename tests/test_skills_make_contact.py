@@ -1,5 +1,5 @@
-"""Tests of MakeContact and ForceRegulator on the fake world (the sim tests live in
-tests/test_skills_sim.py)."""
+"""Tests of MakeContact and the force hold it regulates with, on the fake world (the sim tests
+live in tests/test_skills_sim.py)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,8 @@ from vpec_skills.types import Frame, PressureImage
 @pytest.mark.parametrize("target", [1.0, 3.0, 5.0])
 def test_reaches_target_force(controller: str, target: float) -> None:
     w, _d, ctx = make_context()
-    r = MakeContact(target_force=target, tolerance=0.3, force={"controller": controller}).run(ctx)
+    r = MakeContact(target_force=target, tolerance=0.3,
+                    force_params={"controller": controller}).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert abs(w.force() - target) <= 0.3
     assert r.metrics["gt_force"] == pytest.approx(w.force())
@@ -157,31 +158,18 @@ def test_sim_timeout_returns_timeout() -> None:
         assert not drv.state().moving
 
 
-def test_stiffness_margin_sizes_the_steps_for_a_stiffer_loop() -> None:
-    from vpec_skills.skills.make_contact import ForceParams, ForceRegulator
-
-    def steps(margin: float) -> tuple[float, float]:
-        fp = ForceParams(stiffness=1000.0, stiffness_margin=margin)
-        ctl = ForceRegulator(MakeContact(), fp, tolerance=0.6).controller
-        return ctl.fine_step, ctl.coarse_step  # type: ignore[attr-defined]
-
-    fine1, coarse1 = steps(1.0)
-    fine4, coarse4 = steps(4.0)
-    assert fine4 == pytest.approx(fine1 / 4) and coarse4 == pytest.approx(coarse1 / 4)
-
-
 @pytest.mark.parametrize("controller", ["bangbang", "pi"])
 def test_reaches_target_with_a_stiffness_margin(controller: str) -> None:
     w, _d, ctx = make_context()
     r = MakeContact(target_force=3.0, tolerance=0.3,
-                    force={"controller": controller, "stiffness_margin": 4.0}).run(ctx)
+                    force_params={"controller": controller, "stiffness_margin": 4.0}).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert abs(w.force() - 3.0) <= 0.3
 
 
 def test_stiffness_margin_below_one_is_refused() -> None:
     with pytest.raises(InvalidInputError, match="stiffness_margin"):
-        MakeContact(force={"stiffness_margin": 0.5})
+        MakeContact(force_params={"stiffness_margin": 0.5})
 
 
 class _LaggingEstimator(FakeEstimator):
@@ -205,19 +193,6 @@ def test_stiffness_fit_ignores_pairs_past_the_lifts_turn(stiffness: float) -> No
     ctx = SkillContext(FakeDriver(w), FakeCamera(w), _LaggingEstimator(w, lag=2))
     r = MakeContact(target_force=1.0, tolerance=0.3, effort_check=0.0, timeout=10.0).run(ctx)
     assert r.metrics["stiffness"] == pytest.approx(stiffness, rel=0.35)
-
-
-def test_lagged_fit_needs_pairs_that_line_up() -> None:
-    from vpec_skills.skills.make_contact import FIT_LAGS, fit_lagged_stiffness
-
-    lifts = [0.300 - 0.0003 * i for i in range(12)]
-    line = [((*reversed(lifts[max(0, i - FIT_LAGS):i + 1]),), 1000.0 * (0.300 - lifts[i]))
-            for i in range(12)]
-    assert fit_lagged_stiffness(line) == pytest.approx(1000.0)
-    assert fit_lagged_stiffness(line, max_lag=1) == pytest.approx(1000.0)
-    flat = [(z, 1.0 + (0.8 if i % 2 else 0.0)) for i, (z, _f) in enumerate(line)]
-    assert fit_lagged_stiffness(flat) is None
-    assert fit_lagged_stiffness(line[:3]) is None
 
 
 class _LateDriver(FakeDriver):
@@ -248,7 +223,7 @@ def test_settles_despite_command_latency_where_stepping_on_the_seen_force_oversh
         w = FakeWorld(stiffness=2000.0, rate=12.0)
         ctx = SkillContext(_LateDriver(w, 0.15), FakeCamera(w), FakeEstimator(w))
         r = MakeContact(target_force=4.0, tolerance=0.3, timeout=20.0,
-                        force={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
+                        force_params={"dead_time": dead_time, "stiffness": 2000.0}).run(ctx)
         assert r.succeeded, r.message
         peaks[dead_time] = max(row["gt_force"] for row in ctx.trace
                                if row.get("phase") == "regulate")

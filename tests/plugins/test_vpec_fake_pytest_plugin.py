@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from vpec_fake.world import FakeWorld
 
-from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import MakeContact, SkillContext
+from vpec_skills.types import apply_homography
 
 pytest_plugins = ["pytester"]
 

@@ -173,7 +173,7 @@ def test_cameras_record_at_the_chosen_size_with_matching_calibration(tmp_path: P
         assert f.image.shape == (h, w, 3)
         assert f.homography is not None
         sizes[w] = f.homography
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     corners = np.array([[0.0, 0.0], [0.2, 0.1], [0.1, 0.05]])
     small = apply_homography(sizes[480], corners)
@@ -198,7 +198,7 @@ def test_unseen_views_record_drawn_cameras_looks_and_calibrated_homographies(
     by the drawn error: a pixel or so, not tens)."""
     from vpec_sim.views import reserved_azimuth, reserved_look
 
-    from vpec_skills.pressure import apply_homography
+    from vpec_skills.types import apply_homography
 
     cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=2,
                          cameras=2, width=160, height=128, show_progress=False,

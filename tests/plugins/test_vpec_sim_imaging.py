@@ -13,7 +13,7 @@ from vpec_sim.imaging import PROFILES, Imaging, ImagingPipeline, draw_imaging
 from vpec_sim.scene import SENSOR_H, SENSOR_W
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
+from vpec_skills.types import apply_homography
 
 W, H = 320, 256
 CENTRE = (SENSOR_W / 2, SENSOR_H / 2)

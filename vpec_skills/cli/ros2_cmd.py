@@ -21,8 +21,8 @@ from typing import Any
 from vpec_skills.cli import signals
 from vpec_skills.cli.base import Command, parse_options
 from vpec_skills.cli.run_cmd import (
+    BUILT_IN,
     GRASP_FORCE,
-    SKILLS,
     PluginSpec,
     RunCommand,
     _with,
@@ -98,7 +98,7 @@ class Ros2Command(Command):
         sub = parser.add_subparsers(dest="ros2_command", metavar="{node,call}", required=True)
         node = sub.add_parser("node", help="run the ROS 2 node on a rig (as vpec run loads it)")
         add_rig_arguments(node)
-        node.add_argument("--scene-for", choices=SKILLS, default="make-contact",
+        node.add_argument("--scene-for", choices=BUILT_IN, default="make-contact",
                           help="sim: the default scene of this skill (vpec run's), when no "
                           "--scene is given")
         node.add_argument("--object", help="sim: the grasp scene's object (with --scene-for "

@@ -28,12 +28,11 @@ from vpec_skills.experiments.common import (
     trial_seed,
 )
 from vpec_skills.interfaces import ObjectDetector, RobotDriver
-from vpec_skills.pressure import apply_homography
 from vpec_skills.registry import load_detector, load_plugin_class, with_shared
 from vpec_skills.skills import GraspSmallObject, SkillContext
 from vpec_skills.skills.grasp import GraspParams
 from vpec_skills.skills.held import measure_empty_close
-from vpec_skills.types import Frame
+from vpec_skills.types import Frame, apply_homography
 
 SCENE = "tendon_table"
 START = (0.1156, 0.0656)

@@ -16,10 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from vpec_skills.pressure import apply_homography
 from vpec_skills.silhouette import fingertip_silhouette
 from vpec_skills.skills.context import Observation
-from vpec_skills.types import BoolArray, FloatArray
+from vpec_skills.types import BoolArray, FloatArray, apply_homography
 
 TIP_RADIUS = 0.013
 """Radius (m) of the cylinder masked around each fingertip: the tendon gripper's 9.5 mm cup and

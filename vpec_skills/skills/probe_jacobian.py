@@ -8,17 +8,14 @@ barely moves the point doubles the probe, up to ``max_distance``.
 from __future__ import annotations
 
 import enum
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
-from vpec_skills.control import ImageJacobian
+from vpec_skills.control import ForceParams, ImageJacobian
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.skills.compose import ContactWatch, PhaseHandler
+from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation
-from vpec_skills.skills.make_contact import ForceParams, ForceRegulator
 from vpec_skills.skills.points import POINTS, servo_point
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
@@ -80,14 +77,12 @@ class ProbeJacobian(Skill[ProbeParams]):
 
     name = "probe_jacobian"
     Params = ProbeParams
+    Phase = ProbePhase
+    jacobian: ImageJacobian | None = None
 
-    def __init__(
-        self, params: ProbeParams | None = None, safety: Safety | None = None, **kw: Any
-    ) -> None:
-        super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(timeout=self.params.timeout)
-        self.jacobian: ImageJacobian | None = None
+    def default_safety(self) -> Safety:
+        """The default guard with the probe's ``timeout``."""
+        return Safety(timeout=self.params.timeout)
 
     def _begin(self) -> None:
         p = self.params
@@ -95,7 +90,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             raise InvalidInputError(f"unknown point {p.point!r}; choose one of {POINTS}")
         if not 0 < p.distance <= p.max_distance:
             raise InvalidInputError("probe distance must be > 0 and <= max_distance")
-        self.regulator = ForceRegulator(self, p.force_params, tolerance=0.3)
+        self.regulator = self.force_hold(p.force_params, tolerance=0.3)
         self._target_force: float | None = p.force
         self._joint_i = 0
         self._dist = p.distance
@@ -110,10 +105,6 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._watch = ContactWatch(p.contact_lost_time)
         self._dqs: list[float] = []
         self.enter(ProbePhase.AT_REST)
-
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`ProbePhase`'s measurement step."""
-        return {ProbePhase.AT_REST: self._at_rest, ProbePhase.MOVED: self._moved}
 
     def _move(self, joint: str, start: float, goal: float) -> None:
         self._cmd = start
@@ -151,7 +142,7 @@ class ProbeJacobian(Skill[ProbeParams]):
         """Step the probing move's command toward its goal at ``speed``; measure after it."""
         assert self._goal is not None
         p = self.params
-        dt = obs.dt if obs.dt > 0 else 1.0 / 30.0
+        dt = self.frame_dt(obs)
         jn, goal = self._goal
         self._cmd += float(np.clip(goal - self._cmd, -p.speed * dt, p.speed * dt))
         self.command(jn, self._cmd)  # type: ignore[arg-type]
@@ -175,6 +166,7 @@ class ProbeJacobian(Skill[ProbeParams]):
             return False
         return True
 
+    @handles(ProbePhase.AT_REST)
     def _at_rest(self, obs: Observation) -> Outcome | None:
         m = self._measure(obs)
         if m is None:
@@ -188,6 +180,7 @@ class ProbeJacobian(Skill[ProbeParams]):
         self._wait = self.params.settle_frames
         return None
 
+    @handles(ProbePhase.MOVED)
     def _moved(self, obs: Observation) -> Outcome | None:
         p = self.params
         m = self._measure(obs)

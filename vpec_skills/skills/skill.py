@@ -20,11 +20,16 @@ from __future__ import annotations
 import abc
 import contextlib
 import dataclasses
+import enum
 import math
+import numbers
 import traceback
-from collections.abc import Mapping
+import types
+import typing
+from collections.abc import Iterable, Mapping
 from typing import Any, ClassVar, Generic, TypeVar
 
+from vpec_skills.control import DEFAULT_PERIOD, ForceParams, ForceRegulator, frame_dt
 from vpec_skills.errors import (
     CameraError,
     DriverFault,
@@ -33,7 +38,7 @@ from vpec_skills.errors import (
     SafetyStop,
     VpecError,
 )
-from vpec_skills.skills.compose import ChildStep, PhaseHandler
+from vpec_skills.skills.compose import HANDLES, ChildStep, PhaseHandler
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.result import Metric, Outcome, Reason, SkillResult, Status
 from vpec_skills.skills.safety import Safety, call_with_timeout, lift_effort_limit
@@ -41,6 +46,43 @@ from vpec_skills.types import Joint
 
 P = TypeVar("P")
 S = TypeVar("S", bound="Skill[Any]")
+
+
+def coerce(value: Any, hint: Any) -> Any:
+    """``value`` as a parameter typed ``hint`` holds it: a mapping for a dataclass builds it, a
+    sequence for a tuple becomes a tuple (its items coerced too), a number for a float a float.
+
+    Keyword parameters (from code, YAML or ``vpec run --param``) go through this once, in
+    :class:`Skill`; anything else is left as it is, for the dataclass's own checks.
+    """
+    union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+    for h in typing.get_args(hint) if union else (hint,):
+        if dataclasses.is_dataclass(h) and isinstance(h, type) and isinstance(value, Mapping):
+            return build_params(h, dict(value))
+        args = typing.get_args(h)
+        if typing.get_origin(h) is tuple and isinstance(value, Iterable) and not isinstance(
+                value, str | bytes | Mapping):
+            items = list(value)
+            if len(args) == 2 and args[1] is Ellipsis:
+                return tuple(coerce(v, args[0]) for v in items)
+            if len(args) == len(items):
+                return tuple(coerce(v, a) for v, a in zip(items, args, strict=True))
+        if h is float and isinstance(value, numbers.Real) and not isinstance(value, bool):
+            return float(value)
+    return value
+
+
+def build_params(cls: type[Any], kwargs: dict[str, Any]) -> Any:
+    """The dataclass ``cls`` from keyword parameters, each coerced to its field's type; an
+    unknown name is a clear error listing the known ones."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(kwargs) - names
+    if unknown:
+        raise InvalidInputError(
+            f"{cls.__name__} has no parameter(s) {sorted(unknown)}; parameters: {sorted(names)}"
+        )
+    hints = typing.get_type_hints(cls)
+    return cls(**{k: coerce(v, hints.get(k, Any)) for k, v in kwargs.items()})
 
 
 class Skill(abc.ABC, Generic[P]):
@@ -55,21 +97,50 @@ class Skill(abc.ABC, Generic[P]):
 
     name: ClassVar[str] = "skill"
     Params: ClassVar[type]
+    Phase: ClassVar[type[enum.StrEnum] | None] = None
+    """The skill's phases, in order, where it has any; each member's step is the method
+    marked :func:`~vpec_skills.skills.compose.handles` with it."""
+    _phase_steps: ClassVar[dict[str, str]] = {}
+    inline: ClassVar[bool] = False
+    """An inline skill is a part of its parent (a :class:`~vpec_skills.skills.sequence.Sequence`
+    is one): it moves the robot only through its own children, which set their effort limits
+    and stop the robot on their way out, so it sets and sends neither itself; its children's
+    results stand in its place in its parent's result, and its failures read as theirs."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Collect the phase steps marked with ``handles`` and check them against ``Phase``."""
+        super().__init_subclass__(**kwargs)
+        steps: dict[str, str] = {}
+        for klass in reversed(cls.__mro__):
+            for attr, fn in vars(klass).items():
+                for phase in getattr(fn, HANDLES, ()):
+                    owner = steps.get(phase)
+                    if owner is not None and owner != attr and klass is cls:
+                        raise TypeError(f"{cls.__name__}: phase {phase!r} has two steps, "
+                                        f"{owner} and {attr}")
+                    steps[phase] = attr
+        if not steps:
+            return
+        if cls.Phase is None:
+            raise TypeError(f"{cls.__name__} marks phase steps but declares no Phase enum")
+        members = {str(m) for m in cls.Phase}
+        unknown = sorted(set(steps) - members)
+        if unknown:
+            raise TypeError(f"{cls.__name__} has a step for {unknown}, not phases of "
+                            f"{cls.Phase.__name__} ({sorted(members)})")
+        missing = sorted(members - set(steps))
+        if missing:
+            raise TypeError(f"{cls.__name__}: no step for phase(s) {missing} of "
+                            f"{cls.Phase.__name__}")
+        cls._phase_steps = steps
 
     def __init__(self, params: P | None = None, safety: Safety | None = None, **kwargs: Any):
         if params is not None and kwargs:
             raise InvalidInputError("pass either a params dataclass or keyword parameters")
         if params is None:
-            names = {f.name for f in dataclasses.fields(self.Params)}
-            unknown = set(kwargs) - names
-            if unknown:
-                raise InvalidInputError(
-                    f"{type(self).__name__} has no parameter(s) {sorted(unknown)}; "
-                    f"parameters: {sorted(names)}"
-                )
-            params = self.Params(**kwargs)
+            params = build_params(self.Params, kwargs)
         self.params: P = params
-        self.safety = safety or Safety()
+        self.safety = safety or self.default_safety()
         self._status = Status.IDLE
         self._result: SkillResult | None = None
         self.ctx: SkillContext | None = None
@@ -227,17 +298,26 @@ class Skill(abc.ABC, Generic[P]):
         assert res is not None
         if status is Status.SUCCEEDED:
             return ChildStep(status, res)
-        return ChildStep(status, res, Outcome(status, res.reason, f"{child.name}: {res.message}"))
+        message = res.message if child.inline else f"{child.name}: {res.message}"
+        return ChildStep(status, res, Outcome(status, res.reason, message))
+
+    def default_safety(self) -> Safety:
+        """The guard used when none is given: override to derive it from the parameters
+        (their ``max_force`` and ``timeout``, typically)."""
+        return Safety()
 
     def phase_handlers(self) -> Mapping[str, PhaseHandler]:
         """The dispatch table of a skill in phases: phase (a StrEnum member) -> its step.
 
-        Read once at each start; a skill without phases keeps the default, an empty table.
+        Read once at each start. The default is the methods marked
+        :func:`~vpec_skills.skills.compose.handles`; a skill without phases has an empty table.
         """
-        return {}
+        return {phase: getattr(self, attr) for phase, attr in self._phase_steps.items()}
 
     def enter(self, phase: str) -> None:
         """Move to ``phase`` and restart the phase clock (:attr:`phase_time`)."""
+        if self.Phase is not None and phase not in {str(m) for m in self.Phase}:
+            raise ValueError(f"{self.name} has no phase {phase!r}")
         self.phase = str(phase)
         self._phase_t0 = self.elapsed
 
@@ -254,6 +334,24 @@ class Skill(abc.ABC, Generic[P]):
         return handler(obs)
 
     @property
+    def period(self) -> float:
+        """The context's nominal control period (s); 1/30 s before the skill starts."""
+        return self.ctx.period if self.ctx is not None else DEFAULT_PERIOD
+
+    def frame_dt(self, obs: Observation) -> float:
+        """The time step (s) of ``obs``: its own, or the nominal :attr:`period` on a first
+        frame, which has none."""
+        return frame_dt(obs.dt, self.period)
+
+    def force_hold(self, params: ForceParams, tolerance: float) -> ForceRegulator:
+        """A force hold (:class:`~vpec_skills.control.ForceRegulator`) on this skill's lift,
+        designed at the context's period, on its force sense and command latency."""
+        ctx = self.ctx
+        assert ctx is not None, "a force hold needs a started skill (call it from _begin)"
+        return ForceRegulator(lambda z: self.command("lift", z), params, tolerance,
+                              period=ctx.period, fusion=ctx.fusion, latency=lambda: ctx.latency)
+
+    @property
     def elapsed(self) -> float:
         """Frame time since this skill's first frame (s)."""
         if self._t0 is None or self._t_last is None:
@@ -264,9 +362,9 @@ class Skill(abc.ABC, Generic[P]):
     def _begin(self) -> None:
         """Prepare (validate inputs, remember start positions); no frame has been read yet."""
 
-    @abc.abstractmethod
     def _step(self, obs: Observation) -> Outcome | None:
-        """One control step."""
+        """One control step; the default runs the current phase's step (:meth:`step_phase`)."""
+        return self.step_phase(obs)
 
     def _metrics(self) -> dict[str, Metric]:
         """Final metrics (default: whatever the skill put in ``self.metrics``)."""
@@ -316,6 +414,8 @@ class Skill(abc.ABC, Generic[P]):
 
     def _apply_limits(self) -> None:
         assert self.ctx is not None
+        if self.inline:
+            return
         drv = self.ctx.driver
         self._saved_limits = dict(drv.effort_limits())
         limits = dict(self.safety.effort_limits)
@@ -363,11 +463,17 @@ class Skill(abc.ABC, Generic[P]):
             metrics=metrics,
             trace=trace,
             duration=self.elapsed,
-            children=[c.result for c in self.children if c.result is not None],
+            children=[r for c in self.children for r in c._results()],
         )
 
+    def _results(self) -> list[SkillResult]:
+        """What this skill adds to its parent's result: its own, or an inline one's children's."""
+        if self._result is None:
+            return []
+        return list(self._result.children) if self.inline else [self._result]
+
     def _stop_robot(self) -> str | None:
-        if self.ctx is None:
+        if self.ctx is None or self.inline:
             return None
         try:
             call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout,

@@ -1,74 +1,43 @@
 """TracePath: keep a force while image-based visual servoing moves the contact along a path.
 
-It makes contact (a MakeContact child), takes or probes the image Jacobian (a ProbeJacobian
-child, :mod:`vpec_skills.skills.probe_jacobian`), then servos the chosen image point
-(:mod:`vpec_skills.skills.points`) along the path. Those modules' names are re-exported here,
-where they lived before, so ``from vpec_skills.skills.trace_path import ...`` keeps working.
+It makes contact and takes or probes the image Jacobian (an
+:class:`~vpec_skills.skills.acquire.AcquireContact` child), then servos the chosen image point
+(:mod:`vpec_skills.skills.points`) along the path.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from vpec_skills.control import IBVSController, ImageJacobian
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import apply_homography
-from vpec_skills.skills.compose import ContactWatch, PhaseHandler
-from vpec_skills.skills.context import Observation, joint_positions
-from vpec_skills.skills.make_contact import ForceParams, ForceRegulator, MakeContact
+from vpec_skills.skills.compose import ContactWatch, handles
+from vpec_skills.skills.context import Observation
 from vpec_skills.skills.points import (
     POINTS,
-    kinematic_at_contact,
-    kinematic_jacobian,
     point_along,
     polyline_distance,
     px_per_metre,
     servo_point,
     truth_point,
 )
-from vpec_skills.skills.probe_jacobian import ProbeJacobian, ProbeParams, ProbePhase
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
-from vpec_skills.skills.safety import Safety
-from vpec_skills.skills.skill import Skill
-from vpec_skills.types import FloatArray
-
-__all__ = [
-    "POINTS",
-    "ProbeJacobian",
-    "ProbeParams",
-    "ProbePhase",
-    "TracePath",
-    "TracePathParams",
-    "TracePhase",
-    "as_waypoints",
-    "kinematic_at_contact",
-    "kinematic_jacobian",
-    "point_along",
-    "polyline_distance",
-    "px_per_metre",
-    "servo_point",
-    "square",
-    "truth_point",
-]
+from vpec_skills.skills.servo import ServoParams, ServoSkill
+from vpec_skills.types import FloatArray, apply_homography
 
 
 @dataclass(frozen=True)
-class TracePathParams:
-    """Parameters of :class:`TracePath`.
+class TracePathParams(ServoParams):
+    """Parameters of :class:`TracePath`, beside those of :class:`ServoParams` (its ``force``
+    is held while tracing).
 
     Attributes:
         waypoints: the path, (u, v) pixels or (x, y) surface metres (see ``units``).
         units: "px" or "m".
-        force: force held while tracing (N).
-        force_tolerance: tolerance for the initial contact (N).
-        max_force: safety ceiling (N).
         speed: reference speed along the path (m/s on the surface).
         point: servoed image point ("peak", "fingertips", "cop"); the paper uses the maximum.
         relative: translate the path so it starts where the contact is.
@@ -76,53 +45,31 @@ class TracePathParams:
         open_loop_mode: "stream" sends the joint path point by point at ``speed`` (the same
             timing as the closed loop); "segments" sends one joint move per waypoint, as a
             planner without feedback would, at the driver's own speed.
-        jacobian: a known image Jacobian (2 x 2, px/m); "kinematic" = the rigid-robot one from
-            the homography at the contact (see :func:`kinematic_jacobian`); None = probe it.
-        gain: IBVS lambda (1/s).
         feedforward: add J^+ dT/dt for the moving target (closed loop only).
-        max_speed: largest joint speed (m/s).
-        deadband_px: IBVS deadband.
-        broyden_alpha: online Jacobian update rate (0 disables it).
-        final_tolerance_px: end when the point is this close to the last waypoint.
+        deadband_px: IBVS deadband (px).
+        final_tolerance_px: end when the point is this close to the last waypoint (px).
         final_dwell: at most this long (s) at the end to converge.
-        contact_lost_time: contact may vanish this long (s) before CONTACT_LOST.
-        probe: probing parameters.
-        force_params: lift regulation.
-        timeout: frame-time budget (s).
     """
 
     waypoints: tuple[tuple[float, float], ...] = ()
     units: str = "m"
-    force: float = 2.0
-    force_tolerance: float = 0.4
-    max_force: float = 8.0
     speed: float = 0.01
     point: str = "peak"
     relative: bool = True
     open_loop: bool = False
     open_loop_mode: str = "stream"
-    jacobian: tuple[tuple[float, float], tuple[float, float]] | str | None = None
-    gain: float = 2.0
     feedforward: bool = True
-    max_speed: float = 0.03
     deadband_px: float = 0.5
-    broyden_alpha: float = 0.1
     final_tolerance_px: float = 2.0
     final_dwell: float = 2.0
-    contact_lost_time: float = 0.5
-    probe: ProbeParams = field(default_factory=ProbeParams)
-    force_params: ForceParams = field(default_factory=ForceParams)
-    timeout: float = 120.0
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         wp = np.asarray(self.waypoints, dtype=np.float64)
         if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2:
             raise InvalidInputError(f"waypoints must be at least two (a, b) pairs, got {wp.shape}")
         if not np.all(np.isfinite(wp)):
             raise InvalidInputError("waypoints contain NaN or infinity")
-        if isinstance(self.jacobian, str) and self.jacobian != "kinematic":
-            raise InvalidInputError(f"jacobian must be a 2x2 matrix or 'kinematic', got "
-                                    f"{self.jacobian!r}")
         if self.open_loop_mode not in ("stream", "segments"):
             raise InvalidInputError(
                 f"open_loop_mode must be 'stream' or 'segments', got {self.open_loop_mode!r}"
@@ -133,8 +80,6 @@ class TracePathParams:
             raise InvalidInputError(f"unknown point {self.point!r}; choose one of {POINTS}")
         if self.speed <= 0 or self.gain <= 0:
             raise InvalidInputError("speed and gain must be positive")
-        if self.force + self.force_tolerance >= self.max_force:
-            raise InvalidInputError("force + force_tolerance must stay below max_force")
 
 
 def square(
@@ -154,7 +99,7 @@ class TracePhase(enum.StrEnum):
     TRACE = "trace"
 
 
-class TracePath(Skill[TracePathParams]):
+class TracePath(ServoSkill[TracePathParams]):
     """Trace ``waypoints`` with the contact while holding ``force``; report the tracking error.
 
     Example::
@@ -165,24 +110,12 @@ class TracePath(Skill[TracePathParams]):
 
     name = "trace_path"
     Params = TracePathParams
-
-    def __init__(
-        self, params: TracePathParams | None = None, safety: Safety | None = None, **kw: Any
-    ) -> None:
-        if params is None and "waypoints" in kw:
-            kw["waypoints"] = tuple(tuple(map(float, w)) for w in kw["waypoints"])
-            if kw.get("jacobian") is not None and not isinstance(kw["jacobian"], str):
-                kw["jacobian"] = tuple(tuple(map(float, r)) for r in kw["jacobian"])
-        super().__init__(params, safety, **kw)
-        if safety is None:
-            self.safety = Safety(max_force=self.params.max_force, timeout=self.params.timeout)
-        self.jacobian: ImageJacobian | None = None
+    Phase = TracePhase
 
     def _begin(self) -> None:
         p = self.params
         self.enter(TracePhase.CONTACT)
-        self._touch: MakeContact | None = None
-        self._probe: ProbeJacobian | None = None
+        self.begin_servo()
         self._path_px: FloatArray | None = None
         self._path_len = 0.0
         self._t_trace: float | None = None
@@ -190,8 +123,6 @@ class TracePath(Skill[TracePathParams]):
         self._q_ref: FloatArray | None = None
         self._q0: FloatArray | None = None
         self._T0: FloatArray | None = None
-        self._prev_q: FloatArray | None = None
-        self._prev_m: FloatArray | None = None
         self._speed_px = 0.0
         self._meas: list[tuple[float, float]] = []
         self._gt: list[tuple[float, float]] = []
@@ -201,18 +132,6 @@ class TracePath(Skill[TracePathParams]):
         self._seg_q: list[FloatArray] | None = None
         self._seg_i = 0
         self._seg_sent = False
-        self.regulator = ForceRegulator(self, p.force_params, p.force_tolerance)
-        if p.jacobian is not None and not isinstance(p.jacobian, str):
-            self.jacobian = ImageJacobian(np.asarray(p.jacobian, dtype=np.float64))
-
-    def phase_handlers(self) -> Mapping[str, PhaseHandler]:
-        """Each :class:`TracePhase`'s control step."""
-        return {
-            TracePhase.CONTACT: self._contact,
-            TracePhase.PROBE: self._probed,
-            TracePhase.START: self._start_trace,
-            TracePhase.TRACE: self._trace,
-        }
 
     def _off_view(self, px: FloatArray, w: int, h: int) -> Outcome | None:
         """BAD_INPUT when a waypoint (as image points ``px``) lies outside the camera's view."""
@@ -239,57 +158,19 @@ class TracePath(Skill[TracePathParams]):
         px = apply_homography(H, wp) if (p.units == "m" and H is not None) else wp
         return self._off_view(px, *obs.frame.size)
 
-    def _step(self, obs: Observation) -> Outcome | None:
-        return self.step_phase(obs)
-
+    @handles(TracePhase.CONTACT, TracePhase.PROBE)
     def _contact(self, obs: Observation) -> Outcome | None:
-        """Make contact at the force (a MakeContact child unless already pressing at it)."""
-        p = self.params
-        if self._touch is None:
+        """Press at the force (unless already pressing at it), then take the Jacobian (an
+        AcquireContact child)."""
+        if self.acquire is None:
             bad = self._absolute_off_view(obs)
             if bad is not None:
                 return bad
-            if obs.state.contact and abs(obs.state.force - p.force) <= p.force_tolerance:
-                return self._in_contact(obs)
-            self._touch = self.start_child(
-                MakeContact(
-                    target_force=p.force,
-                    tolerance=p.force_tolerance,
-                    max_force=p.max_force,
-                    settle_time=0.3,
-                    force=p.force_params,
-                    timeout=min(30.0, p.timeout),
-                )
-            )
-        step = self.run_child(self._touch, obs)
-        if not step.succeeded:
-            return step.outcome
-        touch = self._touch.regulator
-        self.regulator.set_stiffness(touch.stiffness if touch is not None else None)
-        return self._in_contact(obs)
-
-    def _in_contact(self, obs: Observation) -> Outcome | None:
-        """Take the Jacobian given, or the kinematic one, or start probing for it."""
-        p = self.params
-        if p.jacobian == "kinematic":
-            self.jacobian = kinematic_at_contact(obs, p.point, p.probe.joints)
-        if self.jacobian is not None:
+            self.start_acquire(self.params.point, reuse_contact=True)
+        step = self.acquired(obs, self.params.deadband_px)
+        if step.succeeded:
             self.enter(TracePhase.START)
-            return None
-        self.enter(TracePhase.PROBE)
-        known = self.regulator.known_params(p.force_params)
-        self._probe = self.start_child(ProbeJacobian(dataclasses.replace(
-            p.probe, point=p.point, force=p.force, force_params=known)))
-        return None
-
-    def _probed(self, obs: Observation) -> Outcome | None:
-        assert self._probe is not None
-        step = self.run_child(self._probe, obs)
-        if not step.succeeded:
-            return step.outcome
-        self.jacobian = self._probe.jacobian
-        self.enter(TracePhase.START)
-        return None
+        return step.outcome
 
     def _hold_force(self, obs: Observation) -> None:
         """Regulate the lift toward the tracing force (every frame of start and trace)."""
@@ -297,6 +178,7 @@ class TracePath(Skill[TracePathParams]):
         if self.ctx is not None:
             self.ctx.annotate(target_force=self.params.force)
 
+    @handles(TracePhase.START)
     def _start_trace(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._hold_force(obs)
@@ -324,13 +206,14 @@ class TracePath(Skill[TracePathParams]):
         self._path_len = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         scale = px_per_metre(H, M) if H is not None else 1000.0
         self._speed_px = p.speed * scale
-        self._q0 = joint_positions(obs, self.params.probe.joints)
+        self._q0 = self.joints(obs)
         self._q_ref = self._q0.copy()
         self._T0 = path[0].copy()
         self._t_trace = obs.t
         self.enter(TracePhase.TRACE)
         return None
 
+    @handles(TracePhase.TRACE)
     def _trace(self, obs: Observation) -> Outcome | None:
         p = self.params
         self._hold_force(obs)
@@ -338,42 +221,22 @@ class TracePath(Skill[TracePathParams]):
         assert self._t_trace is not None and self._q0 is not None and self._T0 is not None
         s = (obs.t - self._t_trace) * self._speed_px
         T = point_along(self._path_px, s)
-        T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, 1 / 30))
+        T_next = point_along(self._path_px, s + self._speed_px * max(obs.dt, self.period))
         M = servo_point(obs.state, p.point)
         if self._watch.lost(obs.t, obs.state.contact and M is not None):
             return fail(Reason.CONTACT_LOST, f"contact lost for {p.contact_lost_time} s")
-        q = joint_positions(obs, self.params.probe.joints)
+        q = self.joints(obs)
         if p.open_loop and p.open_loop_mode == "segments":
             return self._trace_segments(obs, q, M)
         if p.open_loop:
             self._q_ref = self._q0 + self.jacobian.pinv() @ (T_next - self._T0)
         elif M is not None:
-            self._q_ref = self._servo(obs, q, M, T, T_next)
-        for j, v in zip(p.probe.joints, self._q_ref, strict=True):
-            self.command(j, float(v))  # type: ignore[arg-type]
+            assert self.servo is not None
+            ff = T_next - T if p.feedforward else None
+            self._q_ref = self.servo.step(q, M, T, self._q_ref, self.frame_dt(obs), ff)
+        self.command_joints(self._q_ref)
         self._record(obs, M, T)
         return self._at_end(obs, s, M)
-
-    def _servo(
-        self, obs: Observation, q: FloatArray, M: tuple[float, float], T: FloatArray,
-        T_next: FloatArray,
-    ) -> FloatArray:
-        """The closed loop's next joint reference: IBVS toward ``T`` with feed-forward."""
-        p = self.params
-        assert self.jacobian is not None and self._q_ref is not None
-        if self._prev_q is not None and self._prev_m is not None and p.broyden_alpha > 0:
-            dq, dm = q - self._prev_q, np.asarray(M) - self._prev_m
-            if np.linalg.norm(dq) > 2e-3:
-                self.jacobian.broyden(dq, dm, alpha=p.broyden_alpha, min_dq=2e-3)
-                self._prev_q, self._prev_m = q, np.asarray(M)
-        else:
-            self._prev_q, self._prev_m = q, np.asarray(M)
-        ibvs = IBVSController(self.jacobian, p.gain, p.max_speed, p.deadband_px)
-        dq = ibvs.update(T, M, obs.dt if obs.dt > 0 else 1 / 30)
-        if p.feedforward:
-            dq = dq + self.jacobian.pinv() @ (T_next - T)
-        lead = 0.01
-        return np.asarray(np.clip(self._q_ref + dq, q - lead, q + lead), dtype=np.float64)
 
     def _trace_segments(
         self, obs: Observation, q: FloatArray, M: tuple[float, float] | None
@@ -424,8 +287,7 @@ class TracePath(Skill[TracePathParams]):
             return True, self._path_px[-1]
         goal = self._seg_q[self._seg_i]
         if not self._seg_sent:
-            for j, v in zip(self.params.probe.joints, goal, strict=True):
-                self.command(j, float(v))  # type: ignore[arg-type]
+            self.command_joints(goal)
             self._seg_sent = True
         elif float(np.max(np.abs(q - goal))) < 1e-3:
             self._seg_i += 1
