@@ -21,7 +21,9 @@ from vpec_skills.experiments.common import (
     stats,
     trial_seed,
 )
+from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import MakeContact, SkillContext, Status
+from vpec_skills.types import FloatArray
 
 SCENE = "tendon_sensor"
 CENTRE = (0.1156, 0.0656)
@@ -34,6 +36,9 @@ default 1 cm/s), and the 0 N target is that frame."""
 GOAL_MAE = 0.3
 NO_CONTACT_N = 0.05
 """A reported target with less true force than this was reported in the air."""
+SETTLED_S = 0.6
+"""The settled press: the frames of the last 0.6 s up to the one the skill reports its target
+on (MakeContact's settle time)."""
 
 
 @dataclass(frozen=True)
@@ -105,11 +110,50 @@ def run_trial(t: ForceTrial) -> dict[str, Any]:
                        gt_force=finite(r.metrics.get("gt_force")),
                        time=finite(r.duration),
                        time_to_contact=finite(r.metrics.get("time_to_contact")),
-                       stiffness=finite(r.metrics.get("stiffness")))
+                       stiffness=finite(r.metrics.get("stiffness")),
+                       gt_peak=max((finite(row.get("gt_force")) or 0.0 for row in r.trace),
+                                   default=None))
+        rows = ctx.trace
+        if rec["status"] == "SUCCEEDED" and t.target > 0.0 and rows:
+            rows = [row for row in rows if row["t"] >= rows[-1]["t"] - SETTLED_S + 1e-9]
+        elif rows:
+            rows = rows[-1:]
+        h = ctx.last.frame.homography if ctx.last is not None else None
+        rec.update(camera_view(rows, h))
         rec["reported"] = rec["status"] == "SUCCEEDED"
         rec["latency_s"] = finite(getattr(drv, "latency", None))
         rec["frames"] = len(ctx.trace)
         return rec
+
+
+def camera_view(rows: list[dict[str, Any]], homography: FloatArray | None) -> dict[str, Any]:
+    """What the camera's own estimate said over the telemetry ``rows``, beside the truth.
+
+    On the fused sense the skill's force is mostly the fingers' mechanics; these figures are
+    the learned estimate's alone (the pressure filter's state): its mean force
+    (``visual_force``) and the true mean force over the same frames (``visual_gt_force``), the
+    fraction of frames on which it saw contact (``visual_contact``), and the mean distance (m)
+    of its centre of pressure to the true one where both exist (``visual_cop_error_m``).
+    """
+    if not rows:
+        return {"visual_force": None, "visual_gt_force": None, "visual_contact": None,
+                "visual_cop_error_m": None}
+    vis = [finite(r.get("visual_force", r.get("force"))) for r in rows]
+    seen = [bool(r.get("visual_contact", r.get("contact"))) for r in rows]
+    gt = [finite(r.get("gt_force")) for r in rows]
+    cop_err = []
+    for r in rows:
+        uvxy = [finite(r.get(k)) for k in ("cop_u", "cop_v", "gt_cop_x", "gt_cop_y")]
+        if homography is not None and None not in uvxy:
+            u, v, x, y = (float(c or 0.0) for c in uvxy)
+            xy = apply_homography(np.linalg.inv(homography), [[u, v]])[0]
+            cop_err.append(float(np.hypot(xy[0] - x, xy[1] - y)))
+    return {
+        "visual_force": stats([f for f in vis if f is not None])["mean"],
+        "visual_gt_force": stats([f for f in gt if f is not None])["mean"],
+        "visual_contact": sum(seen) / len(seen),
+        "visual_cop_error_m": stats(cop_err)["mean"],
+    }
 
 
 def summarise(records: list[dict[str, Any]], targets: tuple[float, ...]) -> dict[str, Any]:

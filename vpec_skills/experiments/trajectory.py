@@ -33,6 +33,10 @@ MODES = ("open_loop", "ibvs")
 GOAL_RMS_M = 0.003
 FORCE = 2.0
 MAX_POINTS = 600
+LEARNED_JACOBIAN = "kinematic"
+"""The image Jacobian of a run on the learned model, as the grasp's: probing it moves the
+closed fingertips sideways at the press, where the bundled tendon model loses them (the reduced
+square, seed 4501 of docs/notebook/learned-loop-ci-2026-12-23.md: no probe finished in 32 s)."""
 
 
 @dataclass(frozen=True)
@@ -83,6 +87,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         ctx = SkillContext(drv, cam, est, sense=t.sense)
         skill = TracePath(waypoints=square(t.side), units="m", force=FORCE, speed=t.speed,
                           open_loop=t.mode == "open_loop", point="fingertips",
+                          jacobian=LEARNED_JACOBIAN if t.estimator == "vpecnet" else None,
                           timeout=20.0 + 8 * t.side / t.speed)
         r = skill.run(ctx)
         rec: dict[str, Any] = {"estimator": t.estimator, "mode": t.mode, "index": t.index,
@@ -112,6 +117,7 @@ def run_trial(t: TraceTrial) -> dict[str, Any]:
         nearest = np.argmin(np.linalg.norm(gt[:, None, :] - dense[None], axis=2), axis=1)
         progress_s = float(dense_s[nearest].max()) if len(nearest) else 0.0
         rec.update(
+            gt_trace_force=float(np.mean([row["gt_force"] for row in rows])),
             completed=min(1.0, progress_s / max(float(along[-1]), 1e-9)) if r.succeeded
             else min(0.99, progress_s / max(float(along[-1]), 1e-9)),
             rms_m=float(np.sqrt(np.mean(d**2))),
