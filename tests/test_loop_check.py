@@ -94,6 +94,9 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> tuple[tuple[str, str], .
 
 @pytest.fixture(scope="module")
 def loop(models: tuple[tuple[str, str], ...]) -> dict[str, Any]:
+    """The check's figures, run once for the module; a model that does not load stops it here,
+    an error of every test that needs it (never a skip)."""
+    learned_estimator("tendon", "light", models)
     figures = loop_check.figures(loop_check.run(SEEDS, models, WORKERS))
     print(json.dumps(figures, indent=1, default=str))
     return figures
