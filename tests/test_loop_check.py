@@ -2,7 +2,7 @@
 claims (:mod:`vpec_skills.experiments.loop_check`).
 
 Seeds 4501 and 4502 (``vpec reproduce`` run seeds no one tuned, trained or selected on) each
-give force control at first contact, 1, 3 and 5 N, one square traced with IBVS and one penny
+give force control at first contact and at 1-5 N, one square traced with IBVS and one penny
 grasp, in the simulated world on the honest clock (12 Hz, the bundled estimator's latency),
 judged by the world's ground truth. Thresholds: docs/notebook/learned-loop-ci-2026-12-23.md.
 
