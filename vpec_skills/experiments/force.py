@@ -21,9 +21,8 @@ from vpec_skills.experiments.common import (
     stats,
     trial_seed,
 )
-from vpec_skills.pressure import apply_homography
 from vpec_skills.skills import MakeContact, SkillContext, Status
-from vpec_skills.types import FloatArray
+from vpec_skills.types import FloatArray, apply_homography
 
 SCENE = "tendon_sensor"
 CENTRE = (0.1156, 0.0656)
