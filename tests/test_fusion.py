@@ -26,12 +26,10 @@ class Rig:
     that under-reads by ``vision_scale`` and sees nothing under ``vision_from`` N."""
 
     def __init__(self, speed: float = 0.002, friction: float = 3.0,
-                 vision_scale: float = 0.3, vision_from: float = 1.5, play: float = 0.0,
-                 vision_std: float = math.nan) -> None:
+                 vision_scale: float = 0.3, vision_from: float = 1.5, play: float = 0.0) -> None:
         self.z = TABLE + 0.01
         self.carriage = self.z
         self.play = play
-        self.vision_std = vision_std
         self.speed, self.friction = speed, friction
         self.vision_scale, self.vision_from = vision_scale, vision_from
         self.t = 0.0
@@ -54,7 +52,7 @@ class Rig:
         seen = f > self.vision_from
         visual = PressureState(timestamp=self.t, force=self.vision_scale * f if seen else 0.0,
                                force_rate=0.0, raw_force=self.vision_scale * f if seen else 0.0,
-                               contact=seen, force_std=self.vision_std)
+                               contact=seen)
         robot = RobotState(timestamp=self.t, positions={"lift": self.z, "gripper": 0.04},
                            efforts={"lift": self.effort})
         return visual, robot
@@ -95,19 +93,6 @@ def test_turning_up_within_the_play_keeps_the_press(known: bool) -> None:
         worst = max(worst, abs(fus.update(visual, robot).force - rig.force()))
     assert rig.force() > 3.9
     assert (worst < 0.2) if known else (worst > 0.5)
-
-
-def test_a_touch_the_camera_misses_does_not_pull_the_force_down() -> None:
-    """An exact camera that states a small spread but misses the touch's first 2.5 N: its
-    frames without contact carry no force (0.22 N worst; 1.4 N when they read as 0 N)."""
-    rig, fus = Rig(vision_scale=1.0, vision_from=2.5, vision_std=0.05), _fusion()
-    worst = 0.0
-    for _ in range(300):
-        visual, robot = rig.step(-rig.speed / 30 if rig.force() < 5.0 else 0.0)
-        st = fus.update(visual, robot)
-        if st.contact:
-            worst = max(worst, abs(st.force - rig.force()))
-    assert fus.touching and worst < 0.4
 
 
 def test_first_contact_is_felt_before_the_camera_sees_it() -> None:

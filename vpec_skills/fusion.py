@@ -19,10 +19,8 @@ eases the press only once it has taken up the play. It reads:
 
 First contact is the first of: the visual contact, the effort rising past its free-motion
 baseline, or the lift passing below a known surface by three of its standard deviations. The
-contact height then starts from that frame's lift and force: the effort's over its baseline
-where the lift came down steadily, else the camera's. A frame in which the camera sees no
-contact carries no visual force (a missed touch is no 0 N reading). The visual pressure image
-stays the source of *where* (peaks, tracks, centre of pressure). ``sense`` selects ``fused``,
+contact height then starts from that frame's lift and force. The visual pressure image stays
+the source of *where* (peaks, tracks, centre of pressure). ``sense`` selects ``fused``,
 ``mechanics`` (no visual force or contact) or ``vision`` (the visual state passed through).
 """
 
@@ -300,13 +298,13 @@ class ForceFusion:
                  and z < self.surface - 3.0 * max(self.surface_std, cfg.memory_std))
         if seen or felt or below:
             k = self.compliance.stiffness * self.scale
-            known = fe is not None and (felt or steady)
-            if known and fe is not None:
+            if felt and fe is not None:
                 f0, z0, std = fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std_moving
             elif seen and math.isfinite(visual.raw_force):
                 f0, z0, std = max(0.0, visual.raw_force), z, cfg.vision_std
             else:
                 f0, z0, std = 0.0, z, cfg.effort_std_still
+            known = felt and fe is not None
             if not known and e is not None and self.full is not None:
                 self._baseline = float(e) * self.full + max(0.0, f0)
             self._touch(z0 + max(0.0, f0) / k, std / k, known)
@@ -411,7 +409,7 @@ class ForceFusion:
         fe = self._effort_force(robot)
         if fe is not None:
             self._measure(fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std, 3, math.inf)
-        if self.sense == "fused" and visual.contact and math.isfinite(visual.raw_force):
+        if self.sense == "fused" and math.isfinite(visual.raw_force):
             self._measure(visual.raw_force, z, self._vision_sd(visual), 2, cfg.vision_gate)
         height = float(self._ekf.x[0, 0])
         self.contact_height = height
