@@ -27,23 +27,6 @@ def test_fit_recovers_one_stiffness_across_presses_at_different_heights() -> Non
     assert comp.unit == "7" and comp.samples > 40
 
 
-def test_backing_off_measures_the_play() -> None:
-    """A press that backs off through 0.7 mm of play: the eased samples lie on the loading
-    line moved 0.7 mm up, so the fit finds the play and keeps the loading stiffness."""
-    presses = []
-    for contact in (0.94, 0.95):
-        lifts, forces = _press(2000.0, contact)
-        low = lifts[-1]
-        up = [low + 1e-4 * i for i in range(1, 25)]
-        lifts += up
-        forces += [min(forces[-1], 2000.0 * (contact + 0.0007 - z)) for z in up]
-        presses.append((lifts, forces))
-    comp = fit_compliance(presses)
-    assert comp.stiffness == pytest.approx(2000.0, rel=0.01)
-    assert comp.play == pytest.approx(0.0007, abs=5e-5)
-    assert fit_compliance([_press(2000.0, 0.94)]).play == 0.0
-
-
 def test_spread_covers_the_presses_own_slopes() -> None:
     comp = fit_compliance([_press(1800.0, 0.94), _press(2200.0, 0.95)])
     assert comp.spread == pytest.approx(0.1, abs=0.02)
@@ -77,8 +60,6 @@ def test_file_round_trip_and_bad_files(tmp_path: Path) -> None:
         Compliance.load(tmp_path / "bad.json")
     with pytest.raises(InvalidInputError, match="stiffness must be positive"):
         Compliance(stiffness=-1.0)
-    with pytest.raises(InvalidInputError, match="play must lie"):
-        Compliance(stiffness=2000.0, play=-0.001)
 
 
 def test_presses_on_the_sim_sensor_refit_the_bundled_calibration() -> None:
@@ -89,6 +70,5 @@ def test_presses_on_the_sim_sensor_refit_the_bundled_calibration() -> None:
     with SimDriver(scene="tendon_sensor", seed=1, gripper_unit=0, latency=0) as drv:
         presses = record_presses(drv, SimSensor(drv), presses=3)
     fit = fit_compliance(presses)
-    bundled = Compliance.load(bundled_compliance("tendon"))
-    assert fit.stiffness == pytest.approx(bundled.stiffness, rel=0.05)
-    assert fit.play == pytest.approx(bundled.play, abs=2e-4)
+    assert fit.stiffness == pytest.approx(
+        Compliance.load(bundled_compliance("tendon")).stiffness, rel=0.05)

@@ -21,15 +21,12 @@ TABLE = 0.94
 
 class Rig:
     """A lift coming down on a spring at ``speed``, with a Stretch-like effort (commanded
-    current with the carriage's Coulomb friction, which holds while it stands, through a 2 Hz
-    filter), ``play`` (m) between the motor the encoder reads and the carriage, and a camera
-    that under-reads by ``vision_scale`` and sees nothing under ``vision_from`` N."""
+    current with Coulomb friction that holds while the lift stands, through a 2 Hz filter) and
+    a camera that under-reads by ``vision_scale`` and sees nothing under ``vision_from`` N."""
 
     def __init__(self, speed: float = 0.002, friction: float = 3.0,
-                 vision_scale: float = 0.3, vision_from: float = 1.5, play: float = 0.0) -> None:
+                 vision_scale: float = 0.3, vision_from: float = 1.5) -> None:
         self.z = TABLE + 0.01
-        self.carriage = self.z
-        self.play = play
         self.speed, self.friction = speed, friction
         self.vision_scale, self.vision_from = vision_scale, vision_from
         self.t = 0.0
@@ -37,15 +34,13 @@ class Rig:
         self.held = 0.0
 
     def force(self) -> float:
-        return max(0.0, K * (TABLE - self.carriage))
+        return max(0.0, K * (TABLE - self.z))
 
     def step(self, dz: float, dt: float = 1 / 30) -> tuple[PressureState, RobotState]:
         self.t += dt
         self.z += dz
-        was = self.carriage
-        self.carriage = min(max(self.carriage, self.z - self.play), self.z)
-        if self.carriage != was:
-            self.held = -self.friction if self.carriage < was else self.friction
+        if dz:
+            self.held = -self.friction if dz < 0 else self.friction
         target = (-self.force() + self.held) / FULL
         self.effort += (target - self.effort) * min(1.0, dt / 0.08)
         f = self.force()
@@ -58,8 +53,8 @@ class Rig:
         return visual, robot
 
 
-def _fusion(sense: str = "fused", play: float = 0.0) -> ForceFusion:
-    return ForceFusion(Compliance(stiffness=K, play=play), sense, lift_full_effort=FULL)
+def _fusion(sense: str = "fused") -> ForceFusion:
+    return ForceFusion(Compliance(stiffness=K), sense, lift_full_effort=FULL)
 
 
 def test_the_fused_force_follows_the_press_where_the_camera_under_reads() -> None:
@@ -76,23 +71,6 @@ def test_the_fused_force_follows_the_press_where_the_camera_under_reads() -> Non
     assert worst_vision > 2.0
     assert worst_fused < 0.5
     assert st.sense == "fused" and math.isfinite(st.force_std)
-
-
-@pytest.mark.parametrize("known", [True, False])
-def test_turning_up_within_the_play_keeps_the_press(known: bool) -> None:
-    """A lift with 0.8 mm of play turns up 0.6 mm from a 4 N press: the press stays, and so
-    does the fused force where the calibration knows the play (0.07 N off; 0.72 N where it
-    does not, the effort and the camera holding part of it)."""
-    rig = Rig(play=0.0008)
-    fus = _fusion(play=0.0007 if known else 0.0)
-    while rig.force() < 4.0:
-        fus.update(*rig.step(-rig.speed / 30))
-    worst = 0.0
-    for _ in range(30):
-        visual, robot = rig.step(0.0006 / 30)
-        worst = max(worst, abs(fus.update(visual, robot).force - rig.force()))
-    assert rig.force() > 3.9
-    assert (worst < 0.2) if known else (worst > 0.5)
 
 
 def test_first_contact_is_felt_before_the_camera_sees_it() -> None:

@@ -49,9 +49,6 @@ class Compliance:
         unit: which unit it was fitted on (a serial number, the sim's unit index).
         source: what recorded it ("sim sensor", "sensel", ...).
         samples: in-contact samples the fit used.
-        play: lift travel (m) after the lift turns up before the press eases: the lift's
-            backlash and the fingertips' stiction. Easing off, the press follows the same
-            spring this much higher; 0 where the calibration did not back off.
     """
 
     stiffness: float
@@ -61,7 +58,6 @@ class Compliance:
     unit: str = "unknown"
     source: str = "unknown"
     samples: int = 0
-    play: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.stiffness) and self.stiffness > 0):
@@ -70,8 +66,6 @@ class Compliance:
             raise InvalidInputError(f"spread must lie in [0, 1), got {self.spread}")
         if not (math.isfinite(self.residual_std) and self.residual_std >= 0):
             raise InvalidInputError(f"residual_std must be >= 0 N, got {self.residual_std}")
-        if not (math.isfinite(self.play) and 0 <= self.play < 0.01):
-            raise InvalidInputError(f"play must lie in [0, 0.01) m, got {self.play}")
 
     @property
     def softest(self) -> float:
@@ -132,28 +126,19 @@ def fit_compliance(
 ) -> Compliance:
     """Fit a unit's stiffness on presses of (lift positions, true forces) pairs, one per sample.
 
-    A press comes down to its lowest lift and may then back off. Each press gets its own
-    contact height (the loading line's zero crossing) and all share one stiffness, fitted
-    where the force exceeds :data:`CONTACT_N` on the way down. The spread is the largest
-    relative difference of one press's own slope from the shared one, floored at
-    ``min_spread``. The play is how much higher the backing-off samples put the contact, once
-    the force has eased by more than the fit's noise (the median over the presses that back
-    off; 0 where none does).
+    Each press gets its own contact height (the line's zero crossing) and all share one
+    stiffness, fitted where the force exceeds :data:`CONTACT_N` on the way down. The spread is
+    the largest relative difference of one press's own slope from the shared one, floored at
+    ``min_spread``.
     """
     rows: list[tuple[int, float, float]] = []
-    easing: dict[int, list[tuple[float, float]]] = {}
     for i, (lifts, forces) in enumerate(presses):
         z = np.asarray(lifts, dtype=np.float64)
         f = np.asarray(forces, dtype=np.float64)
         if z.shape != f.shape:
             raise InvalidInputError(f"press {i}: {z.size} lift positions for {f.size} forces")
-        ok = np.isfinite(z) & np.isfinite(f)
-        turn = int(np.argmin(np.where(ok, z, np.inf))) if ok.any() else 0
-        down = ok & (np.arange(z.size) <= turn)
-        keep = down & (f > CONTACT_N)
+        keep = np.isfinite(z) & np.isfinite(f) & (f > CONTACT_N)
         rows.extend((i, float(a), float(b)) for a, b in zip(z[keep], f[keep], strict=True))
-        up = ok & (np.arange(z.size) > turn) & (f > CONTACT_N)
-        easing[i] = [(float(a), float(b)) for a, b in zip(z[up], f[up], strict=True)]
     if len(rows) < MIN_SAMPLES:
         raise InvalidInputError(
             f"{len(rows)} pressing samples (force over {CONTACT_N} N); a fit needs "
@@ -172,24 +157,16 @@ def fit_compliance(
         raise InvalidInputError(f"the force does not grow as the lift comes down (fit {k:.0f} "
                                 "N/m): are lift and force from the same presses?")
     resid = y - a @ sol
-    noise = float(np.std(resid))
     slopes = []
-    plays = []
     for p in ids:
         sel = [n for n, r in enumerate(rows) if r[0] == p]
         zs = np.array([rows[n][1] for n in sel])
         if len(sel) >= 5 and np.ptp(zs) > 1e-4:
             slopes.append(-float(np.polyfit(zs, y[sel], 1)[0]))
-        peak = float(np.max(y[sel]))
-        eased = [lift + force / k for lift, force in easing[p]
-                 if force < peak - max(3.0 * noise, 0.2)]
-        if eased:
-            plays.append(float(np.median(eased)) - float(sol[1 + col[p]]) / k)
     dev = max((abs(s / k - 1.0) for s in slopes), default=0.0)
-    play = float(np.clip(np.median(plays), 0.0, 0.0099)) if plays else 0.0
     return Compliance(stiffness=k, spread=float(min(0.5, max(min_spread, dev))),
-                      residual_std=noise, gripper=gripper, unit=str(unit),
-                      source=source, samples=len(rows), play=play)
+                      residual_std=float(np.std(resid)), gripper=gripper, unit=str(unit),
+                      source=source, samples=len(rows))
 
 
 def record_presses(
@@ -205,10 +182,9 @@ def record_presses(
 
     Each press comes down in 1 mm steps to the first touch, backs off a millimetre, then
     presses in ``step`` increments (each finished before the sensor is read) until the sensor
-    reads ``max_force`` N, backs off in the same increments until the press has eased to half
-    that (at most 3 mm; these samples measure the play), and lifts 5 mm clear. Between presses
-    the arm moves ``spacing`` m, alternately out and back, so the presses sample more than one
-    place. The robot is stopped on every way out.
+    reads ``max_force`` N, and lifts 5 mm clear. Between presses the arm moves ``spacing`` m,
+    alternately out and back, so the presses sample more than one place. The robot is stopped
+    on every way out.
     """
     out: list[tuple[list[float], list[float]]] = []
 
@@ -239,14 +215,6 @@ def record_presses(
                 zs.append(lift())
                 fs.append(f)
                 if f >= max_force or len(zs) > 2000:
-                    break
-            peak = zs[-1]
-            while zs[-1] - peak < 0.003:
-                move(step)
-                f = float(sensor.read().force)
-                zs.append(lift())
-                fs.append(f)
-                if f <= max_force / 2:
                     break
             move(0.005)
             out.append((zs, fs))

@@ -5,9 +5,7 @@ proprioception into the force state skills use. Its extended Kalman filter (filt
 lift height at which the fingertips touch (``contact height``), the scale of the unit's spring
 against its calibration (:class:`~vpec_skills.compliance.Compliance`) and the visual estimate's
 bias at the present pose; the force is the spring's output at the lift's encoder position,
-``scale * stiffness * (contact height - lift)``. The lift position is taken through the
-calibration's play (:attr:`~vpec_skills.compliance.Compliance.play`): a lift that turns up
-eases the press only once it has taken up the play. It reads:
+``scale * stiffness * (contact height - lift)``. It reads:
 
 * the visual force, with the estimator's ``force_std``, and its contact evidence;
 * the lift's encoder position;
@@ -178,7 +176,6 @@ class ForceFusion:
         self._vision_armed = True
         self._fric_dir, self._fric_travel = -1.0, math.inf
         self._anchor: float | None = None
-        self._press_z: float | None = None
         self._ekf = ekf
         self.touching = False
         self.contact_height: float | None = None
@@ -237,7 +234,6 @@ class ForceFusion:
             raise InvalidInputError("the fused force sense needs the lift's position; "
                                     "the driver reports none (use sense='vision')")
         t = visual.timestamp
-        z = self._through_play(float(z))
         self._last_vision_sd = self._vision_sd(visual)
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
@@ -249,16 +245,6 @@ class ForceFusion:
             self._predict(dt, moved, dap, float(z))
             self._correct(visual, robot, t, float(z), dap)
         return self._output(visual, float(z), dt)
-
-    def _through_play(self, z: float) -> float:
-        """The lift's encoder position ``z`` (m) as the press follows it: down at once, up only
-        past the calibration's play."""
-        play = self.compliance.play
-        if self._press_z is None or z < self._press_z:
-            self._press_z = z
-        elif z > self._press_z + play:
-            self._press_z = z - play
-        return self._press_z
 
     def _motion(self, robot: RobotState) -> tuple[float, float]:
         """Arm and base travel, and the aperture change, since the last frame (m)."""
