@@ -367,7 +367,7 @@ def test_cli_out_of_range_targets(
         (["faults", "--faults", "gremlin"], 1, "unknown fault 'gremlin'"),
         (["faults", "--skills", "juggle"], 1, "unknown skill 'juggle'"),
         (["faults", "--bogus"], 2, "unrecognized arguments: --bogus"),
-        (["run", "juggle"], 2, "invalid choice: 'juggle'"),
+        (["run", "juggle"], 1, "no skill plugin named 'juggle'; available: grasp"),
         (["run", "make-contact", "--seed", "x"], 2, "invalid int value: 'x'"),
         (["nonsense"], 2, "invalid choice: 'nonsense'"),
     ],
