@@ -44,6 +44,7 @@ from vpec_skills.utils import jsonable
 
 try:
     import rclpy.node
+    from rclpy.duration import Duration
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -60,6 +61,10 @@ STATUS_QOS = QoSProfile(
     depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 """``~/skill/status``: reliable and latched (the last 10 documents reach a late subscriber)."""
+
+ACK_TIMEOUT_S = 5.0
+"""How long the node waits, on its way out, for its subscribers to acknowledge the last status
+(the process may exit next, and a status still in flight would be lost)."""
 
 IMAGE_DEPTH = 2
 """Queue depth of the image topics: a slow viewer gets the newest images, not a backlog."""
@@ -328,6 +333,7 @@ class SkillNode:
                 req.done.set()
         with contextlib.suppress(Exception):
             self._publish_status()
+            self.status_pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT_S))
         self._executor.shutdown(timeout_sec=1.0)
         if self._spinner is not None:
             self._spinner.join(timeout=2.0)
