@@ -261,6 +261,51 @@ def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     assert done == ["landed"]
 
 
+def test_the_watchdog_asks_the_driver_how_to_wait_and_a_lockstep_world_never_times_a_call(
+) -> None:
+    """With no ``Safety.call_wait``, a skill's watchdog waits as its driver says
+    (``RobotDriver.wait_call``). The fake and sim worlds are lock-step: a command slow on a
+    loaded machine returns, where the wall-clock wait gives up on it."""
+    import threading
+
+    from vpec_skills.errors import DriverError
+    from vpec_skills.skills.safety import call_with_timeout, wall_wait
+
+    asked: list[float] = []
+
+    class Counting(FakeDriver):
+        def wait_call(self, thread: threading.Thread, returned: threading.Event,
+                      timeout: float) -> bool:
+            asked.append(timeout)
+            return super().wait_call(thread, returned, timeout)
+
+    w = FakeWorld()
+    ctx = SkillContext(Counting(w), FakeCamera(w), FakeEstimator(w))
+    MakeContact(target_force=2.0).run(ctx)
+    assert asked and set(asked) == {Safety().call_timeout}
+
+    go = threading.Event()
+
+    def slow() -> str:
+        go.wait(0.05)
+        return "landed"
+
+    with pytest.raises(DriverError, match="hung"):
+        call_with_timeout("move_to(lift)", slow, 1e-9, wall_wait)
+    assert call_with_timeout("move_to(lift)", slow, 1e-9, FakeDriver(w).wait_call) == "landed"
+
+    told: list[str] = []
+
+    def mine(thread: threading.Thread, returned: threading.Event, timeout: float) -> bool:
+        told.append("mine")
+        return returned.wait()
+
+    asked.clear()
+    ctx = SkillContext(Counting(w), FakeCamera(w), FakeEstimator(w))
+    MakeContact(target_force=2.0, safety=Safety(call_wait=mine)).run(ctx)
+    assert told and not asked
+
+
 def test_keyword_parameters_are_coerced_once_in_the_base() -> None:
     from vpec_skills.skills import TracePath
 

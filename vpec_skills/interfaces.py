@@ -12,6 +12,7 @@ import abc
 import argparse
 import json
 import os
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -180,6 +181,16 @@ class RobotDriver(_Resource, abc.ABC):
         that cannot say (the default: none) keeps the effort fractions it is given.
         """
         return {}
+
+    def wait_call(self, thread: threading.Thread, returned: threading.Event,
+                  timeout: float) -> bool:
+        """How the skills' watchdog waits for one of this driver's commands, which runs on
+        ``thread`` and sets ``returned`` once it has returned: True once it has, False when it
+        counts as hung (:func:`~vpec_skills.skills.safety.call_with_timeout`). A robot's bus
+        is judged by the wall clock, ``timeout`` seconds (the default). A lock-step simulation,
+        whose calls hang only where a fault is injected, waits for the call instead, so that a
+        call slow on a loaded machine is never taken for a hung one."""
+        return returned.wait(timeout)
 
     effort_margin: float = 0.0
     """What the lift's effort carries besides the press (N): a Stretch reports commanded

@@ -8,6 +8,7 @@ skill sent, and offers the sim driver's fault hooks: a ``faults`` list for
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -16,6 +17,7 @@ import numpy as np
 from vpec_fake.world import FakeWorld
 from vpec_skills.errors import EffortLimitError, InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
+from vpec_skills.skills.safety import lockstep_wait
 from vpec_skills.types import GroundTruth, Joint, RobotState, check_effort_fraction, check_joint
 
 JOINT_LIMITS: dict[str, tuple[float, float]] = {
@@ -106,6 +108,12 @@ class FakeDriver(RobotDriver):
         self._check_ready()
         self.commands.append(("move_by", joint, delta))
         self.world.targets[joint] = self._clip(joint, self.world.targets[joint] + float(delta))
+
+    def wait_call(self, thread: threading.Thread, returned: threading.Event,
+                  timeout: float) -> bool:
+        """Lock-step: a command is slow on a loaded machine, never hung by the world
+        (:func:`~vpec_skills.skills.safety.lockstep_wait`)."""
+        return lockstep_wait(thread, returned, timeout)
 
     def stop(self) -> None:
         w = self.world

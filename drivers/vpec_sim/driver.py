@@ -7,6 +7,7 @@ import contextlib
 import heapq
 import itertools
 import math
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from vpec_sim.world import World
 from vpec_skills.compliance import Compliance
 from vpec_skills.errors import InvalidInputError, RunStopError
 from vpec_skills.interfaces import RobotDriver
+from vpec_skills.skills.safety import lockstep_wait
 from vpec_skills.types import (
     GroundTruth,
     Joint,
@@ -116,6 +118,12 @@ class SimDriver(RobotDriver):
     def sim_time(self) -> float:
         """Simulated time (s)."""
         return self.world.time
+
+    def wait_call(self, thread: threading.Thread, returned: threading.Event,
+                  timeout: float) -> bool:
+        """Lock-step: a command is slow on a loaded machine, never hung by the world
+        (:func:`~vpec_skills.skills.safety.lockstep_wait`)."""
+        return lockstep_wait(thread, returned, timeout)
 
     effort_margin = 5.0
     """The largest carriage friction a world draws (N; :attr:`RobotDriver.effort_margin`)."""

@@ -31,6 +31,19 @@ def wall_wait(thread: threading.Thread, returned: threading.Event, timeout: floa
     return returned.wait(timeout)
 
 
+LOCKSTEP_POLL_S = 0.1
+"""How often :func:`lockstep_wait` wakes, so that a Ctrl-C reaches the waiting thread."""
+
+
+def lockstep_wait(thread: threading.Thread, returned: threading.Event, timeout: float) -> bool:
+    """A :data:`CallWait` for a lock-step simulation: the call is never hung by the world, so
+    wait until it returns; ``timeout`` plays no part. A machine under load makes such a call
+    slow, never hung."""
+    while not returned.wait(LOCKSTEP_POLL_S):
+        pass
+    return True
+
+
 @dataclass(frozen=True)
 class Safety:
     """The guard every skill runs under.
@@ -48,11 +61,13 @@ class Safety:
             image).
         effort_limits: joint -> effort fraction set on the driver while the skill runs (never
             looser than a limit the driver already has).
-        call_timeout: wall-clock seconds a driver command or stop may take before it counts as
-            hung (DRIVER_ERROR); None calls the driver directly, without a watchdog thread.
-        call_wait: how the watchdog waits for a call (:data:`CallWait`); None is
-            :func:`wall_wait`. A lock-step world, where only an injected fault hangs, passes one
-            that knows when a call hung (:meth:`vpec_skills.faults.FaultyDriver.wait_call`).
+        call_timeout: seconds a driver command or stop may take before it counts as hung
+            (DRIVER_ERROR), on the wall clock where the driver's calls are judged by it; None
+            calls the driver directly, without a watchdog thread.
+        call_wait: how the watchdog waits for a call (:data:`CallWait`); None asks the
+            driver (:meth:`~vpec_skills.interfaces.RobotDriver.wait_call`): the wall clock on a
+            robot, until the call returns on a lock-step simulation, and until it returns or
+            hangs on the fault wrapper (:meth:`vpec_skills.faults.FaultyDriver.wait_call`).
         lift_from_force: tighten the lift's effort limit so that its guarded contact trips at
             ``max_force`` N of press, where the driver tells the lift's full-scale effort
             (:meth:`RobotDriver.max_efforts`). The ceiling is otherwise enforced on the estimate

@@ -41,7 +41,7 @@ from vpec_skills.errors import (
 from vpec_skills.skills.compose import HANDLES, ChildStep, PhaseHandler
 from vpec_skills.skills.context import Observation, SkillContext
 from vpec_skills.skills.result import Metric, Outcome, Reason, SkillResult, Status
-from vpec_skills.skills.safety import Safety, call_with_timeout, lift_effort_limit
+from vpec_skills.skills.safety import CallWait, Safety, call_with_timeout, lift_effort_limit
 from vpec_skills.types import Joint
 
 P = TypeVar("P")
@@ -477,10 +477,17 @@ class Skill(abc.ABC, Generic[P]):
             return None
         try:
             call_with_timeout("stop()", self.ctx.driver.stop, self.safety.call_timeout,
-                              self.safety.call_wait)
+                              self._call_wait())
         except Exception as exc:
             return f"{type(exc).__name__}: {exc}"
         return None
+
+    def _call_wait(self) -> CallWait | None:
+        """The safety's :data:`CallWait`, else the driver's own
+        (:meth:`~vpec_skills.interfaces.RobotDriver.wait_call`)."""
+        if self.safety.call_wait is not None or self.ctx is None:
+            return self.safety.call_wait
+        return getattr(self.ctx.driver, "wait_call", None)
 
     def _travel_floor(self) -> float:
         """The lowest lift position allowed now: past first contact, no further than
@@ -500,4 +507,4 @@ class Skill(abc.ABC, Generic[P]):
             lo = max(lo, self._travel_floor())
         target = float(min(max(value, lo), hi))
         call_with_timeout(f"move_to({joint})", lambda: drv.move_to(joint, target),
-                          self.safety.call_timeout, self.safety.call_wait)
+                          self.safety.call_timeout, self._call_wait())
