@@ -277,7 +277,7 @@ def _fake_rig(faults: list[FaultSpec], **safety: object) -> tuple[object, Faulty
     wrapper (:meth:`FaultyDriver.wait_call`), so no call is timed."""
     from vpec_fake import make_context
 
-    from vpec_skills.skills.base import Safety, SkillContext
+    from vpec_skills.skills import Safety, SkillContext
     from vpec_skills.skills.make_contact import MakeContact
 
     _w, d, ctx = make_context()

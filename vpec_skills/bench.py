@@ -289,8 +289,7 @@ def _loop_fixtures(width: int, height: int) -> tuple[Any, Any, Any]:
 def bench_loop(n: int = 500, width: int = 480, height: int = 384) -> dict[str, Any]:
     """The control loop's own cost per step (filters, controller, safety guard, telemetry), with
     the network excluded: frames and pressure images are replayed at no cost."""
-    from vpec_skills.skills import MakeContact, SkillContext
-    from vpec_skills.skills.base import Safety
+    from vpec_skills.skills import MakeContact, Safety, SkillContext
 
     cam, est, drv = _loop_fixtures(width, height)
     ctx = SkillContext(driver=drv, camera=cam, estimator=est)

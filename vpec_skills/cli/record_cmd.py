@@ -110,7 +110,7 @@ def _with_driver(namespace: str, spec: PluginSpec, driver: Any) -> dict[str, Any
 
 def _stop(driver: Any) -> None:
     """Stop the rig's robot (an interrupted recording leaves nothing moving)."""
-    from vpec_skills.skills.base import call_with_timeout
+    from vpec_skills.skills.safety import call_with_timeout
 
     with contextlib.suppress(Exception):
         call_with_timeout("stop()", driver.stop, 1.0)

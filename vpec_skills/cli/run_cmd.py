@@ -480,7 +480,7 @@ class RunCommand(Command):
 def _interrupted_while_finishing(skill: Any, ctx: Any) -> Any:
     """The result of a skill whose own ending a Ctrl-C cut short: stop again, keep the trace."""
     from vpec_skills.skills import Reason, SkillResult, Status
-    from vpec_skills.skills.base import call_with_timeout
+    from vpec_skills.skills.safety import call_with_timeout
 
     with contextlib.suppress(Exception):
         call_with_timeout("stop()", ctx.driver.stop, 1.0)

@@ -78,7 +78,7 @@ class Interrupts:
 
     def stop_and_exit(self) -> None:
         """Stop the robot through every registered stop, then exit with :attr:`exit_code`."""
-        from vpec_skills.skills.base import call_with_timeout
+        from vpec_skills.skills.safety import call_with_timeout
 
         for fn in list(self._stops):
             with contextlib.suppress(Exception):

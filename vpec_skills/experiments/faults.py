@@ -36,15 +36,10 @@ from vpec_skills.registry import (
     load_estimator,
     with_shared,
 )
-from vpec_skills.skills.base import (
-    MOVED_M,
-    Safety,
-    Skill,
-    SkillContext,
-    SkillResult,
-    Status,
-    travel,
-)
+from vpec_skills.skills.context import MOVED_M, SkillContext, travel
+from vpec_skills.skills.result import SkillResult, Status
+from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.skill import Skill
 
 FORCE_MARGIN = 1.0
 """N the ground-truth force may pass the ceiling by: one control period (1/30 s) of the fastest

@@ -12,18 +12,11 @@ from dataclasses import dataclass, field
 
 from vpec_skills.control import ForceParams, ForceRegulator
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.skills.base import (
-    Metric,
-    Observation,
-    Outcome,
-    Reason,
-    Safety,
-    Skill,
-    fail,
-    lift_full_effort,
-    succeed,
-)
 from vpec_skills.skills.compose import handles
+from vpec_skills.skills.context import Observation
+from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
+from vpec_skills.skills.safety import Safety, lift_full_effort
+from vpec_skills.skills.skill import Skill
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,9 @@ except ImportError as exc:  # pragma: no cover - depends on the environment
         "vpec_skills.skills.trees needs py_trees: pip install 'vpec-skills[trees]'"
     ) from exc
 
-from vpec_skills.skills.base import Skill, SkillContext, SkillResult, Status
+from vpec_skills.skills.context import SkillContext
+from vpec_skills.skills.result import SkillResult, Status
+from vpec_skills.skills.skill import Skill
 
 _MAP = {
     Status.RUNNING: py_trees.common.Status.RUNNING,
