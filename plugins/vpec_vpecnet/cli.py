@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame, PressureImage
+from vpec_skills.utils import progress
 from vpec_vpecnet.heldout import (
     FRESH_FRAMES,
     FRESH_SEED,

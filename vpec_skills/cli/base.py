@@ -1,7 +1,4 @@
-"""What a ``vpec`` subcommand implements, and the helpers they share.
-
-``progress`` is :func:`vpec_skills.utils.progress`, re-exported for plugin commands.
-"""
+"""What a ``vpec`` subcommand implements, and the helpers they share."""
 
 from __future__ import annotations
 
@@ -14,9 +11,9 @@ from typing import Any
 import yaml
 
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.utils import jsonable, progress
+from vpec_skills.utils import jsonable
 
-__all__ = ["Command", "add_json_flag", "emit_json", "parse_options", "progress"]
+__all__ = ["Command", "add_json_flag", "emit_json", "parse_options"]
 
 
 class Command(abc.ABC):

@@ -9,8 +9,9 @@ import time
 from datetime import UTC, datetime
 from typing import Any
 
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json
 from vpec_skills.errors import InvalidInputError
+from vpec_skills.utils import progress
 
 
 def _positive_int(text: str) -> int:

@@ -34,9 +34,10 @@ import numpy as np
 import yaml
 
 from vpec_skills.cli import signals
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame
+from vpec_skills.utils import progress
 
 
 @dataclass

@@ -44,7 +44,7 @@ import numpy as np
 import yaml
 
 from vpec_skills.cli import signals
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options
 from vpec_skills.compliance import Compliance
 from vpec_skills.data.journal import Journal, read_journal, write_json_atomic
 from vpec_skills.errors import (
@@ -56,6 +56,7 @@ from vpec_skills.errors import (
 from vpec_skills.fusion import SENSES
 from vpec_skills.registry import SKILLS_NAMESPACE, load_skill_class, require
 from vpec_skills.utils import jsonable as _jsonable
+from vpec_skills.utils import progress
 
 BUILT_IN = ("make-contact", "trace-path", "grasp")
 """The skills the options --force, --tolerance, ... --hold-time are for."""
