@@ -30,12 +30,12 @@ import hashlib
 import json
 import math
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
 import pytest
-from vpec_fake import FakeDriver, FakeWorld, make_context
+from vpec_fake import FakeWorld, make_context
 
 from vpec_skills.cli.run_cmd import default_scene
 from vpec_skills.faults import FaultyDriver
@@ -115,33 +115,47 @@ def _drive(
     row0, cmd0 = len(ctx.trace), len(d.commands)
     sk = make()
     sk.start(ctx)
+    phases, n = _tick_to_end(sk, None if hook is None else lambda i: hook(sk, w, i))
+    rows = [{**row, "phase": _old_label(row["phase"])} if "phase" in row else row
+            for row in ctx.trace[row0:]]
+    rec: dict[str, Any] = _norm({
+        **_seen(sk, [_old_label(ph) for ph in phases], n, rows, d.commands[cmd0:]),
+        "stops": w.stops,
+        "limits_after": d.effort_limits(),
+    })
+    return rec
+
+
+def _tick_to_end(sk: Skill[Any], before_tick: Callable[[int], None] | None = None
+                 ) -> tuple[list[str], int]:
+    """Tick a started skill until it ends (``before_tick(n)`` ahead of tick ``n``, which may
+    end it): the phase it reported at the start and after every tick, and the ticks run."""
     phases = [sk.phase]
     n = 0
     while sk.status is Status.RUNNING and n < MAX_TICKS:
-        if hook is not None:
-            hook(sk, w, n)
+        if before_tick is not None:
+            before_tick(n)
         if sk.status is not Status.RUNNING:
             break
         sk.tick()
         n += 1
         phases.append(sk.phase)
     assert sk.result is not None, "the skill did not finish"
-    return _record(sk, w, d, ctx, row0, cmd0, phases, n)
+    return phases, n
 
 
-def _record(
-    sk: Skill[Any], w: FakeWorld, d: FakeDriver, ctx: SkillContext, row0: int, cmd0: int,
-    phases: list[str], ticks: int,
-) -> dict[str, Any]:
+def _seen(sk: Skill[Any], phases: Sequence[str | None], ticks: int,
+          rows: list[dict[str, Any]], cmds: list[tuple[str, str, float]], digits: int = 10
+          ) -> dict[str, Any]:
+    """What a caller sees of a finished skill: its result, the phases it reported, its
+    telemetry ``rows`` and the commands ``cmds`` it sent (digests at ``digits`` significant
+    digits)."""
     r = sk.result
     assert r is not None
-    rows = [{**row, "phase": _old_label(row["phase"])} if "phase" in row else row
-            for row in ctx.trace[row0:]]
-    cmds = d.commands[cmd0:]
     per_joint: dict[str, int] = {}
     for kind, joint, _v in cmds:
         per_joint[f"{kind}:{joint}"] = per_joint.get(f"{kind}:{joint}", 0) + 1
-    rec: dict[str, Any] = _norm({
+    return {
         "status": str(r.status),
         "reason": str(r.reason),
         "message": r.message.splitlines()[0] if r.message else r.message,
@@ -149,20 +163,16 @@ def _record(
         "duration": r.duration,
         "children": [c.to_dict() for c in r.children],
         "ticks": ticks,
-        "phases": _runs([_old_label(ph) for ph in phases]),
-        "trace_phases": _runs([f"{row.get('skill')}:{_old_label(row.get('phase'))}"
-                               for row in rows]),
+        "phases": _runs(list(phases)),
+        "trace_phases": _runs([f"{row.get('skill')}:{row.get('phase')}" for row in rows]),
         "trace_rows": len(rows),
-        "trace_digest": _digest(rows),
+        "trace_digest": _digest(rows, digits),
         "result_trace_rows": len(r.trace),
         "commands": len(cmds),
         "commands_per_joint": dict(sorted(per_joint.items())),
-        "commands_digest": _digest(cmds),
+        "commands_digest": _digest(cmds, digits),
         "last_commands": [list(c) for c in cmds[-4:]],
-        "stops": w.stops,
-        "limits_after": d.effort_limits(),
-    })
-    return rec
+    }
 
 
 def _at_phase(phase: str, after: int = 0, then: Callable[[Skill[Any], FakeWorld], None]
@@ -386,36 +396,11 @@ def _sim_drive(make: Callable[[], Skill[Any]], scene: dict[str, Any],
         ctx = SkillContext(drv, cam, est, det)
         sk = make()
         sk.start(ctx)
-        phases = [sk.phase]
-        n = 0
-        while sk.status is Status.RUNNING and n < MAX_TICKS:
-            sk.tick()
-            n += 1
-            phases.append(sk.phase)
-        r = sk.result
-        assert r is not None, "the skill did not finish"
-        rows, cmds = ctx.trace, drv.commands
-        per_joint: dict[str, int] = {}
-        for kind, joint, _v in cmds:
-            per_joint[f"{kind}:{joint}"] = per_joint.get(f"{kind}:{joint}", 0) + 1
+        phases, n = _tick_to_end(sk)
+        rows = ctx.trace
         rec: dict[str, Any] = _norm({
-            "status": str(r.status),
-            "reason": str(r.reason),
-            "message": r.message.splitlines()[0] if r.message else r.message,
-            "metrics": r.metrics,
-            "duration": r.duration,
-            "children": [c.to_dict() for c in r.children],
-            "ticks": n,
-            "phases": _runs(phases),
-            "trace_phases": _runs([f"{row.get('skill')}:{row.get('phase')}" for row in rows]),
-            "trace_rows": len(rows),
-            "trace_digest": _digest(rows, SIM_DIGITS),
+            **_seen(sk, phases, n, rows, drv.commands, SIM_DIGITS),
             "row_digests": [_digest(row, SIM_DIGITS, 8) for row in rows],
-            "result_trace_rows": len(r.trace),
-            "commands": len(cmds),
-            "commands_per_joint": dict(sorted(per_joint.items())),
-            "commands_digest": _digest(cmds, SIM_DIGITS),
-            "last_commands": [list(c) for c in cmds[-4:]],
             "stops": drv.stop_calls,
             "limits_after": inner.effort_limits(),
             "gt_force_after": inner.ground_truth().force,  # type: ignore[attr-defined]
