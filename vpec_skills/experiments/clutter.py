@@ -20,27 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from vpec_skills.experiments.common import (
-    TABLE_II,
-    ReproduceConfig,
-    finite,
-    make_estimator,
-    run_trials,
-    sim_world,
-    trial_seed,
-)
+from vpec_skills.experiments.common import TABLE_II, ReproduceConfig, finite, run_trials, trial_seed
 from vpec_skills.experiments.grasping import (
     PLACE_X,
     PLACE_Y,
     SCENE,
     START,
-    START_HEIGHT,
     aperture_for,
-    detector_for,
+    grasp_table,
 )
 from vpec_skills.skills import GraspSmallObject, SkillContext
-from vpec_skills.skills.grasp import GraspParams
-from vpec_skills.skills.held import measure_empty_close
 
 MAX_DISTURBANCE = 0.01
 """How far (m) another object may move on the table for a pick to count."""
@@ -158,16 +147,9 @@ def run_scene(t: ClutterScene) -> dict[str, Any]:
     """Lay the table, pick the named object, judge with the world's ground truth."""
     kind = t.target
     ap = aperture_for(kind)
-    overrides: dict[str, Any] = {
-        "sensor": False,
-        "objects": [{"kind": k, "x": x, "y": y, "yaw": yaw} for k, x, y, yaw in t.objects],
-        "robot": {"x": START[0], "y": START[1], "height": START_HEIGHT, "gripper": ap},
-    }
-    with sim_world(SCENE, t.seed, t.rate, t.view, t.width, t.height, latency=t.latency,
-                   **overrides) as (drv, cam):
-        est = make_estimator(t.estimator, drv, cam)
-        empty = measure_empty_close(drv, GraspParams().close_aperture or 0.0, cam)
-        det = detector_for(kind, drv, t.detector)
+    objects = [{"kind": k, "x": x, "y": y, "yaw": yaw} for k, x, y, yaw in t.objects]
+    with grasp_table(kind, objects, SCENE, t.seed, t.rate, t.view, t.width, t.height,
+                     t.latency, t.estimator, t.detector) as (drv, cam, est, det, empty):
         truth0 = getattr(drv, "ground_truth")().objects  # noqa: B009 - the sim's driver
         ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
         skill = GraspSmallObject(det, label=kind, hold_time=5.0, timeout=t.timeout,

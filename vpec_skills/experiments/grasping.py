@@ -12,9 +12,11 @@ the trial).
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -27,11 +29,11 @@ from vpec_skills.experiments.common import (
     sim_world,
     trial_seed,
 )
-from vpec_skills.interfaces import ObjectDetector, RobotDriver
+from vpec_skills.interfaces import Camera, ObjectDetector, PressureEstimator, RobotDriver
 from vpec_skills.registry import load_detector, load_plugin_class, with_shared
 from vpec_skills.skills import GraspSmallObject, SkillContext
 from vpec_skills.skills.grasp import GraspParams
-from vpec_skills.skills.held import measure_empty_close
+from vpec_skills.skills.held import EmptyClose, measure_empty_close
 from vpec_skills.types import Frame, apply_homography
 
 SCENE = "tendon_table"
@@ -53,6 +55,39 @@ def detector_for(kind: str, driver: RobotDriver, name: str = "color") -> ObjectD
     known: dict[str, dict[str, Any]] = {"color": {"preset": kind}, "truth": {"labels": [kind]}}
     opts = known.get(name, {})
     return load_detector(name, **with_shared("vpec_skills.detectors", name, opts, driver=driver))
+
+
+class GraspRig(NamedTuple):
+    """A laid grasping table, ready for the grasp (see :func:`grasp_table`)."""
+
+    driver: RobotDriver
+    camera: Camera
+    estimator: PressureEstimator
+    detector: ObjectDetector
+    empty: EmptyClose
+    """The gripper closed on nothing in the air: the held check's reference."""
+
+
+@contextlib.contextmanager
+def grasp_table(kind: str, objects: list[dict[str, Any]], scene: str, seed: int, rate: float,
+                view: int, width: int, height: int, latency: float | None, estimator: str,
+                detector: str, variant: str = "light", models: tuple[tuple[str, str], ...] = ()
+                ) -> Iterator[GraspRig]:
+    """A fresh sim world with ``objects`` (dicts of ``kind``, ``x``, ``y``, ``yaw``) on the
+    plain table and the gripper open for ``kind`` above :data:`START`, its estimate, the empty
+    close read, and the detector for ``kind``; closed afterwards. One piece for every
+    experiment that grasps, so each lays its table and readies the rig the same way."""
+    overrides: dict[str, Any] = {
+        "sensor": False,
+        "objects": objects,
+        "robot": {"x": START[0], "y": START[1], "height": START_HEIGHT,
+                  "gripper": aperture_for(kind)},
+    }
+    with sim_world(scene, seed, rate, view, width, height, latency=latency,
+                   **overrides) as (drv, cam):
+        est = make_estimator(estimator, drv, cam, variant, models)
+        empty = measure_empty_close(drv, GraspParams().close_aperture or 0.0, cam)
+        yield GraspRig(drv, cam, est, detector_for(kind, drv, detector), empty)
 
 
 def check_detector(cfg: ReproduceConfig) -> None:
@@ -140,16 +175,10 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
     oy = START[1] + float(rng.uniform(*PLACE_Y))
     yaw = float(rng.uniform(0, 2 * math.pi))
     ap = aperture_for(t.kind)
-    overrides: dict[str, Any] = {
-        "sensor": False,
-        "objects": [{"kind": t.kind, "x": ox, "y": oy, "yaw": yaw}],
-        "robot": {"x": START[0], "y": START[1], "height": START_HEIGHT, "gripper": ap},
-    }
-    with sim_world(t.scene or SCENE, t.seed, t.rate, t.view, t.width, t.height,
-                   latency=t.latency, **overrides) as (drv, cam):
-        est = make_estimator(t.estimator, drv, cam, t.variant, t.models)
-        empty = measure_empty_close(drv, GraspParams().close_aperture or 0.0, cam)
-        det = detector_for(t.kind, drv, t.detector)
+    objects = [{"kind": t.kind, "x": ox, "y": oy, "yaw": yaw}]
+    with grasp_table(t.kind, objects, t.scene or SCENE, t.seed, t.rate, t.view, t.width,
+                     t.height, t.latency, t.estimator, t.detector, t.variant,
+                     t.models) as (drv, cam, est, det, empty):
         det_err = _detection_error(det, cam.read(), t.kind, (ox, oy))
         ctx = SkillContext(drv, cam, est, detector=det, sense=t.sense)
         learned: dict[str, Any] = {"force": LEARNED_FORCE, "close_force": LEARNED_CLOSE_FORCE,
