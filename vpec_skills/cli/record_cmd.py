@@ -34,9 +34,10 @@ import numpy as np
 import yaml
 
 from vpec_skills.cli import signals
-from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options, progress
+from vpec_skills.cli.base import Command, add_json_flag, emit_json, parse_options
 from vpec_skills.errors import CalibrationError, InvalidInputError
 from vpec_skills.types import GRIPPERS, Frame
+from vpec_skills.utils import progress
 
 
 @dataclass
@@ -110,7 +111,7 @@ def _with_driver(namespace: str, spec: PluginSpec, driver: Any) -> dict[str, Any
 
 def _stop(driver: Any) -> None:
     """Stop the rig's robot (an interrupted recording leaves nothing moving)."""
-    from vpec_skills.skills.base import call_with_timeout
+    from vpec_skills.skills.safety import call_with_timeout
 
     with contextlib.suppress(Exception):
         call_with_timeout("stop()", driver.stop, 1.0)
