@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import pytest
 from vpec_fake import make_context
 
@@ -11,9 +12,11 @@ from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills import GraspSmallObject, Reason, Status
 from vpec_skills.skills.held import (
     EmptyClose,
+    collapsed,
     combine,
     grip_says_held,
     measure_empty_close,
+    where_it_lay,
 )
 from vpec_skills.types import Detection, Frame
 
@@ -74,3 +77,24 @@ def test_a_missed_close_the_camera_cannot_see_is_not_claimed_held() -> None:
     w, d, r = grasp(empty_close=measure_empty_close(d, -0.02, ctx.camera))
     assert r.reason is Reason.NOT_GRASPED and not w.held
     assert "closed on nothing" in r.message and "held_evidence" in r.metrics
+
+
+def test_collapsed_only_at_or_below_a_calibrated_aperture() -> None:
+    assert collapsed(0.002, 0.002) and collapsed(0.001, 0.002)
+    assert not collapsed(0.003, 0.002) and not collapsed(-0.5, None)
+
+
+def test_where_it_lay_finds_the_object_only_near_where_it_was() -> None:
+    w, _d, ctx = make_context()
+    assert ctx.detector is not None
+    frame = ctx.camera.read()
+    seen = ctx.detector.detect(frame)[0]
+    at = np.asarray(seen.centroid)
+    assert where_it_lay(ctx.detector, frame, at, None, None) is not None
+    assert where_it_lay(ctx.detector, frame, at, "penny", 5.0) is not None
+    assert where_it_lay(ctx.detector, frame, at + 100.0, None, 25.0) is None
+    assert where_it_lay(ctx.detector, frame, at + 100.0, None, None) is not None  # anywhere
+    assert where_it_lay(ctx.detector, frame, at, "screw", None) is None
+    assert where_it_lay(ctx.detector, frame, None, None, None) is None
+    w.object_xy = None  # gone from the table
+    assert where_it_lay(ctx.detector, ctx.camera.read(), at, None, None) is None

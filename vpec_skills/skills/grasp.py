@@ -17,10 +17,11 @@ import numpy as np
 from vpec_skills.control import ForceParams
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams
 from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation
 from vpec_skills.skills.fingertips import FingertipKinematics
-from vpec_skills.skills.held import EmptyClose, HeldEvidence, combine
+from vpec_skills.skills.held import EmptyClose, HeldEvidence, collapsed, where_it_lay
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.servo import ServoParams, ServoSkill
@@ -186,16 +187,13 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._q_ref: FloatArray | None = None
         self._within = 0
         self._watch = ContactWatch(p.contact_lost_time)
-        self._apertures: list[float] = []
-        self._lift_goal: float | None = None
+        self._closing: CloseAndLift | None = None
         self._servo_error: float | None = None
         self._closed_aperture: float | None = None
         self._evidence: HeldEvidence | None = None
         self._tips = FingertipKinematics()
         self._touched_to_look = self._looking = False
         self._hold_aperture: float | None = None
-        self._ap_goal = 0.0
-        self._ap_cmd: float | None = None
         self._last_obs: Observation | None = None
         self._attempt = 1
         self._opening = False
@@ -283,11 +281,7 @@ class GraspSmallObject(ServoSkill[GraspParams]):
                 self._q_ref = q.copy()
                 self._tips.anchor(obs)
                 self.enter(GraspPhase.CLOSE)
-                lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0] if self.ctx else 0
-                self._ap_goal = p.close_aperture if p.close_aperture is not None else lo
-                self._ap_cmd = obs.robot.positions.get("gripper") if p.close_speed else None
-                if self._ap_cmd is None:
-                    self.command("gripper", self._ap_goal)
+                self._start_close()
                 return None
         else:
             self._within = 0
@@ -295,89 +289,48 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self.command_joints(self._q_ref)
         return None
 
-    @handles(GraspPhase.CLOSE)
-    def _close(self, obs: Observation) -> Outcome | None:
+    def _start_close(self) -> None:
+        """Start the close, the lift and the held check (a :class:`CloseAndLift` child)."""
         p = self.params
-        fused = self.ctx is not None and self.ctx.fusion is not None
-        press = p.force if p.close_force is None else p.close_force
-        self.regulator.step(obs, press, rise_only=fused)
-        ap = obs.robot.positions.get("gripper")
-        if ap is None:
-            return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
-        done = True
-        if self._ap_cmd is not None and p.close_speed is not None:
-            if self._ap_cmd > self._ap_goal:
-                if obs.state.force < press + 2 * p.force_tolerance:
-                    dt = self.frame_dt(obs)
-                    self._ap_cmd = max(self._ap_goal, self._ap_cmd - p.close_speed * dt)
-                    self.command("gripper", self._ap_cmd)
-                else:
-                    self._apertures.clear()
-            done = self._ap_cmd <= self._ap_goal or ap > self._ap_cmd + 1e-3
-        self._apertures.append(ap)
-        recent = self._apertures[-6:]
-        settled = done and len(recent) == 6 and (max(recent) - min(recent)) < 2e-4
-        if settled or self.phase_time > p.close_timeout:
-            self._closed_aperture = ap
-            if p.min_held_aperture is not None and ap <= p.min_held_aperture:
-                return fail(Reason.NOT_GRASPED, f"the gripper closed to {ap * 1000:.1f} mm: "
-                            "nothing between the fingertips")
-            lift = obs.robot.positions.get("lift", 0.0)
-            self._lift_goal = lift + p.lift_height
-            self.command("lift", self._lift_goal)
-            self.enter(GraspPhase.LIFT)
-        return None
+        assert self._det is not None
+        self._closing = self.start_child(CloseAndLift(self.regulator, self._det, self.centroid,
+            CloseLiftParams(
+                press=p.force if p.close_force is None else p.close_force,
+                force_tolerance=p.force_tolerance, lift_height=p.lift_height,
+                close_aperture=p.close_aperture, close_speed=p.close_speed,
+                close_timeout=p.close_timeout, min_held_aperture=p.min_held_aperture,
+                verify_visually=p.verify_visually, empty_close=p.empty_close, label=p.label,
+                drop_zone_px=p.drop_zone_px), self.safety))
+
+    @handles(GraspPhase.CLOSE, GraspPhase.LIFT)
+    def _close_and_lift(self, obs: Observation) -> Outcome | None:
+        """Run the :class:`CloseAndLift` child; once it has looked, hold on or try again."""
+        p = self.params
+        c = self._closing
+        assert c is not None
+        step = c.run_for(self, obs)
+        if c.closed_aperture is not None:
+            self._closed_aperture = c.closed_aperture
+        if not step.succeeded:
+            return step.outcome
+        self._evidence = c.evidence
+        if c.held:
+            self._hold_aperture = obs.robot.positions.get("gripper")
+            self.enter(GraspPhase.HOLD)
+            return None
+        if self._attempt < p.attempts:
+            self._retry(c.seen)
+            return None
+        tried = f" on each of {p.attempts} closes" if p.attempts > 1 else ""
+        return fail(Reason.NOT_GRASPED, c.miss + tried)
 
     def _held(self, obs: Observation) -> bool:
         """False when the aperture collapsed (if calibrated) or the object lies where it was."""
-        return not self._collapsed(obs) and not (
-            self.params.verify_visually and self._on_table(obs) is not None)
-
-    def _collapsed(self, obs: Observation) -> bool:
-        """True when a calibrated ``min_held_aperture`` says nothing is between the tips."""
         p = self.params
-        ap = obs.robot.positions.get("gripper", 0.0)
-        return p.min_held_aperture is not None and ap <= p.min_held_aperture
-
-    def _on_table(self, obs: Observation) -> Detection | None:
-        if self._det is None or self.centroid is None:
-            return None
-        for d in self._det.detect(obs.frame):
-            if self.params.label is not None and d.label != self.params.label:
-                continue
-            dist = float(np.hypot(*(np.asarray(d.centroid) - self.centroid)))
-            if self.params.drop_zone_px is None or dist <= self.params.drop_zone_px:
-                return d
-        return None
-
-    @handles(GraspPhase.LIFT)
-    def _lift(self, obs: Observation) -> Outcome | None:
-        p = self.params
-        assert self._lift_goal is not None
-        lift = obs.robot.positions.get("lift", 0.0)
-        if abs(lift - self._lift_goal) < 2e-3 or (
-            not obs.robot.moving and self.phase_time > 0.5
-        ):
-            seen = self._on_table(obs) if p.verify_visually else None
-            self._evidence = self._grip_and_eyes(obs, seen is not None)
-            if self._collapsed(obs) or not self._evidence.held:
-                miss = ("after lifting, the object still lies where it was (or the gripper "
-                        "closed on nothing)")
-                if p.empty_close is not None:
-                    miss += f": {self._evidence.detail}"
-                if self._attempt < p.attempts:
-                    self._retry(seen)
-                    return None
-                tried = f" on each of {p.attempts} closes" if p.attempts > 1 else ""
-                return fail(Reason.NOT_GRASPED, miss + tried)
-            self._hold_aperture = obs.robot.positions.get("gripper")
-            self.enter(GraspPhase.HOLD)
-        return None
-
-    def _grip_and_eyes(self, obs: Observation, seen: bool) -> HeldEvidence:
-        """The lift's evidence: the grip against the empty close, and the camera."""
-        return combine(obs.robot.positions.get("gripper", 0.0),
-                       obs.robot.efforts.get("gripper", 0.0), self.params.empty_close, seen)
+        assert self._det is not None
+        return not collapsed(obs.robot.positions.get("gripper", 0.0), p.min_held_aperture) and not (
+            p.verify_visually and where_it_lay(self._det, obs.frame, self.centroid, p.label,
+                                               p.drop_zone_px) is not None)
 
     def _retry(self, seen: Detection | None) -> None:
         """Prepare another close (:attr:`GraspParams.attempts`): look for the object while the
@@ -388,7 +341,6 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._q_ref = None
         if self.servo is not None:
             self.servo.reset()
-        self._apertures.clear()
         self._watch = ContactWatch(self.params.contact_lost_time)
         self._sight.restart(seen, tries=1)
         self._touched_to_look = False

@@ -10,15 +10,19 @@ as well as its eyes:
 - **vision**: the detector still finds the object where it lay (on the table, not lifted).
 
 :func:`combine` says held only when no evidence says otherwise; grip evidence is required when
-the empty-close reference is known.
+the empty-close reference is known. :func:`where_it_lay` is the camera's question and
+:func:`collapsed` the calibrated aperture's, which a grasp asks again every frame it holds.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.interfaces import Camera, RobotDriver
+from vpec_skills.interfaces import Camera, ObjectDetector, RobotDriver
+from vpec_skills.types import Detection, FloatArray, Frame
 
 APERTURE_MARGIN = 0.0003
 """An aperture at least this far (m) above the empty close's means something is between the
@@ -143,3 +147,24 @@ def combine(aperture: float, effort: float, empty: EmptyClose | None, seen_on_ta
     if seen_on_table:
         words += "; the camera sees the object where it lay"
     return HeldEvidence(grip, False if seen_on_table else None, words)
+
+
+def collapsed(aperture: float, min_held_aperture: float | None) -> bool:
+    """True when a calibrated ``min_held_aperture`` (m) says nothing is between the tips."""
+    return min_held_aperture is not None and aperture <= min_held_aperture
+
+
+def where_it_lay(detector: ObjectDetector, frame: Frame, centroid: FloatArray | None,
+                 label: str | None, zone_px: float | None) -> Detection | None:
+    """The detection of the object (``label``, or any) within ``zone_px`` (px; None =
+    anywhere) of ``centroid``, where it lay before the grasp; None when the camera sees it
+    nowhere there (or there is no centroid)."""
+    if centroid is None:
+        return None
+    for d in detector.detect(frame):
+        if label is not None and d.label != label:
+            continue
+        dist = float(np.hypot(*(np.asarray(d.centroid) - centroid)))
+        if zone_px is None or dist <= zone_px:
+            return d
+    return None

@@ -1,0 +1,103 @@
+"""Tests of the CloseAndLift child skill on the fake world, run by a small parent that presses
+first (as a grasp does) and then hands over to it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+from vpec_fake import FakeWorld, make_context
+
+from vpec_skills.control import ForceParams
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.skills import MakeContact, Reason, Skill, Status
+from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams
+from vpec_skills.skills.context import Observation
+from vpec_skills.skills.held import EmptyClose
+from vpec_skills.skills.result import Outcome, fail, succeed
+
+
+class _PressThenClose(Skill[CloseLiftParams]):
+    """Press at 2 N where the fingertips are, then close and lift there."""
+
+    name = "press_then_close"
+    Params = CloseLiftParams
+
+    def _begin(self) -> None:
+        assert self.ctx is not None and self.ctx.detector is not None
+        self.hold = self.force_hold(ForceParams(), self.params.force_tolerance)
+        self.touch = self.start_child(MakeContact(target_force=2.0))
+        self.closing: CloseAndLift | None = None
+        self.phases: list[str] = []
+
+    def _step(self, obs: Observation) -> Outcome | None:
+        assert self.ctx is not None and self.ctx.detector is not None
+        if self.closing is None:
+            step = self.run_child(self.touch, obs)
+            if step.succeeded:
+                dets = self.ctx.detector.detect(obs.frame)
+                where = np.asarray(dets[0].centroid) if dets else None
+                self.closing = self.start_child(CloseAndLift(
+                    self.hold, self.ctx.detector, where, self.params, self.safety))
+            return step.outcome
+        step = self.closing.run_for(self, obs)
+        self.phases.append(self.phase)
+        if step.succeeded:
+            return succeed("held") if self.closing.held else fail(Reason.NOT_GRASPED,
+                                                                   self.closing.miss)
+        return step.outcome
+
+
+def _run(world: FakeWorld, **kw: Any) -> tuple[_PressThenClose, Any]:
+    _w, _d, ctx = make_context(world)
+    args: dict[str, Any] = {"press": 2.0, "force_tolerance": 0.4, "lift_height": 0.03,
+                            "close_speed": 0.03}
+    args.update(kw)
+    sk = _PressThenClose(CloseLiftParams(**args))
+    return sk, sk.run(ctx)
+
+
+def test_closes_on_the_object_lifts_it_and_says_held() -> None:
+    w = FakeWorld(object_xy=(0.0, 0.0), pinch_tolerance=1.0)
+    sk, r = _run(w)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.held and w.object_z > 0.02
+    assert sk.closing is not None and sk.closing.held and sk.closing.seen is None
+    assert sk.closing.closed_aperture == pytest.approx(w.object_width, abs=1e-3)
+    assert sk.phases[0] == "close" and "lift" in sk.phases
+    assert [c.skill for c in r.children] == ["make_contact"], "inline: no result of its own"
+
+
+def test_a_close_beside_the_object_is_seen_on_the_table() -> None:
+    w = FakeWorld(object_xy=(0.08, 0.05), pinch_tolerance=0.0)
+    sk, r = _run(w)
+    assert r.reason is Reason.NOT_GRASPED
+    assert sk.closing is not None and not sk.closing.held and sk.closing.seen is not None
+    assert "still lies where it was" in sk.closing.miss
+    assert w.lift > 0.30 + 0.02, "it lifted before it looked"
+
+
+def test_the_grip_says_empty_where_the_camera_sees_nothing() -> None:
+    w = FakeWorld(object_xy=(0.08, 0.05), pinch_tolerance=0.0)
+    empty = EmptyClose(aperture=0.0, effort=1.0, command=0.0)
+    sk, r = _run(w, verify_visually=False, empty_close=empty)
+    assert r.reason is Reason.NOT_GRASPED
+    assert sk.closing is not None and sk.closing.evidence is not None
+    assert sk.closing.evidence.grip is False and sk.closing.evidence.vision is None
+    assert "closed on nothing: 0.00 mm" in sk.closing.miss
+
+
+def test_a_collapsed_aperture_fails_before_lifting() -> None:
+    w = FakeWorld(object_xy=None)
+    lift0 = w.lift
+    _sk, r = _run(w, min_held_aperture=0.002)
+    assert r.reason is Reason.NOT_GRASPED and "nothing between the fingertips" in r.message
+    assert w.targets["lift"] < lift0 + 0.01
+
+
+def test_bad_parameters_are_refused() -> None:
+    with pytest.raises(InvalidInputError, match="lift_height"):
+        CloseLiftParams(press=2.0, force_tolerance=0.4, lift_height=0.0)
+    with pytest.raises(InvalidInputError, match="close_speed"):
+        CloseLiftParams(press=2.0, force_tolerance=0.4, lift_height=0.03, close_speed=0.0)

@@ -1,0 +1,199 @@
+"""CloseAndLift: close the gripper while pressing, lift, and ask whether the object came up.
+
+The tail of a grasp, as a child skill any grasping skill can run once it has put its
+fingertips around an object. It closes the gripper while its parent's force hold keeps the
+press on the table (the commanded aperture advances at ``close_speed`` only while the press
+stays below ``press + 2 * force_tolerance``, so the lift can take up the closing fingertips'
+push), waits until the fingertips stop, lifts, and then weighs the evidence
+(:mod:`vpec_skills.skills.held`). It succeeds once it has looked, whatever it saw: a parent
+reads :attr:`CloseAndLift.held` (and :attr:`CloseAndLift.seen`, the sighting on the table) to
+hold on or to try again. It fails only where no retry can help (a closed aperture at or below
+``min_held_aperture``, a gripper without an aperture).
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+from typing import Any
+
+from vpec_skills.control import ForceRegulator
+from vpec_skills.errors import InvalidInputError
+from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.skills.compose import ChildStep, handles
+from vpec_skills.skills.context import Observation
+from vpec_skills.skills.held import EmptyClose, HeldEvidence, collapsed, combine, where_it_lay
+from vpec_skills.skills.result import Outcome, Reason, fail, succeed
+from vpec_skills.skills.safety import Safety
+from vpec_skills.skills.skill import Skill
+from vpec_skills.types import Detection, FloatArray
+
+SETTLED_FRAMES = 6
+"""Frames in a row over which the aperture must stay within :data:`SETTLED_SPAN`."""
+SETTLED_SPAN = 2e-4
+"""Largest aperture change (m) over :data:`SETTLED_FRAMES` frames of a settled close."""
+
+
+@dataclass(frozen=True)
+class CloseLiftParams:
+    """Parameters of :class:`CloseAndLift`.
+
+    Attributes:
+        press: force held on the table while closing (N).
+        force_tolerance: the closing waits while the press is ``2 * force_tolerance`` (N) or
+            more above ``press``.
+        lift_height: how far to lift after closing (m).
+        close_aperture: aperture commanded to close (m; None = the joint's lower limit); the
+            grasp's default squeezes the tendon gripper's tips 2 cm past touching.
+        close_speed: rate (m/s) at which the commanded aperture closes (None = command the
+            final aperture at once). Fingertips that stand still while the closing waits on
+            the force have not closed on anything: only frames that advanced it count toward
+            the settled aperture.
+        close_timeout: frame time allowed for the gripper to close (s).
+        min_held_aperture: an aperture at or below this means nothing is between the fingertips
+            (m); None skips the check (compliant fingertips close past an object's width, so
+            calibrate it per gripper).
+        verify_visually: after lifting, look for the object where it lay: still there = not
+            held.
+        empty_close: what the gripper reads closed on nothing at ``close_aperture``
+            (:func:`~vpec_skills.skills.held.measure_empty_close`); with it the grip has a
+            say too. None = the camera alone decides.
+        label: which detection is the object (None = the detector's best).
+        drop_zone_px: how close (px) to the object's centroid a detection counts as "where it
+            lay" (None = anywhere: an object the closing fingertips pushed aside is still on
+            the table, not held).
+    """
+
+    press: float
+    force_tolerance: float
+    lift_height: float
+    close_aperture: float | None = None
+    close_speed: float | None = None
+    close_timeout: float = 6.0
+    min_held_aperture: float | None = None
+    verify_visually: bool = True
+    empty_close: EmptyClose | None = None
+    label: str | None = None
+    drop_zone_px: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.lift_height > 0:
+            raise InvalidInputError(f"lift_height must be > 0, got {self.lift_height} m")
+        if self.close_speed is not None and not self.close_speed > 0:
+            raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
+
+
+class CloseLiftPhase(enum.StrEnum):
+    """What :class:`CloseAndLift` is doing."""
+
+    CLOSE = "close"
+    LIFT = "lift"
+
+
+class CloseAndLift(Skill[CloseLiftParams]):
+    """Close, lift, look (see the module doc). Inline: its parent's force hold moves the lift,
+    and its parent stops the robot.
+
+    Its clock starts on the frame it is started on (the parent's), so its phase times count
+    from where the parent decided to close.
+
+    Args:
+        regulator: the parent's force hold, stepped every frame of the close.
+        detector: what looks for the object on the table after the lift.
+        centroid: where the object lay (px).
+        params: as :class:`CloseLiftParams`.
+        safety: the parent's.
+    """
+
+    name = "close_lift"
+    Params = CloseLiftParams
+    Phase = CloseLiftPhase
+    inline = True
+
+    def __init__(self, regulator: ForceRegulator, detector: ObjectDetector,
+                 centroid: FloatArray | None, params: CloseLiftParams, safety: Safety) -> None:
+        super().__init__(params, safety)
+        self.regulator = regulator
+        self.detector = detector
+        self.centroid = centroid
+        self.held = False
+        self.seen: Detection | None = None
+        self.evidence: HeldEvidence | None = None
+        self.closed_aperture: float | None = None
+        self.miss = ""
+
+    def _begin(self) -> None:
+        assert self.ctx is not None
+        obs = self.ctx.last
+        p = self.params
+        if obs is not None:
+            self._t0 = self._t_last = obs.t
+        self.enter(CloseLiftPhase.CLOSE)
+        self._apertures: list[float] = []
+        self._lift_goal = 0.0
+        lo = self.ctx.driver.joint_limits().get("gripper", (0.0, 0.1))[0]
+        self._ap_goal = p.close_aperture if p.close_aperture is not None else lo
+        now = obs.robot.positions.get("gripper") if obs is not None else None
+        self._ap_cmd = now if p.close_speed else None
+        if self._ap_cmd is None:
+            self.command("gripper", self._ap_goal)
+
+    def run_for(self, parent: Skill[Any], obs: Observation) -> ChildStep:
+        """One frame for ``parent``, whose phase follows this one's while it runs."""
+        step = parent.run_child(self, obs)
+        if step.running and parent.phase != self.phase:
+            parent.enter(self.phase)
+        return step
+
+    @handles(CloseLiftPhase.CLOSE)
+    def _close(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        fused = self.ctx is not None and self.ctx.fusion is not None
+        self.regulator.step(obs, p.press, rise_only=fused)
+        ap = obs.robot.positions.get("gripper")
+        if ap is None:
+            return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")
+        done = True
+        if self._ap_cmd is not None and p.close_speed is not None:
+            if self._ap_cmd > self._ap_goal:
+                if obs.state.force < p.press + 2 * p.force_tolerance:
+                    step = p.close_speed * self.frame_dt(obs)
+                    self._ap_cmd = max(self._ap_goal, self._ap_cmd - step)
+                    self.command("gripper", self._ap_cmd)
+                else:
+                    self._apertures.clear()
+            done = self._ap_cmd <= self._ap_goal or ap > self._ap_cmd + 1e-3
+        self._apertures.append(ap)
+        recent = self._apertures[-SETTLED_FRAMES:]
+        settled = (done and len(recent) == SETTLED_FRAMES
+                   and max(recent) - min(recent) < SETTLED_SPAN)
+        if settled or self.phase_time > p.close_timeout:
+            self.closed_aperture = ap
+            if collapsed(ap, p.min_held_aperture):
+                return fail(Reason.NOT_GRASPED, f"the gripper closed to {ap * 1000:.1f} mm: "
+                            "nothing between the fingertips")
+            self._lift_goal = obs.robot.positions.get("lift", 0.0) + p.lift_height
+            self.command("lift", self._lift_goal)
+            self.enter(CloseLiftPhase.LIFT)
+        return None
+
+    @handles(CloseLiftPhase.LIFT)
+    def _lift(self, obs: Observation) -> Outcome | None:
+        p = self.params
+        lift = obs.robot.positions.get("lift", 0.0)
+        if abs(lift - self._lift_goal) >= 2e-3 and (obs.robot.moving or self.phase_time <= 0.5):
+            return None
+        if p.verify_visually:
+            self.seen = where_it_lay(self.detector, obs.frame, self.centroid, p.label,
+                                     p.drop_zone_px)
+        ap = obs.robot.positions.get("gripper", 0.0)
+        self.evidence = combine(ap, obs.robot.efforts.get("gripper", 0.0), p.empty_close,
+                                self.seen is not None)
+        self.held = not collapsed(ap, p.min_held_aperture) and self.evidence.held
+        if self.held:
+            return succeed("lifted, and the evidence says held")
+        self.miss = ("after lifting, the object still lies where it was (or the gripper "
+                     "closed on nothing)")
+        if p.empty_close is not None:
+            self.miss += f": {self.evidence.detail}"
+        return succeed(self.miss)
