@@ -3,6 +3,7 @@ first (as a grasp does) and then hands over to it."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -12,7 +13,7 @@ from vpec_fake import FakeWorld, make_context
 from vpec_skills.control import ForceParams
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, Skill, Status
-from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams
+from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams, camera_floor
 from vpec_skills.skills.context import Observation
 from vpec_skills.skills.held import EmptyClose
 from vpec_skills.skills.result import Outcome, fail, succeed
@@ -101,3 +102,45 @@ def test_bad_parameters_are_refused() -> None:
         CloseLiftParams(press=2.0, force_tolerance=0.4, lift_height=0.0)
     with pytest.raises(InvalidInputError, match="close_speed"):
         CloseLiftParams(press=2.0, force_tolerance=0.4, lift_height=0.03, close_speed=0.0)
+
+
+def test_the_camera_floor_raises_the_force_only_where_the_camera_sees_more() -> None:
+    _w, _d, ctx = make_context(FakeWorld())
+    obs = ctx.step()
+    low = dataclasses.replace(obs.state, force=1.0, contact=True)
+    obs = dataclasses.replace(obs, state=low)
+    seen = dataclasses.replace(low, force=4.5)
+    assert camera_floor(dataclasses.replace(obs, visual=seen)).state.force == 4.5
+    lighter = dataclasses.replace(low, force=0.5)
+    assert camera_floor(dataclasses.replace(obs, visual=lighter)).state.force == 1.0
+    no_touch = dataclasses.replace(seen, contact=False)
+    assert camera_floor(dataclasses.replace(obs, visual=no_touch)).state.force == 1.0
+    assert camera_floor(dataclasses.replace(obs, visual=None)).state.force == 1.0
+
+
+def _close_with_camera_over(camera_floor: bool) -> float:
+    """The lift's highest point (m) while closing, when the camera sees 3 N more than the
+    context's force."""
+    w = FakeWorld(object_xy=(0.0, 0.0), pinch_tolerance=1.0)
+    _w, _d, ctx = make_context(w)
+    sk = _PressThenClose(CloseLiftParams(press=2.0, force_tolerance=0.4, lift_height=0.03,
+                                         close_speed=0.03, camera_floor=camera_floor))
+    orig = ctx.step
+    lifts: list[float] = []
+
+    def step() -> Observation:
+        obs = orig()
+        if sk.closing is not None and sk.phase == "close":
+            lifts.append(w.lift)
+            visual = dataclasses.replace(obs.state, force=obs.state.force + 3.0, contact=True)
+            obs = dataclasses.replace(obs, visual=visual)
+        return obs
+
+    ctx.step = step  # type: ignore[method-assign]
+    sk.run(ctx)
+    assert lifts
+    return max(lifts) - lifts[0]
+
+
+def test_with_the_camera_floor_the_lift_takes_up_the_press_the_camera_sees() -> None:
+    assert _close_with_camera_over(True) > _close_with_camera_over(False) + 0.001

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from vpec_skills.interfaces import ObjectDetector
 from vpec_skills.skills import GraspSmallObject, Reason, Status
 from vpec_skills.skills.held import (
     EmptyClose,
+    LiftWatch,
     collapsed,
     combine,
     grip_says_held,
@@ -98,3 +100,29 @@ def test_where_it_lay_finds_the_object_only_near_where_it_was() -> None:
     assert where_it_lay(ctx.detector, frame, None, None, None) is None
     w.object_xy = None  # gone from the table
     assert where_it_lay(ctx.detector, ctx.camera.read(), at, None, None) is None
+
+
+def _watch(obj_path: Sequence[tuple[float, float] | None]) -> bool | None:
+    """Fingertips' image rising 4 px a frame from (100, 100); the object's as given."""
+    w = LiftWatch(np.array([100.0, 110.0]))
+    for k, obj in enumerate(obj_path):
+        w.see(None if obj is None else np.array(obj), np.array([100.0, 100.0 - 4.0 * k]))
+    return w.moved_with()
+
+
+def test_the_lift_watch_tells_carried_from_left_behind() -> None:
+    carried = [(100.0, 110.0 - 4.0 * k) for k in range(6)]
+    assert _watch(carried) is True
+    left = [(100.0, 110.0)] * 6
+    assert _watch(left) is False
+    assert _watch([(100.0, 110.0), None, None, None, None, None]) is None, "seen too early"
+    assert _watch([None] * 6) is None
+    assert _watch([(100.0, 110.0)] * 3) is None, "the fingertips barely moved"
+    assert _watch([(100.0, 110.0 - 1.0 * k) for k in range(6)]) is None, "neither"
+
+
+def test_combine_weighs_the_lift_watch() -> None:
+    assert combine(-0.01678, 0.267, EMPTY, False, True).held
+    ev = combine(-0.01678, 0.267, EMPTY, False, False)
+    assert not ev.held and ev.vision is False and "stayed on the table" in ev.detail
+    assert combine(-0.0183, 0.14, EMPTY, False, True).held is False, "the grip still vetoes"

@@ -9,20 +9,39 @@ push), waits until the fingertips stop, lifts, and then weighs the evidence
 reads :attr:`CloseAndLift.held` (and :attr:`CloseAndLift.seen`, the sighting on the table) to
 hold on or to try again. It fails only where no retry can help (a closed aperture at or below
 ``min_held_aperture``, a gripper without an aperture).
+
+Fingertips pressed on a table and pulled together stick, load their flexures and jump, and the
+closing tips' arc presses them harder into the table the further they close. Lift travel does
+not see that press (the lift barely moves), so on the fused sense the regulator does not take
+it up (measured in docs/notebook/grasp-2026-12-23b.md). With ``camera_floor`` the press
+regulated while closing is the larger of the fused force and the camera's own: where the
+camera sees the tips press harder than travel says, the lift rises to take it up.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from vpec_skills.control import ForceRegulator
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.silhouette import project
 from vpec_skills.skills.compose import ChildStep, handles
 from vpec_skills.skills.context import Observation
-from vpec_skills.skills.held import EmptyClose, HeldEvidence, collapsed, combine, where_it_lay
+from vpec_skills.skills.fingertips import FingertipKinematics
+from vpec_skills.skills.held import (
+    EmptyClose,
+    HeldEvidence,
+    LiftWatch,
+    collapsed,
+    combine,
+    where_it_lay,
+)
 from vpec_skills.skills.result import Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.skill import Skill
@@ -45,16 +64,16 @@ class CloseLiftParams:
         lift_height: how far to lift after closing (m).
         close_aperture: aperture commanded to close (m; None = the joint's lower limit); the
             grasp's default squeezes the tendon gripper's tips 2 cm past touching.
-        close_speed: rate (m/s) at which the commanded aperture closes (None = command the
-            final aperture at once). Fingertips that stand still while the closing waits on
-            the force have not closed on anything: only frames that advanced it count toward
-            the settled aperture.
+        close_speed: rate (m/s) at which the commanded aperture closes, so the lift can take
+            up the closing fingertips' push (None = command the final aperture at once).
+            Fingertips that stand still while the closing waits on the force have not closed
+            on anything: only frames that advanced it count toward the settled aperture.
         close_timeout: frame time allowed for the gripper to close (s).
         min_held_aperture: an aperture at or below this means nothing is between the fingertips
             (m); None skips the check (compliant fingertips close past an object's width, so
             calibrate it per gripper).
-        verify_visually: after lifting, look for the object where it lay: still there = not
-            held.
+        verify_visually: after lifting, look for the object where it lay (still there = not
+            held) and, with the fingertips' kinematics, watch its image as the lift rises.
         empty_close: what the gripper reads closed on nothing at ``close_aperture``
             (:func:`~vpec_skills.skills.held.measure_empty_close`); with it the grip has a
             say too. None = the camera alone decides.
@@ -62,6 +81,8 @@ class CloseLiftParams:
         drop_zone_px: how close (px) to the object's centroid a detection counts as "where it
             lay" (None = anywhere: an object the closing fingertips pushed aside is still on
             the table, not held).
+        camera_floor: while closing, regulate the larger of the fused force and the camera's
+            (see the module doc); False = the context's force alone.
     """
 
     press: float
@@ -75,12 +96,22 @@ class CloseLiftParams:
     empty_close: EmptyClose | None = None
     label: str | None = None
     drop_zone_px: float | None = None
+    camera_floor: bool = False
 
     def __post_init__(self) -> None:
         if not self.lift_height > 0:
             raise InvalidInputError(f"lift_height must be > 0, got {self.lift_height} m")
         if self.close_speed is not None and not self.close_speed > 0:
             raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
+
+
+def camera_floor(obs: Observation) -> Observation:
+    """``obs`` with its force at least the camera's (where the camera sees contact): the press
+    the fused sense misses while sticking fingertips load the table (see the module doc)."""
+    seen = obs.visual
+    if seen is None or not seen.contact or not seen.force > obs.state.force:
+        return obs
+    return dataclasses.replace(obs, state=dataclasses.replace(obs.state, force=seen.force))
 
 
 class CloseLiftPhase(enum.StrEnum):
@@ -103,6 +134,9 @@ class CloseAndLift(Skill[CloseLiftParams]):
         centroid: where the object lay (px).
         params: as :class:`CloseLiftParams`.
         safety: the parent's.
+        tips: where the fingertips are (anchored where they touched): with it, the lift also
+            watches the object's image beside their silhouette (:class:`~vpec_skills.skills.
+            held.LiftWatch`).
     """
 
     name = "close_lift"
@@ -111,8 +145,11 @@ class CloseAndLift(Skill[CloseLiftParams]):
     inline = True
 
     def __init__(self, regulator: ForceRegulator, detector: ObjectDetector,
-                 centroid: FloatArray | None, params: CloseLiftParams, safety: Safety) -> None:
+                 centroid: FloatArray | None, params: CloseLiftParams, safety: Safety,
+                 tips: FingertipKinematics | None = None) -> None:
         super().__init__(params, safety)
+        self.tips = tips
+        self.watch = LiftWatch(centroid) if centroid is not None and tips is not None else None
         self.regulator = regulator
         self.detector = detector
         self.centroid = centroid
@@ -149,6 +186,8 @@ class CloseAndLift(Skill[CloseLiftParams]):
     def _close(self, obs: Observation) -> Outcome | None:
         p = self.params
         fused = self.ctx is not None and self.ctx.fusion is not None
+        if p.camera_floor:
+            obs = camera_floor(obs)
         self.regulator.step(obs, p.press, rise_only=fused)
         ap = obs.robot.positions.get("gripper")
         if ap is None:
@@ -180,6 +219,7 @@ class CloseAndLift(Skill[CloseLiftParams]):
     @handles(CloseLiftPhase.LIFT)
     def _lift(self, obs: Observation) -> Outcome | None:
         p = self.params
+        self._watch_lift(obs)
         lift = obs.robot.positions.get("lift", 0.0)
         if abs(lift - self._lift_goal) >= 2e-3 and (obs.robot.moving or self.phase_time <= 0.5):
             return None
@@ -187,8 +227,9 @@ class CloseAndLift(Skill[CloseLiftParams]):
             self.seen = where_it_lay(self.detector, obs.frame, self.centroid, p.label,
                                      p.drop_zone_px)
         ap = obs.robot.positions.get("gripper", 0.0)
+        moved = self.watch.moved_with() if self.watch is not None else None
         self.evidence = combine(ap, obs.robot.efforts.get("gripper", 0.0), p.empty_close,
-                                self.seen is not None)
+                                self.seen is not None, moved)
         self.held = not collapsed(ap, p.min_held_aperture) and self.evidence.held
         if self.held:
             return succeed("lifted, and the evidence says held")
@@ -197,3 +238,19 @@ class CloseAndLift(Skill[CloseLiftParams]):
         if p.empty_close is not None:
             self.miss += f": {self.evidence.detail}"
         return succeed(self.miss)
+
+    def _watch_lift(self, obs: Observation) -> None:
+        """Show the lift watch this frame: the object's image beside the fingertips'
+        silhouette, and their midpoint's image (where the frame is calibrated)."""
+        if self.watch is None or self.tips is None or obs.frame.intrinsics is None:
+            return
+        pts = self.tips.points(obs)
+        robot = self.tips.silhouette(obs)
+        if pts is None or robot is None:
+            return
+        found = None
+        for d in self.detector.detect_beside(obs.frame, robot):
+            if self.params.label is None or d.label == self.params.label:
+                found = np.asarray(d.centroid, dtype=np.float64)
+                break
+        self.watch.see(found, project(obs.frame, pts.mean(axis=0, keepdims=True))[0])

@@ -49,33 +49,18 @@ class GraspParams(ServoParams):
         hold_time: the object must stay held this long after lifting (s).
         label: which detection to take (None = the detector's best).
         open_aperture: open the gripper to this (m) before contact (None = leave it).
-        close_aperture: aperture commanded to close (m; None = the joint's lower limit); the
-            default squeezes the tendon gripper's tips 2 cm past touching.
-        min_held_aperture: an aperture at or below this means nothing is between the fingertips
-            (m); None skips the check (compliant fingertips close past an object's width, so
-            calibrate it per gripper).
-        verify_visually: after lifting, look for the object where it lay: still there = not
-            grasped; back there while holding = dropped.
-        empty_close: what the gripper reads closed on nothing at ``close_aperture``
-            (:func:`~vpec_skills.skills.held.measure_empty_close`); with it the lift's check
-            also asks the grip (:mod:`vpec_skills.skills.held`): an aperture at the empty
-            close's with no more effort is a close on nothing, whatever the camera saw. None =
-            the camera alone decides.
+        close_aperture, close_speed, close_timeout, min_held_aperture, verify_visually,
+            empty_close, drop_zone_px, close_camera_floor: the close, the lift and the held check
+            after it, as :class:`~vpec_skills.skills.close_lift.CloseLiftParams` (without the
+            ``close_`` of the last; ``close_force`` or ``force`` is its ``press``); the hold
+            asks the calibrated aperture and the camera again every frame (seen where it lay =
+            dropped).
         hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
             from where it was when the hold began (None = no such check). A held object keeps
             the squeezed fingertips apart; once it slips out they spring to a new aperture at
             once, while a firm hold barely drifts (docs/results.md, "Grasping").
-        drop_zone_px: how close (px) to the object's first centroid a detection counts as
-            "where it lay"; None (default) = anywhere: an object the closing fingertips pushed
-            or rolled aside is still on the table, not held.
         within_frames: frames in a row within ``radius`` before closing.
         detect_frames: frames to look for the object before NO_OBJECT.
-        close_timeout: frame time allowed for the gripper to close (s).
-        close_speed: rate (m/s) at which the commanded aperture closes; it advances only while
-            the force stays below ``force + 2 * force_tolerance``, so the lift can take up the
-            push of the closing fingertips on the table (None = command the final aperture at
-            once). Fingertips that stand still while the closing waits on the force have not
-            closed on anything: only frames that advanced it count toward the settled aperture.
         redetect: refresh the centroid while the gripper is still far from it.
         touch_to_look: when ``detect_frames`` frames find nothing (once per close attempt),
             touch the table first (the pressure then shows where the fingertips are: their
@@ -111,6 +96,7 @@ class GraspParams(ServoParams):
     contact_lost_time: float = 0.6
     close_timeout: float = 6.0
     close_speed: float | None = 0.03
+    close_camera_floor: bool = False
     redetect: bool = True
     touch_to_look: bool = True
     attempts: int = 2
@@ -124,8 +110,8 @@ class GraspParams(ServoParams):
         super().__post_init__()
         if self.radius <= 0 or self.lift_height <= 0 or self.hold_time < 0:
             raise InvalidInputError("radius and lift_height must be > 0, hold_time >= 0")
-        if self.close_speed is not None and not self.close_speed > 0:
-            raise InvalidInputError(f"close_speed must be positive, got {self.close_speed}")
+        CloseLiftParams(self.force, self.force_tolerance, self.lift_height, self.close_aperture,
+                        self.close_speed)
         if self.attempts < 1:
             raise InvalidInputError(f"attempts must be at least 1, got {self.attempts}")
         if self.hold_slip is not None and not self.hold_slip > 0:
@@ -300,7 +286,8 @@ class GraspSmallObject(ServoSkill[GraspParams]):
                 close_aperture=p.close_aperture, close_speed=p.close_speed,
                 close_timeout=p.close_timeout, min_held_aperture=p.min_held_aperture,
                 verify_visually=p.verify_visually, empty_close=p.empty_close, label=p.label,
-                drop_zone_px=p.drop_zone_px), self.safety))
+                drop_zone_px=p.drop_zone_px, camera_floor=p.close_camera_floor), self.safety,
+            self._tips if p.verify_visually else None))
 
     @handles(GraspPhase.CLOSE, GraspPhase.LIFT)
     def _close_and_lift(self, obs: Observation) -> Outcome | None:

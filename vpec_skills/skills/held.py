@@ -7,7 +7,10 @@ as well as its eyes:
 - **grip**: after the lift, the fingertips stopped short of where they close on nothing, or push
   against a load the empty gripper does not feel. :func:`measure_empty_close` reads that
   reference once, closing the gripper in the air (any robot can; no ground truth).
-- **vision**: the detector still finds the object where it lay (on the table, not lifted).
+- **vision**: the detector still finds the object where it lay (on the table, not lifted);
+  and, as the lift rises, whether the object's image moves with the fingertips' (held) or stays
+  where it lay while theirs moves away (left on the table), told by :class:`LiftWatch` with the
+  fingertips' silhouette set aside, so an object whose image touches the fingertips' counts.
 
 :func:`combine` says held only when no evidence says otherwise; grip evidence is required when
 the empty-close reference is known. :func:`where_it_lay` is the camera's question and
@@ -36,6 +39,14 @@ load (same runs: empty 0.141 in the air, 0.076-0.142 after a missed lift; holdin
 0.267 = 1.9 x, the cable 0.192 = 1.36 x)."""
 SETTLE_FRAMES = 10
 """Frames a joint must stand still before the empty close is read."""
+TIPS_MOVED_PX = 12.0
+"""The fingertips' image must move this far (px) during the lift before the object's image has
+a say: less, and an object left behind cannot be told from one carried."""
+WITH_FRACTION = 0.5
+"""The object's image moves with the fingertips' when it covers at least this fraction of
+their image's move, along it."""
+STAYED_PX = 4.0
+"""The object's image stayed where it lay when it is within this (px) of where it lay."""
 
 
 @dataclass(frozen=True)
@@ -136,9 +147,10 @@ def grip_says_held(aperture: float, effort: float, empty: EmptyClose | None) -> 
     return short or loaded
 
 
-def combine(aperture: float, effort: float, empty: EmptyClose | None, seen_on_table: bool
-            ) -> HeldEvidence:
-    """The grip's and the camera's evidence together (see the module doc)."""
+def combine(aperture: float, effort: float, empty: EmptyClose | None, seen_on_table: bool,
+            moved_with: bool | None = None) -> HeldEvidence:
+    """The grip's and the camera's evidence together (see the module doc); ``moved_with`` is
+    :meth:`LiftWatch.moved_with`'s answer."""
     grip = grip_says_held(aperture, effort, empty)
     words = f"aperture {aperture * 1000:.2f} mm, effort {abs(effort):.2f}"
     if empty is not None:
@@ -146,7 +158,56 @@ def combine(aperture: float, effort: float, empty: EmptyClose | None, seen_on_ta
                   f"{empty.effort:.2f})")
     if seen_on_table:
         words += "; the camera sees the object where it lay"
-    return HeldEvidence(grip, False if seen_on_table else None, words)
+    if moved_with is not None:
+        words += ("; its image rose with the fingertips'" if moved_with
+                  else "; its image stayed on the table as the fingertips' rose")
+    vision = False if seen_on_table or moved_with is False else moved_with
+    return HeldEvidence(grip, vision, words)
+
+
+class LiftWatch:
+    """The object's image against the fingertips' as the lift rises.
+
+    Feed it every frame of the lift with the object's image centroid (px; None where the
+    detector found nothing beside the fingertips' silhouette) and the fingertips' midpoint
+    projected into the image (px). Only a sighting made once the fingertips' image has moved
+    :data:`TIPS_MOVED_PX` counts: before that, carried and left behind look alike.
+
+    Args:
+        lay: where the object's image lay before the grasp (px).
+    """
+
+    def __init__(self, lay: FloatArray) -> None:
+        self.lay = np.asarray(lay, dtype=np.float64)
+        self.tips0: FloatArray | None = None
+        self.obj0: FloatArray | None = None
+        self.last: tuple[FloatArray, FloatArray] | None = None
+
+    def see(self, obj: FloatArray | None, tips: FloatArray) -> None:
+        """One frame: the object's image centroid (or None) and the fingertips' (px)."""
+        tips = np.asarray(tips, dtype=np.float64)
+        if self.tips0 is None:
+            self.tips0 = tips
+        if obj is None:
+            return
+        obj = np.asarray(obj, dtype=np.float64)
+        if self.obj0 is None:
+            self.obj0 = obj
+        self.last = (obj, tips - self.tips0)
+
+    def moved_with(self) -> bool | None:
+        """True when the object's image moved with the fingertips', False when it stayed where
+        it lay while theirs moved away, None when the camera cannot tell."""
+        if self.last is None or self.obj0 is None:
+            return None
+        obj, move = self.last
+        dist = float(np.linalg.norm(move))
+        if dist < TIPS_MOVED_PX:
+            return None
+        if float(np.linalg.norm(obj - self.lay)) <= STAYED_PX:
+            return False
+        along = float((obj - self.obj0) @ (move / dist))
+        return True if along >= WITH_FRACTION * dist else None
 
 
 def collapsed(aperture: float, min_held_aperture: float | None) -> bool:
