@@ -31,7 +31,7 @@ from vpec_skills.types import Detection, FloatArray
 STIFFNESS_MARGIN = 4.0
 """Grasping slides and closes the fingertips while it presses, and the estimate then swings
 several times more than the force, so the lift's steps are sized for 4 x the first contact's
-stiffness (the trials it was chosen on: docs/results.md, "Grasping")."""
+stiffness (the trials it was chosen on: docs/notebook/grasp-defaults-2026-12-23.md)."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class GraspParams(ServoParams):
         hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
             from where it was when the hold began (None = no such check). A held object keeps
             the squeezed fingertips apart; once it slips out they spring to a new aperture at
-            once, while a firm hold barely drifts (docs/results.md, "Grasping").
+            once, while a firm hold barely drifts (docs/notebook/grasp-defaults-2026-12-23.md).
         within_frames: frames in a row within ``radius`` before closing.
         detect_frames: frames to look for the object before NO_OBJECT.
         redetect: refresh the centroid while the gripper is still far from it.
