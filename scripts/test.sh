@@ -5,4 +5,5 @@ echo "[test] ruff and mypy on the whole tree (the core, the plugins, the drivers
 ruff check .
 mypy vpec_skills plugins drivers tests
 echo "[test] pytest" >&2
-exec python -m pytest -q "$@"
+# One worker per core (at most four): the suite is CPU-bound, and CI has two cores.
+exec python -m pytest -q -n auto --maxprocesses=4 "$@"

@@ -342,7 +342,15 @@ def test_ros_shutdown_mid_run_cancels_the_skill_and_stops_the_robot(ros: Any) ->
 
     world, driver, ctx = make_context()
     node = SkillNode(ctx, builtin_services(), context=ros, rate=RATE)
-    loop = threading.Thread(target=node.spin, daemon=True)
+    errors: list[BaseException] = []
+
+    def spin() -> None:
+        try:
+            node.spin()
+        except BaseException as exc:
+            errors.append(exc)
+
+    loop = threading.Thread(target=spin, daemon=True)
     loop.start()
     client = SkillClient("/vpec", context=ros)
     ok, message = client.call("make_contact")
@@ -353,6 +361,7 @@ def test_ros_shutdown_mid_run_cancels_the_skill_and_stops_the_robot(ros: Any) ->
     shutdown_ros(ros)
     loop.join(timeout=30)
     assert not loop.is_alive()
+    assert errors == [], "a shutdown that cuts a step short is the loop's end, not an error"
     assert node.skill is not None and node.skill.result is not None
     assert node.skill.result.status is Status.CANCELLED
     assert world.stops > stops and driver.commands[-1][0] == "stop"

@@ -110,42 +110,49 @@ def test_lift_from_force_off_keeps_the_given_fraction() -> None:
     assert max(peak) > 9.0
 
 
+CTRL_C_DURING_A_CALL = """
+import signal, threading
+from vpec_skills.skills.safety import call_with_timeout, wall_wait
+
+main_thread = threading.main_thread().ident
+waiting, interrupted = threading.Event(), threading.Event()
+done = []
+
+def on_sigint(signum, frame):
+    interrupted.set()
+    raise KeyboardInterrupt
+
+def wait(thread, returned, timeout):
+    waiting.set()
+    return wall_wait(thread, returned, timeout)
+
+def command():
+    assert waiting.wait(60.0)
+    signal.pthread_kill(main_thread, signal.SIGINT)
+    assert interrupted.wait(60.0)
+    done.append("landed")
+
+signal.signal(signal.SIGINT, on_sigint)
+try:
+    call_with_timeout("move_to(lift)", command, 60.0, wait)
+except KeyboardInterrupt:
+    print("interrupted", done)
+"""
+
+
 def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
     after the stop that follows would move the robot again). The command lands only once the
     interrupt has been delivered, which comes while the caller waits for it: the order is set
-    by events, not by timers."""
-    import signal
-    import threading
+    by events, not by timers. It runs in a process of its own, whose main thread nothing else
+    (another test's threads or signals) shares."""
+    import subprocess
+    import sys
 
-    from vpec_skills.skills.safety import call_with_timeout, wall_wait
-
-    main_thread = threading.main_thread().ident
-    assert main_thread is not None
-    waiting, interrupted = threading.Event(), threading.Event()
-    done: list[str] = []
-
-    def on_sigint(signum: int, frame: object) -> None:
-        interrupted.set()
-        raise KeyboardInterrupt
-
-    def wait(thread: threading.Thread, returned: threading.Event, timeout: float) -> bool:
-        waiting.set()
-        return wall_wait(thread, returned, timeout)
-
-    def command() -> None:
-        assert waiting.wait(60.0)
-        signal.pthread_kill(main_thread, signal.SIGINT)
-        assert interrupted.wait(60.0)
-        done.append("landed")
-
-    previous = signal.signal(signal.SIGINT, on_sigint)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            call_with_timeout("move_to(lift)", command, 60.0, wait)
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert done == ["landed"]
+    proc = subprocess.run([sys.executable, "-c", CTRL_C_DURING_A_CALL], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "interrupted ['landed']", proc.stdout + proc.stderr
 
 
 def test_the_watchdog_asks_the_driver_how_to_wait_and_a_lockstep_world_never_times_a_call(

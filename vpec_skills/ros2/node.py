@@ -255,7 +255,9 @@ class SkillNode:
     def spin(self, stop: threading.Event | None = None) -> None:
         """Run the control loop in this thread, the ROS callbacks in another, until ``stop`` is
         set or ROS shuts down; then (and on any exception) cancel the skill, stop the robot and
-        close. KeyboardInterrupt cancels it ``INTERRUPTED`` and is re-raised."""
+        close. KeyboardInterrupt cancels it ``INTERRUPTED`` and is re-raised; a step that ROS's
+        shutdown cut short (its publishers destroyed under it) is the loop's end, not an
+        error."""
         self._spinner = threading.Thread(target=self._spin_ros, name="vpec-ros2", daemon=True)
         self._spinner.start()
         reason = Reason.CANCELLED
@@ -268,6 +270,10 @@ class SkillNode:
         except KeyboardInterrupt:
             reason = Reason.INTERRUPTED
             raise
+        except Exception:
+            if self.node.context.ok():
+                raise
+            self.node.get_logger().info("ROS shut down during a step; stopping")
         finally:
             self.close(reason)
 
