@@ -8,7 +8,6 @@ skill sent, and offers the sim driver's fault hooks: a ``faults`` list for
 from __future__ import annotations
 
 import math
-import threading
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -109,11 +108,8 @@ class FakeDriver(RobotDriver):
         self.commands.append(("move_by", joint, delta))
         self.world.targets[joint] = self._clip(joint, self.world.targets[joint] + float(delta))
 
-    def wait_call(self, thread: threading.Thread, returned: threading.Event,
-                  timeout: float) -> bool:
-        """Lock-step: a command is slow on a loaded machine, never hung by the world
-        (:func:`~vpec_skills.skills.safety.lockstep_wait`)."""
-        return lockstep_wait(thread, returned, timeout)
+    wait_call = staticmethod(lockstep_wait)
+    """Lock-step: a command is slow on a loaded machine, never hung by the world."""
 
     def stop(self) -> None:
         w = self.world

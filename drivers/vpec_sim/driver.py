@@ -7,7 +7,6 @@ import contextlib
 import heapq
 import itertools
 import math
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -119,11 +118,8 @@ class SimDriver(RobotDriver):
         """Simulated time (s)."""
         return self.world.time
 
-    def wait_call(self, thread: threading.Thread, returned: threading.Event,
-                  timeout: float) -> bool:
-        """Lock-step: a command is slow on a loaded machine, never hung by the world
-        (:func:`~vpec_skills.skills.safety.lockstep_wait`)."""
-        return lockstep_wait(thread, returned, timeout)
+    wait_call = staticmethod(lockstep_wait)
+    """Lock-step: a command is slow on a loaded machine, never hung by the world."""
 
     effort_margin = 5.0
     """The largest carriage friction a world draws (N; :attr:`RobotDriver.effort_margin`)."""
