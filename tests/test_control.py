@@ -196,3 +196,20 @@ def test_the_servo_step_refines_the_jacobian_once_the_joints_have_moved() -> Non
     servo.reset()
     servo.step(np.array([0.010, 0.0]), (9.0, 0.0), (10.0, 0.0), np.zeros(2), DT)
     assert J.updates == 1  # after a reset the next step only sets the reference point
+
+
+def test_raising_the_hold_moves_its_reference_and_stays_within_its_lead() -> None:
+    from types import SimpleNamespace
+
+    sent: list[float] = []
+    fp = ForceParams(max_lead=0.002)
+    reg = ForceRegulator(sent.append, fp, tolerance=0.3)
+    obs = SimpleNamespace(robot=SimpleNamespace(positions={"lift": 0.5}))
+    reg.raise_by(obs, 2e-4)  # type: ignore[arg-type]
+    assert reg.lift_ref == pytest.approx(0.5002) and sent[-1] == pytest.approx(0.5002)
+    reg.raise_by(obs, 0.01)  # type: ignore[arg-type]
+    assert reg.lift_ref == pytest.approx(0.502), "bounded like the hold's own steps"
+    reg.raise_by(obs, -0.001)  # type: ignore[arg-type]
+    assert reg.lift_ref == pytest.approx(0.501)
+    with pytest.raises(InvalidInputError, match="lift"):
+        reg.raise_by(SimpleNamespace(robot=SimpleNamespace(positions={})), 1e-4)  # type: ignore[arg-type]

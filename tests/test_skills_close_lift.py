@@ -13,7 +13,13 @@ from vpec_fake import FakeWorld, make_context
 from vpec_skills.control import ForceParams
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.skills import MakeContact, Reason, Skill, Status
-from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams, camera_floor
+from vpec_skills.skills.close_lift import (
+    CloseAndLift,
+    CloseLiftParams,
+    Grip,
+    StickWatch,
+    camera_floor,
+)
 from vpec_skills.skills.context import Observation
 from vpec_skills.skills.held import EmptyClose
 from vpec_skills.skills.result import Outcome, fail, succeed
@@ -144,3 +150,62 @@ def _close_with_camera_over(camera_floor: bool) -> float:
 
 def test_with_the_camera_floor_the_lift_takes_up_the_press_the_camera_sees() -> None:
     assert _close_with_camera_over(True) > _close_with_camera_over(False) + 0.001
+
+
+def _watch() -> StickWatch:
+    return StickWatch(effort_rise=0.03, pinch_aperture=0.014, max_raise=0.004)
+
+
+def test_tips_that_slide_with_the_motor_are_free() -> None:
+    w = _watch()
+    for i in range(10):
+        ap = 0.040 - 0.0025 * i
+        assert w.update(0.01 + 0.002 * i, ap, 0.060 - 0.002 * i) is Grip.FREE
+    assert not w.freed
+
+
+def test_tips_that_stay_put_while_the_effort_climbs_stick_until_it_falls_back() -> None:
+    w = _watch()
+    seen = [w.update(0.05 + 0.025 * i, 0.045 - 0.0022 * i, 0.057) for i in range(6)]
+    assert seen[:3] == [Grip.FREE] * 3 and seen[4] is Grip.STUCK
+    assert w.update(0.15, 0.036, 0.057) is Grip.STUCK and not w.released
+    assert w.update(0.02, 0.035, 0.050) is Grip.FREE
+    assert w.released and w.freed
+    assert w.update(0.03, 0.030, 0.046) is Grip.FREE and not w.released
+
+
+def test_a_stick_that_does_not_let_go_ends_at_the_raise_limit_without_freeing() -> None:
+    w = _watch()
+    for i in range(5):
+        w.update(0.05 + 0.025 * i, 0.045 - 0.0022 * i, 0.057)
+    assert w.state is Grip.STUCK
+    w.raised = 0.004
+    assert w.update(0.2, 0.036, 0.057) is Grip.FREE and not w.freed
+
+
+def test_tips_at_the_objects_aperture_pinch_once_they_push_and_stay_pinching() -> None:
+    w = _watch()
+    assert w.update(0.0, 0.013, 0.044) is Grip.FREE, "at the object but not pushing on it"
+    assert w.update(0.04, 0.011, 0.042) is Grip.PINCH
+    assert w.update(0.03, 0.006, None) is Grip.PINCH
+    assert w.update(0.3, 0.004, 0.070) is Grip.PINCH
+    assert w.update(0.01, 0.002, 0.040) is Grip.FREE, "it gave way: not the object"
+
+
+def test_tips_pushing_wider_than_the_object_are_not_a_pinch() -> None:
+    w = _watch()
+    assert w.update(0.0, 0.030, 0.05) is Grip.FREE
+    assert w.update(0.2, 0.029, 0.05) is Grip.FREE, "stuck needs frames; never a pinch here"
+
+
+def test_a_closing_effort_that_climbs_with_the_gap_unseen_says_nothing() -> None:
+    w = _watch()
+    assert all(w.update(0.05 * i, 0.04 - 0.003 * i, None) is Grip.FREE for i in range(8))
+
+
+def test_unsticking_parameters_are_checked() -> None:
+    base: dict[str, Any] = {"press": 2.0, "force_tolerance": 0.4, "lift_height": 0.03}
+    with pytest.raises(InvalidInputError, match="unstick_effort"):
+        CloseLiftParams(**base, unstick_effort=0.0)
+    with pytest.raises(InvalidInputError, match="unstick_step"):
+        CloseLiftParams(**base, unstick_step=-1e-4)

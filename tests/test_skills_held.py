@@ -33,6 +33,9 @@ def test_the_grip_says_held_when_stopped_short_or_squeezing() -> None:
     assert grip_says_held(-0.01908, 0.076, EMPTY) is False
     assert grip_says_held(-0.0183, 0.30, EMPTY) is True  # against a load at the same aperture
     assert grip_says_held(-0.0183, 0.14, None) is None
+    # docs/notebook/grasp-2026-12-24.md: a close that ended at a command the gripper reached
+    assert grip_says_held(0.02645, 0.0, EMPTY) is False
+    assert grip_says_held(0.00204, 0.07, EMPTY) is True  # a washer held on a light squeeze
 
 
 def test_held_only_when_no_sense_says_otherwise() -> None:

@@ -619,6 +619,18 @@ class ForceRegulator:
         k = self.DEFAULT_STIFFNESS if self.stiffness is None else self.stiffness
         return obs.state.force - k * inflight
 
+    def raise_by(self, obs: ControlSample, dz: float) -> None:
+        """Raise the lift target by ``dz`` (m) past where the hold put it (bounded as the hold
+        is): a skill that knows the press is higher than the estimate says (sticking
+        fingertips, :mod:`vpec_skills.skills.close_lift`) unloads through here, so the hold
+        goes on from the new height instead of pulling back to the old one."""
+        lift = obs.robot.positions.get("lift")
+        if lift is None:
+            raise InvalidInputError("the driver reports no lift position")
+        ref = (self.lift_ref if self.lift_ref is not None else lift) + dz
+        self.lift_ref = float(np.clip(ref, lift - self.p.max_lead, lift + self.p.max_lead))
+        self.command(self.lift_ref)
+
     def step(self, obs: ControlSample, target: float, rise_only: bool = False) -> float:
         """Command the lift for this frame; returns the displacement asked for (m, + = up).
 

@@ -8,6 +8,10 @@ the surface's x and y (the rigid robot's axes, as
 :func:`~vpec_skills.skills.points.kinematic_jacobian` takes them). Their silhouette
 (:func:`vpec_skills.silhouette.fingertip_silhouette`) is what a detector sets aside to find an
 object whose image touches the fingertips'.
+
+:func:`tracked_gap` reads the other way, from the pressure alone: how far apart the pressed
+fingertips are now, wherever the joints say they should be (tips stuck on the table stay put
+while the gripper closes).
 """
 
 from __future__ import annotations
@@ -26,6 +30,18 @@ a margin, since the pressure's tracks place each tip within about 6 mm and the t
 nothing bend past each other (sim, AA battery, docs/notebook/grasp-2026-12-23.md)."""
 TIP_HEIGHT = 0.012
 """Height (m) of that cylinder above the fingertip's lowest point (the cup and its stem)."""
+
+
+def tracked_gap(obs: Observation) -> float | None:
+    """Distance (m) on the surface between the two fingertips the pressure shows this frame;
+    None unless both are seen now on a calibrated frame."""
+    s = obs.state
+    H = s.homography if s.homography is not None else obs.frame.homography
+    tracks = [t for t in (s.left, s.right) if t is not None and t.missed == 0]
+    if H is None or len(tracks) < 2:
+        return None
+    xy = apply_homography(np.linalg.inv(H), np.array([t.position for t in tracks]))
+    return float(np.linalg.norm(xy[0] - xy[1]))
 
 
 @dataclass
@@ -71,6 +87,27 @@ class FingertipKinematics:
         z = np.full((len(xy), 1), max(0.0, lift - self.lift))
         out: FloatArray = np.hstack([xy, z])
         return out
+
+    def span(self, mask: BoolArray, H: FloatArray, radius: float) -> float | None:
+        """The gap (m) at which two round fingertips of ``radius``, closing along the line
+        through the anchored tips, meet the surface under ``mask`` (an object's pixels): each
+        stops where its rim first touches a point of it. None before an anchor, or where no
+        point of the mask lies within ``radius`` of the line."""
+        if self.tips is None:
+            return None
+        axis = self.tips[0] - self.tips[1]
+        n = float(np.linalg.norm(axis))
+        v, u = np.nonzero(mask)
+        if n < 1e-6 or len(u) == 0:
+            return None
+        xy = apply_homography(np.linalg.inv(H), np.column_stack([u, v]).astype(np.float64))
+        xy = xy - self.tips.mean(axis=0)
+        along, across = xy @ (axis / n), xy @ (np.array([-axis[1], axis[0]]) / n)
+        near = np.abs(across) < radius
+        if not near.any():
+            return None
+        lead = radius - np.sqrt(radius**2 - across[near] ** 2)
+        return max(0.0, float((along[near] - lead).max() - (along[near] + lead).min()))
 
     def silhouette(self, obs: Observation) -> BoolArray | None:
         """The fingertips' pixels in this frame, None before an anchor."""

@@ -55,6 +55,14 @@ class GraspParams(ServoParams):
             ``close_`` of the last; ``close_force`` or ``force`` is its ``press``); the hold
             asks the calibrated aperture and the camera again every frame (seen where it lay =
             dropped).
+        unstick_effort, unstick_step, unstick_press, pinch_squeeze, pinch_firm: the close's
+            unsticking (``unstick_effort`` None = off), as
+            :class:`~vpec_skills.skills.close_lift.CloseLiftParams`; its ``pinch_aperture`` is
+            the gap at which round tips of ``tip_width`` meet the detection's mask, closing
+            along the line through them, plus ``pinch_margin``.
+        tip_width: a fingertip's diameter (m; the tendon gripper's cups).
+        pinch_margin: how far (m) short of the object the tips count as on it (the motor
+            lags the tips it drives).
         hold_slip: the hold fails ``DROPPED`` the frame the aperture has moved this far (m)
             from where it was when the hold began (None = no such check). A held object keeps
             the squeezed fingertips apart; once it slips out they spring to a new aperture at
@@ -97,6 +105,13 @@ class GraspParams(ServoParams):
     close_timeout: float = 6.0
     close_speed: float | None = 0.03
     close_camera_floor: bool = False
+    unstick_effort: float | None = None
+    unstick_step: float = 2e-4
+    unstick_press: float | None = 0.3
+    pinch_squeeze: float | None = 0.012
+    pinch_firm: float = 0.04
+    tip_width: float = 0.019
+    pinch_margin: float = 0.004
     redetect: bool = True
     touch_to_look: bool = True
     attempts: int = 2
@@ -111,7 +126,10 @@ class GraspParams(ServoParams):
         if self.radius <= 0 or self.lift_height <= 0 or self.hold_time < 0:
             raise InvalidInputError("radius and lift_height must be > 0, hold_time >= 0")
         CloseLiftParams(self.force, self.force_tolerance, self.lift_height, self.close_aperture,
-                        self.close_speed)
+                        self.close_speed, unstick_effort=self.unstick_effort,
+                        unstick_step=self.unstick_step)
+        if self.tip_width < 0 or self.pinch_margin < 0:
+            raise InvalidInputError("tip_width and pinch_margin must be >= 0 m")
         if self.attempts < 1:
             raise InvalidInputError(f"attempts must be at least 1, got {self.attempts}")
         if self.hold_slip is not None and not self.hold_slip > 0:
@@ -267,7 +285,7 @@ class GraspSmallObject(ServoSkill[GraspParams]):
                 self._q_ref = q.copy()
                 self._tips.anchor(obs)
                 self.enter(GraspPhase.CLOSE)
-                self._start_close()
+                self._start_close(obs)
                 return None
         else:
             self._within = 0
@@ -275,10 +293,16 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self.command_joints(self._q_ref)
         return None
 
-    def _start_close(self) -> None:
+    def _start_close(self, obs: Observation) -> None:
         """Start the close, the lift and the held check (a :class:`CloseAndLift` child)."""
         p = self.params
         assert self._det is not None
+        pinch = None
+        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        mask = self.detection.mask if self.detection is not None else None
+        if p.unstick_effort is not None and mask is not None and H is not None:
+            span = self._tips.span(mask, H, p.tip_width / 2)
+            pinch = None if span is None else span + p.pinch_margin
         self._closing = self.start_child(CloseAndLift(self.regulator, self._det, self.centroid,
             CloseLiftParams(
                 press=p.force if p.close_force is None else p.close_force,
@@ -286,7 +310,12 @@ class GraspSmallObject(ServoSkill[GraspParams]):
                 close_aperture=p.close_aperture, close_speed=p.close_speed,
                 close_timeout=p.close_timeout, min_held_aperture=p.min_held_aperture,
                 verify_visually=p.verify_visually, empty_close=p.empty_close, label=p.label,
-                drop_zone_px=p.drop_zone_px, camera_floor=p.close_camera_floor), self.safety,
+                drop_zone_px=p.drop_zone_px, camera_floor=p.close_camera_floor,
+                unstick_effort=p.unstick_effort, unstick_step=p.unstick_step,
+                unstick_press=p.unstick_press, pinch_squeeze=p.pinch_squeeze,
+                pinch_firm=p.pinch_firm,
+                pinch_aperture=pinch),
+            self.safety,
             self._tips if p.verify_visually else None))
 
     @handles(GraspPhase.CLOSE, GraspPhase.LIFT)

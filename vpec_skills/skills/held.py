@@ -4,9 +4,10 @@ One picture cannot tell: an object left on the table whose image touches the lif
 is dropped by a detector that ignores the gripper, and looks held. So the grasp asks its hands
 as well as its eyes:
 
-- **grip**: after the lift, the fingertips stopped short of where they close on nothing, or push
-  against a load the empty gripper does not feel. :func:`measure_empty_close` reads that
-  reference once, closing the gripper in the air (any robot can; no ground truth).
+- **grip**: after the lift, the fingertips stopped short of where they close on nothing while
+  they still push, or push against a load the empty gripper does not feel.
+  :func:`measure_empty_close` reads that reference once, closing the gripper in the air (any
+  robot can; no ground truth).
 - **vision**: the detector still finds the object where it lay (on the table, not lifted);
   and, as the lift rises, whether the object's image moves with the fingertips' (held) or stays
   where it lay while theirs moves away (left on the table), told by :class:`LiftWatch` with the
@@ -37,6 +38,11 @@ EFFORT_RATIO = 1.2
 """A gripper effort at least this many times the empty close's means the fingertips squeeze a
 load (same runs: empty 0.141 in the air, 0.076-0.142 after a missed lift; holding the battery
 0.267 = 1.9 x, the cable 0.192 = 1.36 x)."""
+EFFORT_FLOOR = 0.02
+"""Fingertips that stopped short of the empty close hold something only while they push on it
+with at least this effort: a close that ended at a command the gripper reached pushes on
+nothing (sim, 12 thin-object trials of docs/notebook/grasp-2026-12-24.md: held at 0.05-0.14,
+left on the table stopped 18-28 mm short at 0.00)."""
 SETTLE_FRAMES = 10
 """Frames a joint must stand still before the empty close is read."""
 TIPS_MOVED_PX = 12.0
@@ -138,11 +144,11 @@ class HeldEvidence:
 
 
 def grip_says_held(aperture: float, effort: float, empty: EmptyClose | None) -> bool | None:
-    """Whether the fingertips stopped short of the empty close or squeeze against a load
-    (None without a reference)."""
+    """Whether the fingertips stopped short of the empty close, pushing, or squeeze against a
+    load (None without a reference)."""
     if empty is None:
         return None
-    short = aperture - empty.aperture >= APERTURE_MARGIN
+    short = aperture - empty.aperture >= APERTURE_MARGIN and abs(effort) >= EFFORT_FLOOR
     loaded = abs(effort) >= EFFORT_RATIO * max(empty.effort, 1e-3)
     return short or loaded
 
