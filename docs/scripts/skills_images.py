@@ -74,8 +74,8 @@ def trace() -> dict[str, Any]:
                        open_loop_mode="segments", jacobian="kinematic")
         r = sk.run(ctx)
         out[mode] = r.to_dict()
+        assert f.homography is not None and sk.path_px is not None
         Hinv = np.linalg.inv(f.homography)
-        assert sk.path_px is not None
         paths["reference"] = apply_homography(Hinv, sk.path_px) * 100
         rm = r.metrics.get("gt_rms_error_m") or float("nan")
         paths[f"{mode} loop (RMS {rm * 1000:.1f} mm)"] = sk.truth_m * 100

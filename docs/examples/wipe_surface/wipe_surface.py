@@ -16,6 +16,7 @@ from vpec_skills.skills import (
     handles,
     succeed,
 )
+from vpec_skills.types import Joint
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,7 @@ class WipeParams:
     stroke: float = 0.03
     strokes: int = 4
     speed: float = 0.01
-    joint: str = "base"
+    joint: Joint = "base"
     contact_lost_time: float = 0.5
     timeout: float = 60.0
 
@@ -57,7 +58,8 @@ class WipeSurface(Skill[WipeParams]):
     def _touch(self, obs: Observation) -> Outcome | None:
         step = self.run_child(self.touch, obs)
         if step.succeeded:
-            self.hold.set_stiffness(self.touch.regulator.stiffness)
+            if self.touch.regulator is not None:
+                self.hold.set_stiffness(self.touch.regulator.stiffness)
             self.home = self.goal = obs.robot.positions[self.params.joint]
             self.done = 0
             self.enter(WipePhase.STROKE)
