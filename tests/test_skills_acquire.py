@@ -59,3 +59,22 @@ def test_an_unknown_point_is_refused() -> None:
 
     with pytest.raises(InvalidInputError, match="point"):
         AcquireContact(point="middle")
+
+
+def test_a_known_jacobian_stands_in_where_the_camera_shows_no_contact_point(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import vpec_skills.skills.acquire as acquire
+    from vpec_skills.errors import InvalidInputError
+
+    def unseen(*_a: object, **_k: object) -> ImageJacobian:
+        raise InvalidInputError("a kinematic Jacobian needs a calibrated camera and a contact")
+
+    monkeypatch.setattr(acquire, "kinematic_at_contact", unseen)
+    known = ImageJacobian(KIN)
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    sk = AcquireContact(force=2.0, jacobian="kinematic", known=known)
+    assert sk.run(ctx).succeeded and sk.jacobian is known
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    r = AcquireContact(force=2.0, jacobian="kinematic").run(ctx)
+    assert r.reason is Reason.BAD_INPUT and "kinematic Jacobian" in r.message

@@ -201,6 +201,7 @@ def test_tips_pushing_wider_than_the_object_are_not_a_pinch() -> None:
 def test_a_closing_effort_that_climbs_with_the_gap_unseen_says_nothing() -> None:
     w = _watch()
     assert all(w.update(0.05 * i, 0.04 - 0.003 * i, None) is Grip.FREE for i in range(8))
+    assert w.update(0.5, 0.01, None) is Grip.FREE, "no pinch without the tips seen either"
 
 
 def test_unsticking_parameters_are_checked() -> None:

@@ -40,6 +40,9 @@ class AcquireParams:
             ``force_tolerance`` of ``force`` (the Jacobian is then taken on the next frame).
         contact_timeout: frame-time budget of the press (s).
         press_only: press and take no Jacobian (a touch made to see the fingertips, say).
+        known: the Jacobian an earlier press of the same skill took: kept where a "kinematic"
+            one cannot be taken now (the camera shows no contact point on this press), since
+            the rigid robot's Jacobian barely changes over the few centimetres between them.
     """
 
     force: float = 2.0
@@ -52,6 +55,7 @@ class AcquireParams:
     reuse_contact: bool = False
     contact_timeout: float = 30.0
     press_only: bool = False
+    known: ImageJacobian | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.jacobian, str) and self.jacobian != "kinematic":
@@ -105,7 +109,12 @@ class AcquireContact(Sequence[AcquireParams]):
             return
         if p.jacobian == "kinematic":
             assert self.obs is not None
-            self.jacobian = kinematic_at_contact(self.obs, p.point, p.probe.joints)
+            try:
+                self.jacobian = kinematic_at_contact(self.obs, p.point, p.probe.joints)
+            except InvalidInputError:
+                if p.known is None:
+                    raise
+                self.jacobian = p.known
         if self.jacobian is not None:
             return
         self.enter(AcquirePhase.PROBE)

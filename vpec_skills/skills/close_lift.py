@@ -200,7 +200,9 @@ class StickWatch:
     def update(self, closing_effort: float, aperture: float, gap: float | None) -> Grip:
         """This frame's verdict; ``released`` is True on the frame a stick ends with the
         effort falling back (the tips slipped). A pinch lasts until the effort falls back
-        halfway: then what the tips pushed on gave way, and they were not on the object."""
+        halfway: then what the tips pushed on gave way, and they were not on the object.
+        Without ``gap`` (the camera does not show both tips) nothing new is said: the close is
+        then the plain one."""
         self.released = False
         self._least = min(self._least, closing_effort)
         self.rise = closing_effort - self._least
@@ -218,8 +220,8 @@ class StickWatch:
             return self.state
         if gap is None:
             self._window.clear()
-        else:
-            self._window.append((aperture, gap))
+            return self.state
+        self._window.append((aperture, gap))
         if not pushing:
             return self.state
         if self._stalled() and self.raised < self.max_raise:

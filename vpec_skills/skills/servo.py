@@ -97,15 +97,16 @@ class ServoSkill(Skill[SP]):
 
     def start_acquire(self, point: str, reuse_contact: bool = False,
                       press_only: bool = False) -> None:
-        """Start the press and the Jacobian (the known one is kept, unless "kinematic"; none
-        with ``press_only``)."""
+        """Start the press and the Jacobian (the known one is kept, unless "kinematic", which
+        is taken again at the new contact, or kept where the camera shows none; none with
+        ``press_only``)."""
         p = self.params
         jacobian = "kinematic" if p.jacobian == "kinematic" else self.jacobian
         self.acquire = self.start_child(AcquireContact(AcquireParams(
             force=p.force, force_tolerance=p.force_tolerance, max_force=p.max_force,
             force_params=p.force_params, jacobian=jacobian, point=point, probe=p.probe,
             reuse_contact=reuse_contact, contact_timeout=min(30.0, p.timeout),
-            press_only=press_only), self.safety))
+            press_only=press_only, known=self.jacobian), self.safety))
 
     def acquired(self, obs: Observation, deadband_px: float) -> ChildStep:
         """One frame of the press and the Jacobian; once they succeed, the force hold takes
