@@ -210,3 +210,19 @@ def test_unsticking_parameters_are_checked() -> None:
         CloseLiftParams(**base, unstick_effort=0.0)
     with pytest.raises(InvalidInputError, match="unstick_step"):
         CloseLiftParams(**base, unstick_step=-1e-4)
+
+
+@pytest.mark.slow
+def test_on_the_sim_the_unsticking_close_frees_stuck_cups_and_takes_a_washer_at_once() -> None:
+    """The protocol's washer trial 0 on seed 20261224, which the shipped close misses twice:
+    the cups stick, are freed, slide to the washer and pinch it on the first close
+    (docs/notebook/grasp-2026-12-24.md)."""
+    pytest.importorskip("mujoco")
+    from vpec_skills.experiments.common import ReproduceConfig
+    from vpec_skills.experiments.grasping import run_trial, trials
+
+    t = next(t for t in trials(ReproduceConfig(seed=20261224), "oracle")
+             if t.kind == "washer" and t.index == 0)
+    rec = run_trial(dataclasses.replace(t, grasp=(("unstick_effort", 0.03),)))
+    assert rec["success"] and rec["attempts"] == 1, rec
+    assert rec["close_grip"] == "pinch" and rec["close_stuck_frames"] > 0, rec

@@ -144,6 +144,8 @@ class GraspTrial:
     latency: float | None = None
     sense: str = "fused"
     detector: str = "color"
+    grasp: tuple[tuple[str, Any], ...] = ()
+    """:class:`GraspParams` fields set for this trial, over the protocol's."""
 
 
 def trials(cfg: ReproduceConfig, estimator: str) -> list[GraspTrial]:
@@ -185,7 +187,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
                    "jacobian": "kinematic"} if t.estimator == "vpecnet" else {}
         skill = GraspSmallObject(det, label=t.kind, hold_time=5.0, timeout=t.timeout,
                                  open_aperture=ap, max_force=t.max_force, empty_close=empty,
-                                 **learned)
+                                 **{**learned, **dict(t.grasp)})
         r = skill.run(ctx)
         truth = ctx.last.truth if ctx.last is not None else None
         held = bool(truth.held.get(t.kind)) if truth is not None else None
@@ -207,6 +209,8 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "phase_reached": r.metrics.get("phase_reached"), "gt_held": held, "gt_object_z": z,
             "attempts": r.metrics.get("attempts"),
             "held_evidence": r.metrics.get("held_evidence"),
+            "close_grip": r.metrics.get("close_grip"),
+            "close_stuck_frames": r.metrics.get("close_stuck_frames"),
             "servo_error_px": finite(r.metrics.get("servo_error_px")),
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),

@@ -420,6 +420,10 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             m["centroid_u"], m["centroid_v"] = float(self.centroid[0]), float(self.centroid[1])
         if self.jacobian is not None:
             m["jacobian_updates"] = self.jacobian.updates
+        sticks = self._closing.sticks if self._closing is not None else None
+        if sticks is not None:
+            m["close_stuck_frames"] = sticks.stuck_frames
+            m["close_grip"] = str(sticks.state)
         obs = self._last_obs
         if obs is not None and obs.truth is not None and self.detection is not None:
             lab = self.detection.label
