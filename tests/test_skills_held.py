@@ -36,6 +36,8 @@ def test_the_grip_says_held_when_stopped_short_or_squeezing() -> None:
     # docs/notebook/grasp-2026-12-24.md: a close that ended at a command the gripper reached
     assert grip_says_held(0.02645, 0.0, EMPTY) is False
     assert grip_says_held(0.00204, 0.07, EMPTY) is True  # a washer held on a light squeeze
+    no_effort = EmptyClose(aperture=0.0, effort=0.0, command=-0.02)  # the fake rig's gripper
+    assert grip_says_held(0.015, 0.0, no_effort) is True
 
 
 def test_held_only_when_no_sense_says_otherwise() -> None:

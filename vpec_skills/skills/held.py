@@ -42,7 +42,8 @@ EFFORT_FLOOR = 0.02
 """Fingertips that stopped short of the empty close hold something only while they push on it
 with at least this effort: a close that ended at a command the gripper reached pushes on
 nothing (sim, 12 thin-object trials of docs/notebook/grasp-2026-12-24.md: held at 0.05-0.14,
-left on the table stopped 18-28 mm short at 0.00)."""
+left on the table stopped 18-28 mm short at 0.00). A gripper whose empty close reads less
+reports no effort worth the name (the fake rig's reads none): its aperture alone speaks."""
 SETTLE_FRAMES = 10
 """Frames a joint must stand still before the empty close is read."""
 TIPS_MOVED_PX = 12.0
@@ -148,7 +149,8 @@ def grip_says_held(aperture: float, effort: float, empty: EmptyClose | None) -> 
     load (None without a reference)."""
     if empty is None:
         return None
-    short = aperture - empty.aperture >= APERTURE_MARGIN and abs(effort) >= EFFORT_FLOOR
+    pushes = abs(effort) >= EFFORT_FLOOR or empty.effort < EFFORT_FLOOR
+    short = aperture - empty.aperture >= APERTURE_MARGIN and pushes
     loaded = abs(effort) >= EFFORT_RATIO * max(empty.effort, 1e-3)
     return short or loaded
 
