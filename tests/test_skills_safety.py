@@ -128,8 +128,11 @@ def wait(thread, returned, timeout):
 
 def command():
     assert waiting.wait(60.0)
-    signal.pthread_kill(main_thread, signal.SIGINT)
-    assert interrupted.wait(60.0)
+    for _ in range(1200):
+        signal.pthread_kill(main_thread, signal.SIGINT)
+        if interrupted.wait(0.05):
+            break
+    assert interrupted.is_set()
     done.append("landed")
 
 signal.signal(signal.SIGINT, on_sigint)
@@ -144,8 +147,11 @@ def test_ctrl_c_while_a_command_runs_lets_it_land_before_the_stop() -> None:
     """A KeyboardInterrupt during a watched driver call waits for the call (a command sent
     after the stop that follows would move the robot again). The command lands only once the
     interrupt has been delivered, which comes while the caller waits for it: the order is set
-    by events, not by timers. It runs in a process of its own, whose main thread nothing else
-    (another test's threads or signals) shares."""
+    by events, not by timers. The signal is sent again until its handler has run: one that
+    lands just before the caller's wait blocks is only handled when that wait wakes (CPython
+    checks for signals between bytecodes and on an interrupted system call), which here would
+    be never. It runs in a process of its own, whose main thread nothing else (another test's
+    threads or signals) shares."""
     import subprocess
     import sys
 
