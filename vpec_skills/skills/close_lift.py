@@ -208,11 +208,11 @@ class StickWatch:
         self.rise = closing_effort - self._least
         pushing = self.rise >= self.effort_rise
         if self.state is Grip.PINCH:
-            if closing_effort - self._least < self.effort_rise / 2:
+            if self.rise < self.effort_rise / 2:
                 self.state = Grip.FREE
             return self.state
         if self.state is Grip.STUCK:
-            self.released = closing_effort - self._least < self.effort_rise / 2
+            self.released = self.rise < self.effort_rise / 2
             if self.released or self.raised >= self.max_raise:
                 self.freed = self.freed or self.released
                 self.state = Grip.FREE
@@ -319,10 +319,10 @@ class CloseAndLift(Skill[CloseLiftParams]):
         if p.camera_floor:
             obs = camera_floor(obs)
         grip = self._watch_sticks(obs)
-        freed = self.sticks is not None and self.sticks.freed and p.unstick_press is not None
+        slide = p.unstick_press if self.sticks is not None and self.sticks.freed else None
         if grip is not Grip.PINCH:
-            self.regulator.step(obs, p.unstick_press if freed and p.unstick_press is not None
-                                else p.press, rise_only=fused and not freed)
+            self.regulator.step(obs, p.press if slide is None else slide,
+                                rise_only=fused and slide is None)
         ap = obs.robot.positions.get("gripper")
         if ap is None:
             return fail(Reason.DRIVER_ERROR, "the driver reports no gripper aperture")

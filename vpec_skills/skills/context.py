@@ -54,6 +54,12 @@ class Observation:
     visual: PressureState | None = None
     """The pressure filter's own state (the camera's sense) where ``state`` is fused."""
 
+    @property
+    def homography(self) -> FloatArray | None:
+        """The surface homography of this step: the pressure state's, else the frame's."""
+        return self.state.homography if self.state.homography is not None \
+            else self.frame.homography
+
 
 Observer = Callable[[Observation, dict[str, Any]], None]
 

@@ -32,16 +32,22 @@ TIP_HEIGHT = 0.012
 """Height (m) of that cylinder above the fingertip's lowest point (the cup and its stem)."""
 
 
+def _pressed_tips(obs: Observation, now: bool) -> FloatArray | None:
+    """The surface points (2 x 2, m) of the two fingertips the pressure shows, seen this very
+    frame where ``now``; None with fewer than two or an uncalibrated frame."""
+    s, H = obs.state, obs.homography
+    tracks = [t for t in (s.left, s.right) if t is not None and not (now and t.missed)]
+    if H is None or len(tracks) < 2:
+        return None
+    px = np.array([t.position for t in tracks], dtype=np.float64)
+    return apply_homography(np.linalg.inv(H), px)
+
+
 def tracked_gap(obs: Observation) -> float | None:
     """Distance (m) on the surface between the two fingertips the pressure shows this frame;
     None unless both are seen now on a calibrated frame."""
-    s = obs.state
-    H = s.homography if s.homography is not None else obs.frame.homography
-    tracks = [t for t in (s.left, s.right) if t is not None and t.missed == 0]
-    if H is None or len(tracks) < 2:
-        return None
-    xy = apply_homography(np.linalg.inv(H), np.array([t.position for t in tracks]))
-    return float(np.linalg.norm(xy[0] - xy[1]))
+    xy = _pressed_tips(obs, now=True)
+    return None if xy is None else float(np.linalg.norm(xy[0] - xy[1]))
 
 
 @dataclass
@@ -57,13 +63,10 @@ class FingertipKinematics:
     def anchor(self, obs: Observation) -> bool:
         """Keep where the fingertips touch now (both tracks seen, a calibrated frame); False
         when the pressure shows fewer than two."""
-        s = obs.state
-        H = s.homography if s.homography is not None else obs.frame.homography
-        tracks = [t for t in (s.left, s.right) if t is not None]
-        if H is None or len(tracks) < 2:
+        tips = _pressed_tips(obs, now=False)
+        if tips is None:
             return False
-        px = np.array([t.position for t in tracks], dtype=np.float64)
-        self.tips = apply_homography(np.linalg.inv(H), px)
+        self.tips = tips
         self.lift = obs.robot.positions.get("lift", 0.0)
         self.aperture = obs.robot.positions.get("gripper", 0.0)
         self.base = obs.robot.positions.get("base", 0.0)

@@ -298,7 +298,7 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         p = self.params
         assert self._det is not None
         pinch = None
-        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        H = obs.homography
         mask = self.detection.mask if self.detection is not None else None
         if p.unstick_effort is not None and mask is not None and H is not None:
             span = self._tips.span(mask, H, p.tip_width / 2)

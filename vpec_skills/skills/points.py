@@ -59,7 +59,7 @@ def truth_point(
             return None
         c = tips.mean(axis=0)
         return float(c[0]), float(c[1])
-    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+    H = obs.homography
     if estimate_px is None or H is None or len(tips) == 1:
         t0 = tips[0] if len(tips) == 1 else tips.mean(axis=0)
         return float(t0[0]), float(t0[1])
@@ -130,7 +130,7 @@ def kinematic_at_contact(
     obs: Observation, point: str = "fingertips", joints: tuple[str, str] = ("base", "arm")
 ) -> ImageJacobian:
     """:func:`kinematic_jacobian` at the current contact point (needs a homography)."""
-    H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+    H = obs.homography
     M = servo_point(obs.state, point) or obs.state.cop
     if H is None or M is None:
         raise InvalidInputError("a kinematic Jacobian needs a calibrated camera and a contact")

@@ -151,7 +151,7 @@ class TracePath(ServoSkill[TracePathParams]):
 
     def _absolute_off_view(self, obs: Observation) -> Outcome | None:
         p = self.params
-        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        H = obs.homography
         if p.relative or (p.units == "m" and H is None):
             return None
         wp = np.asarray(p.waypoints, dtype=np.float64)
@@ -185,7 +185,7 @@ class TracePath(ServoSkill[TracePathParams]):
         if obs.robot.moving:
             return None
         M = servo_point(obs.state, p.point)
-        H = obs.state.homography if obs.state.homography is not None else obs.frame.homography
+        H = obs.homography
         if M is None:
             return fail(Reason.CONTACT_LOST, "no contact point to start the path from")
         if H is None and p.units == "m":
