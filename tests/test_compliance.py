@@ -1,4 +1,5 @@
-"""The compliance calibration: fitting a unit's spring, its file, and recording presses."""
+"""The compliance calibration: fitting a unit's spring and grip coupling, its file, and
+recording presses and closes."""
 
 from __future__ import annotations
 
@@ -7,7 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vpec_skills.compliance import Compliance, fit_compliance, record_presses
+from vpec_skills.compliance import (
+    CloseRecord,
+    Compliance,
+    fit_compliance,
+    fit_grip_coupling,
+    record_closes,
+    record_presses,
+)
 from vpec_skills.errors import InvalidInputError
 
 
@@ -72,3 +80,59 @@ def test_presses_on_the_sim_sensor_refit_the_bundled_calibration() -> None:
     fit = fit_compliance(presses)
     assert fit.stiffness == pytest.approx(
         Compliance.load(bundled_compliance("tendon")).stiffness, rel=0.05)
+
+
+def _close(k: float, coupling: float, splay: float, sag: float = 5e-5) -> CloseRecord:
+    """A press to 3 N, then a close at a standing lift that sags ``sag`` m per newton."""
+    lift, force, effort, closing = [], [], [], []
+    for f in np.linspace(0.5, 3.0, 10):
+        lift.append(0.9 - f / k)
+        force.append(float(f))
+        effort.append(-splay * float(f))
+        closing.append(False)
+    z0, e0 = lift[-1], effort[-1]
+    for g in np.linspace(0.02, 0.4, 15):
+        bend = coupling * float(g)
+        z = z0 + sag * bend
+        spring = k * (z0 - z)
+        lift.append(z)
+        force.append(3.0 + spring + bend)
+        effort.append(e0 - float(g) - splay * spring)
+        closing.append(True)
+    return CloseRecord(tuple(lift), tuple(force), tuple(effort), tuple(closing))
+
+
+def test_closes_at_a_standing_lift_fit_the_grip_coupling_and_the_press_effort() -> None:
+    c, a = fit_grip_coupling([_close(2000.0, 27.0, 0.01), _close(2000.0, 27.0, 0.01, 1e-4)],
+                             2000.0)
+    assert c == pytest.approx(27.0, rel=0.02)
+    assert a == pytest.approx(0.01, rel=0.02)
+
+
+def test_a_close_without_effort_or_press_is_a_clear_error() -> None:
+    rec = _close(2000.0, 27.0, 0.01)
+    flat = CloseRecord(rec.lift, rec.force, (0.0,) * len(rec.effort), rec.closing)
+    with pytest.raises(InvalidInputError, match="effort did not change"):
+        fit_grip_coupling([flat], 2000.0)
+    unpressed = CloseRecord(rec.lift, rec.force, rec.effort, (True,) * len(rec.closing))
+    with pytest.raises(InvalidInputError, match="pressing samples before the close"):
+        fit_grip_coupling([unpressed], 2000.0)
+    with pytest.raises(InvalidInputError, match="grip_coupling must be finite"):
+        Compliance(stiffness=2000.0, grip_coupling=float("nan"))
+
+
+def test_closes_on_the_sim_sensor_refit_the_bundled_grip_coupling(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    from vpec_sim.driver import SimDriver, bundled_compliance
+    from vpec_sim.sensor import SimSensor
+
+    bundled = Compliance.load(bundled_compliance("tendon"))
+    with SimDriver(scene="tendon_sensor", seed=2, gripper_unit=0, latency=0) as drv:
+        closes = record_closes(drv, SimSensor(drv), closes=1)
+        assert drv.state().positions["gripper"] > 0.04
+    c, a = fit_grip_coupling(closes, bundled.stiffness)
+    assert c == pytest.approx(bundled.grip_coupling, rel=0.1)
+    assert a == pytest.approx(bundled.grip_press_effort, rel=0.25)
+    path = Compliance(stiffness=bundled.stiffness, grip_coupling=c, grip_press_effort=a).save(
+        tmp_path / "unit.json")
+    assert Compliance.load(path).grip_coupling == c

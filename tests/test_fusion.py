@@ -138,3 +138,75 @@ def test_bad_senses_and_settings_are_clear_errors() -> None:
                            contact=False)
     with pytest.raises(InvalidInputError, match="lift's position"):
         fus.update(visual, RobotState(timestamp=0.0, positions={}, efforts={}))
+
+
+COUPLING = 27.0
+SPLAY = 0.012
+
+
+class BendRig(Rig):
+    """The base rig's spring and lift, plus a gripper whose effort moves as the pressed
+    fingers splay (``SPLAY`` per newton of the spring's press) and as it closes on tips
+    held in place (its aperture falling 0.1 m per unit of effort); closing adds ``COUPLING`` N
+    of press per unit of that effort, at a lift whose effort, held by its friction, does not
+    change."""
+
+    def __init__(self) -> None:
+        super().__init__(vision_scale=1.0, vision_from=0.3)
+        self.closing = 0.0
+
+    def force(self) -> float:
+        return super().force() + (COUPLING * self.closing if super().force() > 0 else 0.0)
+
+    def step(self, dz: float, dt: float = 1 / 30) -> tuple[PressureState, RobotState]:
+        effort = self.effort
+        visual, robot = super().step(dz, dt)
+        if not dz and self.closing:
+            self.effort = effort
+        grip = -SPLAY * super().force() - self.closing
+        positions = {**robot.positions, "gripper": 0.04 - 0.1 * self.closing}
+        robot = RobotState(timestamp=robot.timestamp, positions=positions,
+                           efforts={"lift": self.effort, "gripper": grip})
+        return visual, robot
+
+
+def _press_then_close(comp: Compliance, sense: str) -> tuple[float, float, float]:
+    """Press to 3 N, close 0.2 of effort on the held tips at a standing lift; the worst error
+    while pressing, the fused and the true force at the end."""
+    rig = BendRig()
+    fus = ForceFusion(comp, sense, lift_full_effort=FULL)
+    worst = 0.0
+    for _ in range(200):
+        st = fus.update(*rig.step(-rig.speed / 30 if rig.force() < 3.0 else 0.0))
+        if st.contact:
+            worst = max(worst, abs(st.force - rig.force()))
+    for _ in range(40):
+        rig.closing = min(0.2, rig.closing + 0.01)
+        st = fus.update(*rig.step(0.0))
+    return worst, st.force, rig.force()
+
+
+def test_closing_on_held_tips_presses_harder_and_the_grip_coupling_reads_it() -> None:
+    comp = Compliance(stiffness=K, grip_coupling=COUPLING, grip_press_effort=SPLAY)
+    worst, fused, true = _press_then_close(comp, "mechanics")
+    assert true == pytest.approx(3.0 + COUPLING * 0.2, abs=0.3)
+    assert worst < 0.5
+    assert abs(fused - true) < 1.0
+    _, blind, _ = _press_then_close(Compliance(stiffness=K), "mechanics")
+    assert true - blind > 4.0
+
+
+def test_a_drag_that_opens_the_gripper_is_no_close() -> None:
+    rig = BendRig()
+    fus = ForceFusion(Compliance(stiffness=K, grip_coupling=COUPLING, grip_press_effort=SPLAY),
+                      "mechanics", lift_full_effort=FULL)
+    for _ in range(200):
+        fus.update(*rig.step(-rig.speed / 30 if rig.force() < 3.0 else 0.0))
+    for i in range(40):
+        visual, robot = rig.step(0.0)
+        pushed = {**robot.positions, "gripper": 0.04 + 0.0001 * min(i, 20)}
+        efforts = {**robot.efforts, "gripper": robot.efforts["gripper"] - 0.01 * min(i, 20)}
+        st = fus.update(visual, RobotState(timestamp=robot.timestamp, positions=pushed,
+                                           efforts=efforts))
+    assert fus.bending == 0.0
+    assert st.force == pytest.approx(3.0, abs=0.5)

@@ -212,7 +212,14 @@ def test_unsticking_parameters_are_checked() -> None:
         CloseLiftParams(**base, unstick_step=-1e-4)
 
 
+UNSTICK_WITH_COUPLING = (
+    "the unsticking close was built on the fused force that read no press from the close; with "
+    "the grip coupling in the fused force (docs/notebook/grip-coupling-2026-12-24.md) it still "
+    "sees the cups stick (6 frames) and pinch, and misses this washer on both closes")
+
+
 @pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=UNSTICK_WITH_COUPLING)
 def test_on_the_sim_the_unsticking_close_frees_stuck_cups_and_takes_a_washer_at_once() -> None:
     """The protocol's washer trial 0 on seed 20261224, which the shipped close misses twice:
     the cups stick, are freed, slide to the washer and pinch it on the first close

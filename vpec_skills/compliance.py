@@ -9,7 +9,9 @@ Units of one design differ (material, wear): a calibration holds for the unit it
 
 Fit it with :func:`fit_compliance` on a recording of slow presses with a pressure sensor under
 the fingertips (``vpec calibrate compliance``); the fused force sense
-(:mod:`vpec_skills.fusion`) refines its scale online.
+(:mod:`vpec_skills.fusion`) refines its scale online. The same command closes the gripper on
+the pressed sensor at a standing lift (:func:`record_closes`) and fits how much harder the bent
+finger presses per unit of gripper effort (:func:`fit_grip_coupling`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from vpec_skills.errors import InvalidInputError
 
 if TYPE_CHECKING:
     from vpec_skills.interfaces import PressureSensor, RobotDriver
+    from vpec_skills.types import Joint
 
 FORMAT = "vpec-compliance/1"
 MIN_SAMPLES = 20
@@ -49,6 +52,13 @@ class Compliance:
         unit: which unit it was fitted on (a serial number, the sim's unit index).
         source: what recorded it ("sim sensor", "sensel", ...).
         samples: in-contact samples the fit used.
+        grip_coupling: the press (N) the fingertips add per unit of the gripper's effort
+            (as its driver reports it) when the gripper closes, or is dragged along its
+            closing line, with the pressed tips held in place: the bent finger pushes them
+            down at a constant lift. 0 where the design has none (or it is not measured).
+        grip_press_effort: the gripper effort a straight press of one newton changes by (the
+            pressed fingers splay): that share of an effort change is the spring's press,
+            not the bending's.
     """
 
     stiffness: float
@@ -58,6 +68,8 @@ class Compliance:
     unit: str = "unknown"
     source: str = "unknown"
     samples: int = 0
+    grip_coupling: float = 0.0
+    grip_press_effort: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.stiffness) and self.stiffness > 0):
@@ -66,6 +78,9 @@ class Compliance:
             raise InvalidInputError(f"spread must lie in [0, 1), got {self.spread}")
         if not (math.isfinite(self.residual_std) and self.residual_std >= 0):
             raise InvalidInputError(f"residual_std must be >= 0 N, got {self.residual_std}")
+        for name in ("grip_coupling", "grip_press_effort"):
+            if not math.isfinite(getattr(self, name)):
+                raise InvalidInputError(f"{name} must be finite, got {getattr(self, name)}")
 
     @property
     def softest(self) -> float:
@@ -226,3 +241,136 @@ def record_presses(
     finally:
         driver.stop()
     return out
+
+
+@dataclass(frozen=True)
+class CloseRecord:
+    """One close on a pressed sensor at a standing lift, sample by sample (SI units).
+
+    Attributes:
+        lift: lift encoder positions (m).
+        force: the sensor's total force (N).
+        effort: the gripper's effort, as its driver reports it.
+        closing: False for the samples of the press before the close, True for the close's.
+    """
+
+    lift: tuple[float, ...]
+    force: tuple[float, ...]
+    effort: tuple[float, ...]
+    closing: tuple[bool, ...]
+
+
+def record_closes(
+    driver: RobotDriver,
+    sensor: PressureSensor,
+    closes: int = 2,
+    press: float = 3.0,
+    max_force: float = 12.0,
+    step: float = 0.002,
+    spacing: float = 0.01,
+    on_close: Callable[[int], None] | None = None,
+) -> list[CloseRecord]:
+    """Press to ``press`` N, then close the gripper in ``step`` m steps at a standing lift.
+
+    Each close comes down to the first touch, presses in 0.1 mm steps to ``press`` N, then
+    closes (each step finished and read) until the sensor reads ``max_force`` N, the aperture
+    stops moving, or it reaches the joint's lower limit; then it opens the gripper and lifts
+    5 mm clear. Between closes the arm moves ``spacing`` m, alternately out and back. The
+    robot is stopped on every way out.
+    """
+    out: list[CloseRecord] = []
+
+    def read() -> tuple[float, float, float, float]:
+        st = driver.state()
+        z, ap = st.positions.get("lift"), st.positions.get("gripper")
+        e = st.efforts.get("gripper")
+        if z is None or ap is None or e is None:
+            raise InvalidInputError("recording closes needs the lift's and the gripper's "
+                                    "positions and the gripper's effort; the driver lacks one")
+        return float(z), float(ap), float(e), float(sensor.read().force)
+
+    def move(joint: Joint, d: float) -> None:
+        driver.move_by(joint, d)
+        driver.wait_until_idle(2.0)
+
+    low = driver.joint_limits().get("gripper", (-0.02, 0.05))[0]
+    try:
+        for i in range(closes):
+            z0 = read()[0]
+            while read()[3] < CONTACT_N / 6:
+                if z0 - read()[0] > 0.2:
+                    raise InvalidInputError("no touch within 20 cm of lowering: is the sensor "
+                                            "under the fingertips?")
+                move("lift", -0.001)
+            move("lift", 0.001)
+            rows: list[tuple[float, float, float, bool]] = []
+            while len(rows) < 400:
+                move("lift", -1e-4)
+                z, _, e, f = read()
+                rows.append((z, f, e, False))
+                if f >= press:
+                    break
+            last = read()[1]
+            while True:
+                move("gripper", -step)
+                z, ap, e, f = read()
+                rows.append((z, f, e, True))
+                if f >= max_force or ap <= low + step or abs(ap - last) < 0.1 * step:
+                    break
+                last = ap
+            driver.move_to("gripper", 0.045)
+            driver.wait_until_idle(5.0)
+            move("lift", 0.005)
+            lift_, force, effort, closing = zip(*rows, strict=True)
+            out.append(CloseRecord(lift_, force, effort, closing))
+            if on_close is not None:
+                on_close(i)
+            if i + 1 < closes:
+                driver.move_by("arm", spacing if i % 2 == 0 else -spacing)
+                driver.wait_until_idle(5.0)
+    finally:
+        driver.stop()
+    return out
+
+
+def fit_grip_coupling(records: Sequence[CloseRecord], stiffness: float) -> tuple[float, float]:
+    """The grip coupling and press effort (:class:`Compliance`) from :func:`record_closes`.
+
+    The press effort is the slope of the gripper's effort against the sensor's force over the
+    presses (the splaying fingers, sign so that a harder press gives a positive value). Over
+    the closes, the press the spring does not explain (the force less ``stiffness`` times the
+    lift's travel since the close began) is fitted through the origin on the effort's change
+    less the press effort's share of the spring's change.
+    """
+    if not stiffness > 0:
+        raise InvalidInputError(f"stiffness must be positive (N/m), got {stiffness}")
+    pf: list[float] = []
+    pe: list[float] = []
+    grip: list[np.ndarray] = []
+    springs: list[np.ndarray] = []
+    bent: list[np.ndarray] = []
+    for n, r in enumerate(records):
+        z, f, e = (np.asarray(v, dtype=np.float64) for v in (r.lift, r.force, r.effort))
+        closing = np.asarray(r.closing, dtype=bool)
+        pressing = ~closing & (f > CONTACT_N)
+        if pressing.sum() < 3:
+            raise InvalidInputError(f"close {n}: needs pressing samples before the close")
+        if closing.sum() < 3:
+            raise InvalidInputError(f"close {n}: the gripper closed fewer than 3 steps on the "
+                                    "pressed sensor")
+        pf.extend(f[pressing])
+        pe.extend(e[pressing])
+        start = int(np.argmax(closing))
+        z0, e0 = z[start - 1], e[start - 1]
+        spring = stiffness * (z0 - z[closing])
+        bent.append(f[closing] - f[start - 1] - spring)
+        grip.append(e0 - e[closing])
+        springs.append(spring)
+    a = -float(np.polyfit(np.array(pf), np.array(pe), 1)[0])
+    xs = np.concatenate(grip) - a * np.concatenate(springs)
+    ys = np.concatenate(bent)
+    if float(np.ptp(xs)) <= 0:
+        raise InvalidInputError("the gripper's effort did not change while closing: is the "
+                                "gripper moving, and does the driver report its effort?")
+    c = float(np.dot(xs, ys) / np.dot(xs, xs))
+    return c, a

@@ -3,17 +3,28 @@
 :class:`ForceFusion` turns the visual :class:`~vpec_skills.types.PressureState` and the robot's
 proprioception into the force state skills use. Its extended Kalman filter (filterpy) holds the
 lift height at which the fingertips touch (``contact height``), the scale of the unit's spring
-against its calibration (:class:`~vpec_skills.compliance.Compliance`) and the visual estimate's
-bias at the present pose; the force is the spring's output at the lift's encoder position,
-``scale * stiffness * (contact height - lift)``. It reads:
+against its calibration (:class:`~vpec_skills.compliance.Compliance`), the visual estimate's
+bias at the present pose and the lift effort's offset; the force is the spring's output at the
+lift's encoder position plus the bent finger's press,
+``scale * stiffness * (contact height - lift) + grip coupling * grip load``. A soft finger whose
+pressed tip is held by friction (or by an object) and is closed on, or dragged along its
+closing line, bends and pushes that tip down at a constant lift; its motor's effort tells how
+far. It reads:
 
 * the visual force, with the estimator's ``force_std``, and its contact evidence;
 * the lift's encoder position;
 * the lift's effort, as a Stretch reports it: commanded current through the firmware's 2 Hz
   filter, carrying the carriage's friction, so trusted while the lift moves steadily down and
-  little otherwise;
+  little otherwise, and not read while the gripper closes on the tips (the friction takes up
+  the press it adds, and the effort's offset is new after it);
 * the gripper's aperture and effort: closing changes the fingertips' geometry and so the
-  contact height and the spring, whose uncertainty grows with it.
+  contact height and the spring, whose uncertainty grows with it; the effort's change while
+  the gripper closes past its narrowest aperture since the touch (and ``grip_grace`` s after,
+  the effort reading lagging), less the share the spring's own change of press explains
+  (``Compliance.grip_press_effort``), is the grip load, and the unit's calibrated grip
+  coupling (``Compliance.grip_coupling``) turns it into press. The coupling is held fixed:
+  the camera's force is too far off at a pose to refine it, and a load that is small most of
+  the time leaves it unobservable.
 
 First contact is the first of: the visual contact, the effort rising past its free-motion
 baseline, or the lift passing below a known surface by three of its standard deviations. The
@@ -95,6 +106,12 @@ class FusionConfig:
         memory_after: a contact must last this long (s) for its height to be remembered;
             after a release the camera must first see the contact end before its contact
             counts as a touch again (a pinched object shows pressure in the air).
+        grip_closing_step: the aperture must fall this far (m) below its narrowest since the
+            touch for the gripper to count as closing on the tips. A drag that pushes the
+            fingers apart and the motor pulling them back is no close: the effort then holds
+            the position, and the press it would predict is gone as soon as a tip slips.
+        grip_grace: how long (s) after the last closing frame the effort's change still counts
+            (the driver's effort reading lags the motion).
     """
 
     vision_std: float = 1.0
@@ -123,6 +140,8 @@ class FusionConfig:
     release_travel: float = 0.002
     memory_std: float = 0.0015
     memory_after: float = 0.3
+    grip_closing_step: float = 1e-4
+    grip_grace: float = 0.3
 
     def __post_init__(self) -> None:
         for name in ("vision_std", "vision_bias_std", "effort_std_moving", "effort_std_still",
@@ -187,11 +206,22 @@ class ForceFusion:
         self._efforts: deque[tuple[float, float]] = deque(maxlen=64)
         self._t: float | None = None
         self._pose: tuple[float, float, float] | None = None
+        self._grip: float | None = None
+        self._dgrip = 0.0
+        self._load = 0.0
+        self._aperture: float | None = None
+        self._closed_to = math.inf
+        self._closing_until = -math.inf
         self._force = 0.0
         self._rate = 0.0
         self.force_std = 0.0
         self.first_contact_lift: float | None = None
         self.state: PressureState | None = None
+
+    @property
+    def bending(self) -> float:
+        """The press (N) the finger's bending adds to the spring's now."""
+        return self.compliance.grip_coupling * self._load if self.touching else 0.0
 
     @property
     def scale(self) -> float:
@@ -239,10 +269,16 @@ class ForceFusion:
         self._t = t
         self._lifts.append((t, float(z)))
         moved, dap = self._motion(robot)
+        grip = robot.efforts.get("gripper")
+        grip = float(grip) if grip is not None and math.isfinite(grip) else None
+        self._dgrip = 0.0 if grip is None or self._grip is None else self._grip - grip
+        self._grip = grip
+        ap = robot.positions.get("gripper")
+        self._aperture = float(ap) if ap is not None and math.isfinite(ap) else None
         if not self.touching:
             self._free(visual, robot, t, float(z))
         elif self.first_contact_lift is not None:
-            self._predict(dt, moved, dap, float(z))
+            self._predict(t, dt, moved, dap, float(z))
             self._correct(visual, robot, t, float(z), dap)
         return self._output(visual, float(z), dt)
 
@@ -315,6 +351,9 @@ class ForceFusion:
         effort_sd = cfg.effort_std_moving if effort_known else cfg.effort_std_still
         ekf.x = np.array([[height], [float(ekf.x[1, 0])], [0.0], [0.0]])
         ekf.P = np.diag([std**2, scale_var, self._bias_std**2, effort_sd**2])
+        self._load = 0.0
+        self._closed_to = math.inf if self._aperture is None else self._aperture
+        self._closing_until = -math.inf
         self.touching = True
         self.contact_height = height
         self._calm_height = height
@@ -354,11 +393,20 @@ class ForceFusion:
         self._fric_travel += excess
         return fresh / band
 
-    def _predict(self, dt: float, moved: float, dap: float, lift: float) -> None:
+    def _predict(self, t: float, dt: float, moved: float, dap: float, lift: float) -> None:
         cfg = self.config
+        dz = lift - self._lifts[-2][1] if len(self._lifts) > 1 else 0.0
         shift = self._friction_shift(lift)
         # friction opposes the motion: turning up, the motor commands less for the same press
         self._ekf.x[3, 0] -= self._fric_dir * 2.0 * cfg.friction_mean * shift
+        comp = self.compliance
+        spring = -float(self._ekf.x[1, 0]) * comp.stiffness * dz
+        ap = self._aperture
+        if ap is not None and ap < self._closed_to - cfg.grip_closing_step:
+            self._closed_to, self._closing_until = ap, t + cfg.grip_grace
+        closing = t <= self._closing_until
+        if closing:
+            self._load += self._dgrip - comp.grip_press_effort * spring
         q = np.diag([
             (cfg.height_per_travel * moved) ** 2 + (cfg.aperture_coupling * dap) ** 2,
             cfg.scale_walk**2 * dt,
@@ -366,10 +414,17 @@ class ForceFusion:
             cfg.effort_drift**2 * dt + (2.0 * cfg.friction_std * shift) ** 2,
         ])
         self._ekf.P = self._ekf.P + q
+        if closing:
+            # the carriage's friction takes up an unknown share of the press a close adds at a
+            # standing lift, so the effort's offset is new after it
+            p = self._ekf.P
+            p[3, :] = p[:, 3] = 0.0
+            p[3, 3] = (2.0 * cfg.friction_mean) ** 2
 
     def _measure(self, f: float, lift: float, std: float, bias: int, gate: float) -> None:
         """One force reading ``f`` (N) of the spring at ``lift``, plus bias state ``bias``."""
         k0 = self.compliance.stiffness
+        bent = self.bending
 
         def hjac(state: np.ndarray) -> np.ndarray:
             d = float(state[0, 0]) - lift
@@ -379,7 +434,7 @@ class ForceFusion:
 
         def hx(state: np.ndarray) -> np.ndarray:
             d = float(state[0, 0]) - lift
-            return np.array([[float(state[1, 0]) * k0 * d + float(state[bias, 0])]])
+            return np.array([[float(state[1, 0]) * k0 * d + bent + float(state[bias, 0])]])
 
         x = self._ekf.x
         h = hjac(x)
@@ -393,7 +448,7 @@ class ForceFusion:
                  dap: float) -> None:
         cfg = self.config
         fe = self._effort_force(robot)
-        if fe is not None:
+        if fe is not None and t > self._closing_until:
             self._measure(fe, self._lift_at(t - cfg.effort_lag), cfg.effort_std, 3, math.inf)
         if self.sense == "fused" and math.isfinite(visual.raw_force):
             self._measure(visual.raw_force, z, self._vision_sd(visual), 2, cfg.vision_gate)
@@ -419,7 +474,7 @@ class ForceFusion:
         k0 = self.compliance.stiffness
         if self.touching:
             d = float(x[0, 0]) - z
-            force = max(0.0, float(x[1, 0]) * k0 * d)
+            force = max(0.0, float(x[1, 0]) * k0 * d + self.bending)
             j = np.array([float(x[1, 0]) * k0, k0 * d, 0.0, 0.0])
             self.force_std = float(math.sqrt(max(0.0, float(j @ p @ j))))
         else:
