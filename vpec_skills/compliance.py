@@ -184,6 +184,38 @@ def fit_compliance(
                       source=source, samples=len(rows))
 
 
+def _move(driver: RobotDriver, joint: Joint, delta: float) -> None:
+    driver.move_by(joint, delta)
+    driver.wait_until_idle(2.0)
+
+
+def _lift(driver: RobotDriver) -> float:
+    z = driver.state().positions.get("lift")
+    if z is None:
+        raise InvalidInputError("the driver reports no lift position")
+    return float(z)
+
+
+def _touch_down(driver: RobotDriver, sensor: PressureSensor) -> None:
+    """Come down in 1 mm steps until the sensor feels the fingertips, then back off 1 mm."""
+    start = _lift(driver)
+    while sensor.read().force < CONTACT_N / 6:
+        if start - _lift(driver) > 0.2:
+            raise InvalidInputError("no touch within 20 cm of lowering: is the sensor under "
+                                    "the fingertips?")
+        _move(driver, "lift", -0.001)
+    _move(driver, "lift", 0.001)
+
+
+def _next_place(driver: RobotDriver, i: int, n: int, spacing: float) -> None:
+    """Lift 5 mm clear and, unless ``i`` was the last of ``n``, move the arm ``spacing`` m,
+    alternately out and back."""
+    _move(driver, "lift", 0.005)
+    if i + 1 < n:
+        driver.move_by("arm", spacing if i % 2 == 0 else -spacing)
+        driver.wait_until_idle(5.0)
+
+
 def record_presses(
     driver: RobotDriver,
     sensor: PressureSensor,
@@ -202,42 +234,22 @@ def record_presses(
     on every way out.
     """
     out: list[tuple[list[float], list[float]]] = []
-
-    def lift() -> float:
-        z = driver.state().positions.get("lift")
-        if z is None:
-            raise InvalidInputError("the driver reports no lift position")
-        return float(z)
-
-    def move(dz: float) -> None:
-        driver.move_by("lift", dz)
-        driver.wait_until_idle(2.0)
-
     try:
         for i in range(presses):
-            start = lift()
-            while sensor.read().force < CONTACT_N / 6:
-                if start - lift() > 0.2:
-                    raise InvalidInputError("no touch within 20 cm of lowering: is the sensor "
-                                            "under the fingertips?")
-                move(-0.001)
-            move(0.001)
+            _touch_down(driver, sensor)
             zs: list[float] = []
             fs: list[float] = []
             while True:
-                move(-step)
+                _move(driver, "lift", -step)
                 f = float(sensor.read().force)
-                zs.append(lift())
+                zs.append(_lift(driver))
                 fs.append(f)
                 if f >= max_force or len(zs) > 2000:
                     break
-            move(0.005)
             out.append((zs, fs))
+            _next_place(driver, i, presses, spacing)
             if on_press is not None:
                 on_press(i)
-            if i + 1 < presses:
-                driver.move_by("arm", spacing if i % 2 == 0 else -spacing)
-                driver.wait_until_idle(5.0)
     finally:
         driver.stop()
     return out
@@ -289,30 +301,21 @@ def record_closes(
                                     "positions and the gripper's effort; the driver lacks one")
         return float(z), float(ap), float(e), float(sensor.read().force)
 
-    def move(joint: Joint, d: float) -> None:
-        driver.move_by(joint, d)
-        driver.wait_until_idle(2.0)
-
     low = driver.joint_limits().get("gripper", (-0.02, 0.05))[0]
     try:
         for i in range(closes):
-            z0 = read()[0]
-            while read()[3] < CONTACT_N / 6:
-                if z0 - read()[0] > 0.2:
-                    raise InvalidInputError("no touch within 20 cm of lowering: is the sensor "
-                                            "under the fingertips?")
-                move("lift", -0.001)
-            move("lift", 0.001)
+            read()
+            _touch_down(driver, sensor)
             rows: list[tuple[float, float, float, bool]] = []
             while len(rows) < 400:
-                move("lift", -1e-4)
+                _move(driver, "lift", -1e-4)
                 z, _, e, f = read()
                 rows.append((z, f, e, False))
                 if f >= press:
                     break
             last = read()[1]
             while True:
-                move("gripper", -step)
+                _move(driver, "gripper", -step)
                 z, ap, e, f = read()
                 rows.append((z, f, e, True))
                 if f >= max_force or ap <= low + step or abs(ap - last) < 0.1 * step:
@@ -320,14 +323,11 @@ def record_closes(
                 last = ap
             driver.move_to("gripper", 0.045)
             driver.wait_until_idle(5.0)
-            move("lift", 0.005)
             lift_, force, effort, closing = zip(*rows, strict=True)
             out.append(CloseRecord(lift_, force, effort, closing))
+            _next_place(driver, i, closes, spacing)
             if on_close is not None:
                 on_close(i)
-            if i + 1 < closes:
-                driver.move_by("arm", spacing if i % 2 == 0 else -spacing)
-                driver.wait_until_idle(5.0)
     finally:
         driver.stop()
     return out
