@@ -7,9 +7,8 @@ against its calibration (:class:`~vpec_skills.compliance.Compliance`), the visua
 bias at the present pose and the lift effort's offset; the force is the spring's output at the
 lift's encoder position plus the bent finger's press,
 ``scale * stiffness * (contact height - lift) + grip coupling * grip load``. A soft finger whose
-pressed tip is held by friction (or by an object) and is closed on, or dragged along its
-closing line, bends and pushes that tip down at a constant lift; its motor's effort tells how
-far. It reads:
+pressed tip is held by friction (or by an object) and closed on bends and pushes that tip down
+at a constant lift; the gripper motor's effort tells how far. It reads:
 
 * the visual force, with the estimator's ``force_std``, and its contact evidence;
 * the lift's encoder position;
