@@ -53,9 +53,9 @@ class Compliance:
         source: what recorded it ("sim sensor", "sensel", ...).
         samples: in-contact samples the fit used.
         grip_coupling: the press (N) the fingertips add per unit of the gripper's effort
-            (as its driver reports it) when the gripper closes, or is dragged along its
-            closing line, with the pressed tips held in place: the bent finger pushes them
-            down at a constant lift. 0 where the design has none (or it is not measured).
+            (as its driver reports it) when the gripper closes with the pressed tips held in
+            place: the bent finger pushes them down at a constant lift. 0 where the design
+            has none (or it is not measured).
         grip_press_effort: the gripper effort a straight press of one newton changes by (the
             pressed fingers splay): that share of an effort change is the spring's press,
             not the bending's.

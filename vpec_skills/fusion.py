@@ -208,7 +208,6 @@ class ForceFusion:
         self._grip: float | None = None
         self._dgrip = 0.0
         self._load = 0.0
-        self._aperture: float | None = None
         self._closed_to = math.inf
         self._closing_until = -math.inf
         self._force = 0.0
@@ -272,8 +271,6 @@ class ForceFusion:
         grip = float(grip) if grip is not None and math.isfinite(grip) else None
         self._dgrip = 0.0 if grip is None or self._grip is None else self._grip - grip
         self._grip = grip
-        ap = robot.positions.get("gripper")
-        self._aperture = float(ap) if ap is not None and math.isfinite(ap) else None
         if not self.touching:
             self._free(visual, robot, t, float(z))
         elif self.first_contact_lift is not None:
@@ -351,7 +348,7 @@ class ForceFusion:
         ekf.x = np.array([[height], [float(ekf.x[1, 0])], [0.0], [0.0]])
         ekf.P = np.diag([std**2, scale_var, self._bias_std**2, effort_sd**2])
         self._load = 0.0
-        self._closed_to = math.inf if self._aperture is None else self._aperture
+        self._closed_to = math.inf if self._pose is None else self._pose[2]
         self._closing_until = -math.inf
         self.touching = True
         self.contact_height = height
@@ -400,8 +397,8 @@ class ForceFusion:
         self._ekf.x[3, 0] -= self._fric_dir * 2.0 * cfg.friction_mean * shift
         comp = self.compliance
         spring = -float(self._ekf.x[1, 0]) * comp.stiffness * dz
-        ap = self._aperture
-        if ap is not None and ap < self._closed_to - cfg.grip_closing_step:
+        ap = math.inf if self._pose is None else self._pose[2]
+        if ap < self._closed_to - cfg.grip_closing_step:
             self._closed_to, self._closing_until = ap, t + cfg.grip_grace
         closing = t <= self._closing_until
         if closing:
