@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -287,3 +288,47 @@ def test_a_hold_longer_than_the_budget_does_not_time_out() -> None:
     r = GraspSmallObject(force=2.0, radius=3.0, hold_time=20.0, timeout=15.0).run(ctx)
     assert r.status is Status.SUCCEEDED, r.message
     assert r.duration > 20.0
+
+
+BAR: dict[str, Any] = {"object_length": 0.04, "object_width": 0.008}
+"""A 40 x 8 mm bar: longer than the 30 mm fingertips' opening, pinched only across."""
+
+
+def test_a_bar_along_the_closing_axis_is_turned_across_and_held() -> None:
+    w, _d, ctx = make_context(object_yaw=0.1, **BAR)
+    r = GraspSmallObject(force=2.0, radius=3.0, lift_height=0.03, hold_time=1.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.held and r.metrics["wrist_turns"] == 1
+    assert "align" in {row.get("phase") for row in r.trace}
+    # -1.47 rad lies past the wrist's lower limit (-1.4): the same axis half a turn on
+    assert w.wrist_yaw == pytest.approx(0.1 + math.pi / 2, abs=0.05)
+
+
+def test_without_the_turn_the_bar_is_not_pinched() -> None:
+    w, _d, ctx = make_context(object_yaw=0.1, **BAR)
+    r = GraspSmallObject(force=2.0, radius=3.0, lift_height=0.03, hold_time=1.0,
+                         align_elongation=None).run(ctx)
+    assert r.reason is Reason.NOT_GRASPED and not w.held
+    assert "wrist_turns" not in r.metrics and w.wrist_yaw == 0.0
+
+
+def test_a_wrist_that_turns_the_other_way_is_corrected_by_a_second_turn() -> None:
+    w, _d, ctx = make_context(object_yaw=0.7, yaw_sense=-1.0, **BAR)
+    r = GraspSmallObject(force=2.0, radius=3.0, lift_height=0.03, hold_time=1.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert w.held and r.metrics["wrist_turns"] == 2
+
+
+def test_a_bar_already_across_is_not_turned() -> None:
+    w, _d, ctx = make_context(object_yaw=math.pi / 2 - 0.1, **BAR)
+    r = GraspSmallObject(force=2.0, radius=3.0, lift_height=0.03, hold_time=1.0).run(ctx)
+    assert r.status is Status.SUCCEEDED, r.message
+    assert "align" not in {row.get("phase") for row in r.trace} and w.wrist_yaw == 0.0
+
+
+@pytest.mark.parametrize("bad", [{"align_elongation": 1.0}, {"align_tolerance": 0.0},
+                                 {"align_tolerance": 2.0}, {"align_clearance": 0.0},
+                                 {"align_turns": 0}, {"align_timeout": -1.0}])
+def test_bad_align_parameters_are_refused(bad: dict[str, Any]) -> None:
+    with pytest.raises(InvalidInputError, match="align"):
+        GraspSmallObject(**bad)

@@ -14,7 +14,8 @@ OBJECT_RGB = (200, 40, 40)
 
 class FakeDetector(ObjectDetector):
     """Reports the object ("penny") at its true pixel position, confidence 1, in a frame that
-    shows it there (the fake camera's red disc); a frame of the empty table gives nothing.
+    shows it there (the fake camera's red disc, or a bar with its mask); a frame of the empty
+    table gives nothing.
 
     Args:
         world: the world to look at; or ``driver``, the fake driver's.
@@ -32,4 +33,6 @@ class FakeDetector(ObjectDetector):
         iu, iv = round(u), round(v)
         if not (0 <= iu < wid and 0 <= iv < hgt) or tuple(frame.image[iv, iu]) != OBJECT_RGB:
             return []
-        return [Detection("penny", (u, v), 1.0)]
+        if w.object_length <= 0:
+            return [Detection("penny", (u, v), 1.0)]
+        return [Detection("penny", (u, v), 1.0, mask=w.object_mask())]

@@ -74,13 +74,14 @@ class FakeDriver(RobotDriver):
             raise EffortLimitError("lift over its effort limit", frozenset(w.faults))
         moving = any(
             abs(w.targets[j] - v) > 1e-5
-            for j, v in (("lift", w.lift), ("base", w.odom), ("arm", w.arm))
+            for j, v in (("lift", w.lift), ("base", w.odom), ("arm", w.arm),
+                         ("wrist_yaw", w.wrist_yaw))
         )
         faults = set(w.faults) | ({"runstop"} if w.runstop else set())
         return RobotState(
             timestamp=w.t,
             positions={"lift": w.lift, "base": w.odom, "arm": w.arm, "gripper": w.aperture,
-                       "wrist_yaw": 0.0},
+                       "wrist_yaw": w.wrist_yaw},
             efforts={"lift": -w.force() / w.lift_max_force, "base": 0.0, "arm": 0.0,
                      "gripper": 0.0, "wrist_yaw": 0.0},
             faults=frozenset(faults),

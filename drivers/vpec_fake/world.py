@@ -3,7 +3,8 @@
 It models a lift with a linear compliance (a table ``tip_length`` below the lift, ``stiffness``
 N/m), base (x) and arm (y) position joints with speed limits, an optional base scale error
 (odometry does not see it) and fingertip stick-slip, a lift effort limit that trips a fault,
-two Gaussian fingertip pressure patches, and one flat object that a closing gripper can pinch.
+two Gaussian fingertip pressure patches, and one flat object that a closing gripper can pinch:
+a disc, or a bar that only fingertips closing across it can pinch (the wrist's yaw turns them).
 Time advances only when the camera is read (lock-step, like the sim), so a run is the same
 every time.
 """
@@ -16,12 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vpec_skills.pressure import pixel_area_map
+from vpec_skills.skills.align import fold
 from vpec_skills.types import PressureImage
 
 W, H = 160, 120
 PX_PER_M = 1000.0
 HOMOGRAPHY = np.array([[PX_PER_M, 0.0, 10.0], [0.0, PX_PER_M, 10.0], [0.0, 0.0, 1.0]])
 AREA = pixel_area_map(HOMOGRAPHY, W, H)
+ACROSS_TOLERANCE = 0.35
+"""How far (rad) from across a bar the closing axis may be for the fingertips to pinch it."""
 PA_PER_LEVEL = 500.0
 """Pressure (Pa) per green level when :attr:`FakeWorld.show_pressure` draws it (255 = 127.5 kPa,
 about 14 N over the two patches)."""
@@ -66,7 +70,14 @@ class FakeWorld:
         lateral_stiffness: fingertip shear stiffness for stick-slip (N/m).
         object_xy: the pinchable object's surface position (m), or None for none.
         object_width: the object's width (m); the gripper cannot close past it while held.
+        object_length: a bar's length (m; 0 = a disc); a bar is pinched only by fingertips
+            closing within :data:`ACROSS_TOLERANCE` of across it.
+        object_yaw: the bar's long axis (rad, surface frame).
         pinch_tolerance: how close the fingertips' midpoint must be to pinch it (m).
+        wrist_yaw: the wrist's starting yaw (rad); the fingertips' closing axis lies at
+            ``yaw_sense * wrist_yaw`` in the surface frame.
+        yaw_sense: -1 for a surface frame in which a positive yaw turns the tips clockwise.
+        yaw_speed: the wrist's speed limit (rad/s).
         runstop: whether the run-stop is engaged (the driver refuses commands).
         show_pressure: draw the true pressure into the camera image's green channel
             (:data:`PA_PER_LEVEL` Pa per level), so an estimator that sees only the frame (a
@@ -89,7 +100,12 @@ class FakeWorld:
     lateral_stiffness: float = 125.0
     object_xy: tuple[float, float] | None = (0.080, 0.050)
     object_width: float = 0.015
+    object_length: float = 0.0
+    object_yaw: float = 0.0
     pinch_tolerance: float = 0.005
+    wrist_yaw: float = 0.0
+    yaw_sense: float = 1.0
+    yaw_speed: float = 1.0
     t: float = 0.0
     step_count: int = 0
     targets: dict[str, float] = field(default_factory=dict)
@@ -110,7 +126,7 @@ class FakeWorld:
             "base": self.base,
             "arm": self.arm,
             "gripper": self.aperture,
-            "wrist_yaw": 0.0,
+            "wrist_yaw": self.wrist_yaw,
         }
         self.limits = {j: 1.0 for j in self.targets}
         self.odom = self.base
@@ -131,7 +147,9 @@ class FakeWorld:
         """The two fingertips' surface points (m)."""
         cx, cy = self.centre()
         half = max(self.aperture, 0.0) / 2.0
-        return [(cx - half, cy), (cx + half, cy)]
+        a = self.yaw_sense * self.wrist_yaw
+        dx, dy = half * math.cos(a), half * math.sin(a)
+        return [(cx - dx, cy - dy), (cx + dx, cy + dy)]
 
     def step(self) -> None:
         """Advance one frame period."""
@@ -149,6 +167,8 @@ class FakeWorld:
                 self.lift = new
             else:
                 self.aperture = new
+        self.wrist_yaw += float(np.clip(self.targets["wrist_yaw"] - self.wrist_yaw,
+                                        -self.yaw_speed * dt, self.yaw_speed * dt))
         old_b, old_a = self.base, self.arm
         step_b = float(np.clip(self.targets["base"] - self.odom, -self.lateral_speed * dt,
                                self.lateral_speed * dt))
@@ -181,7 +201,7 @@ class FakeWorld:
             cx, cy = self.centre()
             dist = math.hypot(cx - self.object_xy[0], cy - self.object_xy[1])
             closed = self.aperture <= self.object_width + 1e-4 and f > 0.1
-            if closed and dist < self.pinch_tolerance:
+            if closed and dist < self.pinch_tolerance and self._across():
                 self.held = True
                 self.aperture = self.object_width
         elif self.targets["gripper"] > self.object_width + 0.002:
@@ -192,6 +212,29 @@ class FakeWorld:
         else:
             self.object_z = 0.0
 
+    def _across(self) -> bool:
+        """Whether the fingertips close across the object (always, for a disc)."""
+        if self.object_length <= 0:
+            return True
+        closing = self.yaw_sense * self.wrist_yaw
+        return abs(fold(closing - self.object_yaw - math.pi / 2)) < ACROSS_TOLERANCE
+
+    def object_mask(self) -> np.ndarray:
+        """The object's pixels while it lies on the table: a disc of 7 px, or the bar."""
+        vv, uu = np.indices((H, W))
+        if self.object_xy is None or self.object_z >= 0.005:
+            return np.zeros((H, W), bool)
+        u, v = to_px(self.object_xy)
+        if self.object_length <= 0:
+            mask: np.ndarray = (uu - u) ** 2 + (vv - v) ** 2 <= 7**2
+            return mask
+        c, s = math.cos(self.object_yaw), math.sin(self.object_yaw)
+        along = (uu - u) * c + (vv - v) * s
+        across = -(uu - u) * s + (vv - v) * c
+        bar: np.ndarray = ((np.abs(along) <= self.object_length * PX_PER_M / 2)
+                           & (np.abs(across) <= self.object_width * PX_PER_M / 2))
+        return bar
+
     def pressure(self, timestamp: float) -> PressureImage:
         """The true pressure now: half the force under each fingertip."""
         f = self.force()
@@ -199,13 +242,10 @@ class FakeWorld:
         return blob_image(pts, [f / 2, f / 2], timestamp)
 
     def image(self) -> np.ndarray:
-        """The camera image: a grey table with the object as a red disc while it lies there
+        """The camera image: a grey table with the object in red while it lies there
         (and the pressure in green with :attr:`show_pressure`)."""
         img = np.full((H, W, 3), 90, np.uint8)
-        if self.object_xy is not None and self.object_z < 0.005:
-            u, v = to_px(self.object_xy)
-            vv, uu = np.indices((H, W))
-            img[(uu - u) ** 2 + (vv - v) ** 2 <= 7**2] = (200, 40, 40)
+        img[self.object_mask()] = (200, 40, 40)
         if self.show_pressure:
             levels = np.rint(self.pressure(self.t).pressure / PA_PER_LEVEL)
             img[..., 1] = np.clip(levels, 0, 255).astype(np.uint8)

@@ -45,6 +45,12 @@ load, however far inside the friction cone: a pinched penny slid down the cups a
 little of its friction in use does not slide; with the pass the penny creeps 4.7 um/s. A stiffer
 tip-object impedance instead changes the normal response and squeezed pills and pennies out of
 the pinch (docs/simulation.md, Contacts)."""
+ROLLING = 0.0005
+"""Rolling resistance (m: the resisting torque per newton of normal force) of an object that
+can roll against the surface. Without it a cable the rising fingertips brush rolls on at a steady
+23 mm/s for as long as the table lasts (sim, cable segment, docs/notebook/grasp-2026-12-24b.md);
+0.5 mm stops a 2 mm cable within a few milliseconds and lets a battery roll only when pushed at
+about 7 % of its weight."""
 OBJ_SOFT = 'solref="0.004 1" solimp="0.95 0.99 0.0005"'
 GRIP_SOFT = 'solref="0.004 1" solimp="0.99 0.999 0.0005"'
 BIT_SURFACE, BIT_LINK, BIT_OBJECT, BIT_LEFT, BIT_RIGHT = 1, 2, 4, 8, 16
@@ -641,8 +647,8 @@ def _objects_xml(scene: Scene, info: ModelInfo) -> tuple[list[str], list[str]]:
         for gname in gnames:
             for s in info.surface_geoms:
                 pairs.append(
-                    f'<pair geom1="{gname}" geom2="{s}" condim="4" '
-                    f'friction="{_f(spec.friction, spec.friction, 0.005, 0.0005, 0.0005)}" '
+                    f'<pair geom1="{gname}" geom2="{s}" condim="{6 if spec.rolls else 4}" '
+                    f'friction="{_f(spec.friction, spec.friction, 0.005, ROLLING, ROLLING)}" '
                     'solref="0.004 1" solimp="0.95 0.99 0.0005"/>'
                 )
             for t in info.contact_geoms:

@@ -56,6 +56,13 @@ class ObjectSpec:
         """Height (m) of the object resting on the surface."""
         return self.size[2]
 
+    @property
+    def rolls(self) -> bool:
+        """Whether it can roll on the surface (a lying cylinder, a capsule, a screw, a ball):
+        its contact with the surface then resists rolling, as a real one's does."""
+        return self.shape in ("capsule", "screw", "sphere", "ellipsoid") or (
+            self.shape == "cylinder" and self.lying)
+
 
 def _mm(x: float, y: float, z: float) -> tuple[float, float, float]:
     return x / 1000.0, y / 1000.0, z / 1000.0

@@ -7,6 +7,7 @@ import itertools
 
 import numpy as np
 import pytest
+from vpec_sim.objects import CATALOGUE
 from vpec_sim.world import World
 
 
@@ -268,3 +269,22 @@ def test_all_table_ii_objects_rest_stably() -> None:
         assert abs(x1 - x) < 2e-3 and abs(y1 - y) < 2e-3, name
         assert abs(z1 - z) < 2e-3, name
         assert z1 > 0.0, name
+
+
+def test_a_kicked_cylinder_stops_rolling() -> None:
+    """A lying battery and a cable spun at 10 rad/s about their long axes (the body's x; a free
+    joint's angular velocity is in the body's frame) roll a few millimetres and stop: their
+    contact resists rolling (``ROLLING``), as a real one's does. Without it they roll on."""
+    w = World("grasp_objects", seed=0)
+    m, d = w.model, w.data
+    for name in ("aa_battery", "cable_segment"):
+        body = w._object_body(name)
+        va = int(m.jnt_dofadr[m.body_jntadr[body]])
+        x0, y0, _, _ = w.object_pose(name)
+        d.qvel[va + 3: va + 6] = (10.0, 0.0, 0.0)
+        w.advance(1.0)
+        x1, y1, _, _ = w.object_pose(name)
+        assert np.hypot(x1 - x0, y1 - y0) < 0.01, name
+        assert np.linalg.norm(d.qvel[va: va + 3]) < 1e-3, name
+    assert CATALOGUE["aa_battery"].rolls and CATALOGUE["cable_segment"].rolls
+    assert not CATALOGUE["penny"].rolls

@@ -32,7 +32,7 @@ TIP_HEIGHT = 0.012
 """Height (m) of that cylinder above the fingertip's lowest point (the cup and its stem)."""
 
 
-def _pressed_tips(obs: Observation, now: bool) -> FloatArray | None:
+def pressed_tips(obs: Observation, now: bool = True) -> FloatArray | None:
     """The surface points (2 x 2, m) of the two fingertips the pressure shows, seen this very
     frame where ``now``; None with fewer than two or an uncalibrated frame."""
     s, H = obs.state, obs.homography
@@ -46,7 +46,7 @@ def _pressed_tips(obs: Observation, now: bool) -> FloatArray | None:
 def tracked_gap(obs: Observation) -> float | None:
     """Distance (m) on the surface between the two fingertips the pressure shows this frame;
     None unless both are seen now on a calibrated frame."""
-    xy = _pressed_tips(obs, now=True)
+    xy = pressed_tips(obs, now=True)
     return None if xy is None else float(np.linalg.norm(xy[0] - xy[1]))
 
 
@@ -63,7 +63,7 @@ class FingertipKinematics:
     def anchor(self, obs: Observation) -> bool:
         """Keep where the fingertips touch now (both tracks seen, a calibrated frame); False
         when the pressure shows fewer than two."""
-        tips = _pressed_tips(obs, now=False)
+        tips = pressed_tips(obs, now=False)
         if tips is None:
             return False
         self.tips = tips

@@ -4,6 +4,12 @@ Find the object's centroid with the detector; make contact; servo the mean of th
 pressure peaks to the centroid while holding force; within ``radius`` close the gripper, still
 holding force; lift; verify the object stays held for ``hold_time``. A close that leaves the
 object on the table finds it again, reopens the gripper and closes once more (``attempts``).
+
+An elongated object lying along the closing axis cannot be straddled, and pressed fingertips
+servoed along it push it (a battery rolls away). So on the first frame of a press that shows
+both fingertips (the closing axis), the grasp lifts them clear, turns the wrist across the
+object's long axis and carries their midpoint over the object's centroid in the air, then
+touches down astride it, servos the rest and closes (:mod:`vpec_skills.skills.align`).
 """
 
 from __future__ import annotations
@@ -17,17 +23,25 @@ import numpy as np
 from vpec_skills.control import ForceParams
 from vpec_skills.errors import InvalidInputError
 from vpec_skills.interfaces import ObjectDetector
+from vpec_skills.skills.align import YawAlign
 from vpec_skills.skills.close_lift import CloseAndLift, CloseLiftParams
 from vpec_skills.skills.compose import ContactWatch, handles
 from vpec_skills.skills.context import Observation
-from vpec_skills.skills.fingertips import FingertipKinematics
+from vpec_skills.skills.fingertips import FingertipKinematics, pressed_tips
 from vpec_skills.skills.held import EmptyClose, HeldEvidence, collapsed, where_it_lay
+from vpec_skills.skills.points import kinematic_jacobian
 from vpec_skills.skills.result import Metric, Outcome, Reason, fail, succeed
 from vpec_skills.skills.safety import Safety
 from vpec_skills.skills.servo import ServoParams, ServoSkill
 from vpec_skills.skills.sightings import Sightings
 from vpec_skills.types import Detection, FloatArray
 
+ALIGN_RISEN = 0.003
+"""How close (m) to its raised position the lift must be before the wrist turns."""
+ALIGN_HOP_MAX = 0.05
+"""The farthest (m) the midpoint is carried in the air (a wrong sighting must not fling it)."""
+ALIGN_YAW_SETTLED = 0.03
+"""How close (rad) to its goal the wrist must be before the fingertips touch down again."""
 STIFFNESS_MARGIN = 4.0
 """Grasping slides and closes the fingertips while it presses, and the estimate then swings
 several times more than the force, so the lift's steps are sized for 4 x the first contact's
@@ -80,6 +94,21 @@ class GraspParams(ServoParams):
             and servos to it (the Jacobian already known) and closes again (why a second
             close: docs/skills.md, "GraspSmallObject").
         reopen_timeout: frame time allowed to reopen the gripper before a retry (s).
+        align_elongation: turn the wrist across an object whose detection mask, on the
+            surface, spreads this many times more along its long axis than across it (see the
+            module doc); None = never turn.
+        align_tolerance: a closing axis within this (rad) of across the object is not turned.
+        align_clearance: how high (m) the fingertips rise above where they pressed to turn
+            (clear of the tallest object they may sweep over).
+        align_turns: the most turns in one grasp; a second corrects the first (its error, or
+            a wrist that turns the other way in the surface frame).
+        align_timeout: frame time (s) allowed for one turn in the air before touching down
+            again wherever the wrist got to.
+        align_hop: while the fingertips are in the air, carry their midpoint over the object
+            with the base and the arm, by the rigid robot's kinematic Jacobian (base along the
+            surface's x, arm along its y, as ``jacobian="kinematic"``): in the air the gripper
+            is rigid, while a probed Jacobian holds for tips that stick and slide. False
+            turns them where they are.
         timeout: frame-time budget (s) for everything before the hold; the default safety's
             budget adds ``hold_time``, so a planner's long hold does not end ``TIMEOUT``.
     """
@@ -116,6 +145,12 @@ class GraspParams(ServoParams):
     touch_to_look: bool = True
     attempts: int = 2
     reopen_timeout: float = 3.0
+    align_elongation: float | None = 1.6
+    align_tolerance: float = 0.26
+    align_clearance: float = 0.02
+    align_turns: int = 2
+    align_timeout: float = 6.0
+    align_hop: bool = True
     force_params: ForceParams = field(
         default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
     )
@@ -134,6 +169,14 @@ class GraspParams(ServoParams):
             raise InvalidInputError(f"attempts must be at least 1, got {self.attempts}")
         if self.hold_slip is not None and not self.hold_slip > 0:
             raise InvalidInputError(f"hold_slip must be positive, got {self.hold_slip}")
+        if self.align_elongation is not None and not self.align_elongation > 1:
+            raise InvalidInputError(
+                f"align_elongation must be > 1 (or None), got {self.align_elongation}")
+        if not (0 < self.align_tolerance < np.pi / 2 and self.align_clearance > 0
+                and self.align_turns >= 1 and self.align_timeout > 0):
+            raise InvalidInputError(
+                "align_tolerance must lie in (0, pi/2) rad, align_clearance and align_timeout "
+                "> 0, align_turns >= 1")
 
 
 class GraspPhase(enum.StrEnum):
@@ -142,6 +185,7 @@ class GraspPhase(enum.StrEnum):
     DETECT = "detect"
     CONTACT = "contact"
     PROBE = "probe"
+    ALIGN = "align"
     SERVO = "servo"
     CLOSE = "close"
     LIFT = "lift"
@@ -203,6 +247,11 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._opening = False
         self._opened_at = 0.0
         self._open_to: float | None = p.open_aperture
+        self._align = (None if p.align_elongation is None else
+                       YawAlign(p.align_elongation, p.align_tolerance, p.align_turns))
+        self._align_due = False
+        self._align_plan: tuple[float, float, FloatArray | None] | None = None
+        self._align_turning = False
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
 
@@ -254,6 +303,7 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             self.enter(GraspPhase.DETECT)
             return None
         if step.succeeded:
+            self._align_due = True
             self.enter(GraspPhase.SERVO)
         return step.outcome
 
@@ -273,6 +323,8 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         if M is None:
             return None
         Ma = np.asarray(M, dtype=np.float64)
+        if self._align_due and self._start_align(obs, q, Ma):
+            return None
         err = float(np.hypot(*(self.centroid - Ma)))
         self._servo_error = err
         if p.redetect and err > 4 * p.radius:
@@ -291,6 +343,68 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             self._within = 0
         self._q_ref = self.servo.step(q, Ma, self.centroid, self._q_ref, self.frame_dt(obs))
         self.command_joints(self._q_ref)
+        return None
+
+    def _start_align(self, obs: Observation, q: FloatArray, mean: FloatArray) -> bool:
+        """Decide, on the first frame of a press that shows both fingertips, whether to turn the
+        wrist across the object (a press that never shows both closes as it is); where it
+        does, lift the fingertips clear and enter :attr:`GraspPhase.ALIGN`."""
+        p = self.params
+        tips = pressed_tips(obs)
+        yaw = obs.robot.positions.get("wrist_yaw")
+        lift = obs.robot.positions.get("lift")
+        if tips is None:
+            return False
+        self._align_due = False
+        if self._align is None or yaw is None or lift is None:
+            return False
+        mask = self.detection.mask if self.detection is not None else None
+        turn = self._align.turn(tips, mask, obs.homography)
+        if turn is None:
+            return False
+        yaw_to = yaw + turn
+        limits = self.ctx.driver.joint_limits().get("wrist_yaw") if self.ctx else None
+        if limits is not None and not limits[0] <= yaw_to <= limits[1]:
+            yaw_to -= float(np.copysign(np.pi, turn))
+        q_to = None
+        H = obs.homography
+        if p.align_hop and H is not None and self.centroid is not None and \
+                tuple(p.probe.joints) == ("base", "arm"):
+            J = kinematic_jacobian(H, tips.mean(axis=0))
+            dq = np.linalg.solve(J, self.centroid - mean)
+            n = float(np.linalg.norm(dq))
+            q_to = q + (dq if n <= ALIGN_HOP_MAX else dq * (ALIGN_HOP_MAX / n))
+        self._align_plan = (lift + p.align_clearance, yaw_to, q_to)
+        self._align_turning = False
+        self.command("lift", lift + p.align_clearance)
+        self.enter(GraspPhase.ALIGN)
+        return True
+
+    @handles(GraspPhase.ALIGN)
+    def _align_step(self, obs: Observation) -> Outcome | None:
+        """Rise clear, turn the wrist and carry the midpoint over the object, then touch down
+        again (the known Jacobian kept: the midpoint lies on the wrist's axis, so it moves with
+        the base and the arm as before)."""
+        p = self.params
+        assert self._align_plan is not None
+        lift_to, yaw_to, q_to = self._align_plan
+        if not self._align_turning:
+            risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
+            if (risen and not obs.state.contact) or self.phase_time > p.align_timeout:
+                self.command("wrist_yaw", yaw_to)
+                if q_to is not None:
+                    self.command_joints(q_to)
+                self._align_turning = True
+            return None
+        yaw = obs.robot.positions.get("wrist_yaw", yaw_to)
+        if ((abs(yaw - yaw_to) < ALIGN_YAW_SETTLED and not obs.robot.moving)
+                or self.phase_time > 2 * p.align_timeout):
+            self._within = 0
+            self._q_ref = None
+            if self.servo is not None:
+                self.servo.reset()
+            self._watch = ContactWatch(p.contact_lost_time)
+            self._start_contact()
         return None
 
     def _start_close(self, obs: Observation) -> None:
@@ -420,6 +534,8 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             m["centroid_u"], m["centroid_v"] = float(self.centroid[0]), float(self.centroid[1])
         if self.jacobian is not None:
             m["jacobian_updates"] = self.jacobian.updates
+        if self._align is not None and self._align.done:
+            m["wrist_turns"] = self._align.done
         sticks = self._closing.sticks if self._closing is not None else None
         if sticks is not None:
             m["close_stuck_frames"] = sticks.stuck_frames
