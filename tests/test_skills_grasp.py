@@ -332,3 +332,23 @@ def test_a_bar_already_across_is_not_turned() -> None:
 def test_bad_align_parameters_are_refused(bad: dict[str, Any]) -> None:
     with pytest.raises(InvalidInputError, match="align"):
         GraspSmallObject(**bad)
+
+
+@dataclass
+class _CaughtLift(FakeWorld):
+    """Once the fingertips have pressed, the lift cannot rise more than 2 mm above the table."""
+
+    pressed: bool = False
+
+    def step(self) -> None:
+        super().step()
+        self.pressed = self.pressed or self.force() > 0
+        if self.pressed:
+            self.lift = min(self.lift, self.tip_length + 0.002)
+
+
+def test_a_lift_that_does_not_rise_to_turn_times_out_and_stops() -> None:
+    w, _d, ctx = make_context(_CaughtLift(object_yaw=0.1, **BAR))
+    r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, align_timeout=1.0).run(ctx)
+    assert r.reason is Reason.TIMEOUT and "turn the wrist" in r.message
+    assert w.stops >= 1 and w.wrist_yaw == 0.0

@@ -102,8 +102,9 @@ class GraspParams(ServoParams):
             (clear of the tallest object they may sweep over).
         align_turns: the most turns in one grasp; a second corrects the first (its error, or
             a wrist that turns the other way in the surface frame).
-        align_timeout: frame time (s) allowed for one turn in the air before touching down
-            again wherever the wrist got to.
+        align_timeout: frame time (s) allowed for the lift to rise (``TIMEOUT`` where it has
+            not; risen, the wrist turns even if the force still reads contact) and again for
+            the turn, before touching down wherever the wrist got to.
         align_hop: while the fingertips are in the air, carry their midpoint over the object
             with the base and the arm, by the rigid robot's kinematic Jacobian (base along the
             surface's x, arm along its y, as ``jacobian="kinematic"``): in the air the gripper
@@ -390,11 +391,15 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         lift_to, yaw_to, q_to = self._align_plan
         if not self._align_turning:
             risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
-            if (risen and not obs.state.contact) or self.phase_time > p.align_timeout:
+            late = self.phase_time > p.align_timeout
+            if risen and (late or not obs.state.contact):
                 self.command("wrist_yaw", yaw_to)
                 if q_to is not None:
                     self.command_joints(q_to)
                 self._align_turning = True
+            elif late:
+                return fail(Reason.TIMEOUT, f"the lift did not rise {p.align_clearance * 1000:.0f} "
+                            f"mm within {p.align_timeout} s to turn the wrist")
             return None
         yaw = obs.robot.positions.get("wrist_yaw", yaw_to)
         if ((abs(yaw - yaw_to) < ALIGN_YAW_SETTLED and not obs.robot.moving)
