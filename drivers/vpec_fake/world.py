@@ -221,9 +221,9 @@ class FakeWorld:
 
     def object_mask(self) -> np.ndarray:
         """The object's pixels while it lies on the table: a disc of 7 px, or the bar."""
-        vv, uu = np.indices((H, W))
         if self.object_xy is None or self.object_z >= 0.005:
             return np.zeros((H, W), bool)
+        vv, uu = np.indices((H, W))
         u, v = to_px(self.object_xy)
         if self.object_length <= 0:
             mask: np.ndarray = (uu - u) ** 2 + (vv - v) ** 2 <= 7**2
