@@ -24,6 +24,7 @@ from vpec_sim.scene import LIGHTINGS, SENSOR_H, SENSOR_W
 from vpec_skills.errors import CameraError, InvalidInputError
 from vpec_skills.interfaces import Camera
 from vpec_skills.types import CameraIntrinsics, FloatArray, Frame
+from vpec_skills.utils import signals_held
 
 if TYPE_CHECKING:
     from vpec_sim.driver import SimDriver
@@ -134,11 +135,16 @@ class SimCamera(Camera):
 
     def close(self) -> None:
         if self._renderer is not None:
-            self._renderer.close()
+            with signals_held():
+                self._renderer.close()
             self._renderer = None
         self.closed = True
 
     def _render(self) -> np.ndarray:
+        with signals_held():
+            return self._render_held()
+
+    def _render_held(self) -> np.ndarray:
         if self._renderer is None:
             try:
                 self._renderer = mujoco.Renderer(self.world.model, self.height, self.width)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import signal
+
 import cv2
 import numpy as np
 import pytest
@@ -111,3 +113,27 @@ def test_table_look_sensor_is_drawn_as_the_bare_table() -> None:
         shown = cam.read().image.astype(float)
     assert np.abs(imgs[0] - imgs[1]).mean() < 0.5
     assert np.abs(shown - imgs[1]).mean() > 2 * np.abs(imgs[0] - imgs[1]).mean() + 0.5
+
+
+def test_a_signal_during_a_render_interrupts_after_it(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rendering holds SIGINT/SIGTERM: raised inside PyOpenGL's ctypes calls, the interrupt
+    would come out as ``ctypes.ArgumentError`` (a ``vpec record`` SIGTERM did)."""
+    drv = SimDriver("tendon_sensor", seed=5)
+    cam = SimCamera(drv, view=1, width=160, height=128)
+    render = cam._render_held
+    rendered = []
+
+    def signalled() -> np.ndarray:
+        signal.raise_signal(signal.SIGINT)
+        rendered.append(render())
+        return rendered[-1]
+
+    monkeypatch.setattr(cam, "_render_held", signalled)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            cam.read()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        cam.close()
+    assert len(rendered) == 1 and rendered[0].shape == (128, 160, 3)
