@@ -180,6 +180,15 @@ class ForceFusion:
         self.given_surface = surface
         self.reset()
 
+    def forget_surface(self) -> None:
+        """Forget the surface height remembered from the last touch (keep a given one): the
+        fingertips were carried in the air to where that touch says nothing of the height, off
+        an object one of them rested on, say. A remembered height there would count a touch
+        in the air, above the table."""
+        self.surface = self.given_surface
+        self.surface_std = (self.config.surface_std if self.given_surface is not None
+                            else math.inf)
+
     def reset(self) -> None:
         """Forget the contact, the baseline and the history (keeps what the surface is)."""
         cfg = self.config

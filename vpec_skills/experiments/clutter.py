@@ -181,6 +181,7 @@ def run_scene(t: ClutterScene) -> dict[str, Any]:
             else "", "gt_held": held, "moved_m": moved, "max_moved_m": finite(worst),
             "attempts": r.metrics.get("attempts"),
             "held_evidence": r.metrics.get("held_evidence"),
+            "blind_steps": r.metrics.get("blind_steps", 0),
             "duration": finite(r.duration), "detector": t.detector,
         }
 

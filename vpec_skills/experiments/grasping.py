@@ -212,6 +212,7 @@ def run_trial(t: GraspTrial) -> dict[str, Any]:
             "close_grip": r.metrics.get("close_grip"),
             "close_stuck_frames": r.metrics.get("close_stuck_frames"),
             "wrist_turns": r.metrics.get("wrist_turns", 0),
+            "blind_steps": r.metrics.get("blind_steps", 0),
             "servo_error_px": finite(r.metrics.get("servo_error_px")),
             "detection_error_px": det_err,
             "faults": sorted({f for fs in efforts for f in str(fs).split(",") if f}),

@@ -10,6 +10,17 @@ servoed along it push it (a battery rolls away). So on the first frame of a pres
 both fingertips (the closing axis), the grasp lifts them clear, turns the wrist across the
 object's long axis and carries their midpoint over the object's centroid in the air, then
 touches down astride it, servos the rest and closes (:mod:`vpec_skills.skills.align`).
+
+The first touch can land a fingertip on a tall object (the tape roll, a battery): that one
+presses the object, not the table, and the other hangs in the air, so the force says contact
+while the table's pressure shows neither, and the probe, which needs both, would wait out its
+budget. A probe that sees no fingertip for ``blind_after`` seconds of contact lifts the
+fingertips clear and carries them :data:`BLIND_STEP` along the surface's x (the base), then,
+blind again, as far the other way, and touches down there; the servo brings them back over
+the object on the table, and the fused force forgets the height it remembered from the touch
+(there, it was the object's). Where the fingertips are is not known then (the pressure is what
+says it), so the direction is fixed: a step of 6 cm takes both off a 36 mm roll from almost
+every place a fingertip can rest on it, and the step back covers the rest.
 """
 
 from __future__ import annotations
@@ -39,9 +50,16 @@ from vpec_skills.types import Detection, FloatArray
 ALIGN_RISEN = 0.003
 """How close (m) to its raised position the lift must be before the wrist turns."""
 ALIGN_HOP_MAX = 0.05
-"""The farthest (m) the midpoint is carried in the air (a wrong sighting must not fling it)."""
+"""The farthest (m) the midpoint is carried in the air (a wrong sighting must not fling it);
+after a blind press's step aside, that and twice :data:`BLIND_STEP`, the way back."""
 ALIGN_YAW_SETTLED = 0.03
 """How close (rad) to its goal the wrist must be before the fingertips touch down again."""
+BLIND_STEP = 0.06
+"""How far (m) a blind press carries the fingertips along the base before touching down again
+(its second, twice as far back): farther than a fingertip resting on the object and the one
+beside it can both stay on it."""
+BLIND_SETTLED = 0.001
+"""How close (m) to their goals the base and the arm must be before touching down again."""
 STIFFNESS_MARGIN = 4.0
 """Grasping slides and closes the fingertips while it presses, and the estimate then swings
 several times more than the force, so the lift's steps are sized for 4 x the first contact's
@@ -105,6 +123,9 @@ class GraspParams(ServoParams):
         align_timeout: frame time (s) allowed for the lift to rise (``TIMEOUT`` where it has
             not; risen, the wrist turns even if the force still reads contact) and again for
             the turn, before touching down wherever the wrist got to.
+        blind_after: how long (s) the probe may press with no fingertip in the pressure before
+            the fingertips step aside and touch down again (see the module doc); None = wait
+            for the probe's budget.
         align_hop: while the fingertips are in the air, carry their midpoint over the object
             with the base and the arm, by the rigid robot's kinematic Jacobian (base along the
             surface's x, arm along its y, as ``jacobian="kinematic"``): in the air the gripper
@@ -152,6 +173,7 @@ class GraspParams(ServoParams):
     align_turns: int = 2
     align_timeout: float = 6.0
     align_hop: bool = True
+    blind_after: float | None = 4.0
     force_params: ForceParams = field(
         default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
     )
@@ -173,6 +195,8 @@ class GraspParams(ServoParams):
         if self.align_elongation is not None and not self.align_elongation > 1:
             raise InvalidInputError(
                 f"align_elongation must be > 1 (or None), got {self.align_elongation}")
+        if self.blind_after is not None and not self.blind_after > 0:
+            raise InvalidInputError(f"blind_after must be > 0 s (or None), got {self.blind_after}")
         if not (0 < self.align_tolerance < np.pi / 2 and self.align_clearance > 0
                 and self.align_turns >= 1 and self.align_timeout > 0):
             raise InvalidInputError(
@@ -186,6 +210,7 @@ class GraspPhase(enum.StrEnum):
     DETECT = "detect"
     CONTACT = "contact"
     PROBE = "probe"
+    STEP_ASIDE = "step_aside"
     ALIGN = "align"
     SERVO = "servo"
     CLOSE = "close"
@@ -251,8 +276,13 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._align = (None if p.align_elongation is None else
                        YawAlign(p.align_elongation, p.align_tolerance, p.align_turns))
         self._align_due = False
-        self._align_plan: tuple[float, float, FloatArray | None] | None = None
+        self._align_plan: tuple[float, float | None, FloatArray | None] | None = None
+        self._hop_due = False
         self._align_turning = False
+        self._blind_since: float | None = None
+        self._blind_steps = 0
+        self._step_plan: tuple[float, FloatArray] | None = None
+        self._stepping = False
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
 
@@ -295,7 +325,10 @@ class GraspSmallObject(ServoSkill[GraspParams]):
     @handles(GraspPhase.CONTACT, GraspPhase.PROBE)
     def _contact(self, obs: Observation) -> Outcome | None:
         """Press, then take the Jacobian (an AcquireContact child); a touch made to look
-        again (``touch_to_look``) anchors the fingertips and goes back to detecting."""
+        again (``touch_to_look``) anchors the fingertips and goes back to detecting; a blind
+        probe steps aside (see the module doc)."""
+        if self._blind(obs) and self._start_step_aside(obs):
+            return None
         step = self.acquired(obs, self.params.radius / 4)
         if step.succeeded and self._looking:
             self._looking = False
@@ -348,8 +381,10 @@ class GraspSmallObject(ServoSkill[GraspParams]):
 
     def _start_align(self, obs: Observation, q: FloatArray, mean: FloatArray) -> bool:
         """Decide, on the first frame of a press that shows both fingertips, whether to turn the
-        wrist across the object (a press that never shows both closes as it is); where it
-        does, lift the fingertips clear and enter :attr:`GraspPhase.ALIGN`."""
+        wrist across the object (a press that never shows both closes as it is), or, after a
+        blind press's step aside, only to carry their midpoint over it (a servo on the table
+        from there would drag a fingertip into the object); where it does, lift the fingertips
+        clear and enter :attr:`GraspPhase.ALIGN`."""
         p = self.params
         tips = pressed_tips(obs)
         yaw = obs.robot.positions.get("wrist_yaw")
@@ -357,24 +392,31 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         if tips is None:
             return False
         self._align_due = False
-        if self._align is None or yaw is None or lift is None:
+        hop_only, self._hop_due = self._hop_due, False
+        if lift is None or (not hop_only and (self._align is None or yaw is None)):
             return False
         mask = self.detection.mask if self.detection is not None else None
-        turn = self._align.turn(tips, mask, obs.homography)
-        if turn is None:
+        turn = (self._align.turn(tips, mask, obs.homography)
+                if self._align is not None and yaw is not None else None)
+        if turn is None and not hop_only:
             return False
-        yaw_to = yaw + turn
-        limits = self.ctx.driver.joint_limits().get("wrist_yaw") if self.ctx else None
-        if limits is not None and not limits[0] <= yaw_to <= limits[1]:
-            yaw_to -= float(np.copysign(np.pi, turn))
+        yaw_to = None
+        if turn is not None and yaw is not None:
+            yaw_to = yaw + turn
+            limits = self.ctx.driver.joint_limits().get("wrist_yaw") if self.ctx else None
+            if limits is not None and not limits[0] <= yaw_to <= limits[1]:
+                yaw_to -= float(np.copysign(np.pi, turn))
         q_to = None
         H = obs.homography
-        if p.align_hop and H is not None and self.centroid is not None and \
+        if (p.align_hop or hop_only) and H is not None and self.centroid is not None and \
                 tuple(p.probe.joints) == ("base", "arm"):
             J = kinematic_jacobian(H, tips.mean(axis=0))
             dq = np.linalg.solve(J, self.centroid - mean)
             n = float(np.linalg.norm(dq))
-            q_to = q + (dq if n <= ALIGN_HOP_MAX else dq * (ALIGN_HOP_MAX / n))
+            most = ALIGN_HOP_MAX + (2 * BLIND_STEP if hop_only else 0.0)
+            q_to = q + (dq if n <= most else dq * (most / n))
+        if yaw_to is None and q_to is None:
+            return False
         self._align_plan = (lift + p.align_clearance, yaw_to, q_to)
         self._align_turning = False
         self.command("lift", lift + p.align_clearance)
@@ -393,7 +435,8 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
             late = self.phase_time > p.align_timeout
             if risen and (late or not obs.state.contact):
-                self.command("wrist_yaw", yaw_to)
+                if yaw_to is not None:
+                    self.command("wrist_yaw", yaw_to)
                 if q_to is not None:
                     self.command_joints(q_to)
                 self._align_turning = True
@@ -401,15 +444,78 @@ class GraspSmallObject(ServoSkill[GraspParams]):
                 return fail(Reason.TIMEOUT, f"the lift did not rise {p.align_clearance * 1000:.0f} "
                             f"mm within {p.align_timeout} s to turn the wrist")
             return None
-        yaw = obs.robot.positions.get("wrist_yaw", yaw_to)
-        if ((abs(yaw - yaw_to) < ALIGN_YAW_SETTLED and not obs.robot.moving)
+        if yaw_to is not None:
+            yaw = obs.robot.positions.get("wrist_yaw", yaw_to)
+            settled = abs(yaw - yaw_to) < ALIGN_YAW_SETTLED
+        else:
+            settled = q_to is None or float(np.max(np.abs(self.joints(obs) - q_to))) < BLIND_SETTLED
+        if ((settled and not obs.robot.moving)
                 or self.phase_time > 2 * p.align_timeout):
-            self._within = 0
-            self._q_ref = None
-            if self.servo is not None:
-                self.servo.reset()
-            self._watch = ContactWatch(p.contact_lost_time)
-            self._start_contact()
+            self._touch_down()
+        return None
+
+    def _touch_down(self) -> None:
+        """Press again after a move in the air (a Jacobian already taken is kept)."""
+        self._within = 0
+        self._q_ref = None
+        if self.servo is not None:
+            self.servo.reset()
+        self._watch = ContactWatch(self.params.contact_lost_time)
+        self._start_contact()
+
+    def _blind(self, obs: Observation) -> bool:
+        """Whether the probe has pressed for ``blind_after`` s with no fingertip in sight."""
+        p = self.params
+        s = obs.state
+        seen = [t for t in (s.left, s.right) if t is not None and not t.missed]
+        if (p.blind_after is None or self.phase != GraspPhase.PROBE or not s.contact or seen
+                or self._blind_steps >= 2):
+            self._blind_since = None
+            return False
+        if self._blind_since is None:
+            self._blind_since = obs.t
+        return obs.t - self._blind_since >= p.blind_after
+
+    def _start_step_aside(self, obs: Observation) -> bool:
+        """Stop the probe, lift the fingertips clear and enter :attr:`GraspPhase.STEP_ASIDE`
+        (False where the probe does not move the base and the arm, or the lift is unknown)."""
+        p = self.params
+        lift = obs.robot.positions.get("lift")
+        if lift is None or tuple(p.probe.joints) != ("base", "arm") or self.acquire is None:
+            return False
+        step = BLIND_STEP if self._blind_steps == 0 else -2 * BLIND_STEP
+        self._blind_steps += 1
+        self._hop_due = True
+        self._blind_since = None
+        self.acquire.cancel()
+        self.acquire = None
+        self._step_plan = (lift + p.align_clearance, self.joints(obs) + np.array([step, 0.0]))
+        self._stepping = False
+        self.command("lift", lift + p.align_clearance)
+        self.enter(GraspPhase.STEP_ASIDE)
+        return True
+
+    @handles(GraspPhase.STEP_ASIDE)
+    def _step_aside(self, obs: Observation) -> Outcome | None:
+        """Rise clear, carry the fingertips along the base, touch down and probe again."""
+        p = self.params
+        assert self._step_plan is not None
+        lift_to, q_to = self._step_plan
+        if not self._stepping:
+            risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
+            late = self.phase_time > p.align_timeout
+            if risen and (late or not obs.state.contact):
+                if self.ctx is not None and self.ctx.fusion is not None:
+                    self.ctx.fusion.forget_surface()
+                self.command_joints(q_to)
+                self._stepping = True
+            elif late:
+                return fail(Reason.TIMEOUT, f"the lift did not rise {p.align_clearance * 1000:.0f}"
+                            f" mm within {p.align_timeout} s to step off the object")
+            return None
+        there = float(np.max(np.abs(self.joints(obs) - q_to))) < BLIND_SETTLED
+        if (there and not obs.robot.moving) or self.phase_time > 2 * p.align_timeout:
+            self._touch_down()
         return None
 
     def _start_close(self, obs: Observation) -> None:
@@ -541,6 +647,8 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             m["jacobian_updates"] = self.jacobian.updates
         if self._align is not None and self._align.done:
             m["wrist_turns"] = self._align.done
+        if self._blind_steps:
+            m["blind_steps"] = self._blind_steps
         sticks = self._closing.sticks if self._closing is not None else None
         if sticks is not None:
             m["close_stuck_frames"] = sticks.stuck_frames
