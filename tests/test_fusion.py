@@ -118,6 +118,38 @@ def test_leaving_the_surface_ends_the_contact_and_remembers_its_height() -> None
     assert fus.surface == pytest.approx(TABLE, abs=0.0005)
 
 
+class _Ledge(Rig):
+    """A Rig whose surface can drop (a fingertip carried off an object's top to the table)."""
+
+    table = TABLE
+
+    def force(self) -> float:
+        return max(0.0, K * (self.table - self.z))
+
+
+def _first_touch_after_a_ledge(forget: bool) -> float:
+    """The true force at the first contact on the table 13 mm below a remembered top."""
+    rig, fus = _Ledge(), _fusion()
+    for _ in range(200):
+        fus.update(*rig.step(-rig.speed / 30 if rig.force() < 3.0 else 0.0))
+    for _ in range(40):
+        fus.update(*rig.step(0.0005))
+    assert fus.surface == pytest.approx(TABLE, abs=0.0005)
+    rig.table = TABLE - 0.013
+    if forget:
+        fus.forget_surface()
+    for _ in range(2000):
+        st = fus.update(*rig.step(-rig.speed / 30))
+        if st.contact:
+            return rig.force()
+    raise AssertionError("no touch")
+
+
+def test_a_remembered_surface_counts_a_touch_in_the_air_unless_forgotten() -> None:
+    assert _first_touch_after_a_ledge(forget=False) == 0.0
+    assert 0.0 < _first_touch_after_a_ledge(forget=True) < 1.5
+
+
 def test_a_driver_without_a_compliance_gets_the_vision_sense_with_a_warning() -> None:
     drv = FakeDriver()
     with warnings.catch_warnings(record=True) as caught:

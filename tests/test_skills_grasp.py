@@ -334,6 +334,19 @@ def test_bad_align_parameters_are_refused(bad: dict[str, Any]) -> None:
         GraspSmallObject(**bad)
 
 
+@pytest.mark.parametrize("bad", [0.0, -1.0])
+def test_a_bad_blind_after_is_refused(bad: float) -> None:
+    with pytest.raises(InvalidInputError, match="blind_after"):
+        GraspSmallObject(blind_after=bad)
+
+
+def test_a_press_that_shows_the_fingertips_never_steps_aside() -> None:
+    _w, _d, ctx = make_context()
+    r = GraspSmallObject(force=2.0, radius=4.0, lift_height=0.02, hold_time=0.5).run(ctx)
+    assert r.succeeded and "blind_steps" not in r.metrics
+    assert "step_aside" not in {row.get("phase") for row in r.trace}
+
+
 @dataclass
 class _CaughtLift(FakeWorld):
     """Once the fingertips have pressed, the lift cannot rise more than 2 mm above the table."""
@@ -352,3 +365,19 @@ def test_a_lift_that_does_not_rise_to_turn_times_out_and_stops() -> None:
     r = GraspSmallObject(force=2.0, radius=3.0, hold_time=1.0, align_timeout=1.0).run(ctx)
     assert r.reason is Reason.TIMEOUT and "turn the wrist" in r.message
     assert w.stops >= 1 and w.wrist_yaw == 0.0
+
+
+@pytest.mark.slow
+def test_a_fingertip_resting_on_the_tape_roll_steps_aside_and_the_grasp_holds() -> None:
+    """Seed 20270107, tape roll trial 3: the first touch rests a fingertip on the roll, the
+    pressure then shows no fingertip, and the probe ran out its 40 s (``TIMEOUT``) before the
+    blind press's step aside (docs/notebook/grasp-2026-12-24c.md, sections 3-4)."""
+    pytest.importorskip("mujoco")
+    from vpec_skills.experiments import grasping
+    from vpec_skills.experiments.common import ReproduceConfig
+
+    t = next(t for t in grasping.trials(ReproduceConfig(seed=20270107), "oracle")
+             if t.kind == "tape_roll" and t.index == 3)
+    r = grasping.run_trial(t)
+    assert r["blind_steps"] >= 1
+    assert r["success"] and r["gt_held"], r["message"]
