@@ -342,7 +342,8 @@ def test_a_bad_blind_after_is_refused(bad: float) -> None:
 
 def test_a_press_that_shows_the_fingertips_never_steps_aside() -> None:
     _w, _d, ctx = make_context()
-    r = GraspSmallObject(force=2.0, radius=4.0, lift_height=0.02, hold_time=0.5).run(ctx)
+    r = GraspSmallObject(force=2.0, radius=4.0, lift_height=0.02, hold_time=0.5,
+                         blind_after=4.0).run(ctx)
     assert r.succeeded and "blind_steps" not in r.metrics
     assert "step_aside" not in {row.get("phase") for row in r.trace}
 
@@ -378,6 +379,6 @@ def test_a_fingertip_resting_on_the_tape_roll_steps_aside_and_the_grasp_holds() 
 
     t = next(t for t in grasping.trials(ReproduceConfig(seed=20270107), "oracle")
              if t.kind == "tape_roll" and t.index == 3)
-    r = grasping.run_trial(t)
+    r = grasping.run_trial(dataclasses.replace(t, grasp=(("blind_after", 4.0),)))
     assert r["blind_steps"] >= 1
     assert r["success"] and r["gt_held"], r["message"]

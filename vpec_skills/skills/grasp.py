@@ -14,7 +14,8 @@ touches down astride it, servos the rest and closes (:mod:`vpec_skills.skills.al
 The first touch can land a fingertip on a tall object (the tape roll, a battery): that one
 presses the object, not the table, and the other hangs in the air, so the force says contact
 while the table's pressure shows neither, and the probe, which needs both, would wait out its
-budget. A probe that sees no fingertip for ``blind_after`` seconds of contact lifts the
+budget. With ``blind_after`` set (off by default), a probe that sees no fingertip for that
+many seconds of contact lifts the
 fingertips clear and carries them :data:`BLIND_STEP` along the surface's x (the base), then,
 blind again, as far the other way, and touches down there; the servo brings them back over
 the object on the table, and the fused force forgets the height it remembered from the touch
@@ -124,8 +125,9 @@ class GraspParams(ServoParams):
             not; risen, the wrist turns even if the force still reads contact) and again for
             the turn, before touching down wherever the wrist got to.
         blind_after: how long (s) the probe may press with no fingertip in the pressure before
-            the fingertips step aside and touch down again (see the module doc); None = wait
-            for the probe's budget.
+            the fingertips step aside and touch down again (see the module doc); None (the
+            default) = wait for the probe's budget. 4 s was judged on fresh seeds and, by the
+            rule written before, ships off (docs/notebook/grasp-2026-12-24c.md).
         align_hop: while the fingertips are in the air, carry their midpoint over the object
             with the base and the arm, by the rigid robot's kinematic Jacobian (base along the
             surface's x, arm along its y, as ``jacobian="kinematic"``): in the air the gripper
@@ -173,7 +175,7 @@ class GraspParams(ServoParams):
     align_turns: int = 2
     align_timeout: float = 6.0
     align_hop: bool = True
-    blind_after: float | None = 4.0
+    blind_after: float | None = None
     force_params: ForceParams = field(
         default_factory=lambda: ForceParams(stiffness_margin=STIFFNESS_MARGIN)
     )
