@@ -60,7 +60,8 @@ BLIND_STEP = 0.06
 (its second, twice as far back): farther than a fingertip resting on the object and the one
 beside it can both stay on it."""
 BLIND_SETTLED = 0.001
-"""How close (m) to their goals the base and the arm must be before touching down again."""
+"""How close (m) to their goals the base and the arm must be before touching down again, where
+the wrist does not turn."""
 STIFFNESS_MARGIN = 4.0
 """Grasping slides and closes the fingertips while it presses, and the estimate then swings
 several times more than the force, so the lift's steps are sized for 4 x the first contact's
@@ -283,8 +284,6 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._align_turning = False
         self._blind_since: float | None = None
         self._blind_steps = 0
-        self._step_plan: tuple[float, FloatArray] | None = None
-        self._stepping = False
         if p.open_aperture is not None:
             self.command("gripper", p.open_aperture)
 
@@ -425,11 +424,11 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self.enter(GraspPhase.ALIGN)
         return True
 
-    @handles(GraspPhase.ALIGN)
-    def _align_step(self, obs: Observation) -> Outcome | None:
-        """Rise clear, turn the wrist and carry the midpoint over the object, then touch down
-        again (the known Jacobian kept: the midpoint lies on the wrist's axis, so it moves with
-        the base and the arm as before)."""
+    @handles(GraspPhase.ALIGN, GraspPhase.STEP_ASIDE)
+    def _in_the_air(self, obs: Observation) -> Outcome | None:
+        """Rise clear, turn the wrist and carry the midpoint where the plan says (over the
+        object; aside, off a blind press), then touch down again (the known Jacobian kept: the
+        midpoint lies on the wrist's axis, so it moves with the base and the arm as before)."""
         p = self.params
         assert self._align_plan is not None
         lift_to, yaw_to, q_to = self._align_plan
@@ -437,14 +436,19 @@ class GraspSmallObject(ServoSkill[GraspParams]):
             risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
             late = self.phase_time > p.align_timeout
             if risen and (late or not obs.state.contact):
+                if self.phase == GraspPhase.STEP_ASIDE and self.ctx is not None and \
+                        self.ctx.fusion is not None:
+                    self.ctx.fusion.forget_surface()
                 if yaw_to is not None:
                     self.command("wrist_yaw", yaw_to)
                 if q_to is not None:
                     self.command_joints(q_to)
                 self._align_turning = True
             elif late:
+                why = ("step off the object" if self.phase == GraspPhase.STEP_ASIDE
+                       else "turn the wrist")
                 return fail(Reason.TIMEOUT, f"the lift did not rise {p.align_clearance * 1000:.0f} "
-                            f"mm within {p.align_timeout} s to turn the wrist")
+                            f"mm within {p.align_timeout} s to {why}")
             return None
         if yaw_to is not None:
             yaw = obs.robot.positions.get("wrist_yaw", yaw_to)
@@ -491,34 +495,12 @@ class GraspSmallObject(ServoSkill[GraspParams]):
         self._blind_since = None
         self.acquire.cancel()
         self.acquire = None
-        self._step_plan = (lift + p.align_clearance, self.joints(obs) + np.array([step, 0.0]))
-        self._stepping = False
+        self._align_plan = (lift + p.align_clearance, None,
+                            self.joints(obs) + np.array([step, 0.0]))
+        self._align_turning = False
         self.command("lift", lift + p.align_clearance)
         self.enter(GraspPhase.STEP_ASIDE)
         return True
-
-    @handles(GraspPhase.STEP_ASIDE)
-    def _step_aside(self, obs: Observation) -> Outcome | None:
-        """Rise clear, carry the fingertips along the base, touch down and probe again."""
-        p = self.params
-        assert self._step_plan is not None
-        lift_to, q_to = self._step_plan
-        if not self._stepping:
-            risen = obs.robot.positions.get("lift", lift_to) >= lift_to - ALIGN_RISEN
-            late = self.phase_time > p.align_timeout
-            if risen and (late or not obs.state.contact):
-                if self.ctx is not None and self.ctx.fusion is not None:
-                    self.ctx.fusion.forget_surface()
-                self.command_joints(q_to)
-                self._stepping = True
-            elif late:
-                return fail(Reason.TIMEOUT, f"the lift did not rise {p.align_clearance * 1000:.0f}"
-                            f" mm within {p.align_timeout} s to step off the object")
-            return None
-        there = float(np.max(np.abs(self.joints(obs) - q_to))) < BLIND_SETTLED
-        if (there and not obs.robot.moving) or self.phase_time > 2 * p.align_timeout:
-            self._touch_down()
-        return None
 
     def _start_close(self, obs: Observation) -> None:
         """Start the close, the lift and the held check (a :class:`CloseAndLift` child)."""
