@@ -206,8 +206,7 @@ class ForceFusion:
         self._ekf = ekf
         self.touching = False
         self.contact_height: float | None = None
-        self.surface = self.given_surface
-        self.surface_std = self.config.surface_std if self.given_surface is not None else math.inf
+        self.forget_surface()
         self._baseline: float | None = None
         self._rise = 0
         self._lifts: deque[tuple[float, float]] = deque(maxlen=64)

@@ -18,7 +18,9 @@ from collections.abc import Callable
 from types import FrameType
 from typing import Any
 
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+from vpec_skills.utils import HELD_SIGNALS
+
+SIGNALS = HELD_SIGNALS
 STOP_TIMEOUT_S = 1.0
 """Wall-clock seconds each stop may take at the second signal before it is given up on."""
 

@@ -15,13 +15,14 @@ The first touch can land a fingertip on a tall object (the tape roll, a battery)
 presses the object, not the table, and the other hangs in the air, so the force says contact
 while the table's pressure shows neither, and the probe, which needs both, would wait out its
 budget. With ``blind_after`` set (off by default), a probe that sees no fingertip for that
-many seconds of contact lifts the
-fingertips clear and carries them :data:`BLIND_STEP` along the surface's x (the base), then,
-blind again, as far the other way, and touches down there; the servo brings them back over
-the object on the table, and the fused force forgets the height it remembered from the touch
-(there, it was the object's). Where the fingertips are is not known then (the pressure is what
-says it), so the direction is fixed: a step of 6 cm takes both off a 36 mm roll from almost
-every place a fingertip can rest on it, and the step back covers the rest.
+many seconds of contact lifts the fingertips clear, makes the fused force forget the height it
+remembered from the touch (the object's top), carries them :data:`BLIND_STEP` along the
+surface's x (the base), then, blind again, as far the other way, and touches down there. The
+next press that shows both fingertips carries their midpoint back over the object in the air
+(a servo on the table from there would drag a fingertip into it). Where the fingertips are is
+not known then (the pressure is what says it), so the direction is fixed; by the geometry, a
+6 cm step takes both off a 36 mm roll unless it heads within about 20 degrees of the way from
+the other fingertip to the resting one, and the step back covers that.
 """
 
 from __future__ import annotations
