@@ -94,16 +94,8 @@ PNEU_PRECURL = 0.15
 PNEU_SPLAY = 0.45
 PNEU_AXIAL_K = 250.0
 PNEU_MAX_TORQUE = 0.035
-FOOT_HALF_HEIGHT = 0.0009
-"""Half-height (m) of a pneumatic segment's squash footprint, the flattened silicone where it
-meets the surface."""
-FOOT_MARGIN = 0.0008
-"""How far (m) the footprint's rim bulges past the contact patch it shows."""
-FOOT_RGBA = "0.6 0.64 0.68 1"
-"""Stretched thin and in contact, the silicone reads darker than the lit finger above it and
-lighter than the pad, so the footprint's outline stands out on either surface."""
-FOOT_HIDDEN_Z = -5.0
-"""Where (m) an idle footprint waits, out of every camera's sight."""
+BULGE_HIDDEN_Z = -5.0
+"""Where (m) an unsquashed pneumatic tip's bulge waits, out of every camera's sight."""
 FLEXURE_LEVER_M = 0.038
 """Mechanical cues: the tendon finger's distal flexure spring torque per newton of its cup's
 force in the sim's straight presses (0.071 N m at 3.8 N over two cups, 0.167 at 8.9 N:
@@ -133,8 +125,9 @@ class ModelInfo:
     object_rest_z: dict[str, float] = field(default_factory=dict)
     cameras: list[str] = field(default_factory=list)
     tip_pairs: list[str] = field(default_factory=list)
-    foot_geoms: dict[str, str] = field(default_factory=dict)
-    """Pneumatic only: contact segment geom -> its visual-only squash footprint geom."""
+    bulge_geoms: dict[str, str] = field(default_factory=dict)
+    """Pneumatic only: each finger's distal segment geom -> the visual-only bulge of its
+    squashed tip."""
     lights: dict[str, str] = field(default_factory=dict)
     tip_drop: float = 0.0
     floor_z: float = 0.0
@@ -479,8 +472,8 @@ def _assets_xml(scene: Scene) -> list[str]:
 
 
 def _table_xml(scene: Scene, info: ModelInfo, z_table: float, floor_z: float) -> list[str]:
-    """The floor, the table and its legs, the pneumatic footprints, the sensor and the markers;
-    records the surfaces (and footprints) in ``info``."""
+    """The floor, the table and its legs, the pneumatic tips' bulges, the sensor and the
+    markers; records the surfaces (and bulges) in ``info``."""
     cx, cy = SENSOR_W / 2, SENSOR_H / 2
     flush = scene.sensor and scene.sensor_look == "table"
     hidden = f' group="{HIDDEN_GROUP}"' if flush else ""
@@ -511,13 +504,12 @@ def _table_xml(scene: Scene, info: ModelInfo, z_table: float, floor_z: float) ->
                 f'size="{_f(0.02, 0.02, (z_table - floor_z) / 2 - 0.03)}" rgba="0.4 0.34 0.26 1" '
                 'contype="0" conaffinity="0"/>'
             )
-    foot_rgba = PNEU_RGBA if scene.cues == "mechanical" else FOOT_RGBA
-    for seg in info.contact_geoms if scene.gripper == "pneumatic" else []:
-        foot = seg.replace("_seg", "_foot")
-        info.foot_geoms[seg] = foot
+    for side in ("r", "l") if scene.gripper == "pneumatic" else ():
+        bulge = f"{side}_bulge"
+        info.bulge_geoms[f"{side}_seg{PNEU_LINKS - 1}"] = bulge
         world.append(
-            f'<geom name="{foot}" type="ellipsoid" size="1e-5 1e-5 1e-5" '
-            f'pos="0 0 {FOOT_HIDDEN_Z}" rgba="{foot_rgba}" contype="0" conaffinity="0" '
+            f'<geom name="{bulge}" type="ellipsoid" size="1e-5 1e-5 1e-5" '
+            f'pos="0 0 {BULGE_HIDDEN_Z}" rgba="{PNEU_RGBA}" contype="0" conaffinity="0" '
             'group="2"/>'
         )
     info.surface_geoms.append("table")

@@ -30,8 +30,6 @@ SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
 LIGHTINGS = ("both", "left", "right")
 TEXTURES = ("plain", "wood", "checker", "noise", "patterned")
 SENSOR_LOOKS = ("pad", "table")
-CUES = ("contact", "mechanical")
-"""What drives the fingers' visual deformation cues (:mod:`vpec_sim.visuals`)."""
 
 
 @dataclass(frozen=True)
@@ -123,12 +121,6 @@ class Scene:
     markers: tuple[tuple[float, float], ...] = ()
     robot: RobotStart = field(default_factory=RobotStart)
     imperfections: Imperfections = field(default_factory=Imperfections)
-    cues: str = "contact"
-    """What drives the visual deformation cues: ``contact`` (the default the bundled models
-    were trained on: the tendon lips from each cup's contact force, the pneumatic footprints
-    over the ground-truth contact patch) or ``mechanical`` (only the finger's own mechanical
-    state: the tendon lips from the distal flexure's spring torque, the pneumatic tips squashed
-    by the finger's axial spring; no footprint)."""
     faults: tuple[dict[str, Any], ...] = ()
     """Injected faults (``vpec_skills.faults.FaultSpec`` entries), applied by whoever runs a
     skill in this scene through :func:`vpec_skills.faults.wrap_faults`."""
@@ -171,7 +163,6 @@ _TOP_KEYS = {
     "imperfections",
     "description",
     "faults",
-    "cues",
 }
 _TABLE_KEYS = {"color", "texture", "friction", "gloss"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
@@ -372,7 +363,6 @@ _SECTIONS: tuple[tuple[str, Callable[[Any, str], dict[str, Any]]], ...] = (
     ("markers", _markers),
     ("imperfections", _imperfections),
     ("faults", _faults),
-    ("cues", lambda v, w: {"cues": _choice(v, CUES, w)}),
 )
 """Each top-level key of a scene document, in the order checked, and what reads it: the
 value and its place in the document in, :class:`Scene` keywords out."""
@@ -437,7 +427,6 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             for group, keys in _IMP_KEYS.items()
         },
         "faults": [dict(f) for f in scene.faults],
-        "cues": scene.cues,
     }
 
 

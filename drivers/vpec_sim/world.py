@@ -61,8 +61,6 @@ from vpec_sim.visuals import (
     Lip,
     Tip,
     flare_lips,
-    flare_lips_mechanical,
-    place_feet,
     squash_tips,
     swell_ribs,
 )
@@ -159,11 +157,6 @@ class World:
                 self._lips.append((cup, g, m.geom_size[g].copy(), float(m.geom_pos[g, 2])))
             elif "_rib" in name:
                 self._ribs.append((g, m.geom_size[g].copy()))
-        self._feet = [
-            (int(m.geom(seg).id), int(m.geom(foot).id))
-            for seg, foot in self.info.foot_geoms.items()
-        ]
-        self._mechanical = self.scene.cues == "mechanical"
         self._flexures = [int(m.joint(m.geom(cup).name.split("_")[0] + "_flex2").id)
                           for cup, *_ in self._lips]
         self._squashed: list[Tip] = []
@@ -174,7 +167,7 @@ class World:
                 qadr = int(jnt.qposadr[0])
                 sag = 9.81 * float(m.body_subtreemass[jnt.bodyid[0]]) / float(jnt.stiffness[0])
                 rest = float(m.qpos_spring[qadr]) - sag
-                self._squashed.append((int(m.geom(self.info.foot_geoms[seg.name]).id), qadr,
+                self._squashed.append((int(m.geom(self.info.bulge_geoms[seg.name]).id), qadr,
                                        int(seg.bodyid[0]), rest, float(seg.size[0]),
                                        PNEU_LINK_LEN))
         self._stick_slip = bool(self.scene.imperfections.stick_slip)
@@ -279,20 +272,14 @@ class World:
             self._visuals_stale = False
 
     def _update_visuals(self) -> None:
-        """The cues of this gripper: cup lips (tendon), or bellows and footprints (pneumatic);
-        with mechanical cues, the lips from the flexures and the tips' squash."""
+        """The cues of this gripper, from its mechanical state: the cup lips from the flexures
+        (tendon), or the bellows from inflation and the tips' squash (pneumatic)."""
         m, d = self.model, self.data
         if self.info.gripper == "tendon":
-            if self._mechanical:
-                flare_lips_mechanical(m, d, self._lips, self._flexures)
-            else:
-                flare_lips(m, d, self._lips, self.pressure_model.contacts())
+            flare_lips(m, d, self._lips, self._flexures)
             return
         swell_ribs(m, self._ribs, max(0.0, float(d.ctrl[self._grip_act[0]])))
-        if self._mechanical:
-            squash_tips(m, d, self._squashed)
-        else:
-            place_feet(m, d, self._feet, self.pressure_model)
+        squash_tips(m, d, self._squashed)
 
     def remember(self) -> None:
         """Keep this tick's ground truth (sensor and wide grids) for an estimator that will ask

@@ -1,5 +1,5 @@
-"""The visual deformation cues: with ``cues="mechanical"`` no cue reads the pressure field or the
-contact patch, only the finger's own mechanical state; the default cues still read them."""
+"""The visual deformation cues: no cue reads the pressure field or the contact patch, only the
+finger's own mechanical state."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class _NoContact:
 
 def _cue_geoms(w: World) -> list[int]:
     m = w.model
-    return [g for g in range(m.ngeom) if m.geom(g).name.endswith(("_lip", "_foot5"))]
+    return [g for g in range(m.ngeom) if m.geom(g).name.endswith(("_lip", "_bulge"))]
 
 
 def _cues(w: World) -> np.ndarray:
@@ -33,39 +33,43 @@ def _cues(w: World) -> np.ndarray:
     return np.concatenate([w.model.geom_size[g].ravel(), w.data.geom_xpos[g].ravel()])
 
 
-def _pressed(gripper: str, cues: str, depth: float) -> World:
-    w = World(f"{gripper}_sensor", seed=0, cues=cues)
+def _pressed(gripper: str, depth: float) -> World:
+    w = World(f"{gripper}_sensor", seed=0)
     w.command("lift", w.positions()["lift"] - depth)
     w.advance(1.2)
     return w
 
 
 @pytest.mark.parametrize("gripper", ["tendon", "pneumatic"])
-def test_mechanical_cues_follow_the_finger_not_the_contact(gripper: str) -> None:
+def test_cues_follow_the_finger_not_the_contact(gripper: str) -> None:
     """The pressed world's cues come back the same from its joint state alone (kinematics, no
     collision, the pressure model replaced by one that fails on use), and they grow with the
     press."""
-    w = _pressed(gripper, "mechanical", PRESS_M)
+    w = _pressed(gripper, PRESS_M)
     assert w.ground_truth().force > 1.0
     mujoco.mj_forward(w.model, w.data)
     pressed = _cues(w)
-    bare = World(f"{gripper}_sensor", seed=0, cues="mechanical")
+    bare = World(f"{gripper}_sensor", seed=0)
     bare.data.qpos[:] = w.data.qpos
     bare.data.ctrl[:] = w.data.ctrl
     mujoco.mj_kinematics(bare.model, bare.data)
     assert bare.data.ncon == 0
     bare._pressure = _NoContact()
     assert np.allclose(_cues(bare), pressed, atol=1e-9)
-    light = _cues(_pressed(gripper, "mechanical", 0.03))
+    light = _cues(_pressed(gripper, 0.03))
     assert not np.allclose(light, pressed, atol=1e-4)
 
 
 @pytest.mark.parametrize("gripper", ["tendon", "pneumatic"])
-def test_default_cues_still_read_the_contact(gripper: str) -> None:
-    """The default cues are the ones the bundled models were trained on: the tendon lips from
-    each cup's contact force, the pneumatic footprints over the contact patch. When the default
-    becomes the mechanical cues this test goes, and the one above holds for every world."""
-    w = World(f"{gripper}_sensor", seed=0)
-    w._pressure = _NoContact()
-    with pytest.raises(AssertionError, match="read the pressure model"):
-        _cues(w)
+def test_every_cue_is_part_of_a_finger(gripper: str) -> None:
+    """The cue geoms are one per fingertip (a cup's lip, a pneumatic tip's bulge), each drawn
+    on its own finger: no footprint or other shape is laid on the surface over a contact."""
+    w = _pressed(gripper, PRESS_M)
+    _cues(w)
+    m, d = w.model, w.data
+    assert not [m.geom(g).name for g in range(m.ngeom) if "foot" in m.geom(g).name]
+    cues = _cue_geoms(w)
+    assert len(cues) == 2
+    tips = [d.site_xpos[s] for s in w._tip_site]
+    for g in cues:
+        assert min(float(np.linalg.norm(d.geom_xpos[g] - t)) for t in tips) < 0.015

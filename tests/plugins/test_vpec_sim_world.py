@@ -48,90 +48,84 @@ def test_pressing_lower_gives_more_force(tendon: World) -> None:
 
 
 def test_cup_lips_spread_visibly_with_force(tendon: World) -> None:
-    """The rubber lips are at rest in the air and spread further the harder a cup presses
-    (millimetres at a few newtons, so a camera can see it), their bottoms on the cup's rim."""
+    """In the air the rubber lips barely spread (the finger's own hanging load on its flexure,
+    the same at any height) and spread further the harder a cup presses (millimetres at a few
+    newtons, so a camera can see it), their bottoms on the cup's rim."""
     lips = [lip for _, lip, _, _ in tendon._lips]
     rest = np.array([size0[0] for _, _, size0, _ in tendon._lips])
     bottoms = []
     radii = []
     tendon.reset()
     l0 = tendon.positions()["lift"]
-    for dz in (0.030, 0.043, 0.048):
+    for dz in (0.0, 0.030, 0.043, 0.048):
         tendon.reset()
         tendon.command("lift", l0 - dz)
         tendon.advance(1.2)
         tendon.update_visuals()
         radii.append(tendon.model.geom_size[lips, 0].copy())
         bottoms.append(tendon.model.geom_pos[lips, 2] - tendon.model.geom_size[lips, 1])
-    np.testing.assert_allclose(radii[0], rest)
-    assert np.all(radii[1] > rest + 0.0005), (radii[1] - rest)
-    assert np.all(radii[2] > radii[1]), (radii[2] - radii[1])
-    np.testing.assert_allclose(bottoms[2], bottoms[0], atol=1e-9)
+    np.testing.assert_allclose(radii[1], radii[0], atol=1e-6)
+    assert np.all(radii[1] < rest + 0.0005), (radii[1] - rest)
+    assert np.all(radii[2] > radii[1] + 0.002), (radii[2] - radii[1])
+    assert np.all(radii[3] > radii[2]), (radii[3] - radii[2])
+    np.testing.assert_allclose(bottoms[3], bottoms[1], atol=1e-9)
     tendon.reset()
 
 
-def test_pneumatic_footprints_cover_the_contact_patch() -> None:
-    """Idle footprints are out of sight; a pressed segment's footprint lies on the surface,
-    centred on its ground-truth patch and covering it, and grows with the force."""
+def test_pneumatic_tips_squash_with_their_spring() -> None:
+    """An unsquashed tip's bulge is out of sight; a pressed tip's bulge hangs from its distal
+    link, its bottom where the link's rounded end was, and spreads more under a harder press."""
     w = World("pneumatic_sensor", seed=0)
-    assert len(w._feet) == 12
+    assert len(w._squashed) == 2
     l0 = w.positions()["lift"]
-    areas = []
+    spreads = []
     for dz in (0.0, 0.046, 0.058):
         w.reset()
         w.command("lift", l0 - dz)
         w.advance(1.2)
         w.update_visuals()
-        pm = w.pressure_model
-        contacts = pm.contacts()
-        patches = pm.geom_patches(contacts)
-        area = 0.0
-        for seg, foot in w._feet:
-            pos, size = w.model.geom_pos[foot], w.model.geom_size[foot]
-            if seg not in patches:
-                assert pos[2] < -1.0 and np.all(size < 1e-4)
+        spread = 0.0
+        for geom, _q, body, _rest, radius, length in w._squashed:
+            size, pos = w.model.geom_size[geom], w.data.geom_xpos[geom]
+            if size[0] < 1e-4:
+                assert pos[2] < -1.0
                 continue
-            xy, f = patches[seg]
-            np.testing.assert_allclose(pos[:2], (xy * f[:, None]).sum(0) / f.sum(), atol=1e-9)
-            assert pos[2] == pytest.approx(pm.surface_top(contacts[seg][2]))
-            yaw = 2.0 * np.arctan2(w.model.geom_quat[foot, 3], w.model.geom_quat[foot, 0])
-            rot = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
-            local = (xy - pos[:2]) @ rot.T
-            inside = (local[:, 0] / size[0]) ** 2 + (local[:, 1] / size[1]) ** 2 <= 1.0
-            assert inside.mean() > 0.9, inside.mean()
-            area += float(np.pi * size[0] * size[1])
-        areas.append(area)
-    assert areas[0] == 0.0
-    assert areas[1] > 1e-5, areas
-    assert areas[2] > 1.5 * areas[1], areas
+            rot = w.data.xmat[body].reshape(3, 3)
+            end = w.data.xpos[body] + rot @ np.array([0.0, 0.0, -length - radius])
+            np.testing.assert_allclose(pos - rot[:, 2] * size[2], end, atol=1e-9)
+            spread = max(spread, float(size[0] / radius))
+        spreads.append(spread)
+    assert spreads[0] == 0.0
+    assert spreads[1] > 1.0, spreads
+    assert spreads[2] > spreads[1], spreads
 
 
 def test_visual_cues_are_drawn_where_the_scene_is() -> None:
-    """While the arm slides a pressed pneumatic finger, the footprints' world poses (what the
-    renderer draws) sit on this tick's patches, not the last tick's; the cues are computed
-    only when a render asks for them."""
+    """While the arm slides a pressed pneumatic finger, the bulges' world poses (what the
+    renderer draws) follow this tick's links, not the last tick's; the cues are computed only
+    when a render asks for them."""
     w = World("pneumatic_sensor", seed=0)
     w.command("lift", w.positions()["lift"] - 0.052)
     w.advance(1.0)
     w.command("arm", w.positions()["arm"] + 0.05)
     w.advance(0.3)
-    feet = [foot for _, foot in w._feet]
-    before = w.data.geom_xpos[feet].copy()
-    w.step_tick()
-    np.testing.assert_array_equal(w.data.geom_xpos[feet], before)
+    bulges = [tip[0] for tip in w._squashed]
     w.update_visuals()
-    patches = w.pressure_model.geom_patches(w.pressure_model.contacts())
-    assert patches, "the finger should be pressed"
+    before = w.data.geom_xpos[bulges].copy()
+    w.step_tick()
+    np.testing.assert_array_equal(w.data.geom_xpos[bulges], before)
+    w.update_visuals()
     moved = 0.0
-    for (seg, foot), old in zip(w._feet, before, strict=True):
-        if seg in patches:
-            xy, f = patches[seg]
-            centre = (xy * f[:, None]).sum(0) / f.sum()
-            np.testing.assert_allclose(w.data.geom_xpos[foot, :2], centre, atol=1e-12)
-            np.testing.assert_allclose(w.data.geom_xmat[foot].reshape(3, 3)[2], (0, 0, 1),
-                                       atol=1e-12)
-            moved = max(moved, float(np.linalg.norm(w.data.geom_xpos[foot] - old)))
-    assert moved > 1e-6, "the slide should move the footprints between ticks"
+    for (geom, _q, body, _rest, radius, length), old in zip(w._squashed, before, strict=True):
+        assert w.model.geom_size[geom, 0] > 1e-4, "the finger should be pressed"
+        rot = w.data.xmat[body].reshape(3, 3)
+        half = w.model.geom_size[geom, 2]
+        np.testing.assert_allclose(
+            w.data.geom_xpos[geom],
+            w.data.xpos[body] + rot @ np.array([0.0, 0.0, -length - radius + half]), atol=1e-12)
+        np.testing.assert_allclose(w.data.geom_xmat[geom], w.data.xmat[body], atol=1e-12)
+        moved = max(moved, float(np.linalg.norm(w.data.geom_xpos[geom] - old)))
+    assert moved > 1e-6, "the slide should move the bulges between ticks"
 
 
 def test_cup_lips_are_drawn_on_their_cups(tendon: World) -> None:
