@@ -75,6 +75,9 @@ class TrainCommand(Command):
         parser.add_argument("--frame-weight", type=float, default=0.0,
                             help="weight of the per-frame contact loss (each frame's surest "
                             "pixel: pressed in a contact frame, not pressed in an empty one)")
+        parser.add_argument("--force-weight", type=float, default=0.0,
+                            help="weight of the force loss: the force the map integrates to "
+                            "(expected pressure x pixel area) against the crop's true force")
         parser.add_argument("--hard-weight", type=float, default=1.0,
                             help="draw the hard frames (contacts under 1 N, hovers within 4 mm "
                             "of the surface) this many times as often (default 1: uniform)")
@@ -102,7 +105,7 @@ class TrainCommand(Command):
             fine_channels=args.fine_channels,
             nonzero_weight=args.nonzero_weight, patch_contact=args.patch_contact,
             magnitude_weight=args.magnitude_weight, frame_weight=args.frame_weight,
-            hard_weight=args.hard_weight,
+            force_weight=args.force_weight, hard_weight=args.hard_weight,
             val_magnitude=args.val_magnitude,
             model_out=args.model_out, init=args.init,
             time_limit_s=args.time_limit, show_progress=not args.json,

@@ -14,7 +14,7 @@ from torch.utils.data import Dataset
 
 from vpec_skills.data.sequence import SequenceReader, find_sequences
 from vpec_skills.errors import InvalidInputError
-from vpec_skills.pressure import pressure_to_class
+from vpec_skills.pressure import pixel_area_map, pressure_to_class, total_force
 from vpec_skills.types import apply_homography
 from vpec_vpecnet.preprocess import (
     VAL_SCALE,
@@ -95,7 +95,7 @@ HARD_HOVER_M = 0.004
 """Frames without contact whose fingertip is closer than this (m) to the surface are hard."""
 
 
-class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
+class PressureCrops(Dataset[tuple[torch.Tensor, ...]]):
     """(normalised crop (3, H, W), class target (H, W)) for every (sequence, frame, camera).
 
     Args:
@@ -114,6 +114,9 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         patch_contact: probability that a window is centred near a pressed taxel, or, in a
             frame without contact whose sequence recorded the fingertips (``tips_m`` in its
             frame info), near a fingertip: the hard negatives of a tip close to the surface.
+        forces: also give each item's per-pixel surface area (m^2, (H, W)) and the true force
+            on its crop (N, the recorded pressure integrated over that area), for the
+            training's force loss.
     """
 
     def __init__(
@@ -128,8 +131,10 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         target_size: tuple[int, int] | None = None,
         patch: tuple[int, int] | None = None,
         patch_contact: float = 0.7,
+        forces: bool = False,
     ) -> None:
         self.size = size
+        self.forces = forces
         self.target_size = target_size or size
         self.patch = patch
         self.patch_contact = patch_contact
@@ -157,6 +162,14 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
 
     def sample(self, index: int) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
         """The RGB crop (H, W, 3) and crop-space pressure (Pa) of item ``index``."""
+        rgb, p, _ = self.sample_with_area(index)
+        return rgb, p
+
+    def sample_with_area(self, index: int) -> tuple[npt.NDArray[np.uint8],
+                                                    npt.NDArray[np.float64],
+                                                    npt.NDArray[np.float64] | None]:
+        """:meth:`sample` and, with ``forces``, the surface area (m^2) of each crop pixel
+        (flipped with the crop; None without ``forces``)."""
         i, t, c = self.items[index]
         r = self.readers[i]
         img = r.image(t, c)
@@ -168,7 +181,7 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             crop = crop_for(cal.homography, fsize, self.size, scale=VAL_SCALE)
             tcrop = crop_for(cal.homography, fsize, self.target_size, scale=VAL_SCALE)
             target = crop_sensor_pressure(pressure, r.pitch, cal.homography, tcrop)
-            return crop_image(img, crop), target
+            return crop_image(img, crop), target, self._area(tcrop, cal.homography)
         rng = np.random.default_rng([self.seed, self.epoch, index])
         crop = crop_for(
             cal.homography,
@@ -183,16 +196,25 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
             crop = self._window(crop, cal.homography, pressure, r.pitch, rng, _tips(r, t))
         rgb = crop_image(img, crop)
         p = crop_sensor_pressure(pressure, r.pitch, cal.homography, crop)
+        area = self._area(crop, cal.homography)
         if rng.random() < a.hflip:
             rgb, p = rgb[:, ::-1], p[:, ::-1]
+            area = None if area is None else area[:, ::-1]
         if rng.random() < a.vflip:
             rgb, p = rgb[::-1], p[::-1]
+            area = None if area is None else area[::-1]
         rgb = brightness_contrast(
             np.ascontiguousarray(rgb),
             float(rng.uniform(-a.brightness, a.brightness)),
             float(rng.uniform(1 - a.contrast, 1 + a.contrast)),
         )
-        return rgb, np.ascontiguousarray(p)
+        return rgb, np.ascontiguousarray(p), None if area is None else np.ascontiguousarray(area)
+
+    def _area(self, crop: Crop, homography: npt.NDArray[np.float64]
+              ) -> npt.NDArray[np.float64] | None:
+        if not self.forces:
+            return None
+        return pixel_area_map(crop.surface_homography(homography), *crop.size)
 
     def _window(self, crop: Crop, homography: npt.NDArray[np.float64],
                 pressure: npt.NDArray[np.float64], pitch: float,
@@ -250,10 +272,15 @@ class PressureCrops(Dataset[tuple[torch.Tensor, torch.Tensor]]):
         assert g is not None
         return g
 
-    def __getitem__(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
-        rgb, p = self.sample(index)
+    def __getitem__(self, index: int) -> tuple[torch.Tensor, ...]:
+        """(normalised crop, class target) and, with ``forces``, (pixel areas, true force)."""
+        rgb, p, area = self.sample_with_area(index)
         y = pressure_to_class(p, self.gripper_of(index))
-        return torch.from_numpy(normalise(rgb)), torch.from_numpy(y)
+        out = (torch.from_numpy(normalise(rgb)), torch.from_numpy(y))
+        if area is None:
+            return out
+        force = torch.tensor(total_force(p, area), dtype=torch.float32)
+        return (*out, torch.from_numpy(area.astype(np.float32)), force)
 
     def raw(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         """(normalised crop, crop-space pressure in Pa) for evaluation."""

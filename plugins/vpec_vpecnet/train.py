@@ -76,6 +76,8 @@ class TrainConfig:
             paper's loss alone).
         frame_weight: weight of :func:`frame_loss` beside the cross-entropy (0: the paper's
             loss alone).
+        force_weight: weight of :func:`force_loss` beside the cross-entropy (0: the paper's
+            loss alone).
         val_magnitude: the magnitude rule validation decodes with ("class": VPEC's; "geometric"
             ranks a run that learns the pressure's size, such as one trained with the
             magnitude loss, the way it will be used; see :mod:`vpec_vpecnet.decode`).
@@ -117,6 +119,7 @@ class TrainConfig:
     nonzero_weight: float = 1.0
     magnitude_weight: float = 0.0
     frame_weight: float = 0.0
+    force_weight: float = 0.0
     val_magnitude: str = CLASS
     model_out: str | None = None
     init: str | None = None
@@ -282,6 +285,33 @@ def frame_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return -torch.where(has, surest_pressed, surest_empty).mean()
 
 
+FORCE_LOSS_FLOOR_N = 0.5
+"""The force (N) added to the true one in :func:`force_loss`'s denominator: a crop without
+contact that reads 0.5 N costs what a 0.5 N touch read as 1 N does."""
+
+
+def force_loss(logits: torch.Tensor, area: torch.Tensor, force: torch.Tensor,
+               values_pa: torch.Tensor) -> torch.Tensor:
+    """Mean relative error of the force the map integrates to, against the crop's true force.
+
+    The paper's loss scores each pixel's class and never the sum, so a map can be right pixel
+    by pixel and still integrate to a force far off (light touches read 1.5-2x high,
+    docs/estimation.md). Here each pixel's expected pressure under its class probabilities
+    (``values_pa``, class 0 = 0 Pa) times its surface area sums to the crop's force, which is
+    pulled to the true one: ``|F - F_true| / (F_true + FORCE_LOSS_FLOOR_N)``, so a frame
+    without contact is pulled to read no force, and light and hard presses count alike.
+
+    Args:
+        logits: (N, 9, H, W).
+        area: (N, H, W) surface area of each pixel (m^2).
+        force: (N,) the true force on each crop (N).
+        values_pa: (9,) the pressure each class stands for (Pa).
+    """
+    expected = (logits.softmax(dim=1) * values_pa[None, :, None, None]).sum(dim=1)
+    predicted = (expected * area).sum(dim=(1, 2))
+    return ((predicted - force).abs() / (force + FORCE_LOSS_FLOOR_N)).mean()
+
+
 def val_score(res: dict[str, float]) -> float:
     """One number to rank validations by: the mean of Table I's three metrics."""
     return (res["temporal_accuracy"] + res["contact_iou"] + res["volumetric_iou"]) / 3.0
@@ -293,6 +323,8 @@ def _check(cfg: TrainConfig) -> None:
         raise InvalidInputError(f"magnitude_weight must be >= 0, got {cfg.magnitude_weight}")
     if not (cfg.frame_weight >= 0 and math.isfinite(cfg.frame_weight)):
         raise InvalidInputError(f"frame_weight must be >= 0, got {cfg.frame_weight}")
+    if not (cfg.force_weight >= 0 and math.isfinite(cfg.force_weight)):
+        raise InvalidInputError(f"force_weight must be >= 0, got {cfg.force_weight}")
     if not (cfg.hard_weight >= 1 and math.isfinite(cfg.hard_weight)):
         raise InvalidInputError(f"hard_weight must be >= 1, got {cfg.hard_weight}")
     if cfg.val_magnitude not in MAGNITUDES:
@@ -337,7 +369,8 @@ def _datasets(cfg: TrainConfig, model: FPN) -> tuple[PressureCrops, str, Pressur
     cams = list(cfg.cameras) if cfg.cameras is not None else None
     train_ds = PressureCrops(train_seqs, model.input_size, cfg.gripper, aug, seed=cfg.seed,
                              patch=tuple(cfg.patch) if cfg.patch else None,  # type: ignore[arg-type]
-                             patch_contact=cfg.patch_contact, cameras=cams)
+                             patch_contact=cfg.patch_contact, cameras=cams,
+                             forces=cfg.force_weight > 0)
     gripper = cfg.gripper or _infer_gripper(train_ds)
     test_seqs = _gather_sequences(cfg.data, "test", gripper)
     val_ds = eval_dataset(test_seqs, model, gripper, cameras=cams) if test_seqs else None
@@ -374,46 +407,53 @@ def _item_weights(cfg: TrainConfig, train_ds: PressureCrops,
 
 @dataclass
 class _Loss:
-    """The training loss: weighted cross-entropy plus the optional magnitude and frame terms,
-    keeping each term's recent values for the log."""
+    """The training loss: weighted cross-entropy plus the optional magnitude, frame and force
+    terms, keeping each term's recent values for the log."""
 
     cross_entropy: nn.CrossEntropyLoss
     log2_values: torch.Tensor
+    values_pa: torch.Tensor
     magnitude_weight: float
     frame_weight: float
-    recent_mag: list[float] = field(default_factory=list)
-    recent_frame: list[float] = field(default_factory=list)
+    force_weight: float = 0.0
+    recent: dict[str, list[float]] = field(default_factory=dict)
 
     @classmethod
     def make(cls, cfg: TrainConfig, model: FPN, gripper: str, device: torch.device) -> _Loss:
         """The loss of ``cfg`` for ``gripper``'s pressure classes, on ``device``."""
         weights = torch.ones(model.classes)
         weights[1:] = cfg.nonzero_weight
-        log2_values = torch.log2(torch.as_tensor(class_values(gripper), dtype=torch.float32)
-                                 .clamp(min=1.0)).to(device)
-        return cls(nn.CrossEntropyLoss(weight=weights.to(device)), log2_values,
-                   cfg.magnitude_weight, cfg.frame_weight)
+        values = torch.as_tensor(class_values(gripper), dtype=torch.float32)
+        return cls(nn.CrossEntropyLoss(weight=weights.to(device)),
+                   torch.log2(values.clamp(min=1.0)).to(device), values.to(device),
+                   cfg.magnitude_weight, cfg.frame_weight, cfg.force_weight)
 
-    def __call__(self, logits: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def __call__(self, logits: torch.Tensor, y: torch.Tensor,
+                 area: torch.Tensor | None = None,
+                 force: torch.Tensor | None = None) -> torch.Tensor:
+        """The loss of a batch; ``area`` and ``force`` (from :class:`PressureCrops` with
+        ``forces``) feed the force term."""
         loss: torch.Tensor = self.cross_entropy(logits, y)
         if self.magnitude_weight > 0:
-            mag = magnitude_loss(logits, y, self.log2_values)
-            self.recent_mag[:] = [*self.recent_mag[-49:], float(mag.detach())]
-            loss = loss + self.magnitude_weight * mag
+            loss = loss + self.magnitude_weight * self._keep(
+                "magnitude_loss", magnitude_loss(logits, y, self.log2_values))
         if self.frame_weight > 0:
-            fl = frame_loss(logits, y)
-            self.recent_frame[:] = [*self.recent_frame[-49:], float(fl.detach())]
-            loss = loss + self.frame_weight * fl
+            loss = loss + self.frame_weight * self._keep("frame_loss", frame_loss(logits, y))
+        if self.force_weight > 0:
+            if area is None or force is None:
+                raise InvalidInputError("the force loss needs each crop's pixel areas and "
+                                        "true force (PressureCrops(..., forces=True))")
+            loss = loss + self.force_weight * self._keep(
+                "force_loss", force_loss(logits, area, force, self.values_pa))
         return loss
+
+    def _keep(self, name: str, term: torch.Tensor) -> torch.Tensor:
+        self.recent[name] = [*self.recent.get(name, [])[-49:], float(term.detach())]
+        return term
 
     def terms(self) -> dict[str, float]:
         """The extra terms' means over the last 10 steps, for the log."""
-        out: dict[str, float] = {}
-        if self.recent_mag:
-            out["magnitude_loss"] = float(np.mean(self.recent_mag[-10:]))
-        if self.recent_frame:
-            out["frame_loss"] = float(np.mean(self.recent_frame[-10:]))
-        return out
+        return {k: float(np.mean(v[-10:])) for k, v in self.recent.items() if v}
 
 
 @dataclass
@@ -492,12 +532,11 @@ def _loop(run: _Run, net: nn.Module, loader: DataLoader[Any], loss_fn: _Loss, st
     done = _Progress(start)
     net.train()
     try:
-        for x, y in loader:
+        for batch in loader:
             for group in opt.param_groups:
                 group["lr"] = lr_at(done.step, cfg)
-            x = x.to(device, non_blocking=True)
-            y = y.to(device, non_blocking=True)
-            loss = loss_fn(net(x), y)
+            x, y, *extra = (b.to(device, non_blocking=True) for b in batch)
+            loss = loss_fn(net(x), y, *extra)
             opt.zero_grad(set_to_none=True)
             loss.backward()  # type: ignore[no-untyped-call]
             opt.step()

@@ -234,6 +234,56 @@ def test_training_with_the_frame_loss_lowers_the_loss(data: Path, tmp_path: Path
         train(_cfg(data, tmp_path / "bad", 2, frame_weight=float("nan")))
 
 
+def test_force_loss_is_the_relative_error_of_the_integrated_force() -> None:
+    from vpec_vpecnet.train import FORCE_LOSS_FLOOR_N, force_loss
+
+    values = torch.tensor([0.0, 750, 1500, 3000, 6000, 12000, 24000, 48000, 80000])
+    area = torch.full((2, 1, 2), 1e-4)
+    sure = torch.full((2, 9, 1, 2), -30.0)
+    sure[:, 0] = 30.0
+    sure[0, 0, 0, 1], sure[0, 4, 0, 1] = -30.0, 30.0
+    truth = torch.tensor([0.6, 0.0])
+    assert float(force_loss(sure, area, truth, values)) == pytest.approx(0.0, abs=1e-6)
+    phantom = sure.clone()
+    phantom[1, 0, 0, 0], phantom[1, 3, 0, 0] = -30.0, 30.0
+    assert float(force_loss(phantom, area, truth, values)) == pytest.approx(
+        0.3 / FORCE_LOSS_FLOOR_N / 2, abs=1e-5)
+    unsure = torch.zeros((1, 9, 1, 2), requires_grad=True)
+    loss = force_loss(unsure, area[:1], torch.tensor([5.0]), values)
+    torch.autograd.backward(loss)  # loss.backward(), which torch leaves unannotated
+    assert unsure.grad is not None and float(unsure.grad[0, 8].sum()) < 0, \
+        "a map reading too little force is pushed toward the high classes"
+
+
+def test_crops_with_forces_integrate_to_the_sensor_force(data: Path) -> None:
+    from vpec_vpecnet.dataset import Augment, PressureCrops, split_sequences
+
+    seqs = split_sequences(data, "train", "tendon")
+    plain = PressureCrops(seqs, (240, 192), "tendon")
+    assert len(plain[0]) == 2
+    ds = PressureCrops(seqs, (240, 192), "tendon", forces=True)
+    aug = PressureCrops(seqs, (240, 192), "tendon", Augment(), seed=3, forces=True)
+    pressed = [i for i in range(len(ds)) if ds.sensor_force(i) > 0.2][:4]
+    assert pressed
+    for i in pressed:
+        _, y, area, force = ds[i]
+        assert area.shape == y.shape and float(area.min()) > 0
+        assert float(force) == pytest.approx(ds.sensor_force(i), rel=0.01)
+        _, y2, area2, force2 = aug[i]
+        assert area2.shape == y2.shape and 0 <= float(force2) <= 1.05 * ds.sensor_force(i)
+
+
+def test_training_with_the_force_loss_lowers_the_loss(data: Path, tmp_path: Path) -> None:
+    res = train(_cfg(data, tmp_path / "run", 40, force_weight=0.5, nonzero_weight=2.0))
+    assert res["final_loss"] < res["first_loss"]
+    logged = [json.loads(line) for line in (tmp_path / "run" / "log.jsonl").read_text()
+              .splitlines()]
+    steps = [e for e in logged if "loss" in e]
+    assert steps and all("force_loss" in e for e in steps)
+    with pytest.raises(Exception, match="force_weight"):
+        train(_cfg(data, tmp_path / "bad", 2, force_weight=-0.1))
+
+
 def test_validation_decodes_with_the_chosen_magnitude(data: Path, tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     import vpec_vpecnet.train as train_mod
