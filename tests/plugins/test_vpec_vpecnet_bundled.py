@@ -20,8 +20,17 @@ FLOOR = {"contact_iou": 0.10, "volumetric_iou": 0.05}
 these frames with their tuned decoding (docs/estimation.md), and far above a blind model
 (exactly 0): it catches a broken, blank, mis-packaged or badly regressed model."""
 
-SHORT_OF_TABLE_I: dict[str, str] = {}
+SHORT_OF_TABLE_I: dict[str, str] = {
+    "pneumatic": "with the honest cues (no footprint over the true contact patch) the retrained "
+    "model reads 93.5 / 57.8 / 40.2 % on this draw against Table I's 95.1 / 63.3 / 52.0 %: it "
+    "misses most touches under 1 N (docs/notebook/honest-cues-2026-12-24.md)",
+}
 """Grippers whose bundled model is known to fall short of Table I, and why."""
+
+SHORT_RECORDED = {"pneumatic": {"temporal_accuracy": 0.935, "contact_iou": 0.578,
+                                "volumetric_iou": 0.402}}
+"""What those models read on this draw when they were bundled (2026-12-24, the notebook
+above); each must keep it, to half a point, while it falls short of Table I."""
 
 _cache: dict[str, dict[str, float]] = {}
 
@@ -75,3 +84,12 @@ def test_bundled_model_meets_table_i(gripper: str,
     ref = PAPER_TABLE_I[gripper]
     for key in ("temporal_accuracy", "contact_iou", "volumetric_iou"):
         assert res[key] >= ref[key], f"{gripper} {key}: {res[key]:.3f} < paper {ref[key]:.3f}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("gripper", sorted(SHORT_OF_TABLE_I))
+def test_a_model_short_of_table_i_keeps_its_recorded_figures(
+        gripper: str, tmp_path_factory: pytest.TempPathFactory) -> None:
+    res = _heldout_metrics(gripper, tmp_path_factory.mktemp(f"heldout_{gripper}"))
+    for key, recorded in SHORT_RECORDED[gripper].items():
+        assert res[key] >= recorded - 0.005, f"{gripper} {key}: {res[key]:.3f} < {recorded}"
