@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from vpec_sim.imaging import IMAGING_CHOICES
-from vpec_sim.scene import Scene
+from vpec_sim.scene import CUES, Scene
 from vpec_sim.views import POSES, SURFACES, draw_cameras, draw_look
 from vpec_skills.data.journal import write_json_atomic
 from vpec_skills.data.sequence import (
@@ -45,10 +45,6 @@ FORCE_LEVELS = ("light", "medium", "hard")
 SPEEDS = ("slow", "fast")
 LIGHTINGS = ("both", "left", "right")
 SPLIT_FILE = "split.json"
-CUES = "mechanical"
-"""What drives the recorded fingers' visual cues: their mechanical state. Written into each
-campaign's config and each sequence's metadata, so a reader tells these recordings from ones
-whose cues were drawn from the contact (``"contact"``, or no entry)."""
 
 DEPTH_M: dict[str, dict[str, tuple[float, float]]] = {
     "tendon": {"light": (0.0008, 0.003), "medium": (0.003, 0.008), "hard": (0.008, 0.015)},
@@ -89,6 +85,7 @@ class SequenceSpec:
     surface: str = "pad"
     poses: str = "rig"
     imaging: str = "off"
+    cues: str = "contact"
 
     @property
     def name(self) -> str:
@@ -129,6 +126,8 @@ class CampaignConfig:
         poses: where the cameras stand: ``rig`` (the four fixed cameras), ``varied`` (each
             sequence draws its cameras from :data:`vpec_sim.views.ENVELOPE`, outside the
             reserved sectors) or ``unseen`` (inside them only).
+        cues: what drives the tendon lips (:attr:`vpec_sim.scene.Scene.cues`): ``contact``
+            (the default the bundled tendon model was trained on) or ``mechanical``.
         imaging: ``off`` (exact renders) or a :mod:`vpec_sim.imaging` profile (``usb``,
             ``realsense``, ``mixed``): each camera of each sequence draws its imaging.
         force_levels: the force levels the sequences cycle through (any of
@@ -154,6 +153,7 @@ class CampaignConfig:
     surface: str = "pad"
     poses: str = "rig"
     imaging: str = "off"
+    cues: str = "contact"
     force_levels: tuple[str, ...] = FORCE_LEVELS
     resume: bool = False
     show_progress: bool = True
@@ -200,6 +200,7 @@ def plan(cfg: CampaignConfig) -> list[SequenceSpec]:
                     surface=cfg.surface,
                     poses=cfg.poses,
                     imaging=cfg.imaging,
+                    cues=cfg.cues,
                 )
             )
     return specs
@@ -353,6 +354,7 @@ def record_sequence(
         seed=spec.seed,
         lighting=spec.lighting,
         robot=robot,
+        cues=spec.cues,
         **_surface_overrides(spec),
         **views,
     )
@@ -375,7 +377,7 @@ def record_sequence(
         "surface": spec.surface,
         "poses": spec.poses,
         "imaging": spec.imaging,
-        "cues": CUES,
+        "cues": spec.cues,
         "simulated": True,
         "cameras": [c.name for c in cams],
         "camera_specs": views.get("cameras"),
@@ -464,7 +466,8 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
         )
     for flag, value, options in (("--surface", cfg.surface, SURFACES),
                                  ("--poses", cfg.poses, POSES),
-                                 ("--imaging", cfg.imaging, IMAGING_CHOICES)):
+                                 ("--imaging", cfg.imaging, IMAGING_CHOICES),
+                                 ("--cues", cfg.cues, CUES)):
         if value not in options:
             raise InvalidInputError(
                 f"{flag} must be one of {', '.join(options)}, got {value!r}"
@@ -483,21 +486,16 @@ def run_campaign(cfg: CampaignConfig) -> dict[str, Any]:
                 k: v
                 for k, v in asdict(cfg).items()
                 if k not in ("out", "resume", "workers", "show_progress")
-            } | {"cues": CUES}
+            }
         )
     )
     camp = root / "campaign.json"
     if cfg.resume and camp.is_file():
         old = json.loads(camp.read_text())
         defaults = {"approach_m": list(APPROACH_M), "hover_m": list(HOVER_M), "surface": "pad",
-                    "force_levels": list(FORCE_LEVELS), "poses": "rig", "imaging": "off"}
-        recorded = {**defaults, "cues": "contact", **old.get("config", {})}
-        if recorded["cues"] != CUES:
-            raise InvalidInputError(
-                f"{root} was recorded with cues drawn from the contact, which this version no "
-                "longer draws; record the campaign again under a new --out"
-            )
-        if recorded != doc:
+                    "force_levels": list(FORCE_LEVELS), "poses": "rig", "imaging": "off",
+                    "cues": "contact"}
+        if {**defaults, **old.get("config", {})} != doc:
             raise InvalidInputError(
                 f"{root} was recorded with other settings ({old.get('config')}); "
                 "resume with the same --gripper/--sequences/--frames/--seed or use a new --out"
@@ -616,11 +614,17 @@ def add_look_flags(parser: argparse.ArgumentParser) -> None:
         "undistortion, exposure and white-balance drift, noise, JPEG, motion blur, and the "
         "homography of a ChArUco calibration (usb, realsense, or mixed per camera)",
     )
-
+    parser.add_argument(
+        "--cues",
+        choices=CUES,
+        help="what drives the tendon cups' lips: the cup's contact force (default, what the "
+        "bundled tendon model was trained on) or the finger's flexure (mechanical); every "
+        "other cue is mechanical",
+    )
 
 
 LOOK_FLAGS = {"approach_m": "--approach-m", "hover_m": "--hover-m", "surface": "--surface",
-              "poses": "--poses", "imaging": "--imaging"}
+              "poses": "--poses", "imaging": "--imaging", "cues": "--cues"}
 """The attribute of each of :func:`add_look_flags`' flags, and the flag."""
 
 
@@ -639,6 +643,7 @@ def look_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "surface": args.surface if args.surface is not None else "pad",
         "poses": getattr(args, "poses", None) or "rig",
         "imaging": getattr(args, "imaging", None) or "off",
+        "cues": getattr(args, "cues", None) or "contact",
     }
 
 

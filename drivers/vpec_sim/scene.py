@@ -30,6 +30,8 @@ SENSOR_H = SENSOR_ROWS * SENSOR_PITCH
 LIGHTINGS = ("both", "left", "right")
 TEXTURES = ("plain", "wood", "checker", "noise", "patterned")
 SENSOR_LOOKS = ("pad", "table")
+CUES = ("contact", "mechanical")
+"""What drives the tendon lips (:attr:`Scene.cues`, :mod:`vpec_sim.visuals`)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +123,11 @@ class Scene:
     markers: tuple[tuple[float, float], ...] = ()
     robot: RobotStart = field(default_factory=RobotStart)
     imperfections: Imperfections = field(default_factory=Imperfections)
+    cues: str = "contact"
+    """What drives the tendon cups' lips: ``contact`` (the default, what the bundled tendon model
+    was trained on: each cup's true contact force) or ``mechanical`` (its finger's distal
+    flexure). Every other cue is mechanical either way: the pneumatic tips squash on their
+    axial springs, the bellows swell with inflation."""
     faults: tuple[dict[str, Any], ...] = ()
     """Injected faults (``vpec_skills.faults.FaultSpec`` entries), applied by whoever runs a
     skill in this scene through :func:`vpec_skills.faults.wrap_faults`."""
@@ -163,6 +170,7 @@ _TOP_KEYS = {
     "imperfections",
     "description",
     "faults",
+    "cues",
 }
 _TABLE_KEYS = {"color", "texture", "friction", "gloss"}
 _ROBOT_KEYS = {"x", "y", "height", "wrist_yaw", "gripper"}
@@ -363,6 +371,7 @@ _SECTIONS: tuple[tuple[str, Callable[[Any, str], dict[str, Any]]], ...] = (
     ("markers", _markers),
     ("imperfections", _imperfections),
     ("faults", _faults),
+    ("cues", lambda v, w: {"cues": _choice(v, CUES, w)}),
 )
 """Each top-level key of a scene document, in the order checked, and what reads it: the
 value and its place in the document in, :class:`Scene` keywords out."""
@@ -427,6 +436,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
             for group, keys in _IMP_KEYS.items()
         },
         "faults": [dict(f) for f in scene.faults],
+        "cues": scene.cues,
     }
 
 

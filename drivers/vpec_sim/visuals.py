@@ -1,17 +1,19 @@
 """Visual-only deformation cues, written into the model's geoms just before a render.
 
-Every cue is the finger's own geometry, driven by its mechanical state and never by a contact:
-each tendon cup's rubber lip flares and swells with its finger's distal flexure spring torque
-(:func:`flare_lips`), the pneumatic bellows swell with inflation (:func:`swell_ribs`), and each
-pneumatic tip squashes with its finger's axial spring (:func:`squash_tips`), in the finger's
-own material. Nothing here reads the pressure field, a contact force or a contact patch.
+Every cue is the finger's own geometry, driven by its mechanical state: each tendon cup's
+rubber lip flares and swells with its finger's distal flexure spring torque (:func:`flare_lips`),
+the pneumatic bellows swell with inflation (:func:`swell_ribs`), and each pneumatic tip
+squashes with its finger's axial spring (:func:`squash_tips`), in the finger's own material.
+One exception remains, the scene's default (``cues: contact``): the tendon lip grows from the
+cup's true contact force (:func:`flare_lips_by_force`), the cue the bundled tendon model was
+trained on; on the flexure-driven lip that model holds the demo's penny on 1 of 3 seeds.
 Collision geometry is unchanged.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -32,17 +34,34 @@ Lip = tuple[int, int, np.ndarray, float]
 """(cup geom, lip geom, the lip's rest size, its rest height on the cup)."""
 
 
-def flare_lips(model: Any, data: Any, lips: Sequence[Lip],
-               flexures: Sequence[int]) -> None:
-    """Flare and swell each cup's lip, in the cup's frame, with its finger's distal flexure
-    spring torque (``flexures``: that joint's id per lip), read as a force at
-    :data:`FLEXURE_LEVER_M`."""
+def spring_torque(model: Any, data: Any, joint: int) -> float:
+    """A hinge joint's spring torque k (q - q_rest) now (N m)."""
+    q = int(model.jnt_qposadr[joint])
+    return float(model.jnt_stiffness[joint]) * float(data.qpos[q] - model.qpos_spring[q])
+
+
+def flare_lips(model: Any, data: Any, lips: Sequence[Lip], flexures: Sequence[int],
+               hanging: Sequence[float]) -> None:
+    """Flare and swell each cup's lip with the press its finger's distal flexure carries
+    (``flexures``: that joint's id per lip): its spring torque beyond the one it hangs at under
+    the finger's own weight (``hanging``, N m; a press bends it the other way), read as a force
+    at :data:`FLEXURE_LEVER_M`. A finger in the air shows its lip at rest."""
+    _set_lips(model, data, lips, [(spring_torque(model, data, j) - rest) / FLEXURE_LEVER_M
+                                  for j, rest in zip(flexures, hanging, strict=True)])
+
+
+def flare_lips_by_force(model: Any, data: Any, lips: Sequence[Lip],
+                        forces: Mapping[int, Any]) -> None:
+    """Flare and swell each cup's lip with its true contact force (``forces``: cup geom ->
+    (N, ...)): the scene's default cue, which reads the contact, not the finger."""
+    _set_lips(model, data, lips, [forces.get(cup, (0.0,))[0] for cup, *_ in lips])
+
+
+def _set_lips(model: Any, data: Any, lips: Sequence[Lip], loads: Sequence[float]) -> None:
+    """Each lip flared and swollen for its load (N), in the cup's frame."""
     m, d = model, data
-    for (_cup, lip, size0, z0), j in zip(lips, flexures, strict=True):
-        q = int(m.jnt_qposadr[j])
-        torque = float(m.jnt_stiffness[j]) * abs(float(d.qpos[q] - m.qpos_spring[q]))
-        f = min(max(torque / FLEXURE_LEVER_M, 0.0), LIP_FLARE_MAX_N)
-        load = math.sqrt(f / LIP_FLARE_REF_N)
+    for (_cup, lip, size0, z0), f_n in zip(lips, loads, strict=True):
+        load = math.sqrt(min(max(f_n, 0.0), LIP_FLARE_MAX_N) / LIP_FLARE_REF_N)
         m.geom_size[lip, 0] = size0[0] + LIP_FLARE * load
         m.geom_size[lip, 1] = size0[1] + LIP_SWELL * load
         m.geom_pos[lip, 2] = z0 + LIP_SWELL * load

@@ -61,6 +61,8 @@ from vpec_sim.visuals import (
     Lip,
     Tip,
     flare_lips,
+    flare_lips_by_force,
+    spring_torque,
     squash_tips,
     swell_ribs,
 )
@@ -159,6 +161,8 @@ class World:
                 self._ribs.append((g, m.geom_size[g].copy()))
         self._flexures = [int(m.joint(m.geom(cup).name.split("_")[0] + "_flex2").id)
                           for cup, *_ in self._lips]
+        self._hanging = [0.0] * len(self._flexures)
+        self._mechanical = self.scene.cues == "mechanical"
         self._squashed: list[Tip] = []
         if self.info.gripper == "pneumatic":
             for s in ("r", "l"):
@@ -236,6 +240,7 @@ class World:
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
         d.time = 0.0
+        self._hanging = [min(0.0, spring_torque(m, d, j)) for j in self._flexures]
         self._visuals_stale = True
 
     # ----------------------------------------------------------------- clock
@@ -272,11 +277,15 @@ class World:
             self._visuals_stale = False
 
     def _update_visuals(self) -> None:
-        """The cues of this gripper, from its mechanical state: the cup lips from the flexures
-        (tendon), or the bellows from inflation and the tips' squash (pneumatic)."""
+        """The cues of this gripper: the cup lips (tendon; from the flexures with mechanical
+        cues, else from the cups' contact forces), or the bellows from inflation and the tips'
+        squash (pneumatic)."""
         m, d = self.model, self.data
         if self.info.gripper == "tendon":
-            flare_lips(m, d, self._lips, self._flexures)
+            if self._mechanical:
+                flare_lips(m, d, self._lips, self._flexures, self._hanging)
+            else:
+                flare_lips_by_force(m, d, self._lips, self.pressure_model.contacts())
             return
         swell_ribs(m, self._ribs, max(0.0, float(d.ctrl[self._grip_act[0]])))
         squash_tips(m, d, self._squashed)

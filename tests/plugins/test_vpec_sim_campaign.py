@@ -82,15 +82,6 @@ def test_records_readable_sequences_and_resumes(tmp_path: Path) -> None:
     cfg.frames = 5
     with pytest.raises(InvalidInputError, match="other settings"):
         run_campaign(cfg)
-    cfg.frames = 30
-    for cues in ("contact", None):
-        if cues is None:
-            del doc["config"]["cues"]
-        else:
-            doc["config"]["cues"] = cues
-        camp.write_text(json.dumps(doc))
-        with pytest.raises(InvalidInputError, match="cues drawn from the contact"):
-            run_campaign(cfg)
 
 
 @pytest.mark.parametrize(
@@ -211,7 +202,8 @@ def test_unseen_views_record_drawn_cameras_looks_and_calibrated_homographies(
 
     cfg = CampaignConfig(out=str(tmp_path), grippers=["tendon"], sequences=1, frames=2,
                          cameras=2, width=160, height=128, show_progress=False,
-                         test_fraction=1.0, poses="unseen", surface="unseen", imaging="mixed")
+                         test_fraction=1.0, poses="unseen", surface="unseen", imaging="mixed",
+                         cues="mechanical")
     run_campaign(cfg)
     r = SequenceReader(next(tmp_path.glob("tendon/000_*_unseen")))
     extra = r.extra

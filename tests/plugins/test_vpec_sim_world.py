@@ -48,27 +48,25 @@ def test_pressing_lower_gives_more_force(tendon: World) -> None:
 
 
 def test_cup_lips_spread_visibly_with_force(tendon: World) -> None:
-    """In the air the rubber lips barely spread (the finger's own hanging load on its flexure,
-    the same at any height) and spread further the harder a cup presses (millimetres at a few
-    newtons, so a camera can see it), their bottoms on the cup's rim."""
+    """The rubber lips are at rest in the air and spread further the harder a cup presses
+    (millimetres at a few newtons, so a camera can see it), their bottoms on the cup's rim."""
     lips = [lip for _, lip, _, _ in tendon._lips]
     rest = np.array([size0[0] for _, _, size0, _ in tendon._lips])
     bottoms = []
     radii = []
     tendon.reset()
     l0 = tendon.positions()["lift"]
-    for dz in (0.0, 0.030, 0.043, 0.048):
+    for dz in (0.030, 0.043, 0.048):
         tendon.reset()
         tendon.command("lift", l0 - dz)
         tendon.advance(1.2)
         tendon.update_visuals()
         radii.append(tendon.model.geom_size[lips, 0].copy())
         bottoms.append(tendon.model.geom_pos[lips, 2] - tendon.model.geom_size[lips, 1])
-    np.testing.assert_allclose(radii[1], radii[0], atol=1e-6)
-    assert np.all(radii[1] < rest + 0.0005), (radii[1] - rest)
-    assert np.all(radii[2] > radii[1] + 0.002), (radii[2] - radii[1])
-    assert np.all(radii[3] > radii[2]), (radii[3] - radii[2])
-    np.testing.assert_allclose(bottoms[3], bottoms[1], atol=1e-9)
+    np.testing.assert_allclose(radii[0], rest)
+    assert np.all(radii[1] > rest + 0.0005), (radii[1] - rest)
+    assert np.all(radii[2] > radii[1]), (radii[2] - radii[1])
+    np.testing.assert_allclose(bottoms[2], bottoms[0], atol=1e-9)
     tendon.reset()
 
 

@@ -106,7 +106,7 @@ def test_fresh_frames_take_the_campaign_look(tmp_path: Path) -> None:
     args = parser.parse_args(["--surface", "table", "--approach-m", "0.03", "0.05"])
     look = look_kwargs(args)
     assert look == {"approach_m": (0.03, 0.05), "hover_m": (0.002, 0.012), "surface": "table",
-                    "poses": "rig", "imaging": "off"}
+                    "poses": "rig", "imaging": "off", "cues": "contact"}
     root = fresh_heldout("tendon", tmp_path / "fresh", 1, 3, 90_001, **look)
     (seq,) = root.glob("tendon/*")
     assert seq.name.endswith("_table")
