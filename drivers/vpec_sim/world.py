@@ -240,6 +240,8 @@ class World:
         for _ in range(int(0.3 / self.dt)):
             self._physics_step(advance_profiles=False)
         d.time = 0.0
+        # Settled in the air, each distal flexure carries the finger's own weight (a press bends
+        # it the other way, so a start already pressed counts no hanging load).
         self._hanging = [min(0.0, spring_torque(m, d, j)) for j in self._flexures]
         self._visuals_stale = True
 
