@@ -22,13 +22,14 @@ these frames with their tuned decoding (docs/estimation.md), and far above a bli
 
 SHORT_OF_TABLE_I: dict[str, str] = {
     "pneumatic": "with the honest cues (no footprint over the true contact patch) the retrained "
-    "model reads 93.5 / 57.8 / 40.2 % on this draw against Table I's 95.1 / 63.3 / 52.0 %: it "
-    "misses most touches under 1 N (docs/notebook/honest-cues-2026-12-24.md)",
+    "model reads 95.4 / 65.2 / 47.0 % on this draw against Table I's 95.1 / 63.3 / 52.0 %: "
+    "short in volumetric IoU, and it misses most touches under 0.5 N "
+    "(docs/notebook/honest-cues-2026-12-24.md)",
 }
 """Grippers whose bundled model is known to fall short of Table I, and why."""
 
-SHORT_RECORDED = {"pneumatic": {"temporal_accuracy": 0.935, "contact_iou": 0.578,
-                                "volumetric_iou": 0.402}}
+SHORT_RECORDED = {"pneumatic": {"temporal_accuracy": 0.954, "contact_iou": 0.652,
+                                "volumetric_iou": 0.470}}
 """What those models read on this draw when they were bundled (2026-12-24, the notebook
 above); each must keep it, to half a point, while it falls short of Table I."""
 
