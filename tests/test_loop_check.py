@@ -58,9 +58,10 @@ MAX_SQUARE_RMS_M = 0.0115
 """True RMS distance of the traced path to the square (run 2: 7.7 mm, times 1.5)."""
 MAX_DETECTION_PX = 5.0
 """The detector's centroid lies this close (px) to the true penny (run 2: 0.71 and 0.74 px)."""
-SQUARE_4502 = ("seed 4502 ends BAD_INPUT: the fused contact came from the mechanics before the "
-               "camera showed the fingertips, and TracePath's kinematic Jacobian needs the "
-               "camera's point (docs/notebook/learned-loop-ci-2026-12-23.md, run 2)")
+SQUARE_4502 = ("seed 4502 ends BAD_INPUT: the fused contact came from the mechanics, the camera "
+               "shows no contact point within point_wait of the settled press, and TracePath's "
+               "kinematic Jacobian needs it (docs/notebook/learned-loop-ci-2026-12-23.md, run 2; "
+               "tendon-mechanical-2026-12-24.md)")
 
 
 def degraded_model(how: str, folder: Path) -> tuple[tuple[str, str], ...]:

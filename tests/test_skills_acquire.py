@@ -78,3 +78,38 @@ def test_a_known_jacobian_stands_in_where_the_camera_shows_no_contact_point(
     _w, _d, ctx = make_context(FakeWorld(object_xy=None))
     r = AcquireContact(force=2.0, jacobian="kinematic").run(ctx)
     assert r.reason is Reason.BAD_INPUT and "kinematic Jacobian" in r.message
+
+
+def test_a_settled_press_waits_for_the_camera_to_show_its_point(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The fused sense can report a press before the camera sees it: the kinematic Jacobian
+    is taken once the point shows, within ``point_wait``; past it the press is BAD_INPUT."""
+    import vpec_skills.skills.acquire as acquire
+    from vpec_skills.errors import InvalidInputError
+
+    real = acquire.kinematic_at_contact
+    shown_after = {"frames": 5}
+
+    def late(*a: object, **k: object) -> ImageJacobian:
+        if shown_after["frames"] > 0:
+            shown_after["frames"] -= 1
+            raise InvalidInputError("a kinematic Jacobian needs a calibrated camera and a contact")
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(acquire, "kinematic_at_contact", late)
+    _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+    sk = AcquireContact(force=2.0, jacobian="kinematic")
+    r = sk.run(ctx)
+    assert r.succeeded, r.message
+    assert sk.jacobian is not None and shown_after["frames"] == 0
+    durations = []
+    for wait in (0.0, 0.5):
+        shown_after["frames"] = 10_000
+        _w, _d, ctx = make_context(FakeWorld(object_xy=None))
+        r = AcquireContact(force=2.0, jacobian="kinematic", point_wait=wait).run(ctx)
+        assert r.reason is Reason.BAD_INPUT
+        durations.append(r.duration)
+    assert 0.5 <= durations[1] - durations[0] < 0.6, "gave up once point_wait had passed"
+    with pytest.raises(InvalidInputError, match="point_wait"):
+        AcquireContact(point_wait=-1.0)

@@ -43,6 +43,10 @@ class AcquireParams:
         known: the Jacobian an earlier press of the same skill took: kept where a "kinematic"
             one cannot be taken now (the camera shows no contact point on this press), since
             the rigid robot's Jacobian barely changes over the few centimetres between them.
+        point_wait: how long (s of frame time) a settled press waits, the robot still, for the
+            camera to show the contact point a "kinematic" Jacobian is taken at: the fused
+            force sense can report a press from the finger's mechanics before the camera sees
+            it. With no point by then (and none ``known``) the press fails with BAD_INPUT.
     """
 
     force: float = 2.0
@@ -56,6 +60,7 @@ class AcquireParams:
     contact_timeout: float = 30.0
     press_only: bool = False
     known: ImageJacobian | None = None
+    point_wait: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.jacobian, str) and self.jacobian != "kinematic":
@@ -63,6 +68,8 @@ class AcquireParams:
                                     f"got {self.jacobian!r}")
         if self.point not in POINTS:
             raise InvalidInputError(f"unknown point {self.point!r}; choose one of {POINTS}")
+        if not self.point_wait >= 0.0:
+            raise InvalidInputError(f"point_wait must be >= 0 s, got {self.point_wait}")
 
 
 class AcquirePhase(enum.StrEnum):
@@ -108,13 +115,7 @@ class AcquireContact(Sequence[AcquireParams]):
         if p.press_only:
             return
         if p.jacobian == "kinematic":
-            assert self.obs is not None
-            try:
-                self.jacobian = kinematic_at_contact(self.obs, p.point, p.probe.joints)
-            except InvalidInputError:
-                if p.known is None:
-                    raise
-                self.jacobian = p.known
+            yield from self._kinematic()
         if self.jacobian is not None:
             return
         self.enter(AcquirePhase.PROBE)
@@ -125,6 +126,24 @@ class AcquireContact(Sequence[AcquireParams]):
                                                   force_params=fp))
         yield probe
         self.jacobian = probe.jacobian
+
+    def _kinematic(self) -> Iterator[None]:
+        """Take the kinematic Jacobian at the camera's contact point, waiting up to
+        ``point_wait`` for the camera to show it; else the ``known`` one."""
+        p = self.params
+        assert self.obs is not None
+        start = self.obs.t
+        while True:
+            try:
+                self.jacobian = kinematic_at_contact(self.obs, p.point, p.probe.joints)
+                return
+            except InvalidInputError:
+                if p.known is not None:
+                    self.jacobian = p.known
+                    return
+                if self.obs.t - start >= p.point_wait:
+                    raise
+            yield None
 
     def run_for(self, parent: Skill[Any], obs: Observation) -> ChildStep:
         """One frame of this child for ``parent`` (:meth:`Skill.run_child`), whose phase
