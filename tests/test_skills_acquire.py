@@ -87,8 +87,8 @@ def test_a_settled_press_waits_for_the_camera_to_show_its_point(
     is taken once the point shows, within ``point_wait``; past it the press is BAD_INPUT."""
     import vpec_skills.skills.acquire as acquire
     from vpec_skills.errors import InvalidInputError
+    from vpec_skills.skills.points import kinematic_at_contact as real
 
-    real = acquire.kinematic_at_contact
     shown_after = {"frames": 5}
 
     def late(*a: object, **k: object) -> ImageJacobian:
